@@ -1,0 +1,205 @@
+"""Numba kernels of the batched simulator: one step of many games, and their observations.
+
+All randomness comes in as arrays of uniforms drawn by the caller from one seeded
+``numpy.random.Generator``, so the kernels are pure functions of their inputs.
+Tree states: 0 healthy, 1 on fire, 2 burnt. Positions are forest ``(x, y)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+HEALTHY, ON_FIRE, BURNT = 0, 1, 2
+_IGNITING, _BURNING_OUT = 3, 4  # transient marks inside one synchronous update
+
+# action -> (dx, dy): 0 still, 1 north, 2 east, 3 south, 4 west
+ACTION_DELTAS = np.array([[0, 0], [0, -1], [1, 0], [0, 1], [-1, 0]], dtype=np.int64)
+# neighbour offsets used for spread, in the order of the survival table q[d]
+NEIGHBOUR_DELTAS = np.array([[0, -1], [1, 0], [0, 1], [-1, 0]], dtype=np.int64)  # N, E, S, W
+
+
+@njit(cache=True)
+def step_games(
+    trees, pos, t, live, actions, order_keys, fire_u, q, p_out_free, p_out_agent,
+    horizon, region_masks, agent_team, cooperative, w,
+    rewards, social, new_fires, new_fires_region, counts, terminated, truncated,
+):  # pragma: no cover - compiled
+    """Advance every live game one step in place; write per-game outputs.
+
+    ``q[d, y, x]`` is the probability that a burning neighbour in direction ``d`` does *not*
+    ignite tree ``(x, y)`` (eq. 14 / eq. 21-22). ``p_out_*`` are the burn-out probabilities
+    without and with an agent above (eq. 15).
+    """
+    n_games, n_agents = actions.shape
+    n = trees.shape[1]
+    n_regions = region_masks.shape[0]
+    occ = np.zeros((n, n), dtype=np.bool_)
+    for b in range(n_games):
+        terminated[b] = False
+        truncated[b] = False
+        if not live[b]:
+            social[b] = 0.0
+            new_fires[b] = 0
+            for a in range(n_agents):
+                rewards[b, a] = 0.0
+            for r in range(n_regions):
+                new_fires_region[b, r] = 0
+            continue
+        t[b] += 1
+        # 1. moves, one agent at a time in a random order; walls and agents block
+        order = np.argsort(order_keys[b])
+        for k in range(n_agents):
+            i = order[k]
+            act = actions[b, i]
+            if act == 0:
+                continue
+            nx = pos[b, i, 0] + ACTION_DELTAS[act, 0]
+            ny = pos[b, i, 1] + ACTION_DELTAS[act, 1]
+            if nx < 0 or ny < 0 or nx >= n or ny >= n:
+                continue
+            free = True
+            for j in range(n_agents):
+                if j != i and pos[b, j, 0] == nx and pos[b, j, 1] == ny:
+                    free = False
+                    break
+            if free:
+                pos[b, i, 0] = nx
+                pos[b, i, 1] = ny
+        for a in range(n_agents):
+            occ[pos[b, a, 1], pos[b, a, 0]] = True
+        # 2. synchronous tree update from the pre-update grid
+        g = trees[b]
+        for y in range(n):
+            for x in range(n):
+                s = g[y, x]
+                if s == HEALTHY:
+                    keep = 1.0
+                    for d in range(4):
+                        yy = y + NEIGHBOUR_DELTAS[d, 1]
+                        xx = x + NEIGHBOUR_DELTAS[d, 0]
+                        if 0 <= yy < n and 0 <= xx < n:
+                            sn = g[yy, xx]
+                            if sn == ON_FIRE or sn == _BURNING_OUT:
+                                keep *= q[d, y, x]
+                    if fire_u[b, y, x] < 1.0 - keep:
+                        g[y, x] = _IGNITING
+                elif s == ON_FIRE:
+                    p = p_out_agent if occ[y, x] else p_out_free
+                    if fire_u[b, y, x] < p:
+                        g[y, x] = _BURNING_OUT
+        for a in range(n_agents):
+            occ[pos[b, a, 1], pos[b, a, 0]] = False
+        # 3. finalise, count, rewards
+        n_new = 0
+        for r in range(n_regions):
+            new_fires_region[b, r] = 0
+        healthy = 0
+        burning = 0
+        for y in range(n):
+            for x in range(n):
+                s = g[y, x]
+                if s == _IGNITING:
+                    g[y, x] = ON_FIRE
+                    n_new += 1
+                    burning += 1
+                    for r in range(n_regions):
+                        if region_masks[r, y, x]:
+                            new_fires_region[b, r] += 1
+                elif s == _BURNING_OUT:
+                    g[y, x] = BURNT
+                elif s == ON_FIRE:
+                    burning += 1
+                elif s == HEALTHY:
+                    healthy += 1
+        counts[b, 0] = healthy
+        counts[b, 1] = burning
+        counts[b, 2] = n * n - healthy - burning
+        new_fires[b] = n_new
+        social[b] = 0.0 - 0.5 * n_new
+        for a in range(n_agents):
+            if cooperative:
+                rewards[b, a] = 0.0 - 0.5 * n_new
+            else:
+                own = new_fires_region[b, agent_team[a]]
+                rewards[b, a] = 0.0 - 0.5 * (own + w * (n_new - own))
+        if burning == 0:
+            terminated[b] = True
+            live[b] = False
+        elif t[b] >= horizon:
+            truncated[b] = True
+            live[b] = False
+
+
+@njit(cache=True)
+def write_observations(trees, pos, t, horizon, games, out):  # pragma: no cover - compiled
+    """Write the published env's ego-centric toroidal observation of every agent of ``games``.
+
+    For agent a at forest ``(ax, ay)``, walled cell ``(X, Y)`` lands at column
+    ``(X - ax - 1) mod (n+1)`` and row ``(Y - ay - 1) mod (n+1)``; the two wall columns (rows)
+    fold onto one. Channels: healthy, on fire, burnt, wall, then other agents in index order;
+    ``[channel, row, column]`` flattened, then ``t / horizon``.
+    """
+    n = trees.shape[1]
+    m = n + 1
+    plane = m * m
+    n_agents = pos.shape[1]
+    last = out.shape[2] - 1
+    for gi in range(games.shape[0]):
+        b = games[gi]
+        g = trees[b]
+        tt = np.float32(t[b] / horizon)
+        for a in range(n_agents):
+            o = out[b, a]
+            o[:] = 0.0
+            ax = pos[b, a, 0]
+            ay = pos[b, a, 1]
+            wall_col = n - ax  # column where walled X = 0 (and X = n+1) lands
+            wall_row = n - ay
+            for r in range(m):
+                base = r * m
+                if r == wall_row:
+                    for c in range(m):
+                        o[3 * plane + base + c] = 1.0
+                    continue
+                y = (ay + r) % m  # forest row for this observation row (r != wall_row)
+                c = 0
+                x = ax
+                while c < m:
+                    if c == wall_col:
+                        o[3 * plane + base + c] = 1.0
+                        x = 0
+                    else:
+                        o[g[y, x] * plane + base + c] = 1.0
+                        x += 1
+                    c += 1
+            k = 4
+            for j in range(n_agents):
+                if j == a:
+                    continue
+                r = (pos[b, j, 1] - ay) % m
+                c = (pos[b, j, 0] - ax) % m
+                o[k * plane + r * m + c] = 1.0
+                k += 1
+            o[last] = tt
+
+
+@njit(cache=True)
+def write_states(trees, pos, t, horizon, out):  # pragma: no cover - compiled
+    """Global state per game: one-hot tree planes (healthy, on fire, burnt), one plane per agent
+    in index order, each ``[row, column]`` over the n x n forest, then ``t / horizon``."""
+    n_games = trees.shape[0]
+    n = trees.shape[1]
+    plane = n * n
+    n_agents = pos.shape[1]
+    last = out.shape[1] - 1
+    for b in range(n_games):
+        o = out[b]
+        o[:] = 0.0
+        g = trees[b]
+        for y in range(n):
+            for x in range(n):
+                o[g[y, x] * plane + y * n + x] = 1.0
+        for a in range(n_agents):
+            o[(3 + a) * plane + pos[b, a, 1] * n + pos[b, a, 0]] = 1.0
+        o[last] = np.float32(t[b] / horizon)

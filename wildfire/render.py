@@ -1,0 +1,93 @@
+"""RGB frames of a game (trees by state, agents, selfish regions in team colours) and GIFs."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .config import GameConfig
+
+TREE_COLOURS = np.array([[34, 139, 34], [230, 60, 20], [60, 45, 40]], dtype=np.uint8)  # healthy, fire, burnt
+WALL_COLOUR = np.array([128, 128, 128], dtype=np.uint8)
+# team colours, colour-blind friendly (seaborn "colorblind" palette)
+TEAM_COLOURS = np.array(
+    [[1, 115, 178], [222, 143, 5], [2, 158, 115], [204, 120, 188], [202, 145, 97], [251, 175, 228]],
+    dtype=np.uint8,
+)
+
+
+def team_colour(k: int) -> np.ndarray:
+    """RGB colour of team ``k`` (cycled)."""
+    return TEAM_COLOURS[k % len(TEAM_COLOURS)]
+
+
+def render_frame(cfg: GameConfig, trees: np.ndarray, pos: np.ndarray, tile: int = 16) -> np.ndarray:
+    """One ``(H, W, 3)`` uint8 frame: the walled forest, region outlines, agents as discs."""
+    n = cfg.n
+    size = (n + 2) * tile
+    img = np.empty((size, size, 3), dtype=np.uint8)
+    img[:] = WALL_COLOUR
+    cells = TREE_COLOURS[np.asarray(trees)]  # (n, n, 3), [y, x]
+    img[tile : (n + 1) * tile, tile : (n + 1) * tile] = np.repeat(np.repeat(cells, tile, 0), tile, 1)
+    # thin grid lines
+    for k in range(1, n + 2):
+        img[k * tile, tile : (n + 1) * tile] //= 2
+        img[tile : (n + 1) * tile, k * tile] //= 2
+    # region outlines, two pixels wide
+    for k, r in enumerate(cfg.regions):
+        (x0, x1), (y0, y1) = r.x_range, r.y_range
+        top, left = (y0 + 1) * tile, (x0 + 1) * tile
+        bottom, right = (y1 + 2) * tile - 1, (x1 + 2) * tile - 1
+        c = team_colour(k)
+        img[top : top + 2, left : right + 1] = c
+        img[bottom - 1 : bottom + 1, left : right + 1] = c
+        img[top : bottom + 1, left : left + 2] = c
+        img[top : bottom + 1, right - 1 : right + 1] = c
+    # agents: discs in their team's colour with a white rim
+    yy, xx = np.mgrid[0:tile, 0:tile]
+    d2 = (yy - (tile - 1) / 2) ** 2 + (xx - (tile - 1) / 2) ** 2
+    rim, disc = d2 <= (0.42 * tile) ** 2, d2 <= (0.32 * tile) ** 2
+    team = cfg.agent_team
+    for a, (x, y) in enumerate(np.asarray(pos)):
+        block = img[(y + 1) * tile : (y + 2) * tile, (x + 1) * tile : (x + 2) * tile]
+        block[rim] = 255
+        block[disc] = team_colour(team[a])
+    return img
+
+
+def save_gif(frames: Sequence[np.ndarray], path: str | Path, fps: int = 8) -> Path:
+    """Write frames as an animated GIF (atomically: a temporary file renamed into place)."""
+    import imageio.v3 as iio
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".part")
+    iio.imwrite(tmp, np.stack(list(frames)), extension=".gif", duration=1000 / fps, loop=0)
+    tmp.replace(path)
+    return path
+
+
+def record_episode_gif(
+    env,
+    policy: Callable[[dict], dict] | None = None,
+    path: str | Path = "episode.gif",
+    seed: int | None = None,
+    options: dict | None = None,
+    fps: int = 8,
+) -> Path:
+    """Play one episode of a ``parallel_env(render_mode="rgb_array")`` and write it as a GIF.
+
+    ``policy`` maps the observation dict to an action dict; default: uniform random actions.
+    """
+    obs, _ = env.reset(seed=seed, options=options)
+    frames = [env.render()]
+    while env.agents:
+        if policy is None:
+            actions = {a: env.action_space(a).sample() for a in env.agents}
+        else:
+            actions = policy(obs)
+        obs, *_ = env.step(actions)
+        frames.append(env.render())
+    return save_gif(frames, path, fps=fps)

@@ -1,0 +1,9 @@
+# Scenario 1 with altruism weight w = 0.4 (paper Sec. V.D.5, eq. 23).
+# Source: ../shared/spec/scenarios.md (row 'scenario1-w0.0 ... scenario1-w0.8'). Forest coordinates (x east, y south, 0-based).
+n: 15
+teams: [[0], [1]]
+regions:
+  - {center: [11, 5], size: [3, 3]}
+  - {center: [11, 12], size: [3, 3]}
+agent_starts: [[11, 5], [11, 12]]
+altruism_weight: 0.4
