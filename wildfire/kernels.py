@@ -203,3 +203,54 @@ def write_states(trees, pos, t, horizon, out):  # pragma: no cover - compiled
         for a in range(n_agents):
             o[(3 + a) * plane + pos[b, a, 1] * n + pos[b, a, 0]] = 1.0
         o[last] = np.float32(t[b] / horizon)
+
+
+@njit(cache=True)
+def write_observation_indices(trees, pos, games, out):  # pragma: no cover - compiled
+    """The non-zero entries of ``write_observations`` (all but the time feature) as flat indices.
+
+    The observation is one-hot per cell, so each agent's has exactly ``K = (n+1)^2 + N - 1``
+    ones: one per torus cell (its tree or wall channel), one per other agent. ``out[b, a]`` gets
+    those K indices, cells in row-major order, then the other agents in index order. A dense
+    first layer then equals a sum of K weight columns plus the time column (an embedding bag).
+    """
+    n = trees.shape[1]
+    m = n + 1
+    plane = m * m
+    n_agents = pos.shape[1]
+    for gi in range(games.shape[0]):
+        b = games[gi]
+        g = trees[b]
+        for a in range(n_agents):
+            o = out[b, a]
+            ax = pos[b, a, 0]
+            ay = pos[b, a, 1]
+            wall_col = n - ax
+            wall_row = n - ay
+            k = 0
+            for r in range(m):
+                base = r * m
+                if r == wall_row:
+                    for c in range(m):
+                        o[k] = 3 * plane + base + c
+                        k += 1
+                    continue
+                y = (ay + r) % m
+                x = ax
+                for c in range(m):
+                    if c == wall_col:
+                        o[k] = 3 * plane + base + c
+                        x = 0
+                    else:
+                        o[k] = g[y, x] * plane + base + c
+                        x += 1
+                    k += 1
+            ch = 4
+            for j in range(n_agents):
+                if j == a:
+                    continue
+                r = (pos[b, j, 1] - ay) % m
+                c = (pos[b, j, 0] - ax) % m
+                o[k] = ch * plane + r * m + c
+                k += 1
+                ch += 1

@@ -110,12 +110,14 @@ class BatchedWildfire:
         batch_size: int = 1,
         seed: int | None = None,
         autoreset: bool = False,
+        dense_obs: bool = True,
     ) -> None:
         if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
             raise ValueError(f"batch_size = {batch_size!r} is invalid: an integer >= 1")
         self.config = config
         self.batch_size = int(batch_size)
         self.autoreset = autoreset
+        self.dense_obs = dense_obs  # False: skip writing obs (use obs_indices); for fast evaluation
         cfg = config
         self.n, self.n_agents, self.n_regions = cfg.n, cfg.n_agents, len(cfg.regions)
         self.obs_size, self.state_size = cfg.obs_size, cfg.state_size
@@ -196,7 +198,8 @@ class BatchedWildfire:
             if bad.size:
                 raise ValueError(fire_center_error(self.config, tuple(centers[bad[0]].tolist())))
         self._reset_games(g, centers)
-        kernels.write_observations(self.trees, self.pos, self.t, self.config.horizon, g, self._obs)
+        if self.dense_obs:
+            kernels.write_observations(self.trees, self.pos, self.t, self.config.horizon, g, self._obs)
         return self._obs
 
     def _reset_games(self, g: np.ndarray, centers: np.ndarray) -> None:
@@ -237,7 +240,8 @@ class BatchedWildfire:
         self.pos[g] = positions
         self.t[g] = tt
         self.live[g] = (trees == kernels.ON_FIRE).any(axis=(1, 2)) & (tt < self.config.horizon)
-        kernels.write_observations(self.trees, self.pos, self.t, self.config.horizon, g, self._obs)
+        if self.dense_obs:
+            kernels.write_observations(self.trees, self.pos, self.t, self.config.horizon, g, self._obs)
         return self._obs
 
     # ---- stepping -----------------------------------------------------------------------
@@ -260,13 +264,15 @@ class BatchedWildfire:
             self._term, self._trunc,
         )  # fmt: skip
         t_final = self.t.copy()
-        kernels.write_observations(self.trees, self.pos, self.t, cfg.horizon, self._all, self._obs)
+        if self.dense_obs:
+            kernels.write_observations(self.trees, self.pos, self.t, cfg.horizon, self._all, self._obs)
         if self.autoreset:
             done = np.flatnonzero(self._term | self._trunc)
             if done.size:
                 self._final_obs[done] = self._obs[done]
                 self._reset_games(done, self.sample_fire_centers(done.size))
-                kernels.write_observations(self.trees, self.pos, self.t, cfg.horizon, done, self._obs)
+                if self.dense_obs:
+                    kernels.write_observations(self.trees, self.pos, self.t, cfg.horizon, done, self._obs)
         return StepResult(
             obs=self._obs,
             rewards=self._rewards,
@@ -287,6 +293,23 @@ class BatchedWildfire:
     def obs(self) -> np.ndarray:
         """Current observations (B, N, obs_size); the simulator's buffer."""
         return self._obs
+
+    @property
+    def n_obs_indices(self) -> int:
+        """K, the number of ones in every agent's observation: ``(n+1)^2 + N - 1``."""
+        return (self.n + 1) ** 2 + self.n_agents - 1
+
+    def obs_indices(self, out: np.ndarray | None = None) -> np.ndarray:
+        """(B, N, K) int32 flat indices of the ones of each observation (the time feature,
+        ``t / horizon``, is the last entry and not included): the sparse form of ``obs``."""
+        if out is None:
+            out = np.empty((self.batch_size, self.n_agents, self.n_obs_indices), dtype=np.int32)
+        kernels.write_observation_indices(self.trees, self.pos, self._all, out)
+        return out
+
+    def time_feature(self) -> np.ndarray:
+        """(B,) float32 ``t / horizon``, the last observation entry."""
+        return (self.t / self.config.horizon).astype(np.float32)
 
     def global_state(self) -> np.ndarray:
         """Global state per game (B, state_size): for centralised learners and critics."""

@@ -1,0 +1,1 @@
+"""Learners for the wildfire game: SB3 reductions (shared, separate, central), training, baselines."""

@@ -1,0 +1,209 @@
+"""Joint policies that act in the batched simulator: baselines, and trained actors loaded from
+weights-only files (safetensors + JSON, never unpickled).
+
+A joint policy maps the simulator's current state to actions ``(B, N)``; anything with
+``act(sim, rng, deterministic=False)`` plugs in wherever a trained policy does (evaluation,
+GIFs, reports).
+
+Weights-only format (``policy.json`` + ``policy.safetensors`` in a run folder):
+``policy.json`` holds ``{"format": "wildfire-spoa/policy-v1", "kind": "shared" | "separate" |
+"central", "n_agents", "obs_size", "input": "obs" | "state", "net_arch", "activation",
+"n_actions", "nets"}``; the tensors are ``{net}.{k}.weight/bias`` for hidden layer k (PyTorch
+``Linear`` layout, ``(out, in)``) and ``{net}.action.weight/bias``. ``shared`` uses one net for
+every agent, ``separate`` net i for agent i, ``central`` one net over the global state whose
+``N * n_actions`` logits are the agents' action logits in index order.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+import torch
+from torch.nn import functional as F
+
+from wildfire import BatchedWildfire
+
+POLICY_FORMAT = "wildfire-spoa/policy-v1"
+N_ACTIONS = 5
+_ACTIVATIONS = {"tanh": torch.tanh, "relu": torch.relu}
+
+
+@runtime_checkable
+class JointPolicy(Protocol):
+    """Anything that picks every agent's action in every game of a simulator."""
+
+    def act(self, sim: BatchedWildfire, rng: np.random.Generator, deterministic: bool = False) -> np.ndarray:
+        """Actions ``(B, N)`` in 0..4 for the simulator's current state."""
+        ...
+
+
+class StillPolicy:
+    """Every agent stays put (action 0)."""
+
+    name = "still"
+
+    def act(self, sim: BatchedWildfire, rng: np.random.Generator, deterministic: bool = False) -> np.ndarray:
+        return np.zeros((sim.batch_size, sim.n_agents), dtype=np.int64)
+
+
+class RandomPolicy:
+    """Uniform random actions."""
+
+    name = "random"
+
+    def act(self, sim: BatchedWildfire, rng: np.random.Generator, deterministic: bool = False) -> np.ndarray:
+        return rng.integers(0, N_ACTIONS, size=(sim.batch_size, sim.n_agents), dtype=np.int64)
+
+
+def sample_categorical(logits: torch.Tensor, rng: np.random.Generator, deterministic: bool) -> np.ndarray:
+    """Draw one action per row of ``logits`` by inverse CDF with uniforms from ``rng``
+    (reproducible from the numpy seed alone), or take the argmax."""
+    if deterministic:
+        return logits.argmax(dim=-1).numpy().astype(np.int64)
+    cdf = torch.softmax(logits.double(), dim=-1).cumsum(dim=-1).numpy()
+    u = rng.random((cdf.shape[0], 1)) * cdf[:, -1:]
+    return np.minimum((cdf <= u).sum(axis=1), cdf.shape[1] - 1).astype(np.int64)
+
+
+class MLPActor:
+    """One actor network, obs -> hidden (activation) -> logits, evaluated in inference mode.
+
+    For one-hot inputs it computes the first layer exactly as a sum of weight columns (an
+    embedding bag over the K active indices) plus the time column: equal to the dense product
+    because every other input is zero.
+    """
+
+    def __init__(self, layers: list[tuple[torch.Tensor, torch.Tensor]], activation: str = "tanh") -> None:
+        if activation not in _ACTIVATIONS:
+            raise ValueError(f"activation = {activation!r} is invalid: one of {sorted(_ACTIVATIONS)}")
+        self.layers = [(w.float().contiguous(), b.float().contiguous()) for w, b in layers]
+        self.act_fn = _ACTIVATIONS[activation]
+        w0 = self.layers[0][0]
+        self._emb = w0[:, :-1].t().contiguous()  # (in - 1, hidden): rows to sum
+        self._w_time = w0[:, -1].contiguous()
+
+    def _tail(self, h: torch.Tensor) -> torch.Tensor:
+        h = self.act_fn(h + self.layers[0][1])
+        for w, b in self.layers[1:-1]:
+            h = self.act_fn(F.linear(h, w, b))
+        w, b = self.layers[-1]
+        return F.linear(h, w, b)
+
+    @torch.inference_mode()
+    def logits_dense(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits for dense inputs ``(M, in)``."""
+        return self._tail(F.linear(x, self.layers[0][0]))
+
+    @torch.inference_mode()
+    def logits_sparse(self, idx: torch.Tensor, time: torch.Tensor) -> torch.Tensor:
+        """Logits for one-hot inputs given as active indices ``(M, K)`` and the time ``(M,)``."""
+        h = F.embedding_bag(idx, self._emb, mode="sum") + time[:, None] * self._w_time
+        return self._tail(h)
+
+
+class MLPJointPolicy:
+    """A trained joint policy (shared, separate or central) loaded from the weights-only format."""
+
+    def __init__(self, meta: dict, actors: list[MLPActor]) -> None:
+        self.meta = meta
+        self.kind = meta["kind"]
+        self.n_agents = int(meta["n_agents"])
+        self.actors = actors
+        self.name = meta.get("name", self.kind)
+
+    def act(self, sim: BatchedWildfire, rng: np.random.Generator, deterministic: bool = False) -> np.ndarray:
+        if sim.n_agents != self.n_agents:
+            raise ValueError(f"policy has {self.n_agents} agents, the game {sim.n_agents}")
+        b, n = sim.batch_size, sim.n_agents
+        if self.kind == "central":
+            logits = self.actors[0].logits_dense(torch.from_numpy(sim.global_state()))
+            return sample_categorical(logits.reshape(b * n, N_ACTIONS), rng, deterministic).reshape(b, n)
+        idx = torch.from_numpy(sim.obs_indices().astype(np.int64))
+        time = torch.from_numpy(sim.time_feature())
+        if self.kind == "shared":
+            flat_t = time[:, None].expand(b, n).reshape(-1)
+            logits = self.actors[0].logits_sparse(idx.reshape(b * n, -1), flat_t)
+            return sample_categorical(logits, rng, deterministic).reshape(b, n)
+        acts = np.empty((b, n), dtype=np.int64)
+        logits = [self.actors[i].logits_sparse(idx[:, i], time) for i in range(n)]
+        flat = sample_categorical(torch.cat(logits), rng, deterministic)
+        for i in range(n):
+            acts[:, i] = flat[i * b : (i + 1) * b]
+        return acts
+
+
+def save_policy(
+    folder: str | Path,
+    kind: str,
+    nets: dict[str, list[tuple[torch.Tensor, torch.Tensor]]],
+    n_agents: int,
+    obs_size: int,
+    net_arch: list[int],
+    activation: str = "tanh",
+    extra: dict | None = None,
+) -> Path:
+    """Write ``policy.json`` and ``policy.safetensors`` (atomically) for ``load_policy``.
+
+    ``nets`` maps net names (``shared``; ``agent0``...; ``central``) to their Linear layers
+    ``(weight, bias)``, hidden layers first, the action layer last.
+    """
+    from safetensors.torch import save_file
+
+    if kind not in ("shared", "separate", "central"):
+        raise ValueError(f"kind = {kind!r} is invalid: 'shared', 'separate' or 'central'")
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    tensors: dict[str, torch.Tensor] = {}
+    for name, layers in nets.items():
+        for k, (w, b) in enumerate(layers[:-1]):
+            tensors[f"{name}.{k}.weight"] = w.detach().cpu().float().contiguous()
+            tensors[f"{name}.{k}.bias"] = b.detach().cpu().float().contiguous()
+        w, b = layers[-1]
+        tensors[f"{name}.action.weight"] = w.detach().cpu().float().contiguous()
+        tensors[f"{name}.action.bias"] = b.detach().cpu().float().contiguous()
+    meta = {
+        "format": POLICY_FORMAT,
+        "kind": kind,
+        "n_agents": n_agents,
+        "obs_size": obs_size,
+        "input": "state" if kind == "central" else "obs",
+        "net_arch": list(net_arch),
+        "activation": activation,
+        "n_actions": N_ACTIONS,
+        "nets": list(nets),
+        **(extra or {}),
+    }
+    tmp = folder / "policy.safetensors.part"
+    save_file(tensors, str(tmp))
+    tmp.replace(folder / "policy.safetensors")
+    tmpj = folder / "policy.json.part"
+    tmpj.write_text(json.dumps(meta, indent=2))
+    tmpj.replace(folder / "policy.json")
+    return folder
+
+
+def load_policy(folder: str | Path) -> MLPJointPolicy:
+    """Load a joint policy from ``policy.json`` + ``policy.safetensors``; no unpickling."""
+    from safetensors.torch import load_file
+
+    folder = Path(folder)
+    meta_path, w_path = folder / "policy.json", folder / "policy.safetensors"
+    if not meta_path.exists() or not w_path.exists():
+        raise FileNotFoundError(f"{folder} is not a policy folder: needs policy.json and policy.safetensors")
+    meta = json.loads(meta_path.read_text())
+    if meta.get("format") != POLICY_FORMAT:
+        raise ValueError(f"{meta_path}: format = {meta.get('format')!r}, expected {POLICY_FORMAT!r}")
+    tensors = load_file(str(w_path))
+    actors = []
+    for name in meta["nets"]:
+        layers = []
+        for k in range(len(meta["net_arch"])):
+            layers.append((tensors[f"{name}.{k}.weight"], tensors[f"{name}.{k}.bias"]))
+        layers.append((tensors[f"{name}.action.weight"], tensors[f"{name}.action.bias"]))
+        actors.append(MLPActor(layers, meta["activation"]))
+    if meta["kind"] == "separate" and len(actors) != meta["n_agents"]:
+        raise ValueError(f"{meta_path}: kind 'separate' needs one net per agent, found {len(actors)}")
+    return MLPJointPolicy(meta, actors)
