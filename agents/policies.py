@@ -207,3 +207,17 @@ def load_policy(folder: str | Path) -> MLPJointPolicy:
     if meta["kind"] == "separate" and len(actors) != meta["n_agents"]:
         raise ValueError(f"{meta_path}: kind 'separate' needs one net per agent, found {len(actors)}")
     return MLPJointPolicy(meta, actors)
+
+
+BASELINES: dict[str, type] = {"still": StillPolicy, "random": RandomPolicy}
+
+
+def make_baseline(name: str, config=None) -> JointPolicy:
+    """A baseline joint policy by name (``still``, ``random``, ``greedy``...) for a game config."""
+    if name not in BASELINES:
+        raise ValueError(f"policy = {name!r} is invalid: one of {sorted(BASELINES)} or a run folder")
+    cls = BASELINES[name]
+    try:
+        return cls(config)
+    except TypeError:
+        return cls()
