@@ -1,0 +1,150 @@
+"""``python -m evaluation.evaluate``: Monte Carlo evaluation (Algorithm 1) of a joint policy from every state of S0.
+
+Examples::
+
+    python -m evaluation.evaluate --scenario scenario1 --policy runs/scenario1/mg/seed0 --episodes 5000
+    python -m evaluation.evaluate --scenario scenario1 --policy still --epsilon 2 --delta 0.05 --out ev/still
+    python -m evaluation.evaluate --scenario scenario1 --policy runs/scenario1/mg/seed0 \
+        --policy runs/scenario1/mg/seed1 --combine worst --episodes 1000 --out runs/scenario1/mg/worst/eval
+
+Default ``--out``: ``<run folder>/eval`` for a run, ``runs/<scenario>/baselines/<name>/eval`` for a
+baseline. Rerunning the same command on a killed run resumes it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+
+from wildfire import load_scenario
+
+from .hoeffding import SCOPES, hoeffding_episodes
+from .policies import build_policy, check_policy_spec
+from .store import combine_evaluations, run_evaluation
+
+
+def default_out(spec: str, scenario: str, runs_root: Path = Path("runs")) -> Path:
+    """Where an evaluation goes unless ``--out`` says otherwise."""
+    p = Path(spec)
+    if p.is_dir():
+        return p / "eval"
+    return runs_root / scenario / "baselines" / spec / "eval"
+
+
+def parse_states(text: str | None) -> list[tuple[int, int]] | None:
+    """``"7,7;1,1"`` -> [(7, 7), (1, 1)]."""
+    if not text:
+        return None
+    try:
+        return [tuple(int(v) for v in item.split(",")) for item in text.split(";") if item.strip()]
+    except ValueError as e:
+        raise ValueError(f"--states = {text!r} is invalid: 'x,y;x,y;...'") from e
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m evaluation.evaluate", description=__doc__.split("\n")[0])
+    ap.add_argument("--scenario", help="scenario name (required for baselines; checked against run folders)")
+    ap.add_argument(
+        "--policy",
+        action="append",
+        required=True,
+        help="run folder or still|random|greedy; repeat with --combine",
+    )
+    ap.add_argument(
+        "--combine", choices=("best", "worst"), help="per state, keep the best/worst of several policies"
+    )
+    ap.add_argument("--episodes", type=int, help="M, episodes per state")
+    ap.add_argument("--epsilon", type=float, help="Hoeffding error bound (instead of --episodes)")
+    ap.add_argument("--delta", type=float, default=0.05, help="Hoeffding failure probability (default 0.05)")
+    ap.add_argument("--hoeffding-scope", choices=SCOPES, default="state")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--batch-size", type=int, default=4096, help="games stepped together (default 4096)")
+    ap.add_argument("--deterministic", action="store_true", help="argmax actions instead of sampled ones")
+    ap.add_argument("--states", help="evaluate only these fire centers, 'x,y;x,y'")
+    ap.add_argument("--out", help="evaluation folder (see the module doc for the default)")
+    ap.add_argument("--quiet", action="store_true")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    torch.set_num_threads(1)
+    try:
+        if args.episodes is None and args.epsilon is None:
+            raise ValueError("give --episodes M or --epsilon (with --delta) for Hoeffding's M")
+        if args.episodes is not None and args.episodes < 1:
+            raise ValueError(f"--episodes = {args.episodes} is invalid: an integer >= 1")
+        if args.batch_size < 1:
+            raise ValueError(f"--batch-size = {args.batch_size} is invalid: an integer >= 1")
+        if len(args.policy) > 1 and args.combine is None:
+            raise ValueError("several --policy given: say --combine best or --combine worst")
+        if args.scenario is not None:
+            load_scenario(args.scenario)  # fails early with the list of scenarios
+        checked = [check_policy_spec(p, args.scenario) for p in args.policy]
+        cfgs = {c.name for c, _ in checked}
+        if len(cfgs) > 1:
+            raise ValueError(f"the policies were trained on different scenarios: {sorted(cfgs)}")
+        cfg0 = checked[0][0]
+        scenario = cfg0.name
+        states = parse_states(args.states)
+        if states is not None:
+            bad = [s for s in states if s not in cfg0.initial_fire_centers()]
+            if bad:
+                raise ValueError(f"--states: {bad} are not in S0 of {scenario}")
+        m = args.episodes
+        if m is None:
+            plan = hoeffding_episodes(
+                cfg0,
+                args.epsilon,
+                args.delta,
+                args.hoeffding_scope,
+                n_states=len(states or cfg0.initial_fire_centers()),
+            )
+            m = plan.episodes
+            hinfo = plan.describe()
+        else:
+            hinfo = None
+        if args.combine and args.out is None:
+            raise ValueError("--combine needs --out")
+        out = Path(args.out) if args.out else default_out(args.policy[0], scenario)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    say = (lambda *a: None) if args.quiet else print
+    if hinfo:
+        say(hinfo)
+    say(
+        f"M = {m} episodes per state, seed {args.seed}, {'argmax' if args.deterministic else 'sampled'} actions"
+    )
+    outs = []
+    for k, (spec, (cfg, info)) in enumerate(zip(args.policy, checked, strict=True)):
+        dest = out if len(args.policy) == 1 else out / "members" / f"{k}"
+        policy = build_policy(spec, cfg)
+        say(f"evaluating {info['name']} ({info['setting']}) on {cfg.name} -> {dest}")
+
+        def progress(i: int, n: int) -> None:
+            if not args.quiet and (i == n or i % max(1, n // 10) == 0):
+                print(f"  unit {i}/{n}", flush=True)
+
+        try:
+            run_evaluation(
+                policy, cfg, dest, m, seed=args.seed, policy_info=info, batch_size=args.batch_size,
+                deterministic=args.deterministic, centers=states, progress=progress,
+                extra_meta={"hoeffding": hinfo},
+            )  # fmt: skip
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        outs.append(dest)
+    if len(outs) > 1:
+        combine_evaluations(outs, args.combine, out)
+    say(f"wrote {out / 'values.csv'} and {out / 'episodes.npz'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

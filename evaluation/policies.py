@@ -1,0 +1,70 @@
+"""What ``--policy`` can name: a trained run folder (weights-only files) or a baseline by name."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+from agents import policies as ap
+from wildfire import GameConfig, config_from_dict, load_scenario
+
+BASELINE_NAMES = ("still", "random", "greedy")
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def run_config(folder: Path) -> GameConfig:
+    """The game a run was trained on, from its ``game.json``."""
+    gj = folder / "game.json"
+    if not gj.exists():
+        raise FileNotFoundError(f"{folder} is not a run folder: it has no game.json")
+    return config_from_dict(json.loads(gj.read_text()))
+
+
+def check_policy_spec(spec: str, scenario: str | None) -> tuple[GameConfig, dict[str, Any]]:
+    """Validate ``spec`` before any work: the game config and a description of the policy."""
+    if spec in BASELINE_NAMES or spec in ap.BASELINES:
+        if scenario is None:
+            raise ValueError(f"policy = {spec!r} is a baseline: --scenario is required")
+        if spec not in ap.BASELINES:
+            raise ValueError(
+                f"policy = {spec!r} is not available in agents.policies yet; baselines: {sorted(ap.BASELINES)}"
+            )
+        cfg = load_scenario(scenario)
+        return cfg, {"type": "baseline", "name": spec, "setting": "baseline"}
+    folder = Path(spec)
+    if not folder.is_dir():
+        raise FileNotFoundError(
+            f"policy = {spec!r} is neither a baseline ({', '.join(sorted(ap.BASELINES))}) nor a run folder"
+        )
+    for f in ("policy.json", "policy.safetensors", "game.json"):
+        if not (folder / f).exists():
+            raise FileNotFoundError(f"{folder} is not a run folder: it has no {f}")
+    cfg = run_config(folder)
+    if scenario is not None and cfg.name != scenario:
+        raise ValueError(f"{folder} was trained on scenario {cfg.name!r}, not {scenario!r}")
+    meta = json.loads((folder / "policy.json").read_text())
+    info = {
+        "type": "run",
+        "name": str(folder),
+        "path": str(folder.resolve()),
+        "setting": cfg.setting,
+        "kind": meta.get("kind"),
+        "weights_sha256": _sha256(folder / "policy.safetensors"),
+    }
+    return cfg, info
+
+
+def build_policy(spec: str, cfg: GameConfig) -> object:
+    """The joint policy object for a spec already checked by ``check_policy_spec``."""
+    if spec in ap.BASELINES:
+        return ap.make_baseline(spec, cfg)
+    return ap.load_policy(spec)

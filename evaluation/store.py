@@ -1,0 +1,280 @@
+"""Evaluation folders on disk: resumable Monte Carlo runs, their files, and best-of/worst-of merges.
+
+Layout of an evaluation folder (every file written atomically, via a ``.part`` file and rename):
+
+- ``eval.json``: ``format`` (``wildfire-spoa/eval-v1``), ``scenario``, ``game`` (GameConfig.to_dict),
+  ``policy`` (type run/baseline/combined, name, setting, weights hash), ``episodes`` M, ``seed``,
+  ``batch_size``, ``deterministic``, ``gamma``, ``return_range``, ``states`` ([x, y] in S0 order),
+  ``complete``, and for combined folders ``sources`` and ``mode``.
+- ``episodes.npz``: ``returns`` float32 (S, M) discounted social returns, ``burnt`` int16 (S, M)
+  trees burnt at the end, ``length`` int16 (S, M) steps, ``terminated`` bool (S, M) fire out before
+  the horizon, ``centers`` int16 (S, 2) fire centers (x, y); combined folders add ``source`` (S,).
+- ``values.csv``: one row per state, ``x, y, mean, std, n, se, burnt_mean, length_mean,
+  terminated_frac`` (std with ddof=1, se = std / sqrt(n)); combined folders add ``source``.
+- ``parts/``: one ``unit_#####.npz`` per finished unit while the run is going; removed at the end.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from wildfire import GameConfig, config_from_dict
+
+from .hoeffding import return_range
+from .montecarlo import evaluate_unit, plan_units
+
+EVAL_FORMAT = "wildfire-spoa/eval-v1"
+VALUE_COLUMNS = ["x", "y", "mean", "std", "n", "se", "burnt_mean", "length_mean", "terminated_frac"]
+_RESUME_KEYS = ("game", "policy", "episodes", "seed", "batch_size", "deterministic", "states")
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file and an atomic rename."""
+    tmp = path.with_name(path.name + ".part")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_save_npz(path: Path, **arrays: np.ndarray) -> None:
+    tmp = path.with_name(path.name + ".part.npz")
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+@dataclass
+class EvalData:
+    """A loaded evaluation folder."""
+
+    folder: Path
+    meta: dict[str, Any]
+    returns: np.ndarray  # (S, M) float64
+    burnt: np.ndarray
+    length: np.ndarray
+    terminated: np.ndarray
+    centers: np.ndarray  # (S, 2)
+    values: pd.DataFrame
+
+    @property
+    def config(self) -> GameConfig:
+        return config_from_dict(self.meta["game"])
+
+    @property
+    def scenario(self) -> str:
+        return str(self.meta["scenario"])
+
+
+def value_table(centers: np.ndarray, returns: np.ndarray, burnt, length, terminated) -> pd.DataFrame:
+    """``values.csv`` rows computed from the stored (float32) returns."""
+    r = returns.astype(np.float64)
+    n = r.shape[1]
+    std = r.std(axis=1, ddof=1) if n > 1 else np.zeros(r.shape[0])
+    return pd.DataFrame(
+        {
+            "x": centers[:, 0].astype(int),
+            "y": centers[:, 1].astype(int),
+            "mean": r.mean(axis=1),
+            "std": std,
+            "n": np.full(r.shape[0], n, dtype=int),
+            "se": std / np.sqrt(n),
+            "burnt_mean": burnt.mean(axis=1),
+            "length_mean": length.mean(axis=1),
+            "terminated_frac": terminated.mean(axis=1),
+        }
+    )
+
+
+def _write_final(folder: Path, meta: dict, centers: np.ndarray, arrays: dict, extra_cols=None) -> None:
+    returns32 = arrays["returns"].astype(np.float32)
+    save = {
+        "returns": returns32,
+        "burnt": arrays["burnt"].astype(np.int16),
+        "length": arrays["length"].astype(np.int16),
+        "terminated": arrays["terminated"].astype(bool),
+        "centers": centers.astype(np.int16),
+    }
+    if "source" in arrays:
+        save["source"] = arrays["source"].astype(np.int16)
+    atomic_save_npz(folder / "episodes.npz", **save)
+    vt = value_table(centers, returns32, save["burnt"], save["length"], save["terminated"])
+    for k, v in (extra_cols or {}).items():
+        vt[k] = v
+    atomic_write_text(folder / "values.csv", vt.to_csv(index=False, float_format="%.6f"))
+    meta = dict(meta, complete=True, finished=time.strftime("%Y-%m-%dT%H:%M:%S"))
+    atomic_write_text(folder / "eval.json", json.dumps(meta, indent=2))
+
+
+def run_evaluation(
+    policy: object,
+    cfg: GameConfig,
+    out: str | Path,
+    episodes: int,
+    seed: int = 0,
+    policy_info: dict[str, Any] | None = None,
+    batch_size: int = 4096,
+    deterministic: bool = False,
+    centers: Sequence[tuple[int, int]] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    stop_after_units: int | None = None,
+    extra_meta: dict[str, Any] | None = None,
+) -> Path:
+    """Evaluate ``policy`` from every state of ``centers`` (default S0) into folder ``out``, resumably.
+
+    A folder with an unfinished run of the same settings is continued; one with other settings
+    raises ``ValueError``. ``stop_after_units`` stops early (tests of resumption).
+    """
+    if not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes = {episodes!r} is invalid: an integer >= 1")
+    out = Path(out)
+    centers = [tuple(int(v) for v in c) for c in (cfg.initial_fire_centers() if centers is None else centers)]
+    meta = {
+        "format": EVAL_FORMAT,
+        "scenario": cfg.name,
+        "game": cfg.to_dict(),
+        "policy": policy_info or {"type": "object", "name": type(policy).__name__},
+        "episodes": int(episodes),
+        "seed": int(seed),
+        "batch_size": int(batch_size),
+        "deterministic": bool(deterministic),
+        "gamma": cfg.gamma,
+        "return_range": return_range(cfg),
+        "states": [list(c) for c in centers],
+        "complete": False,
+        **(extra_meta or {}),
+    }
+    meta = json.loads(json.dumps(meta))  # normalise tuples to lists for comparison
+    mpath = out / "eval.json"
+    if mpath.exists():
+        old = json.loads(mpath.read_text())
+        diff = [k for k in _RESUME_KEYS if old.get(k) != meta.get(k)]
+        if old.get("format") != EVAL_FORMAT or diff:
+            raise ValueError(
+                f"{out} holds an evaluation with other settings ({', '.join(diff) or 'format'} differ): "
+                "choose another --out or delete it"
+            )
+        if old.get("complete"):
+            return out
+        meta["started"] = old.get("started")
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        meta["started"] = time.strftime("%Y-%m-%dT%H:%M:%S")
+        atomic_write_text(mpath, json.dumps(meta, indent=2))
+    parts = out / "parts"
+    parts.mkdir(exist_ok=True)
+    units = plan_units(len(centers), int(episodes), int(batch_size))
+    done_now = 0
+    for k, u in enumerate(units):
+        p = parts / f"unit_{k:05d}.npz"
+        if p.exists():
+            continue
+        if stop_after_units is not None and done_now >= stop_after_units:
+            return out
+        st = evaluate_unit(policy, cfg, centers, u, seed, deterministic)
+        atomic_save_npz(p, returns=st.returns, burnt=st.burnt, length=st.length, terminated=st.terminated)
+        done_now += 1
+        if progress is not None:
+            progress(k + 1, len(units))
+    s, m = len(centers), int(episodes)
+    arrays = {
+        "returns": np.zeros((s, m)),
+        "burnt": np.zeros((s, m), np.int16),
+        "length": np.zeros((s, m), np.int16),
+        "terminated": np.zeros((s, m), bool),
+    }
+    for k, u in enumerate(units):
+        with np.load(parts / f"unit_{k:05d}.npz") as z:
+            for name, arr in arrays.items():
+                arr[list(u.states), u.e0 : u.e1] = z[name].reshape(len(u.states), u.e1 - u.e0)
+    _write_final(out, meta, np.asarray(centers), arrays)
+    shutil.rmtree(parts, ignore_errors=True)
+    return out
+
+
+def load_evaluation(folder: str | Path) -> EvalData:
+    """Load a finished evaluation folder; clear errors for missing, unfinished or foreign folders."""
+    folder = Path(folder)
+    mpath = folder / "eval.json"
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder}: no such evaluation folder")
+    if not mpath.exists():
+        raise FileNotFoundError(f"{folder} is not an evaluation folder: it has no eval.json")
+    meta = json.loads(mpath.read_text())
+    if meta.get("format") != EVAL_FORMAT:
+        raise ValueError(f"{mpath}: format = {meta.get('format')!r}, expected {EVAL_FORMAT!r}")
+    if not meta.get("complete") or not (folder / "episodes.npz").exists():
+        raise ValueError(f"{folder}: the evaluation is not finished (rerun the same command to resume it)")
+    with np.load(folder / "episodes.npz") as z:
+        arrs = {k: z[k] for k in z.files}
+    values = pd.read_csv(folder / "values.csv")
+    return EvalData(
+        folder,
+        meta,
+        arrs["returns"].astype(np.float64),
+        arrs["burnt"],
+        arrs["length"],
+        arrs["terminated"],
+        arrs["centers"].astype(int),
+        values,
+    )
+
+
+def game_key(meta_game: dict) -> dict:
+    """The game's dynamics and layout, without its reward setting (social returns ignore it)."""
+    return {k: v for k, v in meta_game.items() if k not in ("setting", "description")}
+
+
+def combine_evaluations(folders: Sequence[str | Path], mode: str, out: str | Path) -> Path:
+    """Per state, keep the run with the highest (``best``) or lowest (``worst``) mean return.
+
+    The optimum is a max over policies and the worst equilibrium a min over equilibria, so several
+    seeds tighten both; note that a max/min of noisy means is biased upwards/downwards by the noise.
+    """
+    if mode not in ("best", "worst"):
+        raise ValueError(f"mode = {mode!r} is invalid: 'best' or 'worst'")
+    if not folders:
+        raise ValueError("combine_evaluations needs at least one evaluation folder")
+    evs = [load_evaluation(f) for f in folders]
+    first = evs[0]
+    for e in evs[1:]:
+        if game_key(e.meta["game"]) != game_key(first.meta["game"]):
+            raise ValueError(f"{e.folder} and {first.folder} evaluate different games")
+        if not np.array_equal(e.centers, first.centers) or e.returns.shape != first.returns.shape:
+            raise ValueError(f"{e.folder} and {first.folder} have different states or episode counts")
+    means = np.stack([e.returns.mean(axis=1) for e in evs])  # (R, S)
+    pick = means.argmax(axis=0) if mode == "best" else means.argmin(axis=0)
+    rows = np.arange(first.returns.shape[0])
+    arrays = {
+        name: np.stack([getattr(e, name) for e in evs])[pick, rows]
+        for name in ("returns", "burnt", "length", "terminated")
+    }
+    arrays["source"] = pick
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = dict(first.meta)
+    meta.update(
+        policy={
+            "type": "combined",
+            "name": f"{mode} of {len(evs)}",
+            "setting": first.meta["policy"].get("setting"),
+        },
+        mode=mode,
+        sources=[{"folder": str(e.folder), "policy": e.meta["policy"]} for e in evs],
+    )
+    _write_final(out, meta, first.centers, arrays, extra_cols={"source": pick})
+    return out
