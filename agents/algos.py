@@ -1,0 +1,70 @@
+"""The on-policy algorithms ``--algo`` offers, and which reductions each fits."""
+
+from __future__ import annotations
+
+ALGOS = ("ppo", "trpo", "maskable_ppo", "recurrent_ppo")
+SHARINGS = ("shared", "separate", "central")
+
+# (algo, sharing) pairs that cannot work, with the reason
+_UNSUPPORTED = {
+    ("recurrent_ppo", "separate"): "the lockstep loop drives MLP policies and SB3's RolloutBuffer; "
+    "RecurrentPPO needs its own LSTM-state buffer",
+    (
+        "maskable_ppo",
+        "separate",
+    ): "the lockstep loop does not pass action masks; use --sharing shared or central",
+}
+
+
+class AlgoError(ValueError):
+    """An algorithm / reduction combination is invalid."""
+
+
+def check_combination(algo: str, sharing: str, setting: str) -> None:
+    """Fail before training when ``algo`` cannot drive ``sharing`` (or the setting forbids it)."""
+    if algo not in ALGOS:
+        raise AlgoError(f"--algo = {algo!r} is invalid: one of {list(ALGOS)}")
+    if sharing not in SHARINGS:
+        raise AlgoError(f"--sharing = {sharing!r} is invalid: one of {list(SHARINGS)}")
+    if sharing == "central" and setting != "mmdp":
+        raise AlgoError(
+            "--sharing central is invalid with --setting mg: a central learner maximises one "
+            "reward, the MMDP's social reward; use --setting mmdp"
+        )
+    why = _UNSUPPORTED.get((algo, sharing))
+    if why:
+        raise AlgoError(f"--algo {algo} with --sharing {sharing} is not supported: {why}")
+
+
+def algo_class(algo: str) -> type:
+    """The SB3 / sb3-contrib class of ``algo``."""
+    if algo == "ppo":
+        from stable_baselines3 import PPO
+
+        return PPO
+    if algo == "trpo":
+        from sb3_contrib import TRPO
+
+        return TRPO
+    if algo == "maskable_ppo":
+        from sb3_contrib import MaskablePPO
+
+        return MaskablePPO
+    if algo == "recurrent_ppo":
+        from sb3_contrib import RecurrentPPO
+
+        return RecurrentPPO
+    raise AlgoError(f"--algo = {algo!r} is invalid: one of {list(ALGOS)}")
+
+
+def policy_for(algo: str, name: str):
+    """The policy (class or SB3 name) for ``algo``; ``OneHotMlpPolicy`` only where it fits."""
+    if algo == "recurrent_ppo":
+        return "MlpLstmPolicy"
+    if algo == "maskable_ppo":
+        return "MlpPolicy"
+    if name == "OneHotMlpPolicy":
+        from .sparse import OneHotMlpPolicy
+
+        return OneHotMlpPolicy
+    return name

@@ -1,0 +1,59 @@
+"""SB3 actors -> the weights-only policy format of ``agents.policies`` (and in-memory joint policies)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from wildfire import GameConfig
+
+from .policies import MLPActor, MLPJointPolicy, save_policy
+
+_ACT_NAMES = {nn.Tanh: "tanh", nn.ReLU: "relu"}
+
+
+def actor_layers(policy) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """The actor of an SB3 ``ActorCriticPolicy``: ``mlp_extractor.policy_net`` Linears, then ``action_net``."""
+    layers = [
+        (m.weight.detach().clone(), m.bias.detach().clone())
+        for m in policy.mlp_extractor.policy_net
+        if isinstance(m, nn.Linear)
+    ]
+    layers.append((policy.action_net.weight.detach().clone(), policy.action_net.bias.detach().clone()))
+    return layers
+
+
+def activation_name(policy) -> str:
+    """``tanh`` or ``relu`` for the policy's activation class."""
+    cls = policy.activation_fn
+    if cls not in _ACT_NAMES:
+        raise ValueError(f"activation {cls.__name__} has no weights-only equivalent: Tanh or ReLU")
+    return _ACT_NAMES[cls]
+
+
+def _nets(kind: str, policies: list) -> dict[str, list]:
+    if kind == "separate":
+        return {f"agent{i}": actor_layers(p) for i, p in enumerate(policies)}
+    return {kind: actor_layers(policies[0])}
+
+
+def export_policy(
+    folder: str | Path, kind: str, policies: list, config: GameConfig, extra: dict | None = None
+) -> Path:
+    """Write ``policy.json`` + ``policy.safetensors`` for the SB3 policies of a run."""
+    p0 = policies[0]
+    arch = [m.out_features for m in p0.mlp_extractor.policy_net if isinstance(m, nn.Linear)]
+    in_size = config.state_size if kind == "central" else config.obs_size
+    return save_policy(
+        folder, kind, _nets(kind, policies), config.n_agents, in_size, arch, activation_name(p0), extra
+    )
+
+
+def joint_policy(kind: str, policies: list, config: GameConfig) -> MLPJointPolicy:
+    """The same joint policy that ``load_policy`` would rebuild from an export, in memory."""
+    act = activation_name(policies[0])
+    nets = _nets(kind, policies)
+    meta = {"kind": kind, "n_agents": config.n_agents, "nets": list(nets), "activation": act}
+    return MLPJointPolicy(meta, [MLPActor(layers, act) for layers in nets.values()])

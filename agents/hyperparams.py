@@ -1,0 +1,117 @@
+"""Zoo-style YAML hyperparameters: blocks, presets, ``key:value`` overrides, resolved to SB3 kwargs."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import yaml
+from torch import nn
+
+DEFAULT_FILE = Path(__file__).parent / "hyperparams" / "ppo.yml"
+ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
+EXTRA_KEYS = ("n_timesteps", "n_envs", "policy")
+
+
+class HyperparamError(ValueError):
+    """A hyperparameter file, block or override is invalid; the message says which and why."""
+
+
+def load_blocks(path: str | Path = DEFAULT_FILE) -> dict[str, dict]:
+    """All blocks of a YAML hyperparameter file."""
+    path = Path(path)
+    if not path.exists():
+        raise HyperparamError(f"--conf-file = {str(path)!r} is invalid: no such file")
+    blocks = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(blocks, dict) or "default" not in blocks:
+        raise HyperparamError(f"{path}: needs a mapping with a 'default' block")
+    return blocks
+
+
+def parse_override(item: str) -> tuple[str, Any]:
+    """``key:value`` with the value read as YAML (``lr:1e-3``, ``policy_kwargs:{net_arch: [64]}``)."""
+    if ":" not in item:
+        raise HyperparamError(f"-params {item!r} is invalid: expected key:value")
+    key, _, raw = item.partition(":")
+    if not key:
+        raise HyperparamError(f"-params {item!r} is invalid: empty key")
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError as e:
+        raise HyperparamError(f"-params {item!r}: value {raw!r} is not valid YAML ({e})") from None
+    return key, value
+
+
+def resolve(
+    scenario: str,
+    setting: str,
+    preset: str | None = None,
+    overrides: list[str] | None = None,
+    path: str | Path = DEFAULT_FILE,
+) -> dict[str, Any]:
+    """default <- ``<scenario>/<setting>`` block <- preset block <- overrides (plain, JSON-able)."""
+    blocks = load_blocks(path)
+    hp = copy.deepcopy(blocks["default"])
+    key = f"{scenario}/{setting}"
+    if key in blocks:
+        hp.update(copy.deepcopy(blocks[key]))
+    if preset is not None:
+        if preset not in blocks or preset == "default":
+            named = sorted(k for k in blocks if "/" not in k and k != "default")
+            raise HyperparamError(f"--preset = {preset!r} is invalid: one of {named} in {path}")
+        hp.update(copy.deepcopy(blocks[preset]))
+    for item in overrides or []:
+        k, v = parse_override(item)
+        hp[k] = v
+    return hp
+
+
+def sb3_kwargs(hp: dict[str, Any], algo_cls: type, n_slots: int) -> dict[str, Any]:
+    """Keyword arguments for ``algo_cls`` from resolved hyperparameters: drops our extra keys and
+    those the algorithm does not take, turns ``batch_size: full`` and activation names into values."""
+    import inspect
+
+    accepted = set(inspect.signature(algo_cls.__init__).parameters)
+    out: dict[str, Any] = {}
+    for k, v in hp.items():
+        if k in EXTRA_KEYS:
+            continue
+        if k not in accepted:
+            if k in ("clip_range", "clip_range_vf", "ent_coef", "vf_coef", "n_epochs", "max_grad_norm"):
+                continue  # PPO-specific, dropped for e.g. TRPO
+            raise HyperparamError(f"hyperparameter {k!r} is not an argument of {algo_cls.__name__}")
+        out[k] = copy.deepcopy(v)
+    if out.get("batch_size") == "full":
+        out["batch_size"] = int(hp["n_steps"]) * n_slots
+    pk = out.get("policy_kwargs") or {}
+    act = pk.get("activation_fn", "tanh")
+    if isinstance(act, str):
+        if act not in ACTIVATIONS:
+            raise HyperparamError(
+                f"policy_kwargs.activation_fn = {act!r} is invalid: one of {sorted(ACTIVATIONS)}"
+            )
+        pk["activation_fn"] = ACTIVATIONS[act]
+    out["policy_kwargs"] = pk
+    return out
+
+
+def validate(hp: dict[str, Any]) -> None:
+    """Check the values that would otherwise fail deep inside SB3."""
+    for k in ("n_timesteps", "n_envs", "n_steps"):
+        v = hp.get(k)
+        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+            raise HyperparamError(f"{k} = {v!r} is invalid: an integer >= 1")
+    b = hp.get("batch_size")
+    if b != "full" and (not isinstance(b, int) or b < 2):
+        raise HyperparamError(f"batch_size = {b!r} is invalid: an integer >= 2 or 'full'")
+    for k in ("learning_rate", "gamma", "gae_lambda"):
+        v = hp.get(k)
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or v <= 0:
+            raise HyperparamError(f"{k} = {v!r} is invalid: a number > 0")
+    pk = hp.get("policy_kwargs") or {}
+    arch = pk.get("net_arch", [256, 256])
+    if not isinstance(arch, list) or not all(isinstance(x, int) and x > 0 for x in arch):
+        raise HyperparamError(f"policy_kwargs.net_arch = {arch!r} is invalid: a list of positive integers")
+    if hp.get("policy") not in ("MlpPolicy", "OneHotMlpPolicy"):
+        raise HyperparamError(f"policy = {hp.get('policy')!r} is invalid: 'MlpPolicy' or 'OneHotMlpPolicy'")

@@ -1,0 +1,74 @@
+# PPO hyperparameters, rl-zoo style. Blocks: `default` (the paper's Table 2 mapped onto SB3's
+# PPO), optional `<scenario>/<setting>` blocks picked automatically, and named presets picked
+# with --preset (`authors`, `quick`). Later blocks update earlier ones; -params key:value last.
+#
+# Keys besides SB3's PPO arguments: n_timesteps (agent-steps, i.e. SB3 num_timesteps of the
+# shared learner: games x agents x steps), n_envs (parallel games; slots = n_envs x agents),
+# batch_size: full (one minibatch over the whole rollout, see below).
+#
+# Table 2 -> SB3:
+# - clip 0.3 -> clip_range; entropy 0.01 -> ent_coef; GAE 0.95 -> gae_lambda; Adam eps 1e-5 ->
+#   policy_kwargs.optimizer_kwargs.eps; lr 5e-4; 10 epochs -> n_epochs; value coef 1 -> vf_coef.
+# - "batch size 128": in MARLlib (the authors' framework) the batch is counted in whole
+#   episodes (batch_episode = 128), i.e. RLlib's train_batch_size = 128 x episode_limit (100) =
+#   12,800 steps per agent per iteration, and "number of mini batches 1" makes that whole batch
+#   one SGD minibatch. Here: n_envs 128 games x n_steps 100 per rollout (12,800 steps per agent;
+#   the shared learner sees N x that) and batch_size: full. SB3 does not cut rollouts at episode
+#   boundaries; with auto-reset the number of samples matches, the episode alignment does not.
+# - "KL coefficient 0.2": RLlib's adaptive KL penalty added to the loss (initial coefficient
+#   0.2, adapted towards kl_target 0.01). SB3's PPO has no KL penalty; its target_kl is an early
+#   stop of the epochs, a different mechanism. Chosen: no KL term (target_kl: null); the clip
+#   already bounds the update. Set target_kl with -params to approximate it.
+# - "value function clip parameter 20": RLlib clamps the squared value error at 20
+#   (vf_clip_param), which only caps the critic's gradient for huge errors. SB3's clip_range_vf
+#   clips the change of the value prediction around the old one, which is not the same thing;
+#   chosen: clip_range_vf: null (no clipping), since returns here are bounded (about -100 at
+#   the very worst) and the cap rarely binds.
+# - net obs-256-256-actions Tanh: net_arch [256, 256] for both the policy and the (separate)
+#   value net as SB3 builds them, activation tanh. Table 2 says "random (standard normal)"
+#   initialisation; SB3's orthogonal initialisation is kept (ortho_init: true).
+# - gamma 0.99 (Sec. V.B).
+default: &paper
+  policy: MlpPolicy
+  n_timesteps: 20000000
+  n_envs: 128
+  n_steps: 100
+  batch_size: full
+  n_epochs: 10
+  learning_rate: 5.0e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.3
+  clip_range_vf: null
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 0.5
+  normalize_advantage: true
+  target_kl: null
+  policy_kwargs: &paper_net
+    net_arch: [256, 256]
+    activation_fn: tanh
+    ortho_init: true
+    optimizer_kwargs: {eps: 1.0e-5}
+
+# The authors' MARLlib test configuration (reference-env.md): entropy 0.05, clip 0.2, MLP
+# 128-128, 25M steps; the rest as above.
+authors:
+  <<: *paper
+  n_timesteps: 25000000
+  ent_coef: 0.05
+  clip_range: 0.2
+  policy_kwargs:
+    <<: *paper_net
+    net_arch: [128, 128]
+
+# Quick preset: many small updates instead of a few huge ones (the paper's 12,800-step batch
+# gives 10 gradient steps per 25,600 samples, far too slow for wall-clock minutes here):
+# 64 games, 64 steps, 4 minibatches of 2048 (8,192 slots per rollout), 10 epochs. Aimed at
+# about 30 minutes on this 2-core machine.
+quick:
+  <<: *paper
+  n_timesteps: 3000000
+  n_envs: 64
+  n_steps: 64
+  batch_size: 2048

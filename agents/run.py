@@ -1,0 +1,90 @@
+"""Run folders ``<log_folder>/<scenario>/<setting>[-<sharing>-<algo>]/seed<k>/``: layout, atomic
+writes, checkpoints, resume.
+
+Layout: ``game.json`` (cfg.to_dict()), ``config.json`` (the resolved run config), ``model.zip``
+or ``agent{i}.zip`` (SB3), ``policy.json`` + ``policy.safetensors`` (weights-only),
+``tb/`` (TensorBoard), ``checkpoints/step_<agent-steps>/`` (model zips + ``state.json``),
+``summary.json``. The default reductions (mg: separate, mmdp: shared, both PPO) use the bare
+setting as folder name.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+DEFAULT_SHARING = {"mg": "separate", "mmdp": "shared"}
+
+
+class RunFolderError(RuntimeError):
+    """A run folder cannot be used as asked (exists, nothing to resume...)."""
+
+
+def run_dir(log_folder: str | Path, scenario: str, setting: str, sharing: str, algo: str, seed: int) -> Path:
+    """Where a run lives."""
+    name = (
+        setting if (sharing == DEFAULT_SHARING[setting] and algo == "ppo") else f"{setting}-{sharing}-{algo}"
+    )
+    return Path(log_folder) / scenario / name / f"seed{seed}"
+
+
+def write_json(path: Path, obj: Any) -> None:
+    """Write JSON atomically (temporary file, then rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(json.dumps(obj, indent=2, default=str))
+    os.replace(tmp, path)
+
+
+def prepare(folder: Path, resume: bool, force: bool) -> None:
+    """Refuse to start over an existing run unless ``resume`` or ``force`` (which deletes it)."""
+    if resume and force:
+        raise RunFolderError("--resume and --force are exclusive: resume keeps the run, force deletes it")
+    exists = folder.exists() and any(folder.iterdir())
+    if resume:
+        if last_checkpoint(folder) is None:
+            raise RunFolderError(f"--resume: {folder} has no checkpoint to resume from")
+        return
+    if exists:
+        if not force:
+            raise RunFolderError(
+                f"{folder} already holds a run: pass --resume to continue it or --force to overwrite"
+            )
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+
+
+def checkpoint_dirs(folder: Path) -> list[Path]:
+    """Complete checkpoints, oldest first."""
+    root = folder / "checkpoints"
+    if not root.exists():
+        return []
+    done = [
+        p for p in root.iterdir() if p.is_dir() and p.name.startswith("step_") and (p / "state.json").exists()
+    ]
+    return sorted(done, key=lambda p: int(p.name[5:]))
+
+
+def last_checkpoint(folder: Path) -> Path | None:
+    ck = checkpoint_dirs(folder)
+    return ck[-1] if ck else None
+
+
+def save_checkpoint(folder: Path, trainer, state: dict[str, Any], keep: int = 3) -> Path:
+    """Models + ``state.json`` into ``checkpoints/step_<n>`` (written aside, then renamed), keeping the last ``keep``."""
+    steps = trainer.agent_steps
+    final = folder / "checkpoints" / f"step_{steps:012d}"
+    tmp = final.with_name(final.name + ".part")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    trainer.save(tmp)
+    write_json(tmp / "state.json", {"agent_steps": steps, **state})
+    if final.exists():
+        shutil.rmtree(final)
+    os.replace(tmp, final)
+    for old in checkpoint_dirs(folder)[:-keep]:
+        shutil.rmtree(old)
+    return final

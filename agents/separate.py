@@ -1,0 +1,224 @@
+"""Separate learners (the paper's MG, independent PPO): one SB3 learner per agent, in lockstep.
+
+Each agent i has a normal SB3 ``PPO`` (or ``TRPO``) built on a placeholder VecEnv of B slots
+with the right spaces; one joint ``SharedVecEnv`` of B games is stepped with everyone's actions
+and agent i's rows ``i::N`` fill agent i's own ``RolloutBuffer`` (its values, log-probabilities,
+rewards, truncation bootstrap), then every learner's ``train()`` runs. This mirrors SB3 2.9's
+``OnPolicyAlgorithm.collect_rollouts`` / ``learn`` and calls private methods (``_setup_learn``,
+``_update_info_buffer``, ``_update_current_progress_remaining``), hence the version pin.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import stable_baselines3
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.utils import obs_as_tensor
+from stable_baselines3.common.vec_env import VecEnv
+
+from wildfire import GameConfig
+
+from .algos import algo_class, policy_for
+from .callbacks import WildfireStatsCallback
+from .export import export_policy, joint_policy
+from .hyperparams import sb3_kwargs
+from .trainers import atomic_save
+from .vec_env import SharedVecEnv
+
+SUPPORTED_SB3 = "2.9."
+
+
+def check_sb3_version(version: str = stable_baselines3.__version__) -> None:
+    """The lockstep loop leans on SB3 internals: refuse versions it was not checked against."""
+    if not version.startswith(SUPPORTED_SB3):
+        raise RuntimeError(
+            f"stable-baselines3 {version} is not supported by agents.separate: it relies on SB3 "
+            f"{SUPPORTED_SB3}x internals (_setup_learn, _update_info_buffer); pin stable-baselines3==2.9.*"
+        )
+
+
+class PlaceholderVecEnv(VecEnv):
+    """Spaces and slot count for one learner; never stepped (the joint env is)."""
+
+    def __init__(self, num_envs: int, observation_space: spaces.Space, action_space: spaces.Space) -> None:
+        self.render_mode = None
+        super().__init__(num_envs, observation_space, action_space)
+
+    def reset(self):
+        return np.zeros((self.num_envs, *self.observation_space.shape), dtype=np.float32)
+
+    def step_async(self, actions) -> None:
+        raise RuntimeError("a separate learner's placeholder env is stepped by SeparateTrainer only")
+
+    def step_wait(self):
+        raise RuntimeError("a separate learner's placeholder env is stepped by SeparateTrainer only")
+
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name, indices=None):
+        return [None for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name, value, indices=None) -> None:
+        pass
+
+    def env_method(self, method_name, *args, indices=None, **kwargs):
+        return [None for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False for _ in self._get_indices(indices)]
+
+
+class SeparateTrainer:
+    """N learners, each with its own network, optimiser, rollout buffer and rewards."""
+
+    sharing = "separate"
+
+    def __init__(
+        self,
+        config: GameConfig,
+        hp: dict[str, Any],
+        algo: str = "ppo",
+        seed: int = 0,
+        device: str = "cpu",
+        tensorboard_log: str | None = None,
+        verbose: int = 0,
+    ) -> None:
+        check_sb3_version()
+        self.config, self.hp, self.algo, self.seed = config, hp, algo, seed
+        self.n_agents = n = config.n_agents
+        self.n_games = b = hp["n_envs"]
+        self.env = SharedVecEnv(config, b, seed=seed)
+        self.cls = algo_class(algo)
+        kw = sb3_kwargs(hp, self.cls, b)
+        self.placeholder = PlaceholderVecEnv(b, self.env.observation_space, self.env.action_space)
+        self.models = [
+            self.cls(
+                policy_for(algo, hp["policy"]),
+                self.placeholder,
+                seed=seed * 1000 + i,
+                device=device,
+                tensorboard_log=tensorboard_log,
+                verbose=verbose,
+                **kw,
+            )  # fmt: skip
+            for i in range(n)
+        ]
+        self.stats = WildfireStatsCallback(n, n)
+        self._obs: np.ndarray | None = None
+
+    @property
+    def agent_steps(self) -> int:
+        return int(sum(m.num_timesteps for m in self.models))
+
+    def learn(
+        self, total_agent_steps: int, callbacks: list[BaseCallback] = (), progress: bool = False
+    ) -> None:
+        """Train all learners in lockstep until ``total_agent_steps`` (all agents together)."""
+        n, b = self.n_agents, self.n_games
+        per_learner = max(0, total_agent_steps // n - self.models[0].num_timesteps)
+        if per_learner <= 0:
+            return
+        cbs = []
+        totals = []
+        for i, m in enumerate(self.models):
+            cb_in = CallbackList([self.stats, *callbacks]) if i == 0 else None
+            total, cb = m._setup_learn(per_learner, cb_in, False, f"agent{i}", progress and i == 0)
+            totals.append(total)
+            cbs.append(cb)
+        if self._obs is None:
+            self._obs = self.env.reset()
+            for m in self.models:
+                m._last_episode_starts = np.ones(b, dtype=bool)
+        for i, m in enumerate(self.models):
+            m._last_obs = self._obs[i::n].copy()
+        callback = cbs[0]
+        callback.on_training_start({"total_timesteps": totals[0], **locals()}, globals())
+        iteration = 0
+        while self.models[0].num_timesteps < totals[0]:
+            if not self._collect(callback):
+                break
+            iteration += 1
+            for m, total in zip(self.models, totals, strict=True):
+                m._update_current_progress_remaining(m.num_timesteps, total)
+                m.dump_logs(iteration)
+                m.train()
+        callback.on_training_end()
+
+    def _collect(self, callback: BaseCallback) -> bool:
+        """One rollout of ``n_steps`` into every learner's buffer (SB3's collect_rollouts, per agent)."""
+        n, b, models = self.n_agents, self.n_games, self.models
+        n_steps = models[0].n_steps
+        for m in models:
+            m.policy.set_training_mode(False)
+            m.rollout_buffer.reset()
+        callback.on_rollout_start()
+        joint = np.zeros((b, n), dtype=np.int64)
+        for _ in range(n_steps):
+            outs = []
+            with th.no_grad():
+                for i, m in enumerate(models):
+                    actions, values, log_probs = m.policy(obs_as_tensor(m._last_obs, m.device))
+                    actions = actions.cpu().numpy()
+                    joint[:, i] = actions
+                    outs.append((actions, values, log_probs))
+            new_obs, rewards, dones, infos = self.env.step(joint.reshape(-1))
+            for m in models:
+                m.num_timesteps += b
+            callback.update_locals({"infos": infos, "dones": dones, "rewards": rewards, "new_obs": new_obs})
+            if not callback.on_step():
+                return False
+            for i, m in enumerate(models):
+                infos_i, dones_i = infos[i::n], dones[i::n]
+                r_i = rewards[i::n].astype(np.float32).copy()
+                m._update_info_buffer(infos_i, dones_i)
+                trunc = [g for g in range(b) if dones_i[g] and infos_i[g].get("TimeLimit.truncated", False)]
+                if trunc:
+                    term = np.stack([infos_i[g]["terminal_observation"] for g in trunc])
+                    with th.no_grad():
+                        v = m.policy.predict_values(obs_as_tensor(term, m.device)).cpu().numpy().ravel()
+                    r_i[trunc] += m.gamma * v
+                actions, values, log_probs = outs[i]
+                m.rollout_buffer.add(
+                    m._last_obs, actions.reshape(-1, 1), r_i, m._last_episode_starts, values, log_probs
+                )
+                m._last_obs = new_obs[i::n].copy()
+                m._last_episode_starts = dones_i.copy()
+            self._obs = new_obs
+        for i, m in enumerate(models):
+            with th.no_grad():
+                values = m.policy.predict_values(obs_as_tensor(m._last_obs, m.device))
+            m.rollout_buffer.compute_returns_and_advantage(last_values=values, dones=m._last_episode_starts)
+        callback.update_locals({"infos": [], "dones": dones})
+        callback.on_rollout_end()
+        return True
+
+    def model_files(self) -> list[str]:
+        return [f"agent{i}.zip" for i in range(self.n_agents)]
+
+    def save(self, folder: Path) -> None:
+        folder.mkdir(parents=True, exist_ok=True)
+        for i, m in enumerate(self.models):
+            atomic_save(m, folder / f"agent{i}.zip")
+
+    def load(self, folder: Path, device: str = "cpu") -> None:
+        tb = self.models[0].tensorboard_log
+        self.models = [
+            self.cls.load(folder / f"agent{i}.zip", env=self.placeholder, device=device)
+            for i in range(self.n_agents)
+        ]
+        for m in self.models:
+            m.tensorboard_log = tb
+
+    def export(self, folder: Path) -> Path:
+        return export_policy(
+            folder, "separate", [m.policy for m in self.models], self.config, {"algo": self.algo}
+        )
+
+    def joint_policy(self):
+        return joint_policy("separate", [m.policy for m in self.models], self.config)
