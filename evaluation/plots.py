@@ -1,0 +1,149 @@
+"""Figures (PNG and PDF): sPoA / value heatmaps (Fig. 3/5), dPoA vs altruism (Fig. 8), spider charts
+(Fig. 9/10) and state visitation heatmaps. Headless (Agg)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import seaborn as sns  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+from wildfire import GameConfig  # noqa: E402
+
+TEAM_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
+
+
+def save_figure(fig: plt.Figure, path_stem: str | Path) -> list[Path]:
+    """Save ``fig`` as ``<stem>.png`` and ``<stem>.pdf``; close it; return the paths."""
+    stem = Path(path_stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
+    for p in paths:
+        fig.savefig(p, dpi=150, bbox_inches="tight")
+    plt.close(fig)
+    return paths
+
+
+def grid_of(cfg: GameConfig, xs: Sequence[int], ys: Sequence[int], values: Sequence[float]) -> np.ndarray:
+    """An ``(n, n)`` array indexed ``[y, x]``: ``values`` at their cells, NaN elsewhere."""
+    g = np.full((cfg.n, cfg.n), np.nan)
+    g[np.asarray(ys, int), np.asarray(xs, int)] = np.asarray(values, dtype=float)
+    return g
+
+
+def draw_layout(ax: plt.Axes, cfg: GameConfig) -> None:
+    """Outline selfish regions in team colours and mark agent starts on a heatmap axis."""
+    for k, r in enumerate(cfg.regions):
+        (x0, x1), (y0, y1) = r.x_range, r.y_range
+        c = TEAM_COLOURS[k % len(TEAM_COLOURS)]
+        ax.add_patch(Rectangle((x0, y0), x1 - x0 + 1, y1 - y0 + 1, fill=False, ec=c, lw=2.5))
+    for i, (x, y) in enumerate(cfg.agent_starts):
+        c = TEAM_COLOURS[cfg.agent_team[i] % len(TEAM_COLOURS)]
+        ax.plot(x + 0.5, y + 0.5, marker="^", ms=9, mfc=c, mec="black", ls="none")
+
+
+def heatmap(
+    ax: plt.Axes,
+    cfg: GameConfig,
+    grid: np.ndarray,
+    title: str,
+    vmin: float | None = None,
+    vmax: float | None = None,
+    cmap: str = "rocket_r",
+    label: str = "",
+) -> None:
+    """One forest heatmap: NaN cells blank, infinite cells hatched, regions and starts drawn."""
+    finite = np.where(np.isfinite(grid), grid, np.nan)
+    sns.heatmap(
+        finite, ax=ax, mask=np.isnan(finite), vmin=vmin, vmax=vmax, cmap=cmap, square=True,
+        cbar_kws={"label": label, "shrink": 0.8}, linewidths=0.2, linecolor="white",
+    )  # fmt: skip
+    for y, x in zip(*np.nonzero(np.isinf(grid)), strict=True):
+        ax.add_patch(Rectangle((x, y), 1, 1, fill=False, hatch="xxx", ec="black", lw=0))
+    draw_layout(ax, cfg)
+    ax.set_title(title)
+    ax.set_xlabel("x (east)")
+    ax.set_ylabel("y (south)")
+    ax.set_xlim(0, cfg.n)
+    ax.set_ylim(cfg.n, 0)
+
+
+def spoa_figure(cfg: GameConfig, table: pd.DataFrame, path_stem: str | Path, title: str = "") -> list[Path]:
+    """Fig. 3/5 style: sPoA heatmap (colour bar from 1) beside V_MG and V_MMDP heatmaps."""
+    sp = grid_of(cfg, table.x, table.y, table.spoa)
+    vmg = grid_of(cfg, table.x, table.y, table.v_mg)
+    vmm = grid_of(cfg, table.x, table.y, table.v_mmdp)
+    fin = table.spoa[np.isfinite(table.spoa)]
+    top = max(1.0 + 1e-6, float(fin.max()) if len(fin) else 1.0 + 1e-6)
+    vals = np.concatenate([table.v_mg, table.v_mmdp])
+    fig, axes = plt.subplots(1, 3, figsize=(17, 5.2))
+    heatmap(axes[0], cfg, sp, f"sPoA {title}".strip(), vmin=1.0, vmax=top, label="sPoA")
+    for ax, g, name in ((axes[1], vmg, "V_MG"), (axes[2], vmm, "V_MMDP")):
+        heatmap(ax, cfg, g, name, vmin=float(vals.min()), vmax=float(vals.max()), cmap="mako", label="value")
+    below = table[table.below_one]
+    for _, r in below.iterrows():
+        axes[0].plot(r.x + 0.5, r.y + 0.5, marker="o", mfc="none", mec="cyan", ms=10)
+    crit = table[table.critical]
+    for _, r in crit.iterrows():
+        axes[0].plot(r.x + 0.5, r.y + 0.5, marker="*", color="white", mec="black", ms=9, ls="none")
+    fig.suptitle(f"{cfg.name}: * critical (sPoA > ePoA significantly), o sPoA < 1 significantly")
+    return save_figure(fig, path_stem)
+
+
+def spoa_panels(items: Sequence[tuple[GameConfig, pd.DataFrame]], path_stem: str | Path) -> list[Path]:
+    """Fig. 5: one sPoA panel per scenario."""
+    k = len(items)
+    fig, axes = plt.subplots(1, k, figsize=(5.6 * k, 5.2), squeeze=False)
+    for ax, (cfg, t) in zip(axes[0], items, strict=True):
+        g = grid_of(cfg, t.x, t.y, t.spoa)
+        fin = t.spoa[np.isfinite(t.spoa)]
+        top = max(1.0 + 1e-6, float(fin.max()) if len(fin) else 1.0 + 1e-6)
+        heatmap(ax, cfg, g, cfg.name, vmin=1.0, vmax=top, label="sPoA")
+    return save_figure(fig, path_stem)
+
+
+def dpoa_vs_altruism(
+    weights: Sequence[float], means: Sequence[float], stds: Sequence[float], path_stem
+) -> list[Path]:
+    """Fig. 8: expected dPoA with 1-sigma bars against the altruism weight w."""
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    ax.errorbar(weights, means, yerr=stds, marker="o", capsize=4)
+    ax.set_xlabel("altruism weight w")
+    ax.set_ylabel("E[dPoA] (1 sigma bars)")
+    ax.grid(alpha=0.3)
+    return save_figure(fig, path_stem)
+
+
+def spider_chart(metrics: dict[str, dict[str, float]], path_stem: str | Path, title: str = "") -> list[Path]:
+    """Fig. 9/10: one polygon per label (e.g. 'MG agent 0'), axes = metric names, radius in [0, 1]."""
+    names = list(next(iter(metrics.values())))
+    ang = np.linspace(0, 2 * np.pi, len(names), endpoint=False)
+    fig = plt.figure(figsize=(5.2, 5.2))
+    ax = fig.add_subplot(projection="polar")
+    for k, (label, vals) in enumerate(metrics.items()):
+        v = np.array([vals[m] for m in names])
+        ax.plot(np.r_[ang, ang[0]], np.r_[v, v[0]], label=label, color=f"C{k}")
+        ax.fill(np.r_[ang, ang[0]], np.r_[v, v[0]], alpha=0.12, color=f"C{k}")
+    ax.set_xticks(ang)
+    ax.set_xticklabels(names)
+    ax.set_ylim(0, 1)
+    ax.set_title(title)
+    ax.legend(loc="upper right", bbox_to_anchor=(1.35, 1.1), fontsize=8)
+    return save_figure(fig, path_stem)
+
+
+def visitation_figure(cfg: GameConfig, visits: dict[str, np.ndarray], path_stem: str | Path) -> list[Path]:
+    """State visitation heatmaps, one panel per label (each an (n, n) array of fractions)."""
+    k = len(visits)
+    fig, axes = plt.subplots(1, k, figsize=(4.8 * k, 4.4), squeeze=False)
+    vmax = max(float(v.max()) for v in visits.values()) or 1.0
+    for ax, (label, v) in zip(axes[0], visits.items(), strict=True):
+        heatmap(ax, cfg, v, label, vmin=0.0, vmax=vmax, cmap="viridis", label="fraction of steps")
+    return save_figure(fig, path_stem)

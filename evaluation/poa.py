@@ -1,0 +1,208 @@
+"""sPoA (eq. 12/13), ePoA (eq. 18), the authors' ratio of means and dPoA, with confidence intervals.
+
+Conventions (documented in the output files):
+
+- Sign: eq. 13 ``V_MG / V_MMDP`` for a non-positive social reward (this game: -0.5 per ignition),
+  eq. 12 ``V_MMDP / V_MG`` for a non-negative one; ``auto`` reads the sign off the stored returns.
+- Zeros: both values 0 -> sPoA 1; denominator 0 with a non-zero numerator (eq. 13: only the
+  optimum is 0) -> ``inf``, flagged ``infinite``; then ePoA is ``inf`` too.
+- sPoA below 1 is kept as is; ``below_one`` flags states whose whole CI lies below 1 (the MMDP
+  policy is then measurably not optimal there).
+- ePoA is the mean of sPoA over the evaluated states (d0 uniform over S0); ``epoa_ratio_of_means``
+  is the authors' ``E[V_MG] / E[V_MMDP]`` (eq. 12 order for non-negative rewards).
+- dPoA(s) = |sPoA(s) - ePoA|; its std is the population std over states (ddof = 0, d0 uniform).
+- CIs: ``bootstrap`` (default) resamples each state's stored episodes with replacement
+  (independently per state and policy, fixed seed), percentile intervals; ``delta`` uses the
+  first-order delta method with normal quantiles. ``critical``: the CI of sPoA(s) - ePoA (same
+  method, at the same level) lies above 0; no multiple-comparison correction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from statistics import NormalDist
+
+import numpy as np
+import pandas as pd
+
+SIGNS = ("auto", "nonpositive", "nonnegative")
+CI_METHODS = ("bootstrap", "delta")
+SPOA_COLUMNS = [
+    "x", "y", "spoa", "ci_low", "ci_high", "v_mg", "v_mmdp", "se_mg", "se_mmdp", "dpoa",
+    "below_one", "infinite", "critical",
+]  # fmt: skip
+TABLE3_COLUMNS = [
+    "scenario", "epoa", "epoa_ci_low", "epoa_ci_high", "epoa_ratio_of_means", "ratio_ci_low",
+    "ratio_ci_high", "dpoa_mean", "dpoa_std", "dpoa_max", "n_states", "n_critical", "n_below_one",
+    "n_infinite", "sign", "ci_method", "ci_level", "episodes_mg", "episodes_mmdp",
+]  # fmt: skip
+
+
+def detect_sign(*returns: np.ndarray) -> str:
+    """``nonpositive`` if every stored return is <= 0, ``nonnegative`` if >= 0; mixed signs raise."""
+    lo = min(float(np.min(r)) for r in returns)
+    hi = max(float(np.max(r)) for r in returns)
+    if hi <= 0:
+        return "nonpositive"
+    if lo >= 0:
+        return "nonnegative"
+    raise ValueError(
+        f"returns range from {lo:g} to {hi:g}: sPoA (eq. 12/13) needs a social reward of one sign"
+    )
+
+
+def ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    """``num / den`` with 0/0 = 1 and x/0 = inf (x != 0)."""
+    num, den = np.asarray(num, dtype=np.float64), np.asarray(den, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = num / den
+    r = np.where((num == 0) & (den == 0), 1.0, r)
+    return np.where((den == 0) & (num != 0), np.inf, r)
+
+
+def spoa_values(v_mg: np.ndarray, v_mmdp: np.ndarray, sign: str = "nonpositive") -> np.ndarray:
+    """sPoA per state from the two value tables: eq. 13 (non-positive) or eq. 12 (non-negative)."""
+    if sign == "nonpositive":
+        return ratio(v_mg, v_mmdp)
+    if sign == "nonnegative":
+        return ratio(v_mmdp, v_mg)
+    raise ValueError(f"sign = {sign!r} is invalid: 'nonpositive' or 'nonnegative'")
+
+
+def ratio_of_means(v_mg: np.ndarray, v_mmdp: np.ndarray, sign: str) -> float:
+    """The authors' state-aggregated baseline, ``E[V_MG] / E[V_MMDP]`` (or its inverse for eq. 12)."""
+    return float(spoa_values(np.mean(v_mg), np.mean(v_mmdp), sign))
+
+
+def _dpoa_stats(sp: np.ndarray) -> tuple[float, float, float, float]:
+    epoa = float(np.mean(sp))
+    if not np.isfinite(epoa):
+        return epoa, float("nan"), float("nan"), float("nan")
+    d = np.abs(sp - epoa)
+    return epoa, float(d.mean()), float(d.std()), float(d.max())
+
+
+def _boot_means(returns: np.ndarray, n_boot: int, rng: np.random.Generator) -> np.ndarray:
+    """(n_boot, S) bootstrap means, resampling each state's episodes with replacement."""
+    s, m = returns.shape
+    out = np.empty((n_boot, s))
+    step = max(1, 4_000_000 // max(m, 1))
+    for i in range(s):
+        r = returns[i]
+        for b0 in range(0, n_boot, step):
+            b1 = min(n_boot, b0 + step)
+            idx = rng.integers(0, m, size=(b1 - b0, m), dtype=np.int32)
+            out[b0:b1, i] = r[idx].mean(axis=1)
+    return out
+
+
+@dataclass
+class PoAResult:
+    """Per-state table (``SPOA_COLUMNS``) and the Table 3 row (``TABLE3_COLUMNS``)."""
+
+    table: pd.DataFrame
+    summary: dict
+
+
+def compute_poa(
+    mg_returns: np.ndarray,
+    mmdp_returns: np.ndarray,
+    centers: np.ndarray,
+    scenario: str = "",
+    sign: str = "auto",
+    ci: str = "bootstrap",
+    n_boot: int = 1000,
+    level: float = 0.95,
+    seed: int = 0,
+) -> PoAResult:
+    """sPoA, ePoA, ratio of means, dPoA statistics, CIs and critical states from stored returns (S, M)."""
+    mg, mm = np.asarray(mg_returns, dtype=np.float64), np.asarray(mmdp_returns, dtype=np.float64)
+    if mg.ndim != 2 or mm.ndim != 2 or mg.shape[0] != mm.shape[0] or mg.shape[0] != len(centers):
+        raise ValueError(f"returns of shapes {mg.shape} and {mm.shape} for {len(centers)} states")
+    if ci not in CI_METHODS:
+        raise ValueError(f"ci = {ci!r} is invalid: one of {list(CI_METHODS)}")
+    if not 0 < level < 1:
+        raise ValueError(f"level = {level!r} is invalid: in (0, 1)")
+    if sign == "auto":
+        sign = detect_sign(mg, mm)
+    elif sign not in SIGNS:
+        raise ValueError(f"sign = {sign!r} is invalid: one of {list(SIGNS)}")
+    s = mg.shape[0]
+    v_mg, v_mm = mg.mean(axis=1), mm.mean(axis=1)
+    se_mg = mg.std(axis=1, ddof=1) / np.sqrt(mg.shape[1]) if mg.shape[1] > 1 else np.zeros(s)
+    se_mm = mm.std(axis=1, ddof=1) / np.sqrt(mm.shape[1]) if mm.shape[1] > 1 else np.zeros(s)
+    sp = spoa_values(v_mg, v_mm, sign)
+    epoa, d_mean, d_std, d_max = _dpoa_stats(sp)
+    rom = ratio_of_means(v_mg, v_mm, sign)
+    a = (1 - level) / 2
+    if ci == "bootstrap":
+        ss = np.random.SeedSequence([int(seed), 0x5B0A])
+        r1, r2 = (np.random.default_rng(x) for x in ss.spawn(2))
+        b_mg, b_mm = _boot_means(mg, n_boot, r1), _boot_means(mm, n_boot, r2)
+        b_sp = spoa_values(b_mg, b_mm, sign)
+        b_ep = b_sp.mean(axis=1)
+        b_rom = spoa_values(b_mg.mean(axis=1), b_mm.mean(axis=1), sign)
+        with np.errstate(invalid="ignore"):
+            lo, hi = np.quantile(b_sp, [a, 1 - a], axis=0)
+            ep_lo, ep_hi = np.quantile(b_ep, [a, 1 - a])
+            rom_lo, rom_hi = np.quantile(b_rom, [a, 1 - a])
+            d_lo = np.quantile(b_sp - b_ep[:, None], a, axis=0)
+    else:
+        z = NormalDist().inv_cdf(1 - a)
+        num, den, se_num, se_den = (
+            (v_mg, v_mm, se_mg, se_mm) if sign == "nonpositive" else (v_mm, v_mg, se_mm, se_mg)
+        )
+        with np.errstate(divide="ignore", invalid="ignore"):
+            se_sp = np.sqrt(se_num**2 / den**2 + num**2 * se_den**2 / den**4)
+        lo, hi = sp - z * se_sp, sp + z * se_sp
+        var = se_sp**2
+        se_ep = np.sqrt(var.sum()) / s
+        ep_lo, ep_hi = epoa - z * se_ep, epoa + z * se_ep
+        mn, md = num.mean(), den.mean()
+        vn, vd = (se_num**2).sum() / s**2, (se_den**2).sum() / s**2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            se_rom = np.sqrt(vn / md**2 + mn**2 * vd / md**4)
+        rom_lo, rom_hi = rom - z * se_rom, rom + z * se_rom
+        with np.errstate(invalid="ignore"):
+            se_d = np.sqrt((1 - 1 / s) ** 2 * var + (var.sum() - var) / s**2)
+            d_lo = (sp - epoa) - z * se_d
+    infinite = ~np.isfinite(sp)
+    table = pd.DataFrame(
+        {
+            "x": np.asarray(centers)[:, 0].astype(int),
+            "y": np.asarray(centers)[:, 1].astype(int),
+            "spoa": sp,
+            "ci_low": lo,
+            "ci_high": hi,
+            "v_mg": v_mg,
+            "v_mmdp": v_mm,
+            "se_mg": se_mg,
+            "se_mmdp": se_mm,
+            "dpoa": np.abs(sp - epoa) if np.isfinite(epoa) else np.full(s, np.nan),
+            "below_one": np.asarray(hi) < 1.0,
+            "infinite": infinite,
+            "critical": np.nan_to_num(np.asarray(d_lo, dtype=float), nan=-1.0) > 0,
+        }
+    )
+    summary = {
+        "scenario": scenario,
+        "epoa": epoa,
+        "epoa_ci_low": float(ep_lo),
+        "epoa_ci_high": float(ep_hi),
+        "epoa_ratio_of_means": rom,
+        "ratio_ci_low": float(rom_lo),
+        "ratio_ci_high": float(rom_hi),
+        "dpoa_mean": d_mean,
+        "dpoa_std": d_std,
+        "dpoa_max": d_max,
+        "n_states": int(s),
+        "n_critical": int(table["critical"].sum()),
+        "n_below_one": int(table["below_one"].sum()),
+        "n_infinite": int(infinite.sum()),
+        "sign": sign,
+        "ci_method": ci if ci == "delta" else f"bootstrap({n_boot}, seed {seed})",
+        "ci_level": level,
+        "episodes_mg": int(mg.shape[1]),
+        "episodes_mmdp": int(mm.shape[1]),
+    }
+    return PoAResult(table, summary)

@@ -1,0 +1,110 @@
+"""``python -m evaluation.spoa --mg <eval folder> --mmdp <eval folder> --out <folder>``: sPoA, ePoA, Table 3.
+
+Writes ``spoa.csv`` (``x, y, spoa, ci_low, ci_high, v_mg, v_mmdp, se_mg, se_mmdp, dpoa, below_one,
+infinite, critical``), ``table3.csv`` (one row, columns ``poa.TABLE3_COLUMNS``: ``scenario, epoa, ...,
+epoa_ratio_of_means, ..., dpoa_mean, dpoa_std, dpoa_max, ...``), ``spoa.json`` (the same plus the
+sources) and ``spoa_heatmap.png/.pdf``. Conventions: ``evaluation.poa``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .poa import CI_METHODS, SIGNS, TABLE3_COLUMNS, PoAResult, compute_poa
+from .store import EvalData, atomic_write_text, game_key, load_evaluation
+
+
+def check_pair(mg: EvalData, mmdp: EvalData) -> list[str]:
+    """Raise if the two evaluations cannot be compared; return warnings."""
+    if game_key(mg.meta["game"]) != game_key(mmdp.meta["game"]):
+        raise ValueError(
+            f"--mg ({mg.scenario}, {mg.folder}) and --mmdp ({mmdp.scenario}, {mmdp.folder}) evaluate different games"
+        )
+    if not np.array_equal(mg.centers, mmdp.centers):
+        raise ValueError(f"{mg.folder} and {mmdp.folder} were evaluated on different states")
+    warn = []
+    if mg.meta["policy"].get("setting") == "mmdp":
+        warn.append(f"--mg {mg.folder} holds an MMDP-trained policy")
+    if mmdp.meta["policy"].get("setting") == "mg":
+        warn.append(f"--mmdp {mmdp.folder} holds an MG-trained policy")
+    if mg.meta["gamma"] != mmdp.meta["gamma"]:
+        raise ValueError(f"gamma differs: {mg.meta['gamma']} vs {mmdp.meta['gamma']}")
+    return warn
+
+
+def write_spoa(mg: EvalData, mmdp: EvalData, out: Path, res: PoAResult, plots: bool = True) -> list[Path]:
+    """Write spoa.csv, table3.csv, spoa.json and the heatmap figure into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "spoa.csv", res.table.to_csv(index=False, float_format="%.6f"))
+    t3 = pd.DataFrame([res.summary])[TABLE3_COLUMNS]
+    atomic_write_text(out / "table3.csv", t3.to_csv(index=False, float_format="%.6f"))
+    info = {
+        "summary": res.summary,
+        "mg": {"folder": str(mg.folder), "policy": mg.meta["policy"], "sources": mg.meta.get("sources")},
+        "mmdp": {
+            "folder": str(mmdp.folder),
+            "policy": mmdp.meta["policy"],
+            "sources": mmdp.meta.get("sources"),
+        },
+        "critical_states": [[int(r.x), int(r.y)] for r in res.table[res.table.critical].itertuples()],
+        "below_one_states": [[int(r.x), int(r.y)] for r in res.table[res.table.below_one].itertuples()],
+    }
+    atomic_write_text(out / "spoa.json", json.dumps(info, indent=2, default=float))
+    files = [out / "spoa.csv", out / "table3.csv", out / "spoa.json"]
+    if plots:
+        from .plots import spoa_figure
+
+        files += spoa_figure(mg.config, res.table, out / "spoa_heatmap", title=mg.scenario)
+    return files
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m evaluation.spoa", description=__doc__.split("\n")[0])
+    ap.add_argument("--mg", required=True, help="evaluation folder of the MG (equilibrium) policy")
+    ap.add_argument("--mmdp", required=True, help="evaluation folder of the MMDP (optimal) policy")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--ci", choices=CI_METHODS, default="bootstrap")
+    ap.add_argument("--bootstrap", type=int, default=1000, help="bootstrap replicates (default 1000)")
+    ap.add_argument("--level", type=float, default=0.95)
+    ap.add_argument("--seed", type=int, default=0, help="bootstrap seed")
+    ap.add_argument("--sign", choices=SIGNS, default="auto")
+    ap.add_argument("--no-plots", action="store_true")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        if args.bootstrap < 1:
+            raise ValueError(f"--bootstrap = {args.bootstrap} is invalid: >= 1")
+        if not 0 < args.level < 1:
+            raise ValueError(f"--level = {args.level} is invalid: in (0, 1)")
+        mg, mmdp = load_evaluation(args.mg), load_evaluation(args.mmdp)
+        for w in check_pair(mg, mmdp):
+            print(f"warning: {w}", file=sys.stderr)
+        res = compute_poa(
+            mg.returns, mmdp.returns, mg.centers, scenario=mg.scenario, sign=args.sign, ci=args.ci,
+            n_boot=args.bootstrap, level=args.level, seed=args.seed,
+        )  # fmt: skip
+    except (ValueError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    write_spoa(mg, mmdp, Path(args.out), res, plots=not args.no_plots)
+    s = res.summary
+    print(
+        f"{s['scenario']}: ePoA {s['epoa']:.4f} [{s['epoa_ci_low']:.4f}, {s['epoa_ci_high']:.4f}], "
+        f"ratio of means {s['epoa_ratio_of_means']:.4f}, dPoA mean {s['dpoa_mean']:.4f} std {s['dpoa_std']:.4f} "
+        f"max {s['dpoa_max']:.4f}; {s['n_critical']} critical, {s['n_below_one']} below 1 -> {args.out}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
