@@ -190,7 +190,7 @@ class SeparateTrainer:
                 m._last_obs = new_obs[i::n].copy()
                 m._last_episode_starts = dones_i.copy()
             self._obs = new_obs
-        for i, m in enumerate(models):
+        for m in models:
             with th.no_grad():
                 values = m.policy.predict_values(obs_as_tensor(m._last_obs, m.device))
             m.rollout_buffer.compute_returns_and_advantage(last_values=values, dones=m._last_episode_starts)

@@ -1,0 +1,203 @@
+"""Short training runs of every reduction: artefacts, loaders, resume, callbacks, truncation."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from agents.hyperparams import resolve
+from agents.policies import load_policy
+from agents.train import main
+from wildfire import BatchedWildfire, load_scenario
+
+torch.set_num_threads(1)
+SMALL = ["-params", "n_steps:16", "batch_size:64", "n_epochs:2"]
+
+
+def _train(tmp_path, *extra):
+    args = ["--scenario", "scenario1", "-f", str(tmp_path), "--n-envs", "4", "--save-freq", "256", *extra]
+    assert main(args + SMALL) == 0
+
+
+def _sb3_logits(policy, obs: np.ndarray) -> torch.Tensor:
+    """SB3's normalised action logits (log-probabilities), per agent for MultiDiscrete."""
+    with torch.no_grad():
+        d = policy.get_distribution(torch.as_tensor(obs)).distribution
+    return torch.cat([c.logits for c in d], dim=1) if isinstance(d, list) else d.logits
+
+
+def _norm(logits: torch.Tensor, n_actions: int = 5) -> torch.Tensor:
+    return torch.log_softmax(logits.reshape(logits.shape[0], -1, n_actions), dim=-1).reshape(logits.shape)
+
+
+@pytest.mark.parametrize(
+    "setting,sharing,files,folder",
+    [
+        ("mmdp", "shared", ["model.zip"], "mmdp"),
+        ("mg", "separate", ["agent0.zip", "agent1.zip"], "mg"),
+        ("mmdp", "central", ["model.zip"], "mmdp-central-ppo"),
+    ],
+)
+def test_run_artefacts_and_weights_only_loader(tmp_path, setting, sharing, files, folder):
+    _train(tmp_path, "--setting", setting, "--sharing", sharing, "-n", "512")
+    run = tmp_path / "scenario1" / folder / "seed0"
+    for f in [*files, "game.json", "config.json", "summary.json", "policy.json", "policy.safetensors"]:
+        assert (run / f).exists(), f
+    assert list((run / "tb").rglob("events.out.tfevents*"))
+    assert (run / "checkpoints").exists()
+    assert json.loads((run / "summary.json").read_text())["agent_steps"] >= 512
+    cfg = load_scenario("scenario1", setting=setting)
+    assert json.loads((run / "game.json").read_text()) == json.loads(json.dumps(cfg.to_dict()))
+    pol = load_policy(run)
+    from agents.algos import algo_class
+
+    models = [algo_class("ppo").load(run / f, device="cpu") for f in files]
+    sim = BatchedWildfire(cfg, 5, seed=3)
+    for _ in range(3):
+        sim.step(np.random.default_rng(0).integers(0, 5, (5, 2)))
+    if sharing == "central":
+        mine = pol.actors[0].logits_dense(torch.from_numpy(sim.global_state()))
+        torch.testing.assert_close(
+            _norm(mine), _sb3_logits(models[0].policy, sim.global_state()), rtol=1e-5, atol=1e-5
+        )
+    else:
+        for i in range(2):
+            m = models[i if sharing == "separate" else 0]
+            a = pol.actors[i if sharing == "separate" else 0]
+            idx = torch.from_numpy(sim.obs_indices()[:, i].astype(np.int64))
+            mine = a.logits_sparse(idx, torch.from_numpy(sim.time_feature()))
+            torch.testing.assert_close(
+                _norm(mine), _sb3_logits(m.policy, sim.obs[:, i]), rtol=1e-5, atol=1e-5
+            )
+    acts = pol.act(sim, np.random.default_rng(0))
+    assert acts.shape == (5, 2) and acts.min() >= 0 and acts.max() <= 4
+
+
+@pytest.mark.parametrize("setting", ["mmdp", "mg"])
+def test_resume_continues_steps_and_optimiser(tmp_path, setting):
+    _train(tmp_path, "--setting", setting, "-n", "512")
+    run = tmp_path / "scenario1" / setting / "seed0"
+    first = "model.zip" if setting == "mmdp" else "agent0.zip"
+    from stable_baselines3 import PPO
+
+    before = PPO.load(run / first)
+    step_before = before.num_timesteps
+    adam_before = before.policy.optimizer.state_dict()["state"][0]["step"].item()
+    # refuse to overwrite
+    assert (
+        main(
+            [
+                "--scenario",
+                "scenario1",
+                "--setting",
+                setting,
+                "-f",
+                str(tmp_path),
+                "--n-envs",
+                "4",
+                "-n",
+                "1024",
+            ]
+        )
+        == 2
+    )
+    _train(tmp_path, "--setting", setting, "-n", "1024", "--resume")
+    after = PPO.load(run / first)
+    assert after.num_timesteps > step_before
+    assert after.policy.optimizer.state_dict()["state"][0]["step"].item() > adam_before
+    assert json.loads((run / "summary.json").read_text())["agent_steps"] >= 1024
+
+
+def test_callbacks_write_tags(tmp_path):
+    _train(tmp_path, "--setting", "mmdp", "-n", "1536", "--eval-freq", "512")
+    from tbparse import SummaryReader
+
+    df = SummaryReader(str(tmp_path / "scenario1" / "mmdp" / "seed0" / "tb")).scalars
+    tags = set(df["tag"])
+    for t in ["wildfire/healthy_fraction", "wildfire/burnt", "wildfire/ep_length", "wildfire/return_agent0",
+              "wildfire/return_agent1", "eval/healthy_fraction"]:  # fmt: skip
+        assert t in tags, (t, tags)
+
+
+def test_separate_learners_keep_distinct_weights():
+    from agents.separate import SeparateTrainer
+    from agents.trainers import SingleTrainer
+
+    hp = resolve("scenario1", "mg", None, ["n_envs:4", "n_steps:16", "batch_size:64", "n_epochs:1"])
+    cfg = load_scenario("scenario1", setting="mg")
+    tr = SeparateTrainer(cfg, hp, seed=0)
+    tr.learn(256)
+    w = [m.policy.mlp_extractor.policy_net[0].weight for m in tr.models]
+    assert not torch.equal(w[0], w[1])
+    assert tr.models[0].policy.optimizer is not tr.models[1].policy.optimizer
+    assert tr.models[0].rollout_buffer is not tr.models[1].rollout_buffer
+    assert tr.agent_steps == 256
+    sh = SingleTrainer(load_scenario("scenario1", setting="mmdp"), hp, sharing="shared", seed=0)
+    assert len(sh.models) == 1
+
+
+def test_sb3_version_pinned():
+    from agents.separate import check_sb3_version
+
+    check_sb3_version()
+    with pytest.raises(RuntimeError, match="pin stable-baselines3"):
+        check_sb3_version("2.10.0")
+
+
+def test_separate_truncation_is_bootstrapped():
+    """At the horizon the buffer reward is r + gamma V(terminal obs); as a termination it would be r."""
+    from agents.separate import SeparateTrainer
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    horizon = 4
+    cfg = load_scenario("scenario1", setting="mg", horizon=horizon)
+    hp = resolve(
+        "scenario1", "mg", None, [f"n_envs:{6}", f"n_steps:{horizon}", "batch_size:24", "n_epochs:1"]
+    )
+    tr = SeparateTrainer(cfg, hp, seed=0)
+    seen = {}
+
+    class Grab(BaseCallback):
+        def _on_step(self):
+            seen["infos"], seen["rewards"] = self.locals["infos"], self.locals["rewards"].copy()
+            return True
+
+    tr.learn(0)  # nothing
+    trained = []
+    for m in tr.models:
+        m.train = lambda m=m: trained.append(m)  # keep the buffers as collected
+    tr.learn(horizon * 6 * 2, [Grab()])
+    infos, raw = seen["infos"], seen["rewards"]
+    n_trunc = 0
+    for i, m in enumerate(tr.models):
+        buf_r = m.rollout_buffer.rewards[horizon - 1]
+        for g in range(6):
+            info = infos[g * 2 + i]
+            if info.get("TimeLimit.truncated"):
+                n_trunc += 1
+                obs = torch.as_tensor(info["terminal_observation"][None])
+                with torch.no_grad():
+                    v = m.policy.predict_values(obs).item()
+                assert abs(v) > 1e-6
+                assert buf_r[g] == pytest.approx(raw[g * 2 + i] + m.gamma * v, abs=1e-5)
+    assert n_trunc > 0
+
+
+def test_shared_env_reports_truncation_with_terminal_obs():
+    from agents.vec_env import SharedVecEnv
+
+    cfg = load_scenario("scenario1", setting="mmdp", horizon=3)
+    env = SharedVecEnv(cfg, 8, seed=0)
+    env.reset()
+    for _ in range(3):
+        obs, rew, dones, infos = env.step(np.zeros(16, dtype=np.int64))
+    assert dones.all()
+    trunc = [inf for inf in infos if inf["TimeLimit.truncated"]]
+    assert trunc and all(inf["terminal_observation"][-1] == pytest.approx(1.0) for inf in trunc)
+    assert obs[:, -1].max() == 0.0  # auto-reset: new episodes start at t = 0
+    assert all(
+        "episode" in inf and {"r", "l", "healthy_fraction", "burnt"} <= set(inf["episode"]) for inf in infos
+    )
