@@ -209,7 +209,13 @@ def load_policy(folder: str | Path) -> MLPJointPolicy:
     return MLPJointPolicy(meta, actors)
 
 
-BASELINES: dict[str, type] = {"still": StillPolicy, "random": RandomPolicy}
+def _greedy(config=None):
+    from .greedy import GreedyPolicy
+
+    return GreedyPolicy(config)
+
+
+BASELINES: dict[str, type] = {"still": StillPolicy, "random": RandomPolicy, "greedy": _greedy}
 
 
 def make_baseline(name: str, config=None) -> JointPolicy:

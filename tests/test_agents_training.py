@@ -149,8 +149,9 @@ def test_sb3_version_pinned():
 
 def test_separate_truncation_is_bootstrapped():
     """At the horizon the buffer reward is r + gamma V(terminal obs); as a termination it would be r."""
-    from agents.separate import SeparateTrainer
     from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents.separate import SeparateTrainer
 
     horizon = 4
     cfg = load_scenario("scenario1", setting="mg", horizon=horizon)
