@@ -1,0 +1,71 @@
+"""The report over a runs/ folder: files exist and parse; Table 3 recomputes from the stored returns."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from agents.policies import save_policy
+from evaluation.evaluate import main as evaluate_main
+from evaluation.poa import compute_poa
+from evaluation.report import main as report_main
+from evaluation.store import load_evaluation
+from wildfire import load_scenario
+
+torch.set_num_threads(1)
+
+
+def _fake_run(folder, cfg, seed=0):
+    """A trained-run folder with small random separate-kind networks."""
+    g = torch.Generator().manual_seed(seed)
+    sizes = [cfg.obs_size, 16, 16, 5]
+    nets = {
+        f"agent{i}": [
+            (torch.randn(o, k, generator=g) * 0.05, torch.zeros(o))
+            for k, o in zip(sizes[:-1], sizes[1:], strict=True)
+        ]
+        for i in range(cfg.n_agents)
+    }
+    save_policy(folder, "separate", nets, cfg.n_agents, cfg.obs_size, [16, 16])
+    (folder / "game.json").write_text(json.dumps(cfg.to_dict()))
+    return folder
+
+
+def test_report_end_to_end(tmp_path):
+    runs = tmp_path / "runs"
+    states = "7,7;10,8;2,2"
+    for setting, seeds in (("mg", (0, 1)), ("mmdp", (0,))):
+        cfg = load_scenario("scenario1", setting=setting)
+        for s in seeds:
+            run = _fake_run(runs / "scenario1" / setting / f"seed{s}", cfg, seed=10 * s + len(setting))
+            args = ["--policy", str(run), "--episodes", "10", "--states", states, "--seed", str(s), "--quiet"]
+            assert evaluate_main(args) == 0
+    assert report_main(["--runs", str(runs), "--bootstrap", "100", "--behaviour-episodes", "4"]) == 0
+    rep = runs / "report"
+    for f in ("table3.csv", "table3.md", "table3.tex", "report.md", "fig5_spoa.png", "fig5_spoa.pdf"):
+        assert (rep / f).stat().st_size > 0, f
+    t3 = pd.read_csv(rep / "table3.csv")
+    assert t3.scenario.tolist() == ["scenario1"] and "seed1" in t3.mg_runs[0]
+    assert "| scenario1 |" in (rep / "table3.md").read_text()
+    assert r"\begin{tabular}" in (rep / "table3.tex").read_text()
+    assert "critical states" in (rep / "report.md").read_text()
+    assert (rep / "scenario1" / "behaviour.csv").exists()
+    assert list((rep / "scenario1").glob("spider_high_*.png"))
+    # recompute from the stored per-episode returns: worst of the MG seeds, per state
+    mg = [load_evaluation(runs / "scenario1" / "mg" / f"seed{s}" / "eval") for s in (0, 1)]
+    mm = load_evaluation(runs / "scenario1" / "mmdp" / "seed0" / "eval")
+    pick = np.stack([e.returns.mean(1) for e in mg]).argmin(0)
+    worst = np.stack([e.returns for e in mg])[pick, np.arange(3)]
+    res = compute_poa(worst, mm.returns, mm.centers, ci="bootstrap", n_boot=100)
+    for k in ("epoa", "epoa_ratio_of_means", "dpoa_mean", "dpoa_std", "dpoa_max", "epoa_ci_low"):
+        assert t3.loc[0, k] == pytest.approx(res.summary[k], rel=1e-5, abs=1e-6), k
+
+
+def test_report_errors(tmp_path):
+    assert report_main(["--runs", str(tmp_path / "none")]) == 2
+    (tmp_path / "r" / "scenario1").mkdir(parents=True)
+    assert report_main(["--runs", str(tmp_path / "r")]) == 2
