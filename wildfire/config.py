@@ -134,9 +134,7 @@ class GameConfig:
             "n": self.n,
             "n_agents": self.n_agents,
             "teams": [list(t) for t in self.teams],
-            "regions": [
-                {"center": list(r.center), "size": [r.width, r.height]} for r in self.regions
-            ],
+            "regions": [{"center": list(r.center), "size": [r.width, r.height]} for r in self.regions],
             "agent_starts": [list(p) for p in self.agent_starts],
             "fire_size": self.fire_size,
             "alpha": self.alpha,
@@ -191,7 +189,9 @@ def validate(cfg: GameConfig) -> None:
     for name in ("alpha", "beta", "delta_beta", "altruism_weight"):
         _check_prob(name, getattr(cfg, name))
     if cfg.delta_beta > cfg.beta:
-        _fail("delta_beta", cfg.delta_beta, f"at most beta = {cfg.beta} (eq. 15 needs 0 <= delta_beta <= beta)")
+        _fail(
+            "delta_beta", cfg.delta_beta, f"at most beta = {cfg.beta} (eq. 15 needs 0 <= delta_beta <= beta)"
+        )
     if not isinstance(cfg.gamma, (int, float)) or not 0.0 <= cfg.gamma <= 1.0:
         _fail("gamma", cfg.gamma, "a discount factor in [0, 1]")
     if cfg.setting not in SETTINGS:

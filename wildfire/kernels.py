@@ -21,9 +21,28 @@ NEIGHBOUR_DELTAS = np.array([[0, -1], [1, 0], [0, 1], [-1, 0]], dtype=np.int64) 
 
 @njit(cache=True)
 def step_games(
-    trees, pos, t, live, actions, order_keys, fire_u, q, p_out_free, p_out_agent,
-    horizon, region_masks, agent_team, cooperative, w,
-    rewards, social, new_fires, new_fires_region, counts, terminated, truncated,
+    trees,
+    pos,
+    t,
+    live,
+    actions,
+    order_keys,
+    fire_u,
+    q,
+    p_out_free,
+    p_out_agent,
+    horizon,
+    region_masks,
+    agent_team,
+    cooperative,
+    w,
+    rewards,
+    social,
+    new_fires,
+    new_fires_region,
+    counts,
+    terminated,
+    truncated,
 ):  # pragma: no cover - compiled
     """Advance every live game one step in place; write per-game outputs.
 

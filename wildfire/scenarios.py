@@ -51,9 +51,7 @@ def _wind(v: Any) -> Wind | None:
         return v
     keys = {"alpha_down", "alpha_cross", "alpha_up"}
     if not isinstance(v, dict) or set(v) != keys:
-        raise ConfigError(
-            f"wind = {v!r} is invalid: null (no wind) or a mapping with exactly {sorted(keys)}"
-        )
+        raise ConfigError(f"wind = {v!r} is invalid: null (no wind) or a mapping with exactly {sorted(keys)}")
     return Wind(**v)
 
 
@@ -109,7 +107,9 @@ def load_scenario(name: str | Path, **overrides: Any) -> GameConfig:
     with open(path, encoding="utf-8") as fh:
         data = yaml.safe_load(fh) or {}
     if not isinstance(data, dict):
-        raise ConfigError(f"scenario file {path} must hold a mapping of config keys, not {type(data).__name__}")
+        raise ConfigError(
+            f"scenario file {path} must hold a mapping of config keys, not {type(data).__name__}"
+        )
     if "name" in data:
         raise ConfigError(f"scenario file {path}: key 'name' is not allowed (the name is the file's stem)")
     data.update(overrides)
