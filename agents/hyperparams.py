@@ -77,6 +77,8 @@ def sb3_kwargs(hp: dict[str, Any], algo_cls: type, n_slots: int) -> dict[str, An
     for k, v in hp.items():
         if k in EXTRA_KEYS:
             continue
+        if v is None and algo_cls.__name__ == "TRPO":
+            continue  # e.g. target_kl: TRPO's trust-region size must be a number; keep its default
         if k not in accepted:
             if k in ("clip_range", "clip_range_vf", "ent_coef", "vf_coef", "n_epochs", "max_grad_norm"):
                 continue  # PPO-specific, dropped for e.g. TRPO

@@ -41,6 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="shared | separate | central (default: separate for mg, shared for mmdp)",
     )
     p.add_argument("--algo", default="ppo", help=f"one of {', '.join(ALGOS)}")
+    p.add_argument(
+        "--vec-env", default="fast", help="fast | supersuit (the SuperSuit path, --sharing shared only)"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "-n", "--n-timesteps", type=int, default=None, help="agent-steps to train (default: from the YAML)"
@@ -89,6 +92,12 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
         raise CLIError(f"--setting = {args.setting!r} is invalid: 'mg' or 'mmdp'")
     sharing = args.sharing or DEFAULT_SHARING[args.setting]
     check_combination(args.algo, sharing, args.setting)
+    if args.vec_env not in ("fast", "supersuit"):
+        raise CLIError(f"--vec-env = {args.vec_env!r} is invalid: 'fast' or 'supersuit'")
+    if args.vec_env == "supersuit" and (sharing != "shared" or args.algo == "maskable_ppo"):
+        raise CLIError(
+            "--vec-env supersuit is invalid here: it serves --sharing shared with ppo, trpo or recurrent_ppo"
+        )
     for flag, v, lo in (("--seed", args.seed, 0), ("--save-freq", args.save_freq, 0), ("--eval-freq", args.eval_freq, 0),
                         ("--threads", args.threads, 1)):  # fmt: skip
         if v < lo:
@@ -123,7 +132,9 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
     return {"config": cfg, "hp": hp, "sharing": sharing, "folder": folder}
 
 
-def make_trainer(cfg, hp: dict, sharing: str, algo: str, seed: int, device: str, tb: str, verbose: int = 0):
+def make_trainer(
+    cfg, hp: dict, sharing: str, algo: str, seed: int, device: str, tb: str, verbose: int = 0, vec_env="fast"
+):
     """The trainer of a reduction."""
     if sharing == "separate":
         from .separate import SeparateTrainer
@@ -151,12 +162,14 @@ def run(args: argparse.Namespace) -> Path:
     tb = args.tensorboard_log or str(folder / "tb")
     resolved = {
         "scenario": args.scenario, "setting": args.setting, "sharing": sharing, "algo": args.algo,
-        "seed": args.seed, "device": args.device, "threads": args.threads, "hyperparams": hp,
+        "vec_env": args.vec_env, "seed": args.seed, "device": args.device, "threads": args.threads, "hyperparams": hp,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__, "numpy": np.__version__},
     }  # fmt: skip
     write_json(folder / "game.json", cfg.to_dict())
     write_json(folder / "config.json", resolved)
-    trainer = make_trainer(cfg, hp, sharing, args.algo, args.seed, args.device, tb, args.verbose)
+    trainer = make_trainer(
+        cfg, hp, sharing, args.algo, args.seed, args.device, tb, args.verbose, args.vec_env
+    )
     if args.resume:
         ck = last_checkpoint(folder)
         trainer.load(ck, device=args.device)

@@ -41,10 +41,20 @@ class SingleTrainer:
         device: str = "cpu",
         tensorboard_log: str | None = None,
         verbose: int = 0,
+        vec_env: str = "fast",
     ) -> None:
         self.config, self.hp, self.sharing, self.algo, self.seed = config, hp, sharing, algo, seed
         n = config.n_agents
-        if sharing == "shared":
+        if vec_env not in ("fast", "supersuit") or (vec_env == "supersuit" and sharing != "shared"):
+            raise ValueError(
+                f"vec_env = {vec_env!r} is invalid: 'fast', or 'supersuit' with sharing 'shared'"
+            )
+        if vec_env == "supersuit":
+            from .supersuit_env import make_supersuit_vec_env
+
+            self.env = make_supersuit_vec_env(config, hp["n_envs"], seed=seed)
+            self.steps_per_model_step, self.slots_per_game = 1, n
+        elif sharing == "shared":
             self.env = SharedVecEnv(config, hp["n_envs"], seed=seed)
             self.steps_per_model_step, self.slots_per_game = 1, n
         elif sharing == "central":
