@@ -5,3 +5,23 @@ Modules: ``hoeffding`` (episode counts), ``montecarlo`` (Algorithm 1 in the batc
 ePoA, dPoA, confidence intervals), ``behaviour`` (Sec. V.C metrics), ``plots`` (figures),
 and the commands ``evaluate``, ``spoa``, ``report``.
 """
+
+from .hoeffding import hoeffding_episodes, return_range
+from .montecarlo import EpisodeStats, evaluate_states
+from .poa import PoAResult, compute_poa, spoa_values
+from .store import EVAL_FORMAT, EvalData, combine_evaluations, load_evaluation, run_evaluation
+
+__all__ = [
+    "EVAL_FORMAT",
+    "EpisodeStats",
+    "EvalData",
+    "PoAResult",
+    "combine_evaluations",
+    "compute_poa",
+    "evaluate_states",
+    "hoeffding_episodes",
+    "load_evaluation",
+    "return_range",
+    "run_evaluation",
+    "spoa_values",
+]

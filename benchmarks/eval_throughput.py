@@ -1,0 +1,130 @@
+"""Episodes/s of Monte Carlo evaluation with the paper's network (obs-256-256-5, separate kind, two agents,
+scenario1, random weights) and the projected wall time of 169 states x 5000 episodes x 2 policies.
+
+Prints one JSON line per configuration (batch size, first layer sparse or dense, compaction) and a
+summary line with the speed-up against the dense-first-layer baseline measured in the same run.
+``python benchmarks/eval_throughput.py [--batch-sizes 1024,4096] [--episodes-per-config 4096]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from agents.policies import load_policy, sample_categorical, save_policy  # noqa: E402
+from evaluation.montecarlo import Unit, evaluate_unit  # noqa: E402
+from wildfire import BatchedWildfire, load_scenario  # noqa: E402
+
+PROTOCOL = 169 * 5000 * 2
+
+
+class DenseFirstLayer:
+    """Baseline: the same networks fed the dense observation (dense matmul in the first layer)."""
+
+    needs_dense_obs = True
+
+    def __init__(self, policy) -> None:
+        self.p = policy
+
+    def act(self, sim, rng, deterministic=False):
+        b, n = sim.batch_size, sim.n_agents
+        obs = torch.from_numpy(sim.obs)
+        logits = torch.cat([self.p.actors[i].logits_dense(obs[:, i]) for i in range(n)])
+        flat = sample_categorical(logits, rng, deterministic)
+        return flat.reshape(n, b).T.copy()
+
+
+def paper_policy(cfg, folder: Path):
+    g = torch.Generator().manual_seed(0)
+    sizes = [cfg.obs_size, 256, 256, 5]
+    nets = {
+        f"agent{i}": [
+            (torch.randn(o, k, generator=g) * k**-0.5, torch.zeros(o))
+            for k, o in zip(sizes[:-1], sizes[1:], strict=True)
+        ]
+        for i in range(cfg.n_agents)
+    }
+    save_policy(folder, "separate", nets, cfg.n_agents, cfg.obs_size, [256, 256])
+    return load_policy(folder)
+
+
+def check_equal(cfg, pol) -> float:
+    """max |dense - sparse| logits on random states: the embedding-bag first layer is exact."""
+    sim = BatchedWildfire(cfg, 64, seed=1, dense_obs=True)
+    sim.reset()
+    for _ in range(20):
+        sim.step(np.random.default_rng(0).integers(0, 5, (64, 2)))
+    idx = torch.from_numpy(sim.obs_indices().astype(np.int64))
+    time_f = torch.from_numpy(sim.time_feature())
+    obs = torch.from_numpy(sim.obs.copy())
+    return max(
+        float(
+            (pol.actors[i].logits_dense(obs[:, i]) - pol.actors[i].logits_sparse(idx[:, i], time_f))
+            .abs()
+            .max()
+        )
+        for i in range(2)
+    )
+
+
+def measure(pol, cfg, batch: int, episodes: int, compact: bool) -> dict:
+    centers = [(7, 7), (10, 8), (3, 11), (12, 2)]
+    montecarlo_compact = compact
+    done, steps, t0 = 0, 0, time.perf_counter()
+    k = 0
+    while done < episodes:
+        c = centers[k % len(centers)]
+        st = evaluate_unit(pol, cfg, [c], Unit((0,), 0, batch, k), seed=0, compact=montecarlo_compact)
+        done += batch
+        steps += int(st.length.sum())
+        k += 1
+    dt = time.perf_counter() - t0
+    eps = done / dt
+    return {"episodes": done, "seconds": round(dt, 2), "episodes_per_s": round(eps, 1),
+            "mean_length": round(steps / done, 1), "projected_protocol_min": round(PROTOCOL / eps / 60, 1)}  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--batch-sizes", default="512,2048,5000")
+    ap.add_argument("--episodes-per-config", type=int, default=5000)
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    cfg = load_scenario("scenario1", setting="mg")
+    with tempfile.TemporaryDirectory() as tmp:
+        pol = paper_policy(cfg, Path(tmp))
+    print(json.dumps({"check": "dense == sparse first layer", "max_abs_logit_diff": check_equal(cfg, pol)}))
+    bs = [int(b) for b in args.batch_sizes.split(",")]
+    m = args.episodes_per_config
+    base = measure(DenseFirstLayer(pol), cfg, bs[-1], m, compact=True)
+    print(
+        json.dumps({"config": "baseline dense first layer, dense obs", "batch": bs[-1], **base}), flush=True
+    )
+    best = None
+    for b in bs:
+        for compact in (True, False) if b == bs[-1] else (True,):
+            r = measure(pol, cfg, b, m, compact)
+            r = {"config": "sparse first layer, dense_obs=False", "batch": b, "compact": compact, **r}
+            r["speedup_vs_baseline"] = round(r["episodes_per_s"] / base["episodes_per_s"], 2)
+            print(json.dumps(r), flush=True)
+            if best is None or r["episodes_per_s"] > best["episodes_per_s"]:
+                best = r
+    print(json.dumps({"summary": "best", "batch": best["batch"], "compact": best["compact"],
+                      "episodes_per_s": best["episodes_per_s"], "projected_protocol_min": best["projected_protocol_min"],
+                      "speedup_vs_baseline": best["speedup_vs_baseline"], "target_min": 20,
+                      "note": "random-weight policies; trained ones end episodes sooner or later"}))  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
