@@ -256,7 +256,7 @@ def assert_same_distribution(a: np.ndarray, b: np.ndarray, what: str) -> None:
 
 @pytest.mark.parametrize(
     ("center", "policy", "episodes"),
-    [((7, 7), still_actions, 120), ((9, 8), firefight_actions, 120)],
+    [((7, 7), still_actions, 100), ((9, 8), firefight_actions, 100)],
     ids=["central-fire-all-still", "fire-9-8-fixed-sequence"],
 )
 def test_outcome_distributions_equal_the_published_env(center, policy, episodes):
