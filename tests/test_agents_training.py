@@ -202,3 +202,17 @@ def test_shared_env_reports_truncation_with_terminal_obs():
     assert all(
         "episode" in inf and {"r", "l", "healthy_fraction", "burnt"} <= set(inf["episode"]) for inf in infos
     )
+
+
+def test_fig4_plot_reads_all_seeds(tmp_path):
+    from agents.plot import main as plot_main
+
+    for setting in ("mg", "mmdp"):
+        for seed in ("0", "1"):
+            _train(tmp_path, "--setting", setting, "--seed", seed, "-n", "1024")
+    assert plot_main(["-f", str(tmp_path), "--out", str(tmp_path / "fig4.png")]) == 0
+    assert (tmp_path / "fig4.png").stat().st_size > 0
+    import pandas as pd
+
+    df = pd.read_csv(tmp_path / "fig4.csv")
+    assert set(df.setting) == {"mg", "mmdp"} and df.seed.nunique() == 2

@@ -1,0 +1,84 @@
+"""Fig. 4: learning curves over seeds from TensorBoard logs, MG beside MMDP (seaborn PNG + CSV).
+
+``python -m agents.plot --scenario scenario1 -f runs --out fig4.png``: for each setting folder
+(``mg``, ``mmdp``) under ``runs/<scenario>/``, reads every ``seed*/tb`` event file, takes
+``wildfire/healthy_fraction`` and ``wildfire/return_agent{i}`` (already means of the last 100
+episodes), aligns seeds on a common step grid and plots mean +- std over seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+
+def read_curves(root: Path, scenario: str, settings=("mg", "mmdp"), points: int = 200) -> pd.DataFrame:
+    """Long table: setting, seed, metric, step, value (interpolated to a common grid)."""
+    from tbparse import SummaryReader
+
+    rows = []
+    for setting in settings:
+        for seed_dir in sorted((root / scenario / setting).glob("seed*")):
+            df = SummaryReader(str(seed_dir / "tb")).scalars
+            df = df[
+                df.tag.str.startswith("wildfire/healthy_fraction")
+                | df.tag.str.startswith("wildfire/return_agent")
+            ]
+            for tag, d in df.groupby("tag"):
+                d = d.sort_values("step").drop_duplicates("step", keep="last")
+                rows.append(pd.DataFrame({"setting": setting, "seed": seed_dir.name, "metric": tag.split("/")[1],
+                                          "step": d.step.to_numpy(), "value": d.value.to_numpy()}))  # fmt: skip
+    if not rows:
+        raise FileNotFoundError(f"no TensorBoard logs under {root / scenario}/<setting>/seed*/tb")
+    out = pd.concat(rows)
+    grid = np.linspace(0, out.step.max(), points)
+    res = []
+    for (s, seed, m), d in out.groupby(["setting", "seed", "metric"]):
+        g = grid[grid <= d.step.max()]
+        res.append(
+            pd.DataFrame(
+                {"setting": s, "seed": seed, "metric": m, "step": g, "value": np.interp(g, d.step, d.value)}
+            )
+        )
+    return pd.concat(res, ignore_index=True)
+
+
+def plot(curves: pd.DataFrame, out: Path) -> None:
+    """One panel per metric; hue = setting; mean +- std over seeds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import seaborn as sns
+    from matplotlib import pyplot as plt
+
+    metrics = sorted(curves.metric.unique())
+    fig, axes = plt.subplots(1, len(metrics), figsize=(5 * len(metrics), 4), squeeze=False)
+    for ax, m in zip(axes[0], metrics, strict=True):
+        sns.lineplot(curves[curves.metric == m], x="step", y="value", hue="setting", errorbar="sd", ax=ax)
+        ax.set_title(m.replace("_", " "))
+        ax.set_xlabel("agent-steps")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="agents.plot", description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="scenario1")
+    ap.add_argument("-f", "--log-folder", default="runs")
+    ap.add_argument(
+        "--out", default=None, help="PNG path (default <log-folder>/<scenario>/fig4.png); CSV beside it"
+    )
+    a = ap.parse_args(argv)
+    out = Path(a.out or Path(a.log_folder) / a.scenario / "fig4.png")
+    curves = read_curves(Path(a.log_folder), a.scenario)
+    curves.to_csv(out.with_suffix(".csv"), index=False)
+    plot(curves, out)
+    print(out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
