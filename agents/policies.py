@@ -58,32 +58,46 @@ class RandomPolicy:
         return rng.integers(0, N_ACTIONS, size=(sim.batch_size, sim.n_agents), dtype=np.int64)
 
 
-def sample_categorical(logits: torch.Tensor, rng: np.random.Generator, deterministic: bool) -> np.ndarray:
+def sample_categorical(
+    logits: torch.Tensor | np.ndarray, rng: np.random.Generator, deterministic: bool
+) -> np.ndarray:
     """Draw one action per row of ``logits`` by inverse CDF with uniforms from ``rng``
     (reproducible from the numpy seed alone), or take the argmax."""
+    z = logits.numpy() if isinstance(logits, torch.Tensor) else logits
     if deterministic:
-        return logits.argmax(dim=-1).numpy().astype(np.int64)
-    cdf = torch.softmax(logits.double(), dim=-1).cumsum(dim=-1).numpy()
+        return z.argmax(axis=-1).astype(np.int64)
+    z = z.astype(np.float64)
+    p = np.exp(z - z.max(axis=-1, keepdims=True))
+    cdf = p.cumsum(axis=-1)
     u = rng.random((cdf.shape[0], 1)) * cdf[:, -1:]
     return np.minimum((cdf <= u).sum(axis=1), cdf.shape[1] - 1).astype(np.int64)
 
 
-class MLPActor:
-    """One actor network, obs -> hidden (activation) -> logits, evaluated in inference mode.
+_NP_ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x, out: np.maximum(x, 0.0, out=out)}
 
-    For one-hot inputs it computes the first layer exactly as a sum of weight columns (an
-    embedding bag over the K active indices) plus the time column: equal to the dense product
-    because every other input is zero.
+
+class MLPActor:
+    """One actor network, obs -> hidden (activation) -> logits, for inference.
+
+    Three exact ways to get logits: from dense observations (``logits_dense``), from the active
+    indices of the one-hot observation (``logits_sparse``, an embedding bag), and straight from
+    the simulator's trees and positions (``logits_from_state``: the first layer as an all-healthy
+    base plus one weight row per burning or burnt tree and other agent, see
+    ``agents.first_layer``; numpy after it, which is several times faster than torch for these
+    small layers on CPU).
     """
 
     def __init__(self, layers: list[tuple[torch.Tensor, torch.Tensor]], activation: str = "tanh") -> None:
         if activation not in _ACTIVATIONS:
             raise ValueError(f"activation = {activation!r} is invalid: one of {sorted(_ACTIVATIONS)}")
         self.layers = [(w.float().contiguous(), b.float().contiguous()) for w, b in layers]
+        self.activation = activation
         self.act_fn = _ACTIVATIONS[activation]
         w0 = self.layers[0][0]
         self._emb = w0[:, :-1].t().contiguous()  # (in - 1, hidden): rows to sum
         self._w_time = w0[:, -1].contiguous()
+        self._np_layers = [(w.numpy().T.copy(), b.numpy().copy()) for w, b in self.layers]
+        self._tables: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
 
     def _tail(self, h: torch.Tensor) -> torch.Tensor:
         h = self.act_fn(h + self.layers[0][1])
@@ -103,6 +117,32 @@ class MLPActor:
         h = F.embedding_bag(idx, self._emb, mode="sum") + time[:, None] * self._w_time
         return self._tail(h)
 
+    def logits_from_state(self, sim: BatchedWildfire, agents: np.ndarray) -> np.ndarray:
+        """Logits ``(B, len(agents), n_out)`` of the observations of ``agents`` in every game."""
+        from .first_layer import first_layer_from_state, first_layer_tables
+
+        key = (sim.n, sim.n_agents)
+        if key not in self._tables:
+            self._tables[key] = first_layer_tables(self._np_layers[0][0].T, sim.n, sim.n_agents)
+        h0, d_fire, d_burnt, d_agent, w_time = self._tables[key]
+        b = sim.batch_size
+        h = np.empty((b, agents.size, h0.shape[-1]), dtype=np.float32)
+        first_layer_from_state(
+            sim.trees, sim.pos, sim.t, sim.config.horizon, agents,
+            h0, d_fire, d_burnt, d_agent, w_time, self._np_layers[0][1], h,
+        )  # fmt: skip
+        h = h.reshape(b * agents.size, -1)
+        act = _NP_ACTIVATIONS[self.activation]
+        act(h, out=h)
+        for w, bias in self._np_layers[1:-1]:
+            h = h @ w
+            h += bias
+            act(h, out=h)
+        w, bias = self._np_layers[-1]
+        out = h @ w
+        out += bias
+        return out.reshape(b, agents.size, -1)
+
 
 class MLPJointPolicy:
     """A trained joint policy (shared, separate or central) loaded from the weights-only format."""
@@ -121,18 +161,15 @@ class MLPJointPolicy:
         if self.kind == "central":
             logits = self.actors[0].logits_dense(torch.from_numpy(sim.global_state()))
             return sample_categorical(logits.reshape(b * n, N_ACTIONS), rng, deterministic).reshape(b, n)
-        idx = torch.from_numpy(sim.obs_indices().astype(np.int64))
-        time = torch.from_numpy(sim.time_feature())
         if self.kind == "shared":
-            flat_t = time[:, None].expand(b, n).reshape(-1)
-            logits = self.actors[0].logits_sparse(idx.reshape(b * n, -1), flat_t)
-            return sample_categorical(logits, rng, deterministic).reshape(b, n)
-        acts = np.empty((b, n), dtype=np.int64)
-        logits = [self.actors[i].logits_sparse(idx[:, i], time) for i in range(n)]
-        flat = sample_categorical(torch.cat(logits), rng, deterministic)
-        for i in range(n):
-            acts[:, i] = flat[i * b : (i + 1) * b]
-        return acts
+            logits = self.actors[0].logits_from_state(sim, np.arange(n))
+        else:
+            logits = np.concatenate(
+                [self.actors[i].logits_from_state(sim, np.array([i])) for i in range(n)], axis=1
+            )
+        # agent-major order, as before: all games of agent 0, then agent 1, ...
+        flat = sample_categorical(logits.transpose(1, 0, 2).reshape(n * b, -1), rng, deterministic)
+        return flat.reshape(n, b).T.copy()
 
 
 def save_policy(

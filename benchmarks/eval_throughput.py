@@ -114,11 +114,29 @@ def main(argv: list[str] | None = None) -> int:
     for b in bs:
         for compact in (True, False) if b == bs[-1] else (True,):
             r = measure(pol, cfg, b, m, compact)
-            r = {"config": "sparse first layer, dense_obs=False", "batch": b, "compact": compact, **r}
+            r = {"config": "state first layer (numba), dense_obs=False", "batch": b, "compact": compact, **r}
             r["speedup_vs_baseline"] = round(r["episodes_per_s"] / base["episodes_per_s"], 2)
             print(json.dumps(r), flush=True)
             if best is None or r["episodes_per_s"] > best["episodes_per_s"]:
                 best = r
+    # both cores: the same units in two forked worker processes (evaluation.store workers=2)
+    from evaluation.store import run_evaluation
+
+    centers = cfg.initial_fire_centers()[:: max(1, len(cfg.initial_fire_centers()) // 8)][:8]
+    per_state = max(1, m // len(centers))
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        run_evaluation(pol, cfg, Path(tmp) / "ev", per_state, seed=0, batch_size=best["batch"],
+                       centers=centers, workers=2)  # fmt: skip
+        dt = time.perf_counter() - t0
+    eps2 = per_state * len(centers) / dt
+    r2 = {"config": "state first layer, 2 worker processes", "batch": best["batch"],
+          "episodes": per_state * len(centers), "seconds": round(dt, 2), "episodes_per_s": round(eps2, 1),
+          "projected_protocol_min": round(PROTOCOL / eps2 / 60, 1),
+          "speedup_vs_baseline": round(eps2 / base["episodes_per_s"], 2)}  # fmt: skip
+    print(json.dumps(r2), flush=True)
+    if r2["episodes_per_s"] > best["episodes_per_s"]:
+        best = {**r2, "compact": True}
     print(json.dumps({"summary": "best", "batch": best["batch"], "compact": best["compact"],
                       "episodes_per_s": best["episodes_per_s"], "projected_protocol_min": best["projected_protocol_min"],
                       "speedup_vs_baseline": best["speedup_vs_baseline"], "target_min": 20,

@@ -62,6 +62,12 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--hoeffding-scope", choices=SCOPES, default="state")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--batch-size", type=int, default=4096, help="games stepped together (default 4096)")
+    ap.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="processes running units in parallel (default 1; 2 uses both cores)",
+    )
     ap.add_argument("--deterministic", action="store_true", help="argmax actions instead of sampled ones")
     ap.add_argument("--states", help="evaluate only these fire centers, 'x,y;x,y'")
     ap.add_argument("--out", help="evaluation folder (see the module doc for the default)")
@@ -80,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--episodes = {args.episodes} is invalid: an integer >= 1")
         if args.batch_size < 1:
             raise ValueError(f"--batch-size = {args.batch_size} is invalid: an integer >= 1")
+        if args.workers < 1:
+            raise ValueError(f"--workers = {args.workers} is invalid: an integer >= 1")
         if len(args.policy) > 1 and args.combine is None:
             raise ValueError("several --policy given: say --combine best or --combine worst")
         if args.scenario is not None:
@@ -134,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
             run_evaluation(
                 policy, cfg, dest, m, seed=args.seed, policy_info=info, batch_size=args.batch_size,
                 deterministic=args.deterministic, centers=states, progress=progress,
-                extra_meta={"hoeffding": hinfo},
+                extra_meta={"hoeffding": hinfo}, workers=args.workers,
             )  # fmt: skip
         except ValueError as e:
             print(f"error: {e}", file=sys.stderr)

@@ -133,12 +133,17 @@ def run_evaluation(
     progress: Callable[[int, int], None] | None = None,
     stop_after_units: int | None = None,
     extra_meta: dict[str, Any] | None = None,
+    workers: int = 1,
 ) -> Path:
     """Evaluate ``policy`` from every state of ``centers`` (default S0) into folder ``out``, resumably.
 
     A folder with an unfinished run of the same settings is continued; one with other settings
-    raises ``ValueError``. ``stop_after_units`` stops early (tests of resumption).
+    raises ``ValueError``. ``stop_after_units`` stops early (tests of resumption). ``workers > 1``
+    runs units in that many forked processes; units carry their own random streams, so the
+    numbers do not depend on ``workers``.
     """
+    if not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ValueError(f"workers = {workers!r} is invalid: an integer >= 1")
     if not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes = {episodes!r} is invalid: an integer >= 1")
     out = Path(out)
@@ -178,18 +183,29 @@ def run_evaluation(
     parts = out / "parts"
     parts.mkdir(exist_ok=True)
     units = plan_units(len(centers), int(episodes), int(batch_size))
-    done_now = 0
-    for k, u in enumerate(units):
-        p = parts / f"unit_{k:05d}.npz"
-        if p.exists():
-            continue
-        if stop_after_units is not None and done_now >= stop_after_units:
-            return out
-        st = evaluate_unit(policy, cfg, centers, u, seed, deterministic)
-        atomic_save_npz(p, returns=st.returns, burnt=st.burnt, length=st.length, terminated=st.terminated)
-        done_now += 1
+    todo = [k for k in range(len(units)) if not (parts / f"unit_{k:05d}.npz").exists()]
+    n_done = len(units) - len(todo)
+    if stop_after_units is not None:
+        todo = todo[:stop_after_units]
+
+    def save(k: int, st) -> None:
+        nonlocal n_done
+        atomic_save_npz(
+            parts / f"unit_{k:05d}.npz",
+            returns=st.returns, burnt=st.burnt, length=st.length, terminated=st.terminated,
+        )  # fmt: skip
+        n_done += 1
         if progress is not None:
-            progress(k + 1, len(units))
+            progress(n_done, len(units))
+
+    if workers == 1 or len(todo) <= 1:
+        for k in todo:
+            save(k, evaluate_unit(policy, cfg, centers, units[k], seed, deterministic))
+    else:
+        for k, st in _run_units_in_processes(policy, cfg, centers, units, todo, seed, deterministic, workers):
+            save(k, st)
+    if stop_after_units is not None and n_done < len(units):
+        return out
     s, m = len(centers), int(episodes)
     arrays = {
         "returns": np.zeros((s, m)),
@@ -204,6 +220,38 @@ def run_evaluation(
     _write_final(out, meta, np.asarray(centers), arrays)
     shutil.rmtree(parts, ignore_errors=True)
     return out
+
+
+_WORKER_JOB: tuple | None = None  # set in the parent before forking; read by the workers
+
+
+def _worker_unit(k: int):
+    policy, cfg, centers, units, seed, deterministic = _WORKER_JOB
+    import torch
+
+    torch.set_num_threads(1)
+    return k, evaluate_unit(policy, cfg, centers, units[k], seed, deterministic)
+
+
+def _run_units_in_processes(policy, cfg, centers, units, todo, seed, deterministic, workers):
+    """Yield ``(k, stats)`` for units ``todo`` as forked workers finish them."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    global _WORKER_JOB
+    _WORKER_JOB = (policy, cfg, centers, units, seed, deterministic)
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as ex:
+            futures = [ex.submit(_worker_unit, k) for k in todo]
+            try:
+                for f in as_completed(futures):
+                    yield f.result()
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+    finally:
+        _WORKER_JOB = None
 
 
 def load_evaluation(folder: str | Path) -> EvalData:

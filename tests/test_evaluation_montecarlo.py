@@ -146,3 +146,14 @@ def test_cli_run_folder_baseline_combine_and_errors(tmp_path, capsys):
     assert evaluate_main([*args, "--policy", "still", "--out", str(out), "--seed", "9"]) == 2
     err = capsys.readouterr().err
     assert "not 'scenario2'" in err and "not a run folder" in err and "other settings" in err
+
+
+def test_worker_processes_give_the_same_numbers(tmp_path):
+    """Units carry their own random streams: 2 forked workers reproduce a 1-process run exactly."""
+    pol = make_baseline("random", CFG)
+    centers = [(7, 7), (1, 1), (13, 13), (5, 9)]
+    one = run_evaluation(pol, CFG, tmp_path / "one", 20, seed=3, batch_size=32, centers=centers)
+    two = run_evaluation(pol, CFG, tmp_path / "two", 20, seed=3, batch_size=32, centers=centers, workers=2)
+    a, b = load_evaluation(one), load_evaluation(two)
+    np.testing.assert_array_equal(a.returns, b.returns)
+    np.testing.assert_array_equal(a.length, b.length)
