@@ -21,7 +21,7 @@ def read_curves(root: Path, scenario: str, settings=("mg", "mmdp"), points: int 
 
     rows = []
     for setting in settings:
-        for seed_dir in sorted((root / scenario / setting).glob("seed*")):
+        for seed_dir in sorted(d for d in (root / scenario / setting).glob("seed*") if (d / "tb").is_dir()):
             df = SummaryReader(str(seed_dir / "tb")).scalars
             df = df[
                 df.tag.str.startswith("wildfire/healthy_fraction")

@@ -195,13 +195,28 @@ def run(args: argparse.Namespace) -> Path:
 
         summary["eval_64_games"] = evaluate_healthy(pol, cfg, 64, seed=12345)
     write_json(folder / "summary.json", summary)
+    write_json(folder / "progress.json", {"agent_steps": int(trainer.agent_steps), "total": int(hp["n_timesteps"])})
     return folder
+
+
+def trainer_total(args, folder: Path) -> int:
+    """The run's target agent-steps, from its resolved config."""
+    import json
+
+    return int(json.loads((folder / "config.json").read_text())["hyperparams"]["n_timesteps"])
 
 
 def _callbacks(args, trainer, folder: Path, cfg) -> list:
     from .callbacks import PeriodicCallback, evaluate_healthy
 
     cbs = []
+    total = int(trainer_total(args, folder))
+
+    def _progress(steps: int) -> None:
+        write_json(folder / "progress.json", {"agent_steps": int(trainer.agent_steps), "total": total})
+
+    # a small progress file for whoever watches the run from outside (the main job's progress bars)
+    cbs.append(PeriodicCallback(max(1, total // 200), lambda: trainer.agent_steps, _progress))
     if args.save_freq:
         cbs.append(
             PeriodicCallback(

@@ -1,31 +1,45 @@
 # Presets of the main job (`wildfire-spoa run`). Every value can be overridden by a flag.
-# timesteps are agent-steps? No: SB3 timesteps of the learner, i.e. env-steps x agents for the
-# shared learner; see agents/hyperparams/ppo.yml for what one timestep means per sharing mode.
+#   hyperparams: the block of agents/hyperparams/ppo.yml the learners use
+#   timesteps:   agent-steps of training per run (agents.train -n)
+#   episodes:    Monte Carlo episodes per initial fire (M) for each policy
+#   seeds:       training seeds per setting (the report takes the worst MG / best MMDP per state)
+#   behaviour_episodes: episodes per policy for the behaviour metrics at the states of highest and
+#                lowest sPoA
+#   save_freq:   checkpoint interval in agent-steps (a killed run loses at most this much)
+#   train_args:  extra flags passed to agents.train as they are
 quick:
-  description: finishes in about 30 minutes on a 2-core machine (training of MG and MMDP side by side)
+  description: about 30 minutes on a 2-core machine (MG and MMDP trained side by side)
   hyperparams: quick
-  timesteps: 2000000
-  episodes: 100
+  timesteps: 3000000
+  episodes: 200
   seeds: [0]
-  metrics_episodes: 50
+  behaviour_episodes: 100
+  save_freq: 200000
+  train_args: []
 long:
   description: about 2 hours on a 2-core machine
   hyperparams: quick
-  timesteps: 8000000
-  episodes: 500
+  timesteps: 12000000
+  episodes: 1000
   seeds: [0]
-  metrics_episodes: 200
+  behaviour_episodes: 500
+  save_freq: 500000
+  train_args: []
 paper:
-  description: the paper's protocol (20M steps, 5000 episodes per state; Sec. V.B)
+  description: the paper's protocol (20M steps, 5000 episodes per state, 3 seeds; Sec. V.B); days on a 2-core machine
   hyperparams: default
   timesteps: 20000000
   episodes: 5000
   seeds: [0, 1, 2]
-  metrics_episodes: 500
+  behaviour_episodes: 500
+  save_freq: 1000000
+  train_args: []
 tiny:
-  description: a smoke test of every phase in about a minute (for tests; the agents learn nothing)
-  hyperparams: default
-  timesteps: 2048
+  description: a smoke test of every phase in a minute or two (the agents learn nothing; for tests)
+  hyperparams: quick
+  timesteps: 1024
   episodes: 4
   seeds: [0]
-  metrics_episodes: 2
+  behaviour_episodes: 4
+  save_freq: 512
+  train_args: ["--n-envs", "4", "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]

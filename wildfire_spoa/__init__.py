@@ -1,0 +1,1 @@
+"""The main job: one command from a scenario name to an sPoA report."""

@@ -1,0 +1,375 @@
+"""``wildfire-spoa``: the main job, from a scenario name to an sPoA report, and the toolkit's commands.
+
+``wildfire-spoa run scenario1`` trains MG agents (separate learners) and MMDP agents (one shared
+learner) side by side on the two cores, evaluates both by Monte Carlo from every initial fire,
+and writes the report (Table 3, sPoA heatmaps, learning curves, behaviour metrics at the states
+of highest and lowest sPoA) under ``runs/``. Run again, it resumes what was interrupted and
+skips what is done; ``--force`` starts over.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import time
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+from .jobs import SETTINGS, EvalJob, JobError, TrainJob
+
+SUBCOMMANDS = {
+    "train": ("agents.train", "train learners (python -m agents.train)"),
+    "evaluate": ("evaluation.evaluate", "Monte Carlo evaluation of a policy (python -m evaluation.evaluate)"),
+    "spoa": ("evaluation.spoa", "sPoA/ePoA/dPoA of an MG and an MMDP evaluation (python -m evaluation.spoa)"),
+    "report": ("evaluation.report", "the report over a runs/ folder (python -m evaluation.report)"),
+    "curves": ("agents.plot", "Fig. 4 learning curves from TensorBoard logs (python -m agents.plot)"),
+}
+
+
+def load_presets() -> dict[str, dict]:
+    """The presets of ``presets.yaml``."""
+    text = (resources.files("wildfire_spoa") / "presets.yaml").read_text(encoding="utf-8")
+    return yaml.safe_load(text)
+
+
+def build_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="wildfire-spoa",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    run = sub.add_parser(
+        "run",
+        help="train, evaluate and report one or more scenarios (the main job)",
+        description=__doc__.split("\n\n")[1],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    run.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="shipped scenario names or .yaml files")
+    run.add_argument(
+        "--preset",
+        default="quick",
+        choices=sorted(presets),
+        help="; ".join(f"{k}: {v['description']}" for k, v in presets.items()),
+    )
+    run.add_argument(
+        "--timesteps", type=int, help="agent-steps of training per run (default: from the preset)"
+    )
+    run.add_argument(
+        "--episodes", type=int, help="Monte Carlo episodes per initial fire (default: from the preset)"
+    )
+    run.add_argument(
+        "--seeds", type=int, nargs="+", help="training seeds per setting (default: from the preset)"
+    )
+    run.add_argument(
+        "--behaviour-episodes", type=int, help="episodes for the behaviour metrics (default: preset)"
+    )
+    run.add_argument(
+        "--save-freq", type=int, help="checkpoint interval in agent-steps (default: from the preset)"
+    )
+    run.add_argument("--hyperparams", help="block of agents/hyperparams/ppo.yml (default: from the preset)")
+    run.add_argument("--runs", default="runs", help="folder for runs, evaluations and the report")
+    run.add_argument("--jobs", type=int, default=2, help="training runs side by side (one per core)")
+    run.add_argument("--eval-workers", type=int, default=2, help="processes per Monte Carlo evaluation")
+    run.add_argument("--eval-seed", type=int, default=0, help="seed of the Monte Carlo evaluation")
+    run.add_argument(
+        "--force", action="store_true", help="train and evaluate again, replacing earlier results"
+    )
+    run.add_argument("--no-progress", action="store_true", help="no progress bars (log lines instead)")
+    sub.add_parser("scenarios", help="list the shipped scenarios")
+    for name, (_, helptext) in SUBCOMMANDS.items():
+        sub.add_parser(name, help=helptext, add_help=False)
+    return ap
+
+
+def say(msg: str) -> None:
+    print(f"[wildfire-spoa] {msg}", flush=True)
+
+
+# ---- checks before any work ---------------------------------------------------------------
+def check_writable(folder: Path) -> None:
+    """Fail now if ``folder`` cannot be created and written."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".write-probe"
+        probe.write_text("ok")
+        probe.unlink()
+    except OSError as e:
+        raise JobError(
+            f"--runs {folder}: not writable ({e.strerror}); choose another folder with --runs"
+        ) from None
+
+
+def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict:
+    """The preset with the flags applied, validated."""
+    p = dict(presets[args.preset])
+    for key in ("timesteps", "episodes", "seeds", "behaviour_episodes", "save_freq", "hyperparams"):
+        v = getattr(args, key)
+        if v is not None:
+            p[key] = v
+    for key in ("timesteps", "episodes", "save_freq"):
+        if int(p[key]) < 1:
+            raise JobError(f"--{key.replace('_', '-')} = {p[key]} is invalid: an integer >= 1")
+    if int(p["behaviour_episodes"]) < 0:
+        raise JobError(f"--behaviour-episodes = {p['behaviour_episodes']} is invalid: an integer >= 0")
+    if any(s < 0 for s in p["seeds"]) or len(set(p["seeds"])) != len(p["seeds"]):
+        raise JobError(f"--seeds = {p['seeds']} is invalid: distinct integers >= 0")
+    for key in ("jobs", "eval_workers"):
+        if getattr(args, key) < 1:
+            raise JobError(f"--{key.replace('_', '-')} = {getattr(args, key)} is invalid: an integer >= 1")
+    from agents.hyperparams import load_blocks
+
+    blocks = sorted(k for k in load_blocks() if "/" not in k)
+    if p["hyperparams"] not in blocks:
+        raise JobError(f"--hyperparams = {p['hyperparams']!r} is invalid: one of {blocks}")
+    return p
+
+
+def plan_jobs(args: argparse.Namespace, p: dict) -> tuple[list[TrainJob], list[EvalJob]]:
+    """Every training and evaluation job, checked against what is on disk."""
+    from wildfire import ConfigError, load_scenario
+
+    runs = Path(args.runs)
+    train, evals = [], []
+    for sc in args.scenarios:
+        try:
+            cfg = load_scenario(sc)
+        except ConfigError as e:
+            raise JobError(str(e)) from None
+        if Path(sc).suffix in (".yaml", ".yml"):
+            raise JobError(
+                f"scenario {sc!r}: the main job runs shipped scenarios; copy the file into wildfire/scenarios/ "
+                "(or train it with `wildfire-spoa train --conf-file`)"
+            )
+        for seed in p["seeds"]:
+            for setting in SETTINGS:
+                tj = TrainJob(cfg.name, setting, seed, runs, int(p["timesteps"]), p["hyperparams"],
+                              int(p["save_freq"]), list(p.get("train_args", [])))  # fmt: skip
+                train.append(tj)
+                evals.append(EvalJob(tj, int(p["episodes"]), args.eval_seed))
+    if not args.force:
+        for j in train:
+            j.state()  # raises for foreign, corrupt or mismatching folders
+        for e in evals:
+            if e.train.state() == "done":
+                e.state()
+    return train, evals
+
+
+# ---- training, side by side ---------------------------------------------------------------
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child
+    """Linux: the child gets SIGTERM if the main job dies (even by SIGKILL), so no orphan keeps
+    writing into a run folder that a rerun resumes."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+def run_training(jobs: list[TrainJob], parallel: int, force: bool, progress: bool) -> None:
+    """Run the training jobs that are not done, ``parallel`` at a time, with progress bars."""
+    from tqdm import tqdm
+
+    todo = []
+    for j in jobs:
+        st = "force" if force else j.state()
+        if st == "done":
+            say(f"training {j.label}: done, skipped ({j.folder})")
+        else:
+            todo.append((j, st))
+    if not todo:
+        return
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}
+    bars: dict[int, tqdm] = {}
+    running: dict[int, tuple[TrainJob, subprocess.Popen, object]] = {}
+    queue = list(enumerate(todo))
+    last_log = time.time()
+    try:
+        while queue or running:
+            while queue and len(running) < parallel:
+                k, (j, st) = queue.pop(0)
+                j.folder.parent.mkdir(parents=True, exist_ok=True)
+                log = open(j.folder.parent / f"train-{j.folder.name}.log", "a")  # noqa: SIM115
+                verb = {"resume": "resuming", "restart": "restarting", "force": "training again"}.get(
+                    st, "training"
+                )
+                say(f"{verb} {j.label} -> {j.folder} (log: {log.name})")
+                proc = subprocess.Popen(
+                    [sys.executable, "-m", "agents.train", *j.command(st)],
+                    stdout=log, stderr=subprocess.STDOUT, env=env, preexec_fn=_die_with_parent,
+                )  # fmt: skip
+                running[k] = (j, proc, log)
+                if progress:
+                    bars[k] = tqdm(total=j.timesteps, desc=f"train {j.label}", unit="step", unit_scale=True,
+                                   position=len(bars), leave=True, dynamic_ncols=True)  # fmt: skip
+            time.sleep(1.0)
+            for k, (j, proc, log) in list(running.items()):
+                done, total = j.progress()
+                if k in bars:
+                    bars[k].total = total
+                    bars[k].n = min(done, total)
+                    bars[k].refresh()
+                rc = proc.poll()
+                if rc is None:
+                    continue
+                log.close()
+                del running[k]
+                if rc != 0:
+                    tail = Path(log.name).read_text(errors="replace").splitlines()[-15:]
+                    raise JobError(
+                        f"training {j.label} failed (exit {rc}); last lines of {log.name}:\n"
+                        + "\n".join(tail)
+                    )
+                say(f"training {j.label}: finished")
+            if not progress and time.time() - last_log > 60:
+                last_log = time.time()
+                for j, _, _ in running.values():
+                    d, t = j.progress()
+                    say(f"  {j.label}: {d}/{t} agent-steps")
+    finally:
+        for _j, proc, log in running.values():
+            proc.terminate()
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+            log.close()
+        for b in bars.values():
+            b.close()
+
+
+# ---- evaluation, report, summary ----------------------------------------------------------
+def run_evaluations(jobs: list[EvalJob], workers: int, progress: bool) -> None:
+    """Monte Carlo evaluation of every trained run (resumes a partial one)."""
+    from tqdm import tqdm
+
+    from evaluation.policies import build_policy, check_policy_spec
+    from evaluation.store import run_evaluation
+
+    for e in jobs:
+        if e.state() == "done":
+            say(f"evaluation {e.train.label}: done, skipped ({e.folder})")
+            continue
+        spec = str(e.train.folder)
+        cfg, info = check_policy_spec(spec, e.train.scenario)
+        say(
+            f"evaluating {e.train.label}: {e.episodes} episodes x {len(cfg.initial_fire_centers())} fires -> {e.folder}"
+        )
+        bar = tqdm(desc=f"eval {e.train.label}", unit="unit", disable=not progress, dynamic_ncols=True)
+
+        def tick(i: int, n: int, bar=bar) -> None:
+            bar.total = n
+            bar.n = i
+            bar.refresh()
+
+        try:
+            run_evaluation(build_policy(spec, cfg), cfg, e.folder, e.episodes, seed=e.seed, policy_info=info,
+                           progress=tick, workers=workers)  # fmt: skip
+        finally:
+            bar.close()
+
+
+def write_curves(runs: Path, scenario: str, out: Path) -> Path | None:
+    """Fig. 4 learning curves of every seed (PNG + CSV) into the scenario's report folder."""
+    from agents.plot import plot, read_curves
+
+    try:
+        curves = read_curves(runs, scenario)
+    except FileNotFoundError:
+        return None
+    out.mkdir(parents=True, exist_ok=True)
+    png = out / "fig4_learning_curves.png"
+    tmp = png.with_name("tmp-" + png.name)
+    curves.to_csv(out / "fig4_learning_curves.csv", index=False)
+    plot(curves, tmp)
+    os.replace(tmp, png)
+    return png
+
+
+def summarise(report: Path, scenarios: list[str]) -> None:
+    """ePoA, max dPoA, critical states and where everything is, per scenario."""
+    import pandas as pd
+
+    t3 = pd.read_csv(report / "table3.csv")
+    for sc in scenarios:
+        row = t3[t3.scenario == sc]
+        if row.empty:
+            continue
+        r = row.iloc[0]
+        spoa = pd.read_csv(report / sc / "spoa.csv")
+        crit = spoa[spoa.critical.astype(bool)]
+        cs = ", ".join(f"({x}, {y})" for x, y in zip(crit.x, crit.y, strict=True)) or "none"
+        hi = spoa.loc[spoa.spoa.idxmax()]
+        say(f"{sc}: ePoA {r.epoa:.3f} [{r.epoa_ci_low:.3f}, {r.epoa_ci_high:.3f}] "
+            f"(ratio of means {r.epoa_ratio_of_means:.3f}); dPoA mean {r.dpoa_mean:.3f}, std {r.dpoa_std:.3f}, "
+            f"max {r.dpoa_max:.3f}")  # fmt: skip
+        say(f"  highest sPoA {hi.spoa:.3f} at fire ({hi.x}, {hi.y}); critical states: {cs}")
+        say(f"  heatmap: {report / sc}; learning curves: {report / sc / 'fig4_learning_curves.png'}")
+    say(f"report: {report / 'report.md'} (Table 3: table3.csv, .md, .tex)")
+
+
+def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
+    import torch
+
+    torch.set_num_threads(1)
+    try:
+        p = resolve_settings(args, presets)
+        check_writable(Path(args.runs))
+        train, evals = plan_jobs(args, p)
+    except JobError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    runs = Path(args.runs)
+    progress = not args.no_progress
+    say(f"preset {args.preset}: {p['timesteps']} agent-steps per run, {p['episodes']} episodes per fire, "
+        f"seeds {p['seeds']}; outputs under {runs}/")  # fmt: skip
+    t0 = time.time()
+    try:
+        run_training(train, args.jobs, args.force, progress)
+        if args.force:
+            for e in evals:  # training --force removed the old evaluations with the run folders
+                assert e.state() == "new" or not e.folder.exists()
+        run_evaluations(evals, args.eval_workers, progress)
+        from evaluation.report import build_report
+
+        say("writing the report")
+        report = build_report(runs, behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed)
+        for sc in dict.fromkeys(j.scenario for j in train):
+            write_curves(runs, sc, report / sc)
+    except JobError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("\ninterrupted: run the same command again to resume where it stopped", file=sys.stderr)
+        return 130
+    summarise(report, list(dict.fromkeys(j.scenario for j in train)))
+    say(f"done in {(time.time() - t0) / 60:.1f} min")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point of ``wildfire-spoa``."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    presets = load_presets()
+    if argv and argv[0] in SUBCOMMANDS:
+        import importlib
+
+        module = importlib.import_module(SUBCOMMANDS[argv[0]][0])
+        return int(module.main(argv[1:]) or 0)
+    args = build_parser(presets).parse_args(argv)
+    if args.command == "scenarios":
+        from wildfire import scenario_names
+
+        print("\n".join(scenario_names()))
+        return 0
+    return cmd_run(args, presets)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,127 @@
+"""What the main job does for one scenario, phase by phase, and how it knows what is already done.
+
+A training job is a run folder of ``agents.train``; an evaluation job is that run's ``eval/``
+folder. Each can be *done* (skip), *resumable* (continue), *new*, or *in the way* (a foreign
+or corrupt folder: refuse before any work, never overwrite).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from agents.run import DEFAULT_SHARING, last_checkpoint, run_dir
+
+SETTINGS = ("mmdp", "mg")
+
+
+class JobError(RuntimeError):
+    """A job cannot run as asked; the message says why and what to do."""
+
+
+@dataclass
+class TrainJob:
+    """One ``agents.train`` run: scenario, setting (with its default reduction) and seed."""
+
+    scenario: str
+    setting: str
+    seed: int
+    runs: Path
+    timesteps: int
+    hyperparams: str
+    save_freq: int
+    extra: list[str] = field(default_factory=list)
+
+    @property
+    def folder(self) -> Path:
+        return run_dir(
+            self.runs, self.scenario, self.setting, DEFAULT_SHARING[self.setting], "ppo", self.seed
+        )
+
+    @property
+    def label(self) -> str:
+        return f"{self.scenario} {self.setting} seed{self.seed}"
+
+    def state(self) -> str:
+        """``done``, ``resume``, ``restart`` (our own run killed before its first checkpoint) or ``new``;
+        raises ``JobError`` for a folder that is not a run of this job."""
+        f = self.folder
+        if not f.exists() or not any(f.iterdir()):
+            return "new"
+        if not (f / "config.json").exists() or not (f / "game.json").exists():
+            raise JobError(
+                f"{f} exists but is not a run folder of agents.train: move it away or pass --force"
+            )
+        try:
+            game = json.loads((f / "game.json").read_text())
+            conf = json.loads((f / "config.json").read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise JobError(f"{f}: unreadable run files ({e}): move the folder away or pass --force") from None
+        if game.get("name") != self.scenario or conf.get("setting") != self.setting:
+            raise JobError(
+                f"{f} holds a run of {game.get('name')!r}/{conf.get('setting')!r}, not "
+                f"{self.scenario!r}/{self.setting!r}: move it away or pass --force"
+            )
+        trained_for = int(conf.get("hyperparams", {}).get("n_timesteps", -1))
+        if trained_for != self.timesteps:
+            raise JobError(
+                f"{f} is a run of {trained_for} agent-steps, this job asks {self.timesteps}: "
+                f"pass --timesteps {trained_for} to use it, or --force to train again"
+            )
+        if (f / "summary.json").exists():
+            if not ((f / "policy.json").exists() and (f / "policy.safetensors").exists()):
+                raise JobError(f"{f} has a summary but no policy files: corrupt; pass --force to train again")
+            return "done"
+        return "resume" if last_checkpoint(f) is not None else "restart"
+
+    def command(self, state: str) -> list[str]:
+        """The ``agents.train`` arguments for this job in ``state``."""
+        args = [
+            "--scenario", self.scenario, "--setting", self.setting, "--seed", str(self.seed),
+            "-n", str(self.timesteps), "--preset", self.hyperparams, "--save-freq", str(self.save_freq),
+            "-f", str(self.runs), *self.extra,
+        ]  # fmt: skip
+        if state == "resume":
+            args.append("--resume")
+        elif state in ("restart", "force"):
+            args.append("--force")
+        return args
+
+    def progress(self) -> tuple[int, int]:
+        """(agent-steps done, total) from the run's ``progress.json``."""
+        try:
+            p = json.loads((self.folder / "progress.json").read_text())
+            return int(p["agent_steps"]), int(p["total"])
+        except (OSError, ValueError, KeyError):
+            return 0, self.timesteps
+
+
+@dataclass
+class EvalJob:
+    """Monte Carlo evaluation of one trained run over S0."""
+
+    train: TrainJob
+    episodes: int
+    seed: int = 0
+
+    @property
+    def folder(self) -> Path:
+        return self.train.folder / "eval"
+
+    def state(self) -> str:
+        """``done``, ``resume`` or ``new``; ``JobError`` for an evaluation with other settings."""
+        meta = self.folder / "eval.json"
+        if not meta.exists():
+            return "new"
+        try:
+            m = json.loads(meta.read_text())
+        except (OSError, json.JSONDecodeError):
+            raise JobError(f"{meta} is unreadable: move {self.folder} away or pass --force") from None
+        if m.get("episodes") != self.episodes or m.get("seed") != self.seed:
+            raise JobError(
+                f"{self.folder} holds an evaluation with {m.get('episodes')} episodes and seed {m.get('seed')}, "
+                f"this job asks {self.episodes} and {self.seed}: pass --episodes {m.get('episodes')} to use it, "
+                "or --force"
+            )
+        return "done" if m.get("complete") else "resume"
