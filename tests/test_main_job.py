@@ -1,0 +1,135 @@
+"""The main job end to end on the tiny preset: every promised file, consistency, resume, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from wildfire_spoa.cli import main
+
+TINY = ["--preset", "tiny", "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory) -> Path:
+    """One finished tiny run of scenario1 (trained, evaluated, reported)."""
+    runs = tmp_path_factory.mktemp("main") / "runs"
+    assert main(["run", "scenario1", *TINY, "--runs", str(runs)]) == 0
+    return runs
+
+
+def test_every_promised_file_is_there(finished):
+    rep = finished / "report"
+    for f in ["report.md", "table3.csv", "table3.md", "table3.tex", "fig5_spoa.png", "fig5_spoa.pdf"]:
+        assert (rep / f).stat().st_size > 0, f
+    sc = rep / "scenario1"
+    for f in ["spoa.csv", "table3.csv", "spoa_heatmap.png", "fig4_learning_curves.png", "fig4_learning_curves.csv",
+              "behaviour.csv"]:  # fmt: skip
+        assert (sc / f).stat().st_size > 0, f
+    assert list(sc.glob("spider_high_*.png")) and list(sc.glob("spider_low_*.png"))
+    assert list(sc.glob("visitation_high_*.png")) and list(sc.glob("visitation_low_*.png"))
+    for setting in ("mg", "mmdp"):
+        run = finished / "scenario1" / setting / "seed0"
+        for f in ["policy.json", "policy.safetensors", "game.json", "config.json", "summary.json"]:
+            assert (run / f).exists(), (setting, f)
+        assert (run / "eval" / "values.csv").exists()
+
+
+def test_report_is_consistent_with_the_evaluations(finished):
+    """Table 3 recomputes from the per-state sPoA, and sPoA from the two value tables (eq. 13)."""
+    rep = finished / "report"
+    spoa = pd.read_csv(rep / "scenario1" / "spoa.csv")
+    mg = pd.read_csv(finished / "scenario1" / "mg" / "seed0" / "eval" / "values.csv")
+    mm = pd.read_csv(finished / "scenario1" / "mmdp" / "seed0" / "eval" / "values.csv")
+    assert len(spoa) == len(mg) == len(mm) == 169
+    vals = mg[["x", "y", "mean"]].merge(mm[["x", "y", "mean"]], on=["x", "y"], suffixes=("_mg", "_mmdp"))
+    merged = spoa[["x", "y", "spoa"]].merge(vals, on=["x", "y"])
+    finite = np.isfinite(merged.spoa)
+    # non-positive social reward: eq. 13, V_MG / V_MMDP
+    np.testing.assert_allclose(merged.spoa[finite], (merged.mean_mg / merged.mean_mmdp)[finite], rtol=1e-6)
+    t3 = pd.read_csv(rep / "table3.csv").iloc[0]
+    assert t3.scenario == "scenario1"
+    np.testing.assert_allclose(t3.epoa, spoa.spoa.mean(), rtol=1e-6)
+    np.testing.assert_allclose(t3.dpoa_max, (spoa.spoa - t3.epoa).abs().max(), rtol=1e-6)
+    np.testing.assert_allclose(t3.epoa_ratio_of_means, mg["mean"].mean() / mm["mean"].mean(), rtol=1e-6)
+
+
+def test_a_second_run_skips_what_is_done(finished, capsys):
+    before = {p: p.stat().st_mtime_ns for p in (finished / "scenario1").rglob("policy.safetensors")}
+    assert main(["run", "scenario1", *TINY, "--runs", str(finished)]) == 0
+    out = capsys.readouterr().out
+    assert "training scenario1 mg seed0: done, skipped" in out
+    assert "evaluation scenario1 mmdp seed0: done, skipped" in out
+    assert before == {p: p.stat().st_mtime_ns for p in (finished / "scenario1").rglob("policy.safetensors")}
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["run", "scenari1"], "Did you mean 'scenario1'"),
+        (["run", "scenario1", "--timesteps", "0"], "--timesteps = 0 is invalid"),
+        (["run", "scenario1", "--seeds", "1", "1"], "--seeds = [1, 1] is invalid"),
+        (["run", "scenario1", "--hyperparams", "nope"], "--hyperparams = 'nope' is invalid"),
+    ],
+)
+def test_bad_input_fails_before_any_work(tmp_path, capsys, argv, message):
+    runs = tmp_path / "runs"
+    assert main([*argv, *TINY, "--runs", str(runs)]) == 2
+    assert message in capsys.readouterr().err
+    assert not any(runs.rglob("*.json")) if runs.exists() else True
+
+
+def test_unwritable_runs_folder_is_refused(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert main(["run", "scenario1", *TINY, "--runs", str(blocker / "runs")]) == 2
+    assert "not writable" in capsys.readouterr().err
+
+
+def test_foreign_run_folder_is_refused_and_left_alone(tmp_path, capsys):
+    folder = tmp_path / "runs" / "scenario1" / "mg" / "seed0"
+    folder.mkdir(parents=True)
+    (folder / "notes.txt").write_text("someone else's")
+    assert main(["run", "scenario1", *TINY, "--runs", str(tmp_path / "runs")]) == 2
+    assert "is not a run folder" in capsys.readouterr().err
+    assert (folder / "notes.txt").read_text() == "someone else's"
+
+
+def test_a_run_of_other_length_is_not_silently_reused(finished, capsys):
+    assert main(["run", "scenario1", *TINY, "--timesteps", "2048", "--runs", str(finished)]) == 2
+    assert "pass --timesteps 1024 to use it" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_sigkill_during_training_then_rerun_resumes(tmp_path):
+    """Kill the main job hard after the first checkpoint; the rerun resumes from it and finishes."""
+    runs = tmp_path / "runs"
+    cmd = [sys.executable, "-m", "wildfire_spoa", "run", "scenario1", *TINY, "--timesteps", "8192",
+           "--save-freq", "1024", "--runs", str(runs)]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ck = runs / "scenario1" / "mmdp" / "seed0" / "checkpoints"
+    deadline = time.time() + 240
+    while time.time() < deadline and not (
+        ck.exists() and any(p.name.startswith("step_") for p in ck.iterdir())
+    ):
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert ck.exists(), "no checkpoint was written before the deadline"
+    time.sleep(2)  # the trainers die with the main job (PR_SET_PDEATHSIG)
+    res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "resuming scenario1 mmdp seed0" in res.stdout
+    summary = json.loads((runs / "scenario1" / "mmdp" / "seed0" / "summary.json").read_text())
+    assert summary["agent_steps"] >= 8192
+    assert (runs / "report" / "table3.csv").exists()
