@@ -340,3 +340,18 @@ def test_rgb_array_render_is_an_image_and_no_mode_renders_nothing():
     plain = wildfire.parallel_env("scenario1")
     plain.reset(seed=0)
     assert plain.render() is None
+
+
+def test_pickled_copies_do_not_replay_each_other():
+    """SuperSuit copies envs by pickling: unseeded copies must still play different episodes."""
+    import pickle
+
+    env = wildfire.parallel_env("scenario1")
+    a, b = pickle.loads(pickle.dumps(env)), pickle.loads(pickle.dumps(env))
+    for e in (a, b):
+        e.reset()
+        while e.agents:
+            e.step({ag: 0 for ag in e.agents})
+    # the burnt scars of two all-still episodes from d0 coincide with probability ~0
+    fires = [tuple(np.argwhere(e.sim.trees[0] == 2).ravel()) for e in (a, b)]
+    assert fires[0] != fires[1]

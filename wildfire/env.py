@@ -44,6 +44,9 @@ class WildfireParallelEnv(ParallelEnv):
         self.action_spaces = {a: self._act_space for a in self.possible_agents}
         self.state_space = spaces.Box(0.0, 1.0, (config.state_size,), dtype=np.float32)
         self.sim = BatchedWildfire(config, batch_size=1, autoreset=False)
+        # Copies of an env are often made by pickling one (SuperSuit): an unseeded first reset
+        # draws fresh entropy, so such copies do not replay one another's episodes.
+        self._entropy_pending = True
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self.observation_spaces[agent]
@@ -58,8 +61,9 @@ class WildfireParallelEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
-        if seed is not None:
+        if seed is not None or self._entropy_pending:
             self.sim.seed(seed)
+            self._entropy_pending = False
         options = dict(options or {})  # other keys are ignored, as the PettingZoo API expects
         if "state" in options:
             st = options["state"]
