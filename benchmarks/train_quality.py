@@ -1,0 +1,80 @@
+"""Training quality on a scenario: the mean final healthy fraction over S0 of trained MMDP and MG
+runs against the still, random and greedy baselines measured in the same run, with standard
+errors, and the training minutes of each run.
+
+Usage (after ``wildfire-spoa run scenario1`` or ``python -m agents.train ...`` wrote runs)::
+
+    python benchmarks/train_quality.py --runs runs --scenario scenario1 [--episodes 20]
+
+Prints one JSON line per policy: ``{"policy", "healthy_fraction", "se", "episodes",
+"train_minutes", "agent_steps", "ratio_vs_random"}``. The healthy fraction is n_0,H / n^2 at the
+end of each episode (Fig. 4's metric), averaged uniformly over the fires of S0 (d0), ``episodes``
+per fire, actions sampled; se = std / sqrt(episodes x |S0|).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from agents.policies import load_policy, make_baseline  # noqa: E402
+from wildfire import BatchedWildfire, GameConfig, load_scenario  # noqa: E402
+
+
+def healthy_fractions(policy, cfg: GameConfig, episodes: int, seed: int) -> np.ndarray:
+    """Final healthy fraction of ``episodes`` episodes from every fire of S0 (all at once)."""
+    centers = np.repeat(np.asarray(cfg.initial_fire_centers()), episodes, axis=0)
+    sim = BatchedWildfire(cfg, len(centers), seed=seed, autoreset=False, dense_obs=False)
+    sim.reset(fire_centers=centers)
+    rng = np.random.default_rng(seed + 1)
+    for _ in range(cfg.horizon):
+        if not sim.live.any():
+            break
+        sim.step(policy.act(sim, rng))
+    return (sim.trees == 0).sum(axis=(1, 2)) / cfg.n**2
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", default="runs")
+    ap.add_argument("--scenario", default="scenario1")
+    ap.add_argument("--episodes", type=int, default=20, help="episodes per fire of S0")
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    cfg = load_scenario(a.scenario, setting="mmdp")
+    policies: list[tuple[str, object, dict]] = [
+        (b, make_baseline(b, cfg), {}) for b in ("still", "random", "greedy")
+    ]
+    for setting in ("mmdp", "mg"):
+        for run in sorted((Path(a.runs) / a.scenario / setting).glob("seed*")):
+            if (run / "policy.json").exists():
+                summary = (
+                    json.loads((run / "summary.json").read_text()) if (run / "summary.json").exists() else {}
+                )
+                policies.append((f"{setting}/{run.name}", load_policy(run), summary))
+    random_mean = None
+    for name, pol, summary in policies:
+        h = healthy_fractions(pol, cfg, a.episodes, a.seed)
+        line = {"policy": name, "healthy_fraction": round(float(h.mean()), 4),
+                "se": round(float(h.std(ddof=1) / np.sqrt(h.size)), 4), "episodes": int(h.size)}  # fmt: skip
+        if name == "random":
+            random_mean = float(h.mean())
+        if summary:
+            line["train_minutes"] = summary.get("train_minutes_this_session")
+            line["agent_steps"] = summary.get("agent_steps")
+        if random_mean:
+            line["ratio_vs_random"] = round(float(h.mean()) / random_mean, 2)
+        print(json.dumps(line), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
