@@ -1,23 +1,30 @@
-"""Training throughput (agent-steps/s, rollout + update) of shared-fast, shared-SuperSuit and
-separate, with the dense and the embedding-bag first layer, on 1 and 2 torch threads.
+"""Training throughput (agent-steps/s, rollout + update, `quick` preset) of shared-fast,
+shared-SuperSuit and separate learners, with SB3's dense ``MlpPolicy`` and the exact one-hot
+first layer ``OneHotMlpPolicy`` (``agents.onehot_linear``), on 1 and 2 torch threads.
 
-Usage: ``python benchmarks/train_throughput.py [--steps 40000] [--threads 1 2]``
+Each (threads, path) measures both policies back to back in the same process and prints their
+ratio, so a busy machine shifts both numbers alike. Usage:
+``python benchmarks/train_throughput.py [--steps 100000] [--threads 1 2] [--paths fast separate]``
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
-import torch
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from agents.hyperparams import resolve
-from agents.separate import SeparateTrainer
-from agents.trainers import SingleTrainer
-from wildfire import load_scenario
+import torch  # noqa: E402
+
+from agents.hyperparams import resolve  # noqa: E402
+from agents.separate import SeparateTrainer  # noqa: E402
+from agents.trainers import SingleTrainer  # noqa: E402
+from wildfire import load_scenario  # noqa: E402
 
 
 def measure(path: str, policy: str, threads: int, steps: int) -> float:
+    """Agent-steps per second of ``steps`` agent-steps of training (construction excluded)."""
     torch.set_num_threads(threads)
     setting = "mg" if path == "separate" else "mmdp"
     cfg = load_scenario("scenario1", setting=setting)
@@ -33,16 +40,19 @@ def measure(path: str, policy: str, threads: int, steps: int) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--steps", type=int, default=40_000)
+    ap.add_argument("--steps", type=int, default=100_000)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
-    ap.add_argument("--paths", nargs="+", default=["fast", "supersuit", "separate"])
-    ap.add_argument("--policies", nargs="+", default=["MlpPolicy", "OneHotMlpPolicy"])
+    ap.add_argument("--paths", nargs="+", default=["fast", "separate"], help="fast, supersuit, separate")
+    ap.add_argument("--policies", nargs=2, default=["MlpPolicy", "OneHotMlpPolicy"], help="baseline, new")
     a = ap.parse_args()
-    print("path,policy,threads,agent_steps_per_s")
+    base, new = a.policies
+    measure("fast", new, 1, 8192)  # warm-up: numba cache, imports
+    print(f"path,threads,steps,{base}_agent_steps_per_s,{new}_agent_steps_per_s,ratio")
     for th in a.threads:
         for path in a.paths:
-            for pol in a.policies:
-                print(f"{path},{pol},{th},{measure(path, pol, th, a.steps):.0f}", flush=True)
+            r0 = measure(path, base, th, a.steps)
+            r1 = measure(path, new, th, a.steps)
+            print(f"{path},{th},{a.steps},{r0:.0f},{r1:.0f},{r1 / r0:.2f}", flush=True)
 
 
 if __name__ == "__main__":

@@ -28,8 +28,15 @@
 #   value net as SB3 builds them, activation tanh. Table 2 says "random (standard normal)"
 #   initialisation; SB3's orthogonal initialisation is kept (ortho_init: true).
 # - gamma 0.99 (Sec. V.B).
+# - policy: OneHotMlpPolicy (agents.onehot_linear) is the same network as SB3's MlpPolicy (same
+#   parameters, initialisation, state dict, export), with the first policy and value layers
+#   computed from the one-hot observation as sums of weight rows, forward and backward; exact
+#   (tests/test_agents_sparse.py) and about twice as fast to train here
+#   (benchmarks/train_throughput.py), so every block uses it. Inputs that are not the game's
+#   one-hot observation (the central learner's global state) fall back to the dense product with
+#   a warning. policy:MlpPolicy selects the plain dense layers.
 default: &paper
-  policy: MlpPolicy
+  policy: OneHotMlpPolicy
   n_timesteps: 20000000
   n_envs: 128
   n_steps: 100
