@@ -37,6 +37,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from wildfire import BatchedWildfire, GameConfig, load_scenario  # noqa: E402
+from wildfire.published import published_env  # noqa: E402
 
 BATCHES = (1, 64, 1024, 8192)
 RATIO_BATCH = 1024
@@ -58,34 +59,6 @@ def batched_agent_steps_per_s(cfg: GameConfig, batch: int, seconds: float, seed:
         if elapsed >= seconds:
             break
     return steps * batch * cfg.n_agents / elapsed
-
-
-def published_env(cfg: GameConfig):
-    """The published ``WildfireEnv`` configured like ``cfg`` (walled coordinates: ours + 1)."""
-    from wildfire_environment.envs import WildfireEnv
-
-    xs = [r.x_range for r in cfg.regions]
-    ys = [r.y_range for r in cfg.regions]
-    groups = tuple(cfg.teams) if any(len(t) > 1 for t in cfg.teams) else None
-    return WildfireEnv(
-        alpha=cfg.alpha,
-        beta=cfg.beta,
-        delta_beta=cfg.delta_beta,
-        size=cfg.n + 2,
-        num_agents=cfg.n_agents,
-        agent_start_positions=tuple((x + 1, y + 1) for x, y in cfg.agent_starts),
-        agent_colors=("red", "blue", "green", "purple", "yellow", "grey")[: max(len(cfg.teams), 2)],
-        agent_groups=groups,
-        initial_fire_size=cfg.fire_size,
-        max_steps=cfg.horizon,
-        cooperative_reward=cfg.setting == "mmdp",
-        altruism_weight=cfg.altruism_weight,
-        log_selfish_region_metrics=True,
-        selfish_region_xmin=[a + 1 for a, _ in xs],
-        selfish_region_xmax=[b + 1 for _, b in xs],
-        selfish_region_ymin=[a + 1 for a, _ in ys],
-        selfish_region_ymax=[b + 1 for _, b in ys],
-    )
 
 
 def published_agent_steps_per_s(cfg: GameConfig, seconds: float, seed: int = 0) -> float:
