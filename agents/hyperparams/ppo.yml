@@ -31,7 +31,7 @@
 # - policy: OneHotMlpPolicy (agents.onehot_linear) is the same network as SB3's MlpPolicy (same
 #   parameters, initialisation, state dict, export), with the first policy and value layers
 #   computed from the one-hot observation as sums of weight rows, forward and backward; exact
-#   (tests/test_agents_sparse.py) and about twice as fast to train here
+#   (tests/test_agents_sparse.py) and 1.5-1.7x the agent-steps/s of training here, 1 thread
 #   (benchmarks/train_throughput.py), so every block uses it. Inputs that are not the game's
 #   one-hot observation (the central learner's global state) fall back to the dense product with
 #   a warning. policy:MlpPolicy selects the plain dense layers.
