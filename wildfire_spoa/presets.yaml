@@ -10,7 +10,7 @@
 quick:
   description: about 30 minutes on a 2-core machine (MG and MMDP trained side by side)
   hyperparams: quick
-  timesteps: 3000000
+  timesteps: 3500000
   episodes: 200
   seeds: [0]
   behaviour_episodes: 100

@@ -73,9 +73,15 @@ authors:
 # gives 10 gradient steps per 25,600 samples, far too slow for wall-clock minutes here):
 # 64 games, 64 steps, 4 minibatches of 2048 (8,192 slots per rollout), 10 epochs. Aimed at
 # about 30 minutes on this 2-core machine.
+#
+# max_grad_norm 10 instead of SB3's 0.5 (RLlib, the paper's framework, clips no gradient by
+# default): early value errors are large (returns reach -50), and clipping the joint gradient
+# at 0.5 slows the policy's learning. Measured on scenario1 mmdp with this block: healthy
+# fraction 0.25 vs 0.17 at 1M agent-steps, 0.31 vs about 0.2 at 1.5M (one seed each).
 quick:
   <<: *paper
-  n_timesteps: 3000000
+  n_timesteps: 3500000
   n_envs: 64
   n_steps: 64
   batch_size: 2048
+  max_grad_norm: 10
