@@ -67,6 +67,24 @@ def resolve(
     return hp
 
 
+SCHEDULED_KEYS = ("learning_rate", "clip_range")
+
+
+def parse_schedule(key: str, value: Any):
+    """``lin_<x>`` (rl-zoo's notation): from x at the start of the run down to 0 at its end, as
+    SB3 schedules do over ``progress_remaining`` (a resumed run continues the same line)."""
+    from stable_baselines3.common.utils import LinearSchedule
+
+    if isinstance(value, str) and value.startswith("lin_"):
+        try:
+            start = float(value[4:])
+        except ValueError:
+            start = -1.0
+        if start > 0:
+            return LinearSchedule(start, 0.0, 1.0)
+    raise HyperparamError(f"{key} = {value!r} is invalid: a number > 0 or 'lin_<number>' (linear decay to 0)")
+
+
 def sb3_kwargs(hp: dict[str, Any], algo_cls: type, n_slots: int) -> dict[str, Any]:
     """Keyword arguments for ``algo_cls`` from resolved hyperparameters: drops our extra keys and
     those the algorithm does not take, turns ``batch_size: full`` and activation names into values."""
@@ -84,6 +102,9 @@ def sb3_kwargs(hp: dict[str, Any], algo_cls: type, n_slots: int) -> dict[str, An
                 continue  # PPO-specific, dropped for e.g. TRPO
             raise HyperparamError(f"hyperparameter {k!r} is not an argument of {algo_cls.__name__}")
         out[k] = copy.deepcopy(v)
+    for k in SCHEDULED_KEYS:
+        if isinstance(out.get(k), str):
+            out[k] = parse_schedule(k, out[k])
     if out.get("batch_size") == "full":
         out["batch_size"] = int(hp["n_steps"]) * n_slots
     pk = out.get("policy_kwargs") or {}
@@ -107,8 +128,13 @@ def validate(hp: dict[str, Any]) -> None:
     b = hp.get("batch_size")
     if b != "full" and (not isinstance(b, int) or b < 2):
         raise HyperparamError(f"batch_size = {b!r} is invalid: an integer >= 2 or 'full'")
+    for k in SCHEDULED_KEYS:
+        if isinstance(hp.get(k), str):
+            parse_schedule(k, hp[k])
     for k in ("learning_rate", "gamma", "gae_lambda"):
         v = hp.get(k)
+        if k in SCHEDULED_KEYS and isinstance(v, str):
+            continue
         if not isinstance(v, (int, float)) or isinstance(v, bool) or v <= 0:
             raise HyperparamError(f"{k} = {v!r} is invalid: a number > 0")
     pk = hp.get("policy_kwargs") or {}
