@@ -1,0 +1,22 @@
+"""Hyperparameter schedules: rl-zoo's ``lin_<x>`` for learning rate and clip range."""
+
+import pytest
+from stable_baselines3 import PPO
+
+from agents.hyperparams import HyperparamError, resolve, sb3_kwargs, validate
+
+
+def test_linear_learning_rate_decays_from_start_to_zero():
+    hp = resolve("scenario1", "mmdp", "quick", ["learning_rate:lin_1e-3", "clip_range:lin_0.3"])
+    validate(hp)
+    kw = sb3_kwargs(hp, PPO, 128)
+    lr, clip = kw["learning_rate"], kw["clip_range"]
+    assert lr(1.0) == pytest.approx(1e-3) and lr(0.25) == pytest.approx(2.5e-4) and lr(0.0) == 0.0
+    assert clip(0.5) == pytest.approx(0.15)
+
+
+@pytest.mark.parametrize("value", ["lin_x", "lin_-1", "cosine_1e-3"])
+def test_bad_schedules_are_refused_with_the_value(value):
+    hp = resolve("scenario1", "mmdp", "quick", [f"learning_rate:{value}"])
+    with pytest.raises(HyperparamError, match=f"learning_rate = '{value}' is invalid"):
+        validate(hp)
