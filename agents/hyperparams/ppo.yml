@@ -78,6 +78,11 @@ authors:
 # default): early value errors are large (returns reach -50), and clipping the joint gradient
 # at 0.5 slows the policy's learning. Measured on scenario1 mmdp with this block: healthy
 # fraction 0.25 vs 0.17 at 1M agent-steps, 0.31 vs about 0.2 at 1.5M (one seed each).
+# learning_rate lin_5e-4 (the paper's 5e-4 decayed linearly to 0 over the run): with a constant
+# rate the healthy fraction swung between 0.34 and 0.46 late in the run (approx_kl up to 0.08).
+# Final healthy fraction over S0 after 3.5M agent-steps (seed 0, 20 episodes per fire, sampled
+# actions, benchmarks/train_quality.py): constant 5e-4: 0.421 +- 0.005; lin_1e-3: 0.435 +- 0.005;
+# lin_5e-4: 0.485 +- 0.005. One seed per setting: other seeds may differ by more than the se.
 quick:
   <<: *paper
   n_timesteps: 3500000
@@ -85,3 +90,4 @@ quick:
   n_steps: 64
   batch_size: 2048
   max_grad_norm: 10
+  learning_rate: lin_5e-4
