@@ -21,7 +21,13 @@ from pathlib import Path
 
 import yaml
 
-from .jobs import SETTINGS, EvalJob, JobError, TrainJob
+# One thread per process for torch, OpenMP and BLAS (set before numpy and torch load): these
+# networks are small and the job already runs one process per core (stack-notes: 2 threads are
+# many times slower here).
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+from .jobs import SETTINGS, EvalJob, JobError, TrainJob  # noqa: E402
 
 SUBCOMMANDS = {
     "train": ("agents.train", "train learners (python -m agents.train)"),
