@@ -98,6 +98,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--batch-sizes", default="512,2048,5000")
     ap.add_argument("--episodes-per-config", type=int, default=5000)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument(
+        "--runs",
+        help="also measure the trained runs <runs>/scenario1/{mg,mmdp}/seed0 (2 workers, 24 fires x 500)",
+    )
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     cfg = load_scenario("scenario1", setting="mg")
@@ -137,6 +141,28 @@ def main(argv: list[str] | None = None) -> int:
     print(json.dumps(r2), flush=True)
     if r2["episodes_per_s"] > best["episodes_per_s"]:
         best = {**r2, "compact": True}
+    if args.runs:
+        from agents.policies import load_policy as _load
+
+        per = {}
+        for setting in ("mg", "mmdp"):
+            run = Path(args.runs) / "scenario1" / setting / "seed0"
+            states = cfg.initial_fire_centers()[::7]
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                run_evaluation(_load(run), cfg, Path(tmp) / "ev", 500, seed=0, batch_size=best["batch"],
+                               centers=states, workers=2)  # fmt: skip
+                dt = time.perf_counter() - t0
+            per[setting] = len(states) * 500 / dt
+            print(json.dumps({"config": f"trained {setting} run, state first layer, 2 workers", "run": str(run),
+                              "episodes": len(states) * 500, "seconds": round(dt, 2),
+                              "episodes_per_s": round(per[setting], 1)}), flush=True)  # fmt: skip
+        minutes = (169 * 5000 / per["mg"] + 169 * 5000 / per["mmdp"]) / 60
+        print(
+            json.dumps(
+                {"summary": "trained runs", "projected_protocol_min": round(minutes, 1), "target_min": 20}
+            )
+        )
     print(json.dumps({"summary": "best", "batch": best["batch"], "compact": best["compact"],
                       "episodes_per_s": best["episodes_per_s"], "projected_protocol_min": best["projected_protocol_min"],
                       "speedup_vs_baseline": best["speedup_vs_baseline"], "target_min": 20,
