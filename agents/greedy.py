@@ -32,6 +32,7 @@ class GreedyPolicy:
     """The greedy firefighter baseline (a ``JointPolicy``)."""
 
     name = "greedy"
+    needs_dense_obs = False  # reads trees and positions only
 
     def __init__(self, config=None) -> None:
         self.config = config

@@ -33,7 +33,8 @@ _ACTIVATIONS = {"tanh": torch.tanh, "relu": torch.relu}
 
 @runtime_checkable
 class JointPolicy(Protocol):
-    """Anything that picks every agent's action in every game of a simulator."""
+    """Anything that picks every agent's action in every game of a simulator. A policy that does
+    not read ``sim.obs`` says so with ``needs_dense_obs = False`` (evaluation then skips writing it)."""
 
     def act(self, sim: BatchedWildfire, rng: np.random.Generator, deterministic: bool = False) -> np.ndarray:
         """Actions ``(B, N)`` in 0..4 for the simulator's current state."""
@@ -44,6 +45,7 @@ class StillPolicy:
     """Every agent stays put (action 0)."""
 
     name = "still"
+    needs_dense_obs = False  # reads nothing of the simulator
 
     def act(self, sim: BatchedWildfire, rng: np.random.Generator, deterministic: bool = False) -> np.ndarray:
         return np.zeros((sim.batch_size, sim.n_agents), dtype=np.int64)
@@ -53,6 +55,7 @@ class RandomPolicy:
     """Uniform random actions."""
 
     name = "random"
+    needs_dense_obs = False
 
     def act(self, sim: BatchedWildfire, rng: np.random.Generator, deterministic: bool = False) -> np.ndarray:
         return rng.integers(0, N_ACTIONS, size=(sim.batch_size, sim.n_agents), dtype=np.int64)
@@ -146,6 +149,8 @@ class MLPActor:
 
 class MLPJointPolicy:
     """A trained joint policy (shared, separate or central) loaded from the weights-only format."""
+
+    needs_dense_obs = False  # the first layer is computed from trees and positions (or the global state)
 
     def __init__(self, meta: dict, actors: list[MLPActor]) -> None:
         self.meta = meta

@@ -71,11 +71,8 @@ def unit_streams(seed: int, unit: Unit) -> tuple[np.random.Generator, np.random.
 
 
 def needs_dense_obs(policy: object) -> bool:
-    """Whether the policy reads ``sim.obs`` (unknown policies are assumed to)."""
-    flag = getattr(policy, "needs_dense_obs", None)
-    if flag is not None:
-        return bool(flag)
-    return type(policy).__name__ not in ("MLPJointPolicy", "StillPolicy", "RandomPolicy")
+    """Whether the policy reads ``sim.obs``: its ``needs_dense_obs`` attribute, True when absent."""
+    return bool(getattr(policy, "needs_dense_obs", True))
 
 
 def _compact(cfg: GameConfig, sim: BatchedWildfire, keep: np.ndarray, dense: bool) -> BatchedWildfire:
