@@ -134,6 +134,32 @@ def _extract_kernel(x, n_planes, plane, side, indptr, idx, t, walls):  # pragma:
 
 
 @njit(cache=True, nogil=True)
+def _add_cross(src, s0, dst, d0, side):  # pragma: no cover - compiled
+    """``dst[d0 + r side + c] += sum of src rows over row r and column c of the side x side grid at
+    s0, each cell once`` (row sum + column sum - the cell): the wall-cross map, which is symmetric,
+    so the same call serves the forward tables and the backward gradient."""
+    hidden = src.shape[1]
+    row_sum = np.zeros((side, hidden), dtype=np.float32)
+    col_sum = np.zeros((side, hidden), dtype=np.float32)
+    for r in range(side):
+        for c in range(side):
+            x = src[s0 + r * side + c]
+            rs = row_sum[r]
+            cs = col_sum[c]
+            for h in range(hidden):
+                rs[h] += x[h]
+                cs[h] += x[h]
+    for r in range(side):
+        for c in range(side):
+            x = src[s0 + r * side + c]
+            o = dst[d0 + r * side + c]
+            rs = row_sum[r]
+            cs = col_sum[c]
+            for h in range(hidden):
+                o[h] += rs[h] + cs[h] - x[h]
+
+
+@njit(cache=True, nogil=True)
 def _tables_kernel(w, bias, n_planes, plane, side, delta, base):  # pragma: no cover - compiled
     """The gather tables from the weight ``(H, C P + 1)``: row ``(ch - 1) P + c`` of ``delta`` is
     ``W_ch[:, c] - W0[:, c]`` for ch 1..3 and ``W_ch[:, c]`` for agent planes; row
@@ -159,26 +185,9 @@ def _tables_kernel(w, bias, n_planes, plane, side, delta, base):  # pragma: no c
         for c in range(plane):
             s += w[h, c]
         base[h] = bias[h] + s
-    wall = 2 * plane
     cross = (n_planes - 1) * plane
-    row_sum = np.zeros((side, hidden), dtype=np.float32)
-    col_sum = np.zeros((side, hidden), dtype=np.float32)
-    for r in range(side):
-        for c in range(side):
-            d = delta[wall + r * side + c]
-            rs = row_sum[r]
-            cs = col_sum[c]
-            for h in range(hidden):
-                rs[h] += d[h]
-                cs[h] += d[h]
-    for r in range(side):
-        for c in range(side):
-            d = delta[wall + r * side + c]
-            o = delta[cross + r * side + c]
-            rs = row_sum[r]
-            cs = col_sum[c]
-            for h in range(hidden):
-                o[h] = rs[h] + cs[h] - d[h]
+    delta[cross : cross + plane] = 0.0
+    _add_cross(delta, 2 * plane, delta, cross, side)
 
 
 @njit(cache=True, nogil=True)
@@ -239,24 +248,7 @@ def _grad_weight_kernel(gdelta, gsum, gtime, n_planes, plane, side, grad_w):  # 
     hidden = gdelta.shape[1]
     wall = 2 * plane
     cross = (n_planes - 1) * plane
-    row_sum = np.zeros((side, hidden), dtype=np.float32)
-    col_sum = np.zeros((side, hidden), dtype=np.float32)
-    for r in range(side):
-        for c in range(side):
-            gx = gdelta[cross + r * side + c]
-            rs = row_sum[r]
-            cs = col_sum[c]
-            for h in range(hidden):
-                rs[h] += gx[h]
-                cs[h] += gx[h]
-    for r in range(side):
-        for c in range(side):
-            gx = gdelta[cross + r * side + c]
-            g3 = gdelta[wall + r * side + c]
-            rs = row_sum[r]
-            cs = col_sum[c]
-            for h in range(hidden):
-                g3[h] += rs[h] + cs[h] - gx[h]
+    _add_cross(gdelta, cross, gdelta, wall, side)  # the cross map is symmetric: its own adjoint
     blk = 16
     for h0 in range(0, hidden, blk):  # blocked transpose
         h1 = min(h0 + blk, hidden)
