@@ -68,3 +68,13 @@ def policy_for(algo: str, name: str):
 
         return OneHotMlpPolicy
     return name
+
+
+def buffer_for(algo: str, policy_name: str) -> dict:
+    """Extra model keywords for ``policy_name``: ``OneHotMlpPolicy`` under PPO and TRPO gets the
+    rollout buffer that extracts its one-hot CSR once per rollout (``agents.onehot_buffer``)."""
+    if algo in ("ppo", "trpo") and policy_name == "OneHotMlpPolicy":
+        from .onehot_buffer import OneHotRolloutBuffer
+
+        return {"rollout_buffer_class": OneHotRolloutBuffer}
+    return {}

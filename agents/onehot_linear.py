@@ -18,14 +18,16 @@ layout, initialisation, state dict) computed that way with numba kernels, forwar
 - forward: ``out = base + sum of delta-table rows + t * w_t``, the delta table ``((C-1) P, H)``
   (``W_ch - W0`` for the tree/wall planes, ``W_ch`` for agent planes) rebuilt from the current
   weight at every call (a transposed copy, cheap next to the layer).
-- backward: the exact weight and bias gradients: the output gradients scatter-added into the
-  delta-table gradient, mapped back (agent and tree/wall columns are their delta rows; a healthy
+- backward: the exact weight and bias gradients: the output gradients summed into the
+  delta-table gradient (per table row over the batch rows holding it: the CSR's transpose,
+  computed once for both nets), mapped back (agent and tree/wall columns are their delta rows; a healthy
   column is the total output gradient minus its cell's three tree/wall rows; the time column is
   ``g^T t``; the bias ``sum g``). The input gradient, only when asked for, is the dense ``g W``.
 
 ``OneHotMlpPolicy`` is SB3's ``ActorCriticPolicy`` with ``OneHotMlpExtractor``: the MLP extractor
 with both first layers replaced, extracting the CSR once per forward and feeding it to the policy
-and the value net. The layout ``(C, P)`` is read off ``D`` (the largest square ``P`` with
+and the value net, and the hidden layers and tanh computed by numpy (``agents.blas_layers``, 2.3x
+and 7x torch's CPU kernels here). The layout ``(C, P)`` is read off ``D`` (the largest square ``P`` with
 ``(D - 1) / P >= 4`` planes), or given as ``policy_kwargs: {onehot_planes: C}``; a wrong layout
 fails the one-hot check rather than giving wrong numbers.
 """
@@ -41,6 +43,8 @@ from numba import njit
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import MlpExtractor
 from torch import nn
+
+from .blas_layers import BlasLinear, blas_layers
 
 __all__ = [
     "OneHotLinear",
@@ -220,9 +224,28 @@ def _gather_kernel(indptr, idx, t, delta, base, w_time, out):  # pragma: no cove
 
 
 @njit(cache=True, nogil=True)
-def _scatter_kernel(indptr, idx, t, grad, gdelta, gsum, gtime):  # pragma: no cover - compiled
-    """``gdelta[idx[k]] += grad[b]`` over every row b's entries (``gdelta`` zeroed by the caller),
-    ``gsum = sum_b grad[b]``, ``gtime = sum_b t[b] grad[b]``."""
+def _csc_kernel(indptr, idx, colptr, rows):  # pragma: no cover - compiled
+    """The transpose of the CSR: per table row j, the batch rows whose entries include j."""
+    n_rows = indptr.shape[0] - 1
+    n_cols = colptr.shape[0] - 1
+    colptr[:] = 0
+    for k in range(indptr[n_rows]):
+        colptr[idx[k] + 1] += 1
+    for j in range(n_cols):
+        colptr[j + 1] += colptr[j]
+    fill = colptr[:-1].copy()
+    for b in range(n_rows):
+        for k in range(indptr[b], indptr[b + 1]):
+            j = idx[k]
+            rows[fill[j]] = b
+            fill[j] += 1
+
+
+@njit(cache=True, nogil=True)
+def _scatter_kernel(colptr, rows, t, grad, gdelta, gsum, gtime):  # pragma: no cover - compiled
+    """``gdelta[j] = sum of grad[b]`` over the batch rows b that hold entry j (the CSC of the
+    batch: each table row summed in registers and written once), ``gsum = sum_b grad[b]``,
+    ``gtime = sum_b t[b] grad[b]``."""
     n_rows, hidden = grad.shape
     for h in range(hidden):
         gsum[h] = 0.0
@@ -233,10 +256,28 @@ def _scatter_kernel(indptr, idx, t, grad, gdelta, gsum, gtime):  # pragma: no co
         for h in range(hidden):
             gsum[h] += g[h]
             gtime[h] += tb * g[h]
-        for k in range(indptr[b], indptr[b + 1]):
-            d = gdelta[idx[k]]
+    acc = np.empty(hidden, dtype=np.float32)
+    for j in range(colptr.shape[0] - 1):
+        for h in range(hidden):
+            acc[h] = 0.0
+        q = colptr[j]
+        end = colptr[j + 1]
+        while q + 4 <= end:
+            g0 = grad[rows[q]]
+            g1 = grad[rows[q + 1]]
+            g2 = grad[rows[q + 2]]
+            g3 = grad[rows[q + 3]]
             for h in range(hidden):
-                d[h] += g[h]
+                acc[h] += (g0[h] + g1[h]) + (g2[h] + g3[h])
+            q += 4
+        while q < end:
+            g0 = grad[rows[q]]
+            for h in range(hidden):
+                acc[h] += g0[h]
+            q += 1
+        d = gdelta[j]
+        for h in range(hidden):
+            d[h] = acc[h]
 
 
 @njit(cache=True, nogil=True)
@@ -298,12 +339,23 @@ def infer_layout(in_features: int, n_planes: int | None = None) -> tuple[int, in
 
 
 class CSR:
-    """The set entries of planes 1..C-1 of a batch: ``indptr (B+1,)``, ``idx`` int32, ``t (B,)``."""
+    """The set entries of planes 1..C-1 of a batch: ``indptr (B+1,)``, ``idx`` int32, ``t (B,)``;
+    ``csc()`` its transpose, computed once and shared by the policy and value backward passes."""
 
-    __slots__ = ("indptr", "idx", "t", "n_planes", "plane")
+    __slots__ = ("indptr", "idx", "t", "n_planes", "plane", "_csc")
 
     def __init__(self, indptr, idx, t, n_planes: int, plane: int) -> None:
         self.indptr, self.idx, self.t, self.n_planes, self.plane = indptr, idx, t, n_planes, plane
+        self._csc = None
+
+    def csc(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(colptr (C P + 1,), rows)``: for table row j, the batch rows ``rows[colptr[j]:colptr[j+1]]``."""
+        if self._csc is None:
+            colptr = np.empty(self.n_planes * self.plane + 1, dtype=np.int64)
+            rows = np.empty(int(self.indptr[-1]) + 1, dtype=np.int32)
+            _csc_kernel(self.indptr, self.idx, colptr, rows)
+            self._csc = (colptr, rows)
+        return self._csc
 
 
 def extract_csr(x: torch.Tensor, n_planes: int, plane: int) -> CSR:
@@ -380,10 +432,10 @@ class _OneHotGradFn(torch.autograd.Function):
         c, p = csr.n_planes, csr.plane
         g = grad_out.detach().float().contiguous().numpy()
         hidden = g.shape[1]
-        gdelta = np.zeros((c * p, hidden), dtype=np.float32)
+        gdelta = np.empty((c * p, hidden), dtype=np.float32)
         gsum = np.empty(hidden, dtype=np.float32)
         gtime = np.empty(hidden, dtype=np.float32)
-        _scatter_kernel(csr.indptr, csr.idx, csr.t, g, gdelta, gsum, gtime)
+        _scatter_kernel(*csr.csc(), csr.t, g, gdelta, gsum, gtime)
         gw = np.empty((hidden, c * p + 1), dtype=np.float32)
         _grad_weight_kernel(gdelta, gsum, gtime, c, p, math.isqrt(p), gw)
         ctx.csr = csr
@@ -397,13 +449,14 @@ class _OneHotGradFn(torch.autograd.Function):
         return _OneHotLinearFn.apply(None, v_w.float().contiguous(), v_b, ctx.csr), None
 
 
-class OneHotLinear(nn.Linear):
+class OneHotLinear(BlasLinear):
     """``nn.Linear`` computed for the game's one-hot observations as a sum of weight rows (exact).
 
     ``forward(x)`` extracts the CSR itself; ``forward_csr(x, csr)`` reuses one (e.g. shared by the
     policy and value nets). Inputs that are not such observations raise ``ValueError`` when
     ``strict`` (the default); otherwise the layer warns once and computes them densely from then
-    on (exact either way). Non-2-D inputs, other dtypes and devices use the dense product.
+    on (exact either way). Non-2-D inputs, other dtypes and devices use the dense product (numpy's
+    BLAS on the CPU, ``BlasLinear``).
     """
 
     def __init__(self, in_features: int, out_features: int, bias: bool = True, n_planes: int | None = None,
@@ -480,8 +533,9 @@ def _rest(seq: nn.Sequential, h: torch.Tensor) -> torch.Tensor:
 
 
 class OneHotMlpExtractor(MlpExtractor):
-    """SB3's ``MlpExtractor`` whose policy and value first layers are ``OneHotLinear``; its
-    ``forward`` extracts the CSR once for both nets."""
+    """SB3's ``MlpExtractor`` whose policy and value first layers are ``OneHotLinear`` and whose
+    other dense layers and tanh run in numpy (``agents.blas_layers``); its ``forward`` extracts the
+    CSR once for both nets."""
 
     def __init__(self, feature_dim, net_arch, activation_fn, device="auto", n_planes: int | None = None,
                  strict: bool = False) -> None:  # fmt: skip
@@ -489,12 +543,19 @@ class OneHotMlpExtractor(MlpExtractor):
         for seq in (self.policy_net, self.value_net):
             if len(seq):
                 onehot_first_layer(seq, n_planes, strict)
+                blas_layers(seq)
 
     def forward(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         pi, vf = _first_onehot(self.policy_net), _first_onehot(self.value_net)
         if pi is None or vf is None or not (pi.fast_path(features) and vf.fast_path(features)):
             return super().forward(features)
-        csr = pi.extract(features)
+        csr = getattr(features, "onehot_csr", None)  # from agents.onehot_buffer, once per rollout
+        if csr is None or (csr.n_planes, csr.plane, csr.t.shape[0]) != (
+            pi.n_planes,
+            pi.plane,
+            features.shape[0],
+        ):
+            csr = pi.extract(features)
         if csr is None:
             vf.dense = True
         latent_pi = _rest(self.policy_net, pi.forward_csr(features, csr))

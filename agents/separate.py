@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from wildfire import GameConfig
 
-from .algos import algo_class, policy_for
+from .algos import algo_class, buffer_for, policy_for
 from .callbacks import WildfireStatsCallback
 from .export import export_policy, joint_policy
 from .hyperparams import sb3_kwargs
@@ -106,6 +106,7 @@ class SeparateTrainer:
                 tensorboard_log=tensorboard_log,
                 verbose=verbose,
                 **kw,
+                **buffer_for(algo, hp["policy"]),
             )  # fmt: skip
             for i in range(n)
         ]

@@ -74,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-tb", "--tensorboard-log", default=None, help="TensorBoard folder (default: <run>/tb)")
     p.add_argument("-f", "--log-folder", default="runs", help="root of the run folders")
     p.add_argument("--device", default="cpu", help="cpu | cuda | auto")
-    p.add_argument("--threads", type=int, default=1, help="torch threads (1 is fastest on 2 cores)")
+    p.add_argument("--threads", type=int, default=1, help="torch and BLAS threads (1 is fastest on 2 cores)")
     p.add_argument("-P", "--progress", action="store_true", help="show a progress bar")
     p.add_argument("--resume", action="store_true", help="continue the run from its last checkpoint")
     p.add_argument("--force", action="store_true", help="delete an existing run folder first")
@@ -154,8 +154,10 @@ def run(args: argparse.Namespace) -> Path:
     import numpy as np
     import stable_baselines3
     import torch
+    from threadpoolctl import threadpool_limits
 
     torch.set_num_threads(args.threads)
+    threadpool_limits(args.threads, user_api="blas")  # numpy's BLAS runs the hidden layers
     p = plan(args)
     cfg, hp, sharing, folder = p["config"], p["hp"], p["sharing"], p["folder"]
     prepare(folder, args.resume, args.force)

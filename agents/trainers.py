@@ -14,7 +14,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
 from wildfire import GameConfig
 
-from .algos import algo_class, policy_for
+from .algos import algo_class, buffer_for, policy_for
 from .callbacks import WildfireStatsCallback
 from .export import export_policy, joint_policy
 from .hyperparams import sb3_kwargs
@@ -66,7 +66,7 @@ class SingleTrainer:
         kw = sb3_kwargs(hp, self.cls, self.env.num_envs)
         self.model = self.cls(
             policy_for(algo, hp["policy"]), self.env, seed=seed, device=device,
-            tensorboard_log=tensorboard_log, verbose=verbose, **kw,
+            tensorboard_log=tensorboard_log, verbose=verbose, **kw, **buffer_for(algo, hp["policy"]),
         )  # fmt: skip
         self.stats = WildfireStatsCallback(n, self.slots_per_game)
 

@@ -1,6 +1,7 @@
 """Training throughput (agent-steps/s, rollout + update, `quick` preset) of shared-fast,
 shared-SuperSuit and separate learners, with SB3's dense ``MlpPolicy`` and the exact one-hot
-first layer ``OneHotMlpPolicy`` (``agents.onehot_linear``), on 1 and 2 torch threads.
+first layer ``OneHotMlpPolicy`` (``agents.onehot_linear``, hidden layers in numpy), on 1 and 2
+torch + BLAS threads.
 
 Each (threads, path) measures both policies back to back in the same process and prints their
 ratio, so a busy machine shifts both numbers alike. Usage:
@@ -16,6 +17,7 @@ import time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch  # noqa: E402
+from threadpoolctl import threadpool_limits  # noqa: E402
 
 from agents.hyperparams import resolve  # noqa: E402
 from agents.separate import SeparateTrainer  # noqa: E402
@@ -26,6 +28,7 @@ from wildfire import load_scenario  # noqa: E402
 def measure(path: str, policy: str, threads: int, steps: int) -> float:
     """Agent-steps per second of ``steps`` agent-steps of training (construction excluded)."""
     torch.set_num_threads(threads)
+    threadpool_limits(threads, user_api="blas")  # numpy's BLAS computes OneHotMlpPolicy's hidden layers
     setting = "mg" if path == "separate" else "mmdp"
     cfg = load_scenario("scenario1", setting=setting)
     hp = resolve("scenario1", setting, "quick", [f"policy:{policy}"])

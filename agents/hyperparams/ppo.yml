@@ -28,6 +28,8 @@
 #   value net as SB3 builds them, activation tanh. Table 2 says "random (standard normal)"
 #   initialisation; SB3's orthogonal initialisation is kept (ortho_init: true).
 # - gamma 0.99 (Sec. V.B).
+# - Adam fused: true: torch's fused Adam kernel, the same update rule as the default per-tensor
+#   loop, 0.45 ms instead of 4.2 ms per step for these parameters here (1 thread).
 # - policy: OneHotMlpPolicy (agents.onehot_linear) is the same network as SB3's MlpPolicy (same
 #   parameters, initialisation, state dict, export), with the first policy and value layers
 #   computed from the one-hot observation as sums of weight rows, forward and backward; exact
@@ -56,7 +58,7 @@ default: &paper
     net_arch: [256, 256]
     activation_fn: tanh
     ortho_init: true
-    optimizer_kwargs: {eps: 1.0e-5}
+    optimizer_kwargs: {eps: 1.0e-5, fused: true}
 
 # The authors' MARLlib test configuration (reference-env.md): entropy 0.05, clip 0.2, MLP
 # 128-128, 25M steps; the rest as above.
