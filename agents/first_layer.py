@@ -19,7 +19,9 @@ from numba import njit
 
 
 def first_layer_tables(w1: np.ndarray, n: int, n_agents: int) -> tuple[np.ndarray, ...]:
-    """Tables ``(h0, d_fire, d_burnt, d_agent, w_time)`` from a dense first-layer weight ``(H, D)``."""
+    """Tables ``(h0, d_state, d_agent, w_time)`` from a dense first-layer weight ``(H, D)``:
+    ``h0 (n, n, H)`` per agent position, ``d_state (2 (n+1)^2, H)`` the burning rows then the
+    burnt rows per relative cell, ``d_agent (N - 1, n+1, n+1, H)``, ``w_time (H,)``."""
     m = n + 1
     hidden, d = w1.shape
     c = 4 + n_agents - 1
@@ -35,62 +37,93 @@ def first_layer_tables(w1: np.ndarray, n: int, n_agents: int) -> tuple[np.ndarra
     h0 = healthy.sum(axis=(0, 1))[None, None, :] + np.einsum(
         "pqrc,rch->pqh", is_wall.astype(np.float64), wall - healthy
     )
-    d_fire = wt[1] - healthy
-    d_burnt = wt[2] - healthy
+    d_state = np.concatenate(
+        [(wt[1] - healthy).reshape(m * m, hidden), (wt[2] - healthy).reshape(m * m, hidden)]
+    )
     d_agent = wt[4:]
     f32 = np.float32
     return (
         np.ascontiguousarray(h0, dtype=f32),
-        np.ascontiguousarray(d_fire, dtype=f32),
-        np.ascontiguousarray(d_burnt, dtype=f32),
+        np.ascontiguousarray(d_state, dtype=f32),
         np.ascontiguousarray(d_agent, dtype=f32),
         np.ascontiguousarray(w1[:, -1], dtype=f32),
     )
 
 
-@njit(cache=True)
-def first_layer_from_state(trees, pos, t, horizon, agents, h0, d_fire, d_burnt, d_agent, w_time, bias, out):
-    """``out[b, i] = W obs(b, agents[i]) + bias`` for every game b, from trees and positions."""
+@njit(cache=True, nogil=True)
+def first_layer_from_state(trees, pos, t, horizon, agents, h0, d_state, d_agent, w_time, bias, out):
+    """``out[b, i] = W obs(b, agents[i]) + bias`` for every game b, from trees and positions.
+
+    Per game: one scan for the non-healthy trees (their table offsets ``(s - 1) m^2``), then per
+    agent their rows at the agent's relative cells, summed eight at a time (torus wrap by one
+    compare, no division)."""
     n_games, n = trees.shape[0], trees.shape[1]
     m = n + 1
+    mm = m * m
     n_agents = pos.shape[1]
     hidden = out.shape[2]
     ys = np.empty(n * n, dtype=np.int64)
     xs = np.empty(n * n, dtype=np.int64)
-    ss = np.empty(n * n, dtype=np.uint8)
+    ss = np.empty(n * n, dtype=np.int64)
+    offs = np.empty(n * n, dtype=np.int64)
     acc = np.empty(hidden, dtype=np.float32)
     for b in range(n_games):
         k = 0
         for y in range(n):
             for x in range(n):
                 s = trees[b, y, x]
-                if s != 0:
-                    ys[k] = y
-                    xs[k] = x
-                    ss[k] = s
-                    k += 1
+                ys[k] = y
+                xs[k] = x
+                ss[k] = (s - 1) * mm
+                k += s != 0
         tt = np.float32(t[b] / horizon)
         for i in range(agents.shape[0]):
             a = agents[i]
             ax = pos[b, a, 0]
             ay = pos[b, a, 1]
+            for q in range(k):
+                r = ys[q] - ay
+                if r < 0:
+                    r += m
+                c = xs[q] - ax
+                if c < 0:
+                    c += m
+                offs[q] = ss[q] + r * m + c
             base = h0[ay, ax]
             for h in range(hidden):
                 acc[h] = base[h] + bias[h] + tt * w_time[h]
-            for q in range(k):
-                r = (ys[q] - ay) % m
-                c = (xs[q] - ax) % m
-                row = d_fire[r, c] if ss[q] == 1 else d_burnt[r, c]
+            q = 0
+            while q + 8 <= k:
+                r0 = d_state[offs[q]]
+                r1 = d_state[offs[q + 1]]
+                r2 = d_state[offs[q + 2]]
+                r3 = d_state[offs[q + 3]]
+                r4 = d_state[offs[q + 4]]
+                r5 = d_state[offs[q + 5]]
+                r6 = d_state[offs[q + 6]]
+                r7 = d_state[offs[q + 7]]
                 for h in range(hidden):
-                    acc[h] += row[h]
+                    acc[h] += ((r0[h] + r1[h]) + (r2[h] + r3[h])) + ((r4[h] + r5[h]) + (r6[h] + r7[h]))
+                q += 8
+            while q < k:
+                r0 = d_state[offs[q]]
+                for h in range(hidden):
+                    acc[h] += r0[h]
+                q += 1
             ch = 0
             for j in range(n_agents):
                 if j == a:
                     continue
-                r = (pos[b, j, 1] - ay) % m
-                c = (pos[b, j, 0] - ax) % m
+                r = pos[b, j, 1] - ay
+                if r < 0:
+                    r += m
+                c = pos[b, j, 0] - ax
+                if c < 0:
+                    c += m
                 row = d_agent[ch, r, c]
                 for h in range(hidden):
                     acc[h] += row[h]
                 ch += 1
-            out[b, i, :] = acc
+            o = out[b, i]
+            for h in range(hidden):
+                o[h] = acc[h]

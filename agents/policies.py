@@ -127,12 +127,12 @@ class MLPActor:
         key = (sim.n, sim.n_agents)
         if key not in self._tables:
             self._tables[key] = first_layer_tables(self._np_layers[0][0].T, sim.n, sim.n_agents)
-        h0, d_fire, d_burnt, d_agent, w_time = self._tables[key]
+        h0, d_state, d_agent, w_time = self._tables[key]
         b = sim.batch_size
         h = np.empty((b, agents.size, h0.shape[-1]), dtype=np.float32)
         first_layer_from_state(
             sim.trees, sim.pos, sim.t, sim.config.horizon, agents,
-            h0, d_fire, d_burnt, d_agent, w_time, self._np_layers[0][1], h,
+            h0, d_state, d_agent, w_time, self._np_layers[0][1], h,
         )  # fmt: skip
         h = h.reshape(b * agents.size, -1)
         act = _NP_ACTIVATIONS[self.activation]

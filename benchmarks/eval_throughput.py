@@ -98,6 +98,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--batch-sizes", default="512,2048,5000")
     ap.add_argument("--episodes-per-config", type=int, default=5000)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--protocol-states", type=int, default=8, help="states x 5000 episodes in 2 workers")
     ap.add_argument(
         "--runs",
         help="also measure the trained runs <runs>/scenario1/{mg,mmdp}/seed0 (2 workers, 24 fires x 500)",
@@ -126,8 +127,10 @@ def main(argv: list[str] | None = None) -> int:
     # both cores: the same units in two forked worker processes (evaluation.store workers=2)
     from evaluation.store import run_evaluation
 
-    centers = cfg.initial_fire_centers()[:: max(1, len(cfg.initial_fire_centers()) // 8)][:8]
-    per_state = max(1, m // len(centers))
+    # as the protocol runs: 5000 episodes per state (one unit per state), on --protocol-states states
+    k = args.protocol_states
+    centers = cfg.initial_fire_centers()[:: max(1, len(cfg.initial_fire_centers()) // k)][:k]
+    per_state = 5000
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         run_evaluation(pol, cfg, Path(tmp) / "ev", per_state, seed=0, batch_size=best["batch"],
