@@ -67,7 +67,23 @@ def policy_for(algo: str, name: str):
         from .sparse import OneHotMlpPolicy
 
         return OneHotMlpPolicy
+    if name == "TorusCnnPolicy":
+        from .torus_cnn import TorusCnnPolicy
+
+        return TorusCnnPolicy
     return name
+
+
+def check_policy(algo: str, sharing: str, policy: str) -> None:
+    """Fail before training when ``policy`` cannot serve ``algo`` / ``sharing``."""
+    if policy == "TorusCnnPolicy":
+        if algo not in ("ppo", "trpo"):
+            raise AlgoError(f"policy TorusCnnPolicy is invalid with --algo {algo}: it serves ppo and trpo")
+        if sharing == "central":
+            raise AlgoError(
+                "policy TorusCnnPolicy is invalid with --sharing central: the global state is not an "
+                "ego-centric grid; use --sharing shared or separate"
+            )
 
 
 def buffer_for(algo: str, policy_name: str) -> dict:

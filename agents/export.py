@@ -33,6 +33,28 @@ def activation_name(policy) -> str:
     return _ACT_NAMES[cls]
 
 
+def actor_extractor(policy) -> tuple[dict, dict[str, torch.Tensor]] | None:
+    """``(spec, tensors)`` of the actor's feature extractor, or None for a plain flatten (MLP)."""
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    from .torus_cnn import TorusCnnExtractor
+
+    ext = policy.pi_features_extractor
+    if isinstance(ext, TorusCnnExtractor):
+        return ext.spec(), ext.tensors()
+    if isinstance(ext, FlattenExtractor):
+        return None
+    raise ValueError(f"feature extractor {type(ext).__name__} has no weights-only equivalent")
+
+
+def _extractors(kind: str, policies: list) -> dict[str, tuple] | None:
+    ex = [actor_extractor(p) for p in policies]
+    if all(e is None for e in ex):
+        return None
+    names = [f"agent{i}" for i in range(len(policies))] if kind == "separate" else [kind]
+    return dict(zip(names, ex, strict=True))
+
+
 def _nets(kind: str, policies: list) -> dict[str, list]:
     if kind == "separate":
         return {f"agent{i}": actor_layers(p) for i, p in enumerate(policies)}
@@ -47,13 +69,17 @@ def export_policy(
     arch = [m.out_features for m in p0.mlp_extractor.policy_net if isinstance(m, nn.Linear)]
     in_size = config.state_size if kind == "central" else config.obs_size
     return save_policy(
-        folder, kind, _nets(kind, policies), config.n_agents, in_size, arch, activation_name(p0), extra
-    )
+        folder, kind, _nets(kind, policies), config.n_agents, in_size, arch, activation_name(p0), extra,
+        _extractors(kind, policies),
+    )  # fmt: skip
 
 
 def joint_policy(kind: str, policies: list, config: GameConfig) -> MLPJointPolicy:
     """The same joint policy that ``load_policy`` would rebuild from an export, in memory."""
     act = activation_name(policies[0])
     nets = _nets(kind, policies)
+    ext = _extractors(kind, policies) or {}
     meta = {"kind": kind, "n_agents": config.n_agents, "nets": list(nets), "activation": act}
-    return MLPJointPolicy(meta, [MLPActor(layers, act) for layers in nets.values()])
+    if ext:
+        meta["extractor"] = next(iter(ext.values()))[0]
+    return MLPJointPolicy(meta, [MLPActor(layers, act, ext.get(name)) for name, layers in nets.items()])

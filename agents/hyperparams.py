@@ -12,6 +12,7 @@ from torch import nn
 DEFAULT_FILE = Path(__file__).parent / "hyperparams" / "ppo.yml"
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
 EXTRA_KEYS = ("n_timesteps", "n_envs", "policy")
+POLICIES = ("MlpPolicy", "OneHotMlpPolicy", "TorusCnnPolicy")
 
 
 class HyperparamError(ValueError):
@@ -141,5 +142,5 @@ def validate(hp: dict[str, Any]) -> None:
     arch = pk.get("net_arch", [256, 256])
     if not isinstance(arch, list) or not all(isinstance(x, int) and x > 0 for x in arch):
         raise HyperparamError(f"policy_kwargs.net_arch = {arch!r} is invalid: a list of positive integers")
-    if hp.get("policy") not in ("MlpPolicy", "OneHotMlpPolicy"):
-        raise HyperparamError(f"policy = {hp.get('policy')!r} is invalid: 'MlpPolicy' or 'OneHotMlpPolicy'")
+    if hp.get("policy") not in POLICIES:
+        raise HyperparamError(f"policy = {hp.get('policy')!r} is invalid: one of {list(POLICIES)}")

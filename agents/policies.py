@@ -11,7 +11,10 @@ Weights-only format (``policy.json`` + ``policy.safetensors`` in a run folder):
 "n_actions", "nets"}``; the tensors are ``{net}.{k}.weight/bias`` for hidden layer k (PyTorch
 ``Linear`` layout, ``(out, in)``) and ``{net}.action.weight/bias``. ``shared`` uses one net for
 every agent, ``separate`` net i for agent i, ``central`` one net over the global state whose
-``N * n_actions`` logits are the agents' action logits in index order.
+``N * n_actions`` logits are the agents' action logits in index order. An optional
+``"extractor"`` entry (e.g. ``{"type": "torus_cnn", ...}``, ``agents.torus_cnn``) puts a feature
+extractor with tensors ``{net}.extractor.{name}`` in front of each net; such policies read the
+dense observation.
 """
 
 from __future__ import annotations
@@ -90,7 +93,15 @@ class MLPActor:
     small layers on CPU).
     """
 
-    def __init__(self, layers: list[tuple[torch.Tensor, torch.Tensor]], activation: str = "tanh") -> None:
+    def __init__(
+        self,
+        layers: list[tuple[torch.Tensor, torch.Tensor]],
+        activation: str = "tanh",
+        extractor: tuple[dict, dict[str, torch.Tensor]] | None = None,
+    ) -> None:
+        if extractor is not None and extractor[0].get("type") != "torus_cnn":
+            raise ValueError(f"extractor type = {extractor[0].get('type')!r} is invalid: 'torus_cnn'")
+        self.extractor = extractor
         if activation not in _ACTIVATIONS:
             raise ValueError(f"activation = {activation!r} is invalid: one of {sorted(_ACTIVATIONS)}")
         self.layers = [(w.float().contiguous(), b.float().contiguous()) for w, b in layers]
@@ -111,17 +122,29 @@ class MLPActor:
 
     @torch.inference_mode()
     def logits_dense(self, x: torch.Tensor) -> torch.Tensor:
-        """Logits for dense inputs ``(M, in)``."""
+        """Logits for dense inputs ``(M, in)`` (through the feature extractor, if any)."""
+        if self.extractor is not None:
+            from .torus_cnn import torus_cnn_features
+
+            x = torus_cnn_features(x, *self.extractor)
         return self._tail(F.linear(x, self.layers[0][0]))
+
+    def _no_extractor(self, what: str) -> None:
+        if self.extractor is not None:
+            raise ValueError(f"{what} needs the plain MLP actor; this one has a feature extractor")
 
     @torch.inference_mode()
     def logits_sparse(self, idx: torch.Tensor, time: torch.Tensor) -> torch.Tensor:
         """Logits for one-hot inputs given as active indices ``(M, K)`` and the time ``(M,)``."""
+        self._no_extractor("logits_sparse")
         h = F.embedding_bag(idx, self._emb, mode="sum") + time[:, None] * self._w_time
         return self._tail(h)
 
     def logits_from_state(self, sim: BatchedWildfire, agents: np.ndarray) -> np.ndarray:
         """Logits ``(B, len(agents), n_out)`` of the observations of ``agents`` in every game."""
+        if self.extractor is not None:
+            obs = torch.from_numpy(sim.obs[:, agents].reshape(-1, sim.obs.shape[-1]))
+            return self.logits_dense(obs).numpy().reshape(sim.batch_size, agents.size, -1)
         from .first_layer import first_layer_from_state, first_layer_tables
 
         key = (sim.n, sim.n_agents)
@@ -158,6 +181,8 @@ class MLPJointPolicy:
         self.n_agents = int(meta["n_agents"])
         self.actors = actors
         self.name = meta.get("name", self.kind)
+        if meta.get("extractor"):
+            self.needs_dense_obs = True  # a feature extractor reads the dense observation
 
     def act(self, sim: BatchedWildfire, rng: np.random.Generator, deterministic: bool = False) -> np.ndarray:
         if sim.n_agents != self.n_agents:
@@ -186,11 +211,13 @@ def save_policy(
     net_arch: list[int],
     activation: str = "tanh",
     extra: dict | None = None,
+    extractors: dict[str, tuple[dict, dict[str, torch.Tensor]]] | None = None,
 ) -> Path:
     """Write ``policy.json`` and ``policy.safetensors`` (atomically) for ``load_policy``.
 
     ``nets`` maps net names (``shared``; ``agent0``...; ``central``) to their Linear layers
-    ``(weight, bias)``, hidden layers first, the action layer last.
+    ``(weight, bias)``, hidden layers first, the action layer last; ``extractors`` the same names
+    to ``(spec, tensors)`` of a feature extractor in front (one spec for all nets).
     """
     from safetensors.torch import save_file
 
@@ -206,6 +233,17 @@ def save_policy(
         w, b = layers[-1]
         tensors[f"{name}.action.weight"] = w.detach().cpu().float().contiguous()
         tensors[f"{name}.action.bias"] = b.detach().cpu().float().contiguous()
+    spec = None
+    if extractors:
+        if set(extractors) != set(nets) or kind == "central":
+            raise ValueError("extractors: one per net, and none for a central policy")
+        specs = [e[0] for e in extractors.values()]
+        if any(sp != specs[0] for sp in specs):
+            raise ValueError("extractors: every net needs the same extractor spec")
+        spec = specs[0]
+        for name, (_, ts) in extractors.items():
+            for key, v in ts.items():
+                tensors[f"{name}.extractor.{key}"] = v.detach().cpu().float().contiguous()
     meta = {
         "format": POLICY_FORMAT,
         "kind": kind,
@@ -216,6 +254,7 @@ def save_policy(
         "activation": activation,
         "n_actions": N_ACTIONS,
         "nets": list(nets),
+        **({"extractor": spec} if spec else {}),
         **(extra or {}),
     }
     tmp = folder / "policy.safetensors.part"
@@ -245,7 +284,11 @@ def load_policy(folder: str | Path) -> MLPJointPolicy:
         for k in range(len(meta["net_arch"])):
             layers.append((tensors[f"{name}.{k}.weight"], tensors[f"{name}.{k}.bias"]))
         layers.append((tensors[f"{name}.action.weight"], tensors[f"{name}.action.bias"]))
-        actors.append(MLPActor(layers, meta["activation"]))
+        ext = None
+        if meta.get("extractor"):
+            pre = f"{name}.extractor."
+            ext = (meta["extractor"], {k[len(pre) :]: v for k, v in tensors.items() if k.startswith(pre)})
+        actors.append(MLPActor(layers, meta["activation"], ext))
     if meta["kind"] == "separate" and len(actors) != meta["n_agents"]:
         raise ValueError(f"{meta_path}: kind 'separate' needs one net per agent, found {len(actors)}")
     return MLPJointPolicy(meta, actors)

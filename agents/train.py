@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .algos import ALGOS, AlgoError, check_combination
+from .algos import ALGOS, AlgoError, check_combination, check_policy
 from .hyperparams import DEFAULT_FILE, HyperparamError, resolve, validate
 from .run import (
     DEFAULT_SHARING,
@@ -129,6 +129,7 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
     if args.n_envs is not None and not args.resume:
         hp["n_envs"] = args.n_envs
     validate(hp)
+    check_policy(args.algo, sharing, hp["policy"])
     return {"config": cfg, "hp": hp, "sharing": sharing, "folder": folder}
 
 

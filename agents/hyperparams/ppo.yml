@@ -85,7 +85,7 @@ authors:
 # Final healthy fraction over S0 after 3.5M agent-steps (seed 0, 20 episodes per fire, sampled
 # actions, benchmarks/train_quality.py): constant 5e-4: 0.421 +- 0.005; lin_1e-3: 0.435 +- 0.005;
 # lin_5e-4: 0.485 +- 0.005. One seed per setting: other seeds may differ by more than the se.
-quick:
+quick: &quick
   <<: *paper
   n_timesteps: 3500000
   n_envs: 64
@@ -93,3 +93,16 @@ quick:
   batch_size: 2048
   max_grad_norm: 10
   learning_rate: lin_5e-4
+
+# A named option beside the paper's MLP: a small convolution over the ego-centric torus
+# (agents.torus_cnn: two 3x3 circular convolutions of 8 channels, the second of stride 2, a dense
+# layer of 256, then policy and value MLPs of one 256 layer each), trained as the quick preset.
+# Select it with --preset conv (or -params policy:TorusCnnPolicy plus these policy_kwargs).
+conv:
+  <<: *quick
+  policy: TorusCnnPolicy
+  policy_kwargs:
+    <<: *paper_net
+    net_arch: [256]
+    features_extractor_kwargs: {channels: [8, 8], strides: [1, 2], kernel: 3, features_dim: 256}
+
