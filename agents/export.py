@@ -74,12 +74,12 @@ def export_policy(
     )  # fmt: skip
 
 
-def joint_policy(kind: str, policies: list, config: GameConfig) -> MLPJointPolicy:
+def joint_policy(kind: str, policies: list, config: GameConfig, extra: dict | None = None) -> MLPJointPolicy:
     """The same joint policy that ``load_policy`` would rebuild from an export, in memory."""
     act = activation_name(policies[0])
     nets = _nets(kind, policies)
     ext = _extractors(kind, policies) or {}
-    meta = {"kind": kind, "n_agents": config.n_agents, "nets": list(nets), "activation": act}
+    meta = {"kind": kind, "n_agents": config.n_agents, "nets": list(nets), "activation": act, **(extra or {})}
     if ext:
         meta["extractor"] = next(iter(ext.values()))[0]
     return MLPJointPolicy(meta, [MLPActor(layers, act, ext.get(name)) for name, layers in nets.items()])

@@ -12,7 +12,8 @@ Weights-only format (``policy.json`` + ``policy.safetensors`` in a run folder):
 ``Linear`` layout, ``(out, in)``) and ``{net}.action.weight/bias``. ``shared`` uses one net for
 every agent, ``separate`` net i for agent i, ``central`` one net over the global state whose
 ``N * n_actions`` logits are the agents' action logits in index order. An optional
-``"extractor"`` entry (e.g. ``{"type": "torus_cnn", ...}``, ``agents.torus_cnn``) puts a feature
+``"action_mask": "walls"`` (MaskablePPO runs) forbids moves into the wall ring at every step, as in
+training. An optional ``"extractor"`` entry (e.g. ``{"type": "torus_cnn", ...}``, ``agents.torus_cnn``) puts a feature
 extractor with tensors ``{net}.extractor.{name}`` in front of each net; such policies read the
 dense observation.
 """
@@ -189,7 +190,8 @@ class MLPJointPolicy:
             raise ValueError(f"policy has {self.n_agents} agents, the game {sim.n_agents}")
         b, n = sim.batch_size, sim.n_agents
         if self.kind == "central":
-            logits = self.actors[0].logits_dense(torch.from_numpy(sim.global_state()))
+            logits = self.actors[0].logits_dense(torch.from_numpy(sim.global_state())).numpy()
+            logits = self._masked(sim, logits.reshape(b, n, N_ACTIONS))
             return sample_categorical(logits.reshape(b * n, N_ACTIONS), rng, deterministic).reshape(b, n)
         if self.kind == "shared":
             logits = self.actors[0].logits_from_state(sim, np.arange(n))
@@ -197,9 +199,19 @@ class MLPJointPolicy:
             logits = np.concatenate(
                 [self.actors[i].logits_from_state(sim, np.array([i])) for i in range(n)], axis=1
             )
+        logits = self._masked(sim, logits)
         # agent-major order, as before: all games of agent 0, then agent 1, ...
         flat = sample_categorical(logits.transpose(1, 0, 2).reshape(n * b, -1), rng, deterministic)
         return flat.reshape(n, b).T.copy()
+
+    def _masked(self, sim: BatchedWildfire, logits: np.ndarray) -> np.ndarray:
+        """``logits (B, N, 5)`` with moves into the wall ring at -inf when the policy was trained
+        with that mask (``"action_mask": "walls"``, MaskablePPO); unchanged otherwise."""
+        if self.meta.get("action_mask") != "walls":
+            return logits
+        from .vec_env import wall_action_masks
+
+        return np.where(wall_action_masks(sim), logits, -np.inf).astype(logits.dtype)
 
 
 def save_policy(

@@ -198,7 +198,9 @@ def run(args: argparse.Namespace) -> Path:
 
         summary["eval_64_games"] = evaluate_healthy(pol, cfg, 64, seed=12345)
     write_json(folder / "summary.json", summary)
-    write_json(folder / "progress.json", {"agent_steps": int(trainer.agent_steps), "total": int(hp["n_timesteps"])})
+    write_json(
+        folder / "progress.json", {"agent_steps": int(trainer.agent_steps), "total": int(hp["n_timesteps"])}
+    )
     return folder
 
 

@@ -109,11 +109,15 @@ class SingleTrainer:
         """The weights-only policy (None for recurrent policies, which the format cannot hold)."""
         if self.algo == "recurrent_ppo":
             return None
-        return export_policy(folder, self.sharing, [self.model.policy], self.config, {"algo": self.algo})
+        return export_policy(folder, self.sharing, [self.model.policy], self.config, self._meta())
+
+    def _meta(self) -> dict:
+        mask = {"action_mask": "walls"} if self.algo == "maskable_ppo" else {}  # as in training
+        return {"algo": self.algo, **mask}
 
     def joint_policy(self):
         return (
             None
             if self.algo == "recurrent_ppo"
-            else joint_policy(self.sharing, [self.model.policy], self.config)
+            else joint_policy(self.sharing, [self.model.policy], self.config, self._meta())
         )

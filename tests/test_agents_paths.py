@@ -79,3 +79,30 @@ def test_other_paths_train(tmp_path, extra):
     ]
     assert main(args + extra) == 0
     assert list(tmp_path.rglob("summary.json"))
+
+
+def test_maskable_export_keeps_the_wall_mask(tmp_path):
+    """A MaskablePPO run's exported policy never walks into the wall ring (it was trained with
+    that mask); the same weights without the mask do, so the check can fail."""
+    from agents.policies import load_policy
+    from agents.vec_env import wall_action_masks
+    from wildfire import BatchedWildfire
+
+    args = ["-f", str(tmp_path), "--n-envs", "4", "-n", "128", "--setting", "mmdp", "--algo", "maskable_ppo",
+            "-params", "n_steps:16", "batch_size:64", "n_epochs:1"]  # fmt: skip
+    assert main(args) == 0
+    (folder,) = {p.parent for p in tmp_path.rglob("policy.json")}
+    pol = load_policy(folder)
+    assert pol.meta["action_mask"] == "walls"
+    cfg = load_scenario("scenario1", setting="mmdp")
+    sim = BatchedWildfire(cfg, 512, seed=0, dense_obs=False)
+    sim.reset()
+    sim.pos[:, 0] = (0, 0)  # corner: north and west lead into the wall
+    sim.pos[:, 1] = (cfg.n - 1, cfg.n - 1)  # corner: east and south
+    rng = np.random.default_rng(0)
+    allowed = wall_action_masks(sim)
+    acts = pol.act(sim, rng)
+    assert np.take_along_axis(allowed, acts[..., None], axis=-1).all()
+    pol.meta["action_mask"] = None
+    acts = pol.act(sim, rng)
+    assert not np.take_along_axis(allowed, acts[..., None], axis=-1).all()
