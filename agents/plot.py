@@ -15,6 +15,19 @@ import numpy as np
 import pandas as pd
 
 
+def _steps_per_logged_step(run: Path) -> int:
+    """Agent-steps per SB3 timestep of a run: N for a central learner (one slot per game, so SB3
+    counts game-steps), 1 otherwise; read from the run's config.json and game.json."""
+    import json
+
+    try:
+        sharing = json.loads((run / "config.json").read_text()).get("sharing")
+        n_agents = int(json.loads((run / "game.json").read_text())["n_agents"])
+    except (OSError, ValueError, KeyError):
+        return 1
+    return n_agents if sharing == "central" else 1
+
+
 def read_curves(root: Path, scenario: str, settings=("mg", "mmdp"), points: int = 200) -> pd.DataFrame:
     """Long table: setting, seed, metric, step, value (interpolated to a common grid)."""
     from tbparse import SummaryReader
@@ -23,6 +36,7 @@ def read_curves(root: Path, scenario: str, settings=("mg", "mmdp"), points: int 
     for setting in settings:
         for seed_dir in sorted(d for d in (root / scenario / setting).glob("seed*") if (d / "tb").is_dir()):
             df = SummaryReader(str(seed_dir / "tb")).scalars
+            scale = _steps_per_logged_step(seed_dir)
             df = df[
                 df.tag.str.startswith("wildfire/healthy_fraction")
                 | df.tag.str.startswith("wildfire/return_agent")
@@ -30,7 +44,7 @@ def read_curves(root: Path, scenario: str, settings=("mg", "mmdp"), points: int 
             for tag, d in df.groupby("tag"):
                 d = d.sort_values("step").drop_duplicates("step", keep="last")
                 rows.append(pd.DataFrame({"setting": setting, "seed": seed_dir.name, "metric": tag.split("/")[1],
-                                          "step": d.step.to_numpy(), "value": d.value.to_numpy()}))  # fmt: skip
+                                          "step": d.step.to_numpy() * scale, "value": d.value.to_numpy()}))  # fmt: skip
     if not rows:
         raise FileNotFoundError(f"no TensorBoard logs under {root / scenario}/<setting>/seed*/tb")
     out = pd.concat(rows)

@@ -216,3 +216,16 @@ def test_fig4_plot_reads_all_seeds(tmp_path):
 
     df = pd.read_csv(tmp_path / "fig4.csv")
     assert set(df.setting) == {"mg", "mmdp"} and df.seed.nunique() == 2
+
+
+def test_central_curves_are_in_agent_steps(tmp_path):
+    """SB3 counts a central learner's steps in game-steps; the curves put it on agent-steps like
+    the shared run trained for the same -n."""
+    from agents.plot import read_curves
+
+    _train(tmp_path, "--setting", "mmdp", "-n", "1024")
+    _train(tmp_path, "--setting", "mmdp", "--sharing", "central", "-n", "1024")
+    shared = read_curves(tmp_path, "scenario1", settings=("mmdp",))
+    central = read_curves(tmp_path, "scenario1", settings=("mmdp-central-ppo",))
+    assert not central.empty
+    assert central.step.max() == pytest.approx(shared.step.max(), rel=0.3)
