@@ -54,6 +54,23 @@ class WildfireStatsCallback(BaseCallback):
                 self.length.append(float(ep["l"]))
         return True
 
+    def state_dict(self) -> dict:
+        """The running windows and episode count, JSON-able (saved with every checkpoint, so a
+        resumed run's first logged means still cover the last 100 episodes)."""
+        return {"healthy": list(self.healthy), "burnt": list(self.burnt), "length": list(self.length),
+                "returns": [list(q) for q in self.returns], "n_episodes": self.n_episodes}  # fmt: skip
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore ``state_dict()``; windows keep their length limit."""
+        for name in ("healthy", "burnt", "length"):
+            q = getattr(self, name)
+            q.clear()
+            q.extend(float(v) for v in state.get(name, ()))
+        for q, vals in zip(self.returns, state.get("returns", ()), strict=False):
+            q.clear()
+            q.extend(float(v) for v in vals)
+        self.n_episodes = int(state.get("n_episodes", 0))
+
     def record(self) -> None:
         """Put the running means into the logger (dumped with SB3's next dump)."""
         if not self.healthy:

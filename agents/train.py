@@ -7,6 +7,7 @@ Example: ``python -m agents.train --scenario scenario1 --setting mmdp --preset q
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -176,18 +177,21 @@ def run(args: argparse.Namespace) -> Path:
     if args.resume:
         ck = last_checkpoint(folder)
         trainer.load(ck, device=args.device)
+        saved = json.loads((ck / "state.json").read_text())
+        if "stats" in saved:
+            trainer.stats.load_state_dict(saved["stats"])
         print(f"resuming {folder} from {ck.name} ({trainer.agent_steps} agent-steps)", file=sys.stderr)
     callbacks = _callbacks(args, trainer, folder, cfg)
-    t0 = time.time()
+    t0, episodes0 = time.time(), trainer.stats.n_episodes
     trainer.learn(hp["n_timesteps"], callbacks, progress=args.progress)
     minutes = (time.time() - t0) / 60
-    save_checkpoint(folder, trainer, {"final": True})
+    save_checkpoint(folder, trainer, {"final": True, "stats": trainer.stats.state_dict()})
     trainer.save(folder)
     trainer.export(folder)
     s = trainer.stats
     summary = {
         "agent_steps": trainer.agent_steps, "train_minutes_this_session": round(minutes, 3),
-        "episodes_this_session": s.n_episodes,
+        "episodes_this_session": s.n_episodes - episodes0, "episodes": s.n_episodes,
         "healthy_fraction_last100": float(np.mean(s.healthy)) if s.healthy else None,
         "return_last100": [float(np.mean(q)) if q else None for q in s.returns],
         "burnt_last100": float(np.mean(s.burnt)) if s.burnt else None,
@@ -225,7 +229,9 @@ def _callbacks(args, trainer, folder: Path, cfg) -> list:
     if args.save_freq:
         cbs.append(
             PeriodicCallback(
-                args.save_freq, lambda: trainer.agent_steps, lambda s: save_checkpoint(folder, trainer, {})
+                args.save_freq,
+                lambda: trainer.agent_steps,
+                lambda s: save_checkpoint(folder, trainer, {"stats": trainer.stats.state_dict()}),
             )
         )
     if args.eval_freq:

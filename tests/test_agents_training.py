@@ -78,7 +78,7 @@ def test_run_artefacts_and_weights_only_loader(tmp_path, setting, sharing, files
 
 @pytest.mark.parametrize("setting", ["mmdp", "mg"])
 def test_resume_continues_steps_and_optimiser(tmp_path, setting):
-    _train(tmp_path, "--setting", setting, "-n", "512")
+    _train(tmp_path, "--setting", setting, "-n", "1024")
     run = tmp_path / "scenario1" / setting / "seed0"
     first = "model.zip" if setting == "mmdp" else "agent0.zip"
     from stable_baselines3 import PPO
@@ -99,16 +99,21 @@ def test_resume_continues_steps_and_optimiser(tmp_path, setting):
                 "--n-envs",
                 "4",
                 "-n",
-                "1024",
+                "2048",
             ]
         )
         == 2
     )
-    _train(tmp_path, "--setting", setting, "-n", "1024", "--resume")
+    first_summary = json.loads((run / "summary.json").read_text())
+    _train(tmp_path, "--setting", setting, "-n", "2048", "--resume")
     after = PPO.load(run / first)
+    # the episode statistics windows continue too (saved with the checkpoint)
+    second = json.loads((run / "summary.json").read_text())
+    assert first_summary["episodes"] > 0
+    assert second["episodes"] == first_summary["episodes"] + second["episodes_this_session"]
     assert after.num_timesteps > step_before
     assert after.policy.optimizer.state_dict()["state"][0]["step"].item() > adam_before
-    assert json.loads((run / "summary.json").read_text())["agent_steps"] >= 1024
+    assert json.loads((run / "summary.json").read_text())["agent_steps"] >= 2048
 
 
 def test_callbacks_write_tags(tmp_path):
