@@ -31,7 +31,8 @@ from wildfire import BatchedWildfire, GameConfig, load_scenario  # noqa: E402
 def healthy_fractions(policy, cfg: GameConfig, episodes: int, seed: int) -> np.ndarray:
     """Final healthy fraction of ``episodes`` episodes from every fire of S0 (all at once)."""
     centers = np.repeat(np.asarray(cfg.initial_fire_centers()), episodes, axis=0)
-    sim = BatchedWildfire(cfg, len(centers), seed=seed, autoreset=False, dense_obs=False)
+    dense = bool(getattr(policy, "needs_dense_obs", True))
+    sim = BatchedWildfire(cfg, len(centers), seed=seed, autoreset=False, dense_obs=dense)
     sim.reset(fire_centers=centers)
     rng = np.random.default_rng(seed + 1)
     for _ in range(cfg.horizon):
@@ -47,13 +48,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", default="scenario1")
     ap.add_argument("--episodes", type=int, default=20, help="episodes per fire of S0")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--settings", nargs="+", default=["mmdp", "mg"],
+                    help="run folders <runs>/<scenario>/<setting>/seed* to measure (e.g. mmdp-conv)")  # fmt: skip
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
     cfg = load_scenario(a.scenario, setting="mmdp")
     policies: list[tuple[str, object, dict]] = [
         (b, make_baseline(b, cfg), {}) for b in ("still", "random", "greedy")
     ]
-    for setting in ("mmdp", "mg"):
+    for setting in a.settings:
         for run in sorted((Path(a.runs) / a.scenario / setting).glob("seed*")):
             if (run / "policy.json").exists():
                 summary = (

@@ -31,7 +31,8 @@ def measure(path: str, policy: str, threads: int, steps: int) -> float:
     threadpool_limits(threads, user_api="blas")  # numpy's BLAS computes OneHotMlpPolicy's hidden layers
     setting = "mg" if path == "separate" else "mmdp"
     cfg = load_scenario("scenario1", setting=setting)
-    hp = resolve("scenario1", setting, "quick", [f"policy:{policy}"])
+    preset = "conv" if policy == "TorusCnnPolicy" else "quick"  # the conv block sets its extractor
+    hp = resolve("scenario1", setting, preset, [f"policy:{policy}"])
     if path == "separate":
         tr = SeparateTrainer(cfg, hp, seed=0)
     else:
