@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .row_sums import add_rows
+
 
 def first_layer_tables(w1: np.ndarray, n: int, n_agents: int) -> tuple[np.ndarray, ...]:
     """Tables ``(h0, d_state, d_agent, w_time)`` from a dense first-layer weight ``(H, D)``:
@@ -55,7 +57,7 @@ def first_layer_from_state(trees, pos, t, horizon, agents, h0, d_state, d_agent,
     """``out[b, i] = W obs(b, agents[i]) + bias`` for every game b, from trees and positions.
 
     Per game: one scan for the non-healthy trees (their table offsets ``(s - 1) m^2``), then per
-    agent their rows at the agent's relative cells, summed eight at a time (torus wrap by one
+    agent their rows at the agent's relative cells, summed by ``add_rows`` (torus wrap by one
     compare, no division)."""
     n_games, n = trees.shape[0], trees.shape[1]
     m = n + 1
@@ -92,24 +94,7 @@ def first_layer_from_state(trees, pos, t, horizon, agents, h0, d_state, d_agent,
             base = h0[ay, ax]
             for h in range(hidden):
                 acc[h] = base[h] + bias[h] + tt * w_time[h]
-            q = 0
-            while q + 8 <= k:
-                r0 = d_state[offs[q]]
-                r1 = d_state[offs[q + 1]]
-                r2 = d_state[offs[q + 2]]
-                r3 = d_state[offs[q + 3]]
-                r4 = d_state[offs[q + 4]]
-                r5 = d_state[offs[q + 5]]
-                r6 = d_state[offs[q + 6]]
-                r7 = d_state[offs[q + 7]]
-                for h in range(hidden):
-                    acc[h] += ((r0[h] + r1[h]) + (r2[h] + r3[h])) + ((r4[h] + r5[h]) + (r6[h] + r7[h]))
-                q += 8
-            while q < k:
-                r0 = d_state[offs[q]]
-                for h in range(hidden):
-                    acc[h] += r0[h]
-                q += 1
+            add_rows(acc, d_state, offs, 0, k)
             ch = 0
             for j in range(n_agents):
                 if j == a:

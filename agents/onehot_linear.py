@@ -45,6 +45,7 @@ from stable_baselines3.common.torch_layers import MlpExtractor
 from torch import nn
 
 from .blas_layers import BlasLinear, blas_layers
+from .row_sums import add_rows
 
 __all__ = [
     "OneHotLinear",
@@ -203,21 +204,7 @@ def _gather_kernel(indptr, idx, t, delta, base, w_time, out):  # pragma: no cove
         tb = t[b]
         for h in range(hidden):
             acc[h] = base[h] + tb * w_time[h]
-        k = indptr[b]
-        end = indptr[b + 1]
-        while k + 4 <= end:
-            d0 = delta[idx[k]]
-            d1 = delta[idx[k + 1]]
-            d2 = delta[idx[k + 2]]
-            d3 = delta[idx[k + 3]]
-            for h in range(hidden):
-                acc[h] += (d0[h] + d1[h]) + (d2[h] + d3[h])
-            k += 4
-        while k < end:
-            d = delta[idx[k]]
-            for h in range(hidden):
-                acc[h] += d[h]
-            k += 1
+        add_rows(acc, delta, idx, indptr[b], indptr[b + 1])
         o = out[b]
         for h in range(hidden):
             o[h] = acc[h]
@@ -260,21 +247,7 @@ def _scatter_kernel(colptr, rows, t, grad, gdelta, gsum, gtime):  # pragma: no c
     for j in range(colptr.shape[0] - 1):
         for h in range(hidden):
             acc[h] = 0.0
-        q = colptr[j]
-        end = colptr[j + 1]
-        while q + 4 <= end:
-            g0 = grad[rows[q]]
-            g1 = grad[rows[q + 1]]
-            g2 = grad[rows[q + 2]]
-            g3 = grad[rows[q + 3]]
-            for h in range(hidden):
-                acc[h] += (g0[h] + g1[h]) + (g2[h] + g3[h])
-            q += 4
-        while q < end:
-            g0 = grad[rows[q]]
-            for h in range(hidden):
-                acc[h] += g0[h]
-            q += 1
+        add_rows(acc, grad, rows, colptr[j], colptr[j + 1])
         d = gdelta[j]
         for h in range(hidden):
             d[h] = acc[h]
