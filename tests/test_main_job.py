@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from agents.run import last_checkpoint
 from wildfire_spoa.cli import main
 
 TINY = ["--preset", "tiny", "--no-progress"]
@@ -119,13 +120,11 @@ def test_sigkill_during_training_then_rerun_resumes(tmp_path):
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ck = runs / "scenario1" / "mmdp" / "seed0" / "checkpoints"
     deadline = time.time() + 240
-    while time.time() < deadline and not (
-        ck.exists() and any(p.name.startswith("step_") for p in ck.iterdir())
-    ):
+    while time.time() < deadline and last_checkpoint(ck.parent) is None:  # a complete one, not a .part
         time.sleep(0.5)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    assert ck.exists(), "no checkpoint was written before the deadline"
+    assert last_checkpoint(ck.parent) is not None, "no checkpoint was written before the deadline"
     time.sleep(2)  # the trainers die with the main job (PR_SET_PDEATHSIG)
     res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
