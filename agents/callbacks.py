@@ -3,7 +3,9 @@
 Tags: ``wildfire/healthy_fraction`` (n_0,H / n^2, mean of the last 100 game episodes, as Fig. 4),
 ``wildfire/burnt``, ``wildfire/ep_length``, ``wildfire/return_agent{i}`` (mean of the last 100
 episodes of agent i), and ``eval/healthy_fraction``, ``eval/social_return`` from evaluations.
-The x axis is the agent-step count of the run (``trainer.agent_steps``).
+The x axis is SB3's timestep count of the logging learner: agent-steps for a shared learner,
+game-steps for a central one and for separate learners (logged at learner 0, one slot per game);
+``agents.plot`` rescales every run to agent-steps.
 """
 
 from __future__ import annotations

@@ -16,8 +16,10 @@ import pandas as pd
 
 
 def _steps_per_logged_step(run: Path) -> int:
-    """Agent-steps per SB3 timestep of a run: N for a central learner (one slot per game, so SB3
-    counts game-steps), 1 otherwise; read from the run's config.json and game.json."""
+    """Agent-steps per logged SB3 timestep of a run: N for a central learner (one slot per game)
+    and for separate learners (each of the N learners has one slot per game; the statistics are
+    logged at learner 0's count), so both count game-steps; 1 for a shared learner (one slot per
+    game and agent). Read from the run's config.json and game.json."""
     import json
 
     try:
@@ -25,7 +27,7 @@ def _steps_per_logged_step(run: Path) -> int:
         n_agents = int(json.loads((run / "game.json").read_text())["n_agents"])
     except (OSError, ValueError, KeyError):
         return 1
-    return n_agents if sharing == "central" else 1
+    return n_agents if sharing in ("central", "separate") else 1
 
 
 def read_curves(root: Path, scenario: str, settings=("mg", "mmdp"), points: int = 200) -> pd.DataFrame:

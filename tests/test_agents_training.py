@@ -223,14 +223,17 @@ def test_fig4_plot_reads_all_seeds(tmp_path):
     assert set(df.setting) == {"mg", "mmdp"} and df.seed.nunique() == 2
 
 
-def test_central_curves_are_in_agent_steps(tmp_path):
-    """SB3 counts a central learner's steps in game-steps; the curves put it on agent-steps like
-    the shared run trained for the same -n."""
+def test_curves_are_in_agent_steps(tmp_path):
+    """SB3 counts a central learner's and separate learners' steps in game-steps; the curves put
+    them on agent-steps like the shared run trained for the same -n."""
     from agents.plot import read_curves
 
     _train(tmp_path, "--setting", "mmdp", "-n", "1024")
     _train(tmp_path, "--setting", "mmdp", "--sharing", "central", "-n", "1024")
+    _train(tmp_path, "--setting", "mg", "-n", "1024")  # separate learners: logged at learner 0
     shared = read_curves(tmp_path, "scenario1", settings=("mmdp",))
     central = read_curves(tmp_path, "scenario1", settings=("mmdp-central-ppo",))
-    assert not central.empty
+    separate = read_curves(tmp_path, "scenario1", settings=("mg",))
+    assert not central.empty and not separate.empty
     assert central.step.max() == pytest.approx(shared.step.max(), rel=0.3)
+    assert separate.step.max() == pytest.approx(shared.step.max(), rel=0.3)
