@@ -156,10 +156,10 @@ def run(args: argparse.Namespace) -> Path:
     import numpy as np
     import stable_baselines3
     import torch
-    from threadpoolctl import threadpool_limits
 
-    torch.set_num_threads(args.threads)
-    threadpool_limits(args.threads, user_api="blas")  # numpy's BLAS runs the hidden layers
+    from .threads import limit_threads
+
+    limit_threads(args.threads)
     p = plan(args)
     cfg, hp, sharing, folder = p["config"], p["hp"], p["sharing"], p["folder"]
     prepare(folder, args.resume, args.force)

@@ -17,8 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
-import torch
-
+from agents.threads import limit_threads
 from wildfire import load_scenario
 
 from .hoeffding import SCOPES, hoeffding_episodes
@@ -78,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Console entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
-    torch.set_num_threads(1)
+    limit_threads(1)
     try:
         if args.episodes is None and args.epsilon is None:
             raise ValueError("give --episodes M or --epsilon (with --delta) for Hoeffding's M")

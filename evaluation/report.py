@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import torch
+
+from agents.threads import limit_threads
 
 from .poa import TABLE3_COLUMNS, compute_poa
 from .spoa import check_pair, write_spoa
@@ -241,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
-    torch.set_num_threads(1)
+    limit_threads(1)
     runs = Path(args.runs)
     try:
         if not runs.is_dir():

@@ -227,9 +227,9 @@ _WORKER_JOB: tuple | None = None  # set in the parent before forking; read by th
 
 def _worker_unit(k: int):
     policy, cfg, centers, units, seed, deterministic = _WORKER_JOB
-    import torch
+    from agents.threads import limit_threads
 
-    torch.set_num_threads(1)
+    limit_threads(1)
     return k, evaluate_unit(policy, cfg, centers, units[k], seed, deterministic)
 
 

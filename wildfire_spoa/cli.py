@@ -321,9 +321,9 @@ def summarise(report: Path, scenarios: list[str]) -> None:
 
 
 def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
-    import torch
+    from agents.threads import limit_threads
 
-    torch.set_num_threads(1)
+    limit_threads(1)
     try:
         p = resolve_settings(args, presets)
         check_writable(Path(args.runs))
