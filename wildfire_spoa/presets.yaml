@@ -17,7 +17,7 @@ quick:
   save_freq: 200000
   train_args: []
 long:
-  description: about 2 hours on a 2-core machine
+  description: about 80 minutes on a 2-core machine (measured 81 min on scenario1)
   hyperparams: quick
   timesteps: 12000000
   episodes: 1000
