@@ -85,6 +85,8 @@ authors:
 # Final healthy fraction over S0 after 3.5M agent-steps (seed 0, 20 episodes per fire, sampled
 # actions, benchmarks/train_quality.py): constant 5e-4: 0.421 +- 0.005; lin_1e-3: 0.435 +- 0.005;
 # lin_5e-4: 0.485 +- 0.005. One seed per setting: other seeds may differ by more than the se.
+# Re-measured with the numpy hidden layers and fused Adam (other float rounding, so another
+# trajectory of seed 0): 0.526 +- 0.005 after 17 min of training (3.5M agent-steps, one core).
 quick: &quick
   <<: *paper
   n_timesteps: 3500000
