@@ -1,8 +1,8 @@
 """``nn.Linear`` and ``nn.Tanh`` computed with numpy (its OpenBLAS) instead of torch's CPU kernels.
 
-Why: on this machine (AMD EPYC, AVX2, one thread) numpy multiplies ``2048 x 256 @ 256 x 256``
-float32 in 1.4 ms against torch's 3.3 ms, and takes the tanh of ``2048 x 256`` in 0.2 ms against
-1.4 ms; the paper's obs-256-256 networks spend most of a PPO update there.
+Why: on this machine (AMD EPYC, AVX2, one thread) numpy takes the tanh of ``2048 x 256`` float32
+in 0.2 ms against torch's 1.4 ms, and multiplies ``2048 x 256 @ 256 x 256`` in 2.7 ms against
+3.1 to 3.7 ms; the paper's obs-256-256 networks spend most of a PPO update there.
 
 ``BlasLinear`` and ``BlasTanh`` are the torch modules themselves (same parameters, state dict,
 initialisation, maths); only the kernels differ. Forward and backward run in numpy for CPU
@@ -10,8 +10,7 @@ float32/float64 tensors, in torch otherwise. A backward that autograd records (d
 ``create_graph=True``, e.g. TRPO's Fisher-vector products) is written with torch ops, so higher
 derivatives stay exact. ``blas_layers(seq)`` swaps them into an ``nn.Sequential`` in place.
 
-Thread count: numpy's BLAS threads are not torch's; ``agents.train`` sets both
-(``threadpoolctl``), and the main job starts every process with ``OPENBLAS_NUM_THREADS=1``.
+Thread count: numpy's BLAS threads are not torch's; ``agents.threads.limit_threads`` sets both.
 """
 
 from __future__ import annotations

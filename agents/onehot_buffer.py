@@ -9,7 +9,7 @@ tensors are wrapped without the second copy SB3 makes (the fancy indexing alread
 
 Observations that are not the game's one-hot layout (e.g. the central learner's global state)
 get no CSR: the policy then does what it does without this buffer. Leans on SB3 2.9's
-``RolloutBuffer._get_samples`` (tests/test_agents_sparse.py checks the samples equal SB3's).
+``RolloutBuffer._get_samples`` (tests/test_agents_blas.py checks the samples equal SB3's).
 """
 
 from __future__ import annotations

@@ -26,8 +26,8 @@ layout, initialisation, state dict) computed that way with numba kernels, forwar
 
 ``OneHotMlpPolicy`` is SB3's ``ActorCriticPolicy`` with ``OneHotMlpExtractor``: the MLP extractor
 with both first layers replaced, extracting the CSR once per forward and feeding it to the policy
-and the value net, and the hidden layers and tanh computed by numpy (``agents.blas_layers``, 2.3x
-and 7x torch's CPU kernels here). The layout ``(C, P)`` is read off ``D`` (the largest square ``P`` with
+and the value net, and the hidden layers and tanh computed by numpy (``agents.blas_layers``: tanh 7x,
+matmul about 1.2x torch's CPU kernels here). The layout ``(C, P)`` is read off ``D`` (the largest square ``P`` with
 ``(D - 1) / P >= 4`` planes), or given as ``policy_kwargs: {onehot_planes: C}``; a wrong layout
 fails the one-hot check rather than giving wrong numbers.
 """

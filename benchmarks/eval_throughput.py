@@ -21,6 +21,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.policies import load_policy, sample_categorical, save_policy  # noqa: E402
+from agents.threads import limit_threads  # noqa: E402
 from evaluation.montecarlo import Unit, evaluate_unit  # noqa: E402
 from wildfire import BatchedWildfire, load_scenario  # noqa: E402
 
@@ -101,10 +102,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--protocol-states", type=int, default=8, help="states x 5000 episodes in 2 workers")
     ap.add_argument(
         "--runs",
-        help="also measure the trained runs <runs>/scenario1/{mg,mmdp}/seed0 (2 workers, 24 fires x 500)",
+        help="also measure the trained runs <runs>/scenario1/{mg,mmdp}/seed0 (2 workers, every 7th fire x 500 episodes)",
     )
     args = ap.parse_args(argv)
-    torch.set_num_threads(args.threads)
+    limit_threads(args.threads)
     cfg = load_scenario("scenario1", setting="mg")
     with tempfile.TemporaryDirectory() as tmp:
         pol = paper_policy(cfg, Path(tmp))

@@ -20,19 +20,19 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.policies import load_policy, make_baseline  # noqa: E402
+from agents.threads import limit_threads  # noqa: E402
+from evaluation.montecarlo import needs_dense_obs  # noqa: E402
 from wildfire import BatchedWildfire, GameConfig, load_scenario  # noqa: E402
 
 
 def healthy_fractions(policy, cfg: GameConfig, episodes: int, seed: int) -> np.ndarray:
     """Final healthy fraction of ``episodes`` episodes from every fire of S0 (all at once)."""
     centers = np.repeat(np.asarray(cfg.initial_fire_centers()), episodes, axis=0)
-    dense = bool(getattr(policy, "needs_dense_obs", True))
-    sim = BatchedWildfire(cfg, len(centers), seed=seed, autoreset=False, dense_obs=dense)
+    sim = BatchedWildfire(cfg, len(centers), seed=seed, autoreset=False, dense_obs=needs_dense_obs(policy))
     sim.reset(fire_centers=centers)
     rng = np.random.default_rng(seed + 1)
     for _ in range(cfg.horizon):
@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--settings", nargs="+", default=["mmdp", "mg"],
                     help="run folders <runs>/<scenario>/<setting>/seed* to measure (e.g. mmdp-conv)")  # fmt: skip
     a = ap.parse_args(argv)
-    torch.set_num_threads(1)
+    limit_threads(1)
     cfg = load_scenario(a.scenario, setting="mmdp")
     policies: list[tuple[str, object, dict]] = [
         (b, make_baseline(b, cfg), {}) for b in ("still", "random", "greedy")

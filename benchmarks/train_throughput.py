@@ -16,19 +16,16 @@ import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import torch  # noqa: E402
-from threadpoolctl import threadpool_limits  # noqa: E402
-
 from agents.hyperparams import resolve  # noqa: E402
 from agents.separate import SeparateTrainer  # noqa: E402
+from agents.threads import limit_threads  # noqa: E402
 from agents.trainers import SingleTrainer  # noqa: E402
 from wildfire import load_scenario  # noqa: E402
 
 
 def measure(path: str, policy: str, threads: int, steps: int) -> float:
     """Agent-steps per second of ``steps`` agent-steps of training (construction excluded)."""
-    torch.set_num_threads(threads)
-    threadpool_limits(threads, user_api="blas")  # numpy's BLAS computes OneHotMlpPolicy's hidden layers
+    limit_threads(threads)  # torch's and numpy's BLAS pools (the latter runs the hidden layers)
     setting = "mg" if path == "separate" else "mmdp"
     cfg = load_scenario("scenario1", setting=setting)
     preset = "conv" if policy == "TorusCnnPolicy" else "quick"  # the conv block sets its extractor

@@ -225,11 +225,15 @@ def run_evaluation(
 _WORKER_JOB: tuple | None = None  # set in the parent before forking; read by the workers
 
 
-def _worker_unit(k: int):
-    policy, cfg, centers, units, seed, deterministic = _WORKER_JOB
+def _init_worker() -> None:
+    """Once per worker process: one torch and one BLAS thread (the workers are the parallelism)."""
     from agents.threads import limit_threads
 
     limit_threads(1)
+
+
+def _worker_unit(k: int):
+    policy, cfg, centers, units, seed, deterministic = _WORKER_JOB
     return k, evaluate_unit(policy, cfg, centers, units[k], seed, deterministic)
 
 
@@ -241,7 +245,9 @@ def _run_units_in_processes(policy, cfg, centers, units, todo, seed, determinist
     global _WORKER_JOB
     _WORKER_JOB = (policy, cfg, centers, units, seed, deterministic)
     try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as ex:
+        with ProcessPoolExecutor(
+            max_workers=workers, mp_context=mp.get_context("fork"), initializer=_init_worker
+        ) as ex:
             futures = [ex.submit(_worker_unit, k) for k in todo]
             try:
                 for f in as_completed(futures):
