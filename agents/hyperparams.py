@@ -13,6 +13,7 @@ DEFAULT_FILE = Path(__file__).parent / "hyperparams" / "ppo.yml"
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
 EXTRA_KEYS = ("n_timesteps", "n_envs", "policy")
 POLICIES = ("MlpPolicy", "OneHotMlpPolicy", "TorusCnnPolicy")
+HIDDEN_DTYPES = ("float32", "bfloat16")  # OneHotMlpPolicy's hidden_dtype (agents.bf16_layers)
 
 
 class HyperparamError(ValueError):
@@ -31,7 +32,8 @@ def load_blocks(path: str | Path = DEFAULT_FILE) -> dict[str, dict]:
 
 
 def parse_override(item: str) -> tuple[str, Any]:
-    """``key:value`` with the value read as YAML (``lr:1e-3``, ``policy_kwargs:{net_arch: [64]}``)."""
+    """``key:value`` with the value read as YAML (``lr:1e-3``, ``policy_kwargs:{net_arch: [64]}``,
+    ``policy_kwargs.net_arch:[64]``)."""
     if ":" not in item:
         raise HyperparamError(f"-params {item!r} is invalid: expected key:value")
     key, _, raw = item.partition(":")
@@ -64,8 +66,26 @@ def resolve(
         hp.update(copy.deepcopy(blocks[preset]))
     for item in overrides or []:
         k, v = parse_override(item)
-        hp[k] = v
+        set_dotted(hp, k, v)
     return hp
+
+
+def set_dotted(hp: dict[str, Any], key: str, value: Any) -> None:
+    """``hp[key] = value``; a dotted key sets one entry of a nested block and keeps its others
+    (``policy_kwargs.hidden_dtype:bfloat16``)."""
+    *path, last = key.split(".")
+    node = hp
+    for i, part in enumerate(path):
+        child = node.get(part)
+        if child is None:
+            child = node[part] = {}
+        elif not isinstance(child, dict):
+            where = ".".join(path[: i + 1])
+            raise HyperparamError(f"-params {key}: {where} is {child!r}, not a mapping")
+        node = child
+    if not last:
+        raise HyperparamError(f"-params {key!r} is invalid: empty key")
+    node[last] = value
 
 
 SCHEDULED_KEYS = ("learning_rate", "clip_range")
@@ -144,3 +164,13 @@ def validate(hp: dict[str, Any]) -> None:
         raise HyperparamError(f"policy_kwargs.net_arch = {arch!r} is invalid: a list of positive integers")
     if hp.get("policy") not in POLICIES:
         raise HyperparamError(f"policy = {hp.get('policy')!r} is invalid: one of {list(POLICIES)}")
+    if "hidden_dtype" in pk:
+        if pk["hidden_dtype"] not in HIDDEN_DTYPES:
+            raise HyperparamError(
+                f"policy_kwargs.hidden_dtype = {pk['hidden_dtype']!r} is invalid: one of {list(HIDDEN_DTYPES)}"
+            )
+        if hp.get("policy") != "OneHotMlpPolicy":
+            raise HyperparamError(
+                f"policy_kwargs.hidden_dtype is invalid with policy {hp.get('policy')!r}: only "
+                "OneHotMlpPolicy takes it"
+            )

@@ -44,7 +44,9 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import MlpExtractor
 from torch import nn
 
+from .bf16_layers import bf16_layers
 from .blas_layers import BlasLinear, blas_layers
+from .hyperparams import HIDDEN_DTYPES
 from .row_sums import add_rows
 
 __all__ = [
@@ -511,12 +513,14 @@ class OneHotMlpExtractor(MlpExtractor):
     CSR once for both nets."""
 
     def __init__(self, feature_dim, net_arch, activation_fn, device="auto", n_planes: int | None = None,
-                 strict: bool = False) -> None:  # fmt: skip
+                 strict: bool = False, hidden_dtype: str = "float32") -> None:  # fmt: skip
         super().__init__(feature_dim, net_arch=net_arch, activation_fn=activation_fn, device=device)
         for seq in (self.policy_net, self.value_net):
             if len(seq):
                 onehot_first_layer(seq, n_planes, strict)
                 blas_layers(seq)
+                if hidden_dtype == "bfloat16":
+                    bf16_layers(seq)
 
     def forward(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         pi, vf = _first_onehot(self.policy_net), _first_onehot(self.value_net)
@@ -541,25 +545,33 @@ class OneHotMlpPolicy(ActorCriticPolicy):
     rows (``OneHotLinear``): the same network, parameters, initialisation and maths as
     ``MlpPolicy`` for the game's observations.
 
-    Extra keywords: ``onehot_planes`` (C; read off the input size if omitted) and
+    Extra keywords: ``onehot_planes`` (C; read off the input size if omitted),
     ``onehot_strict`` (default False: an observation that is not the game's one-hot layout, e.g.
     the central learner's global state, makes the layers warn once and run densely, still exact;
-    True: raise ``ValueError``)."""
+    True: raise ``ValueError``) and ``hidden_dtype`` (``float32``, the default and exact, or
+    ``bfloat16``: the hidden layers' products in bfloat16, ``agents.bf16_layers``; the first
+    layers stay exact float32)."""
 
     def __init__(
-        self, *args, onehot_planes: int | None = None, onehot_strict: bool = False, **kwargs
-    ) -> None:
+        self, *args, onehot_planes: int | None = None, onehot_strict: bool = False,
+        hidden_dtype: str = "float32", **kwargs,
+    ) -> None:  # fmt: skip
+        if hidden_dtype not in HIDDEN_DTYPES:
+            raise ValueError(f"policy_kwargs.hidden_dtype = {hidden_dtype!r}: expected one of {HIDDEN_DTYPES}")
         self.onehot_planes = onehot_planes
         self.onehot_strict = onehot_strict
+        self.hidden_dtype = hidden_dtype
         super().__init__(*args, **kwargs)
 
     def _build_mlp_extractor(self) -> None:
         self.mlp_extractor = OneHotMlpExtractor(
             self.features_dim, net_arch=self.net_arch, activation_fn=self.activation_fn, device=self.device,
-            n_planes=self.onehot_planes, strict=self.onehot_strict,
+            n_planes=self.onehot_planes, strict=self.onehot_strict, hidden_dtype=self.hidden_dtype,
         )  # fmt: skip
 
     def _get_constructor_parameters(self) -> dict:
         data = super()._get_constructor_parameters()
-        data.update(onehot_planes=self.onehot_planes, onehot_strict=self.onehot_strict)
+        data.update(
+            onehot_planes=self.onehot_planes, onehot_strict=self.onehot_strict, hidden_dtype=self.hidden_dtype
+        )
         return data

@@ -1,11 +1,13 @@
 """Training throughput (agent-steps/s, rollout + update, `quick` preset) of shared-fast,
 shared-SuperSuit and separate learners, with SB3's dense ``MlpPolicy`` and the exact one-hot
 first layer ``OneHotMlpPolicy`` (``agents.onehot_linear``, hidden layers in numpy), on 1 and 2
-torch + BLAS threads.
+torch + BLAS threads; ``OneHotMlpPolicy:bfloat16`` names the same policy with bfloat16 hidden
+products (``policy_kwargs.hidden_dtype``, ``agents.bf16_layers``).
 
-Each (threads, path) measures both policies back to back in the same process and prints their
-ratio, so a busy machine shifts both numbers alike. Usage:
-``python benchmarks/train_throughput.py [--steps 100000] [--threads 1 2] [--paths fast separate]``
+Each (threads, path) measures the baseline and every other policy back to back in the same
+process and prints their ratios, so a busy machine shifts all numbers alike. Usage:
+``python benchmarks/train_throughput.py [--steps 100000] [--threads 1 2] [--paths fast separate]
+[--policies MlpPolicy OneHotMlpPolicy OneHotMlpPolicy:bfloat16]``
 """
 
 from __future__ import annotations
@@ -28,8 +30,10 @@ def measure(path: str, policy: str, threads: int, steps: int) -> float:
     limit_threads(threads)  # torch's and numpy's BLAS pools (the latter runs the hidden layers)
     setting = "mg" if path == "separate" else "mmdp"
     cfg = load_scenario("scenario1", setting=setting)
+    policy, _, dtype = policy.partition(":")
     preset = "conv" if policy == "TorusCnnPolicy" else "quick"  # the conv block sets its extractor
-    hp = resolve("scenario1", setting, preset, [f"policy:{policy}"])
+    overrides = [f"policy:{policy}"] + ([f"policy_kwargs.hidden_dtype:{dtype}"] if dtype else [])
+    hp = resolve("scenario1", setting, preset, overrides)
     if path == "separate":
         tr = SeparateTrainer(cfg, hp, seed=0)
     else:
@@ -44,16 +48,22 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=100_000)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--paths", nargs="+", default=["fast", "separate"], help="fast, supersuit, separate")
-    ap.add_argument("--policies", nargs=2, default=["MlpPolicy", "OneHotMlpPolicy"], help="baseline, new")
+    ap.add_argument(
+        "--policies", nargs="+", default=["MlpPolicy", "OneHotMlpPolicy", "OneHotMlpPolicy:bfloat16"],
+        help="the baseline first, then the policies compared with it (POLICY or POLICY:hidden_dtype)",
+    )
     a = ap.parse_args()
-    base, new = a.policies
-    measure("fast", new, 1, 8192)  # warm-up: numba cache, imports
-    print(f"path,threads,steps,{base}_agent_steps_per_s,{new}_agent_steps_per_s,ratio")
+    base, *others = a.policies
+    for p in others:
+        measure("fast", p, 1, 8192)  # warm-up: numba cache, imports
+    print("path,threads,steps,policy,agent_steps_per_s,ratio_to_" + base)
     for th in a.threads:
         for path in a.paths:
             r0 = measure(path, base, th, a.steps)
-            r1 = measure(path, new, th, a.steps)
-            print(f"{path},{th},{a.steps},{r0:.0f},{r1:.0f},{r1 / r0:.2f}", flush=True)
+            print(f"{path},{th},{a.steps},{base},{r0:.0f},1.00", flush=True)
+            for p in others:
+                r1 = measure(path, p, th, a.steps)
+                print(f"{path},{th},{a.steps},{p},{r1:.0f},{r1 / r0:.2f}", flush=True)
 
 
 if __name__ == "__main__":

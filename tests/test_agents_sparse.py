@@ -144,10 +144,12 @@ def test_layout_inference():
     assert OneHotLinear(1282, 4, strict=False).dense
 
 
-def make_policy(cls, obs_size: int, seed: int = 0):
+def make_policy(cls, obs_size: int, seed: int = 0, **kwargs):
     torch.manual_seed(seed)
     space = gym.spaces.Box(0.0, 1.0, (obs_size,), np.float32)
-    return cls(space, gym.spaces.Discrete(5), lambda _: 5e-4, net_arch=[256, 256], activation_fn=nn.Tanh)
+    return cls(
+        space, gym.spaces.Discrete(5), lambda _: 5e-4, net_arch=[256, 256], activation_fn=nn.Tanh, **kwargs
+    )
 
 
 @pytest.mark.parametrize("name,setting", [("scenario1", "mmdp"), ("agents4", "mg")])

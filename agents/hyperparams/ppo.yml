@@ -108,3 +108,13 @@ conv:
     net_arch: [256]
     features_extractor_kwargs: {channels: [8, 8], strides: [1, 2], kernel: 3, features_dim: 256}
 
+
+# Long preset (the main job's `long`): the quick block with the hidden layers' products in
+# bfloat16 (agents.bf16_layers; 1.2-1.3x the agent-steps/s of float32 here, on CPUs with
+# AVX512-BF16; elsewhere it stays float32 with a warning), so more agent-steps fit the same time.
+# The first layers stay exact; saved and exported weights are float32.
+long:
+  <<: *quick
+  policy_kwargs:
+    <<: *paper_net
+    hidden_dtype: bfloat16
