@@ -557,7 +557,9 @@ class OneHotMlpPolicy(ActorCriticPolicy):
         hidden_dtype: str = "float32", **kwargs,
     ) -> None:  # fmt: skip
         if hidden_dtype not in HIDDEN_DTYPES:
-            raise ValueError(f"policy_kwargs.hidden_dtype = {hidden_dtype!r}: expected one of {HIDDEN_DTYPES}")
+            raise ValueError(
+                f"policy_kwargs.hidden_dtype = {hidden_dtype!r}: expected one of {HIDDEN_DTYPES}"
+            )
         self.onehot_planes = onehot_planes
         self.onehot_strict = onehot_strict
         self.hidden_dtype = hidden_dtype

@@ -49,7 +49,9 @@ def main() -> None:
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--paths", nargs="+", default=["fast", "separate"], help="fast, supersuit, separate")
     ap.add_argument(
-        "--policies", nargs="+", default=["MlpPolicy", "OneHotMlpPolicy", "OneHotMlpPolicy:bfloat16"],
+        "--policies",
+        nargs="+",
+        default=["MlpPolicy", "OneHotMlpPolicy", "OneHotMlpPolicy:bfloat16"],
         help="the baseline first, then the policies compared with it (POLICY or POLICY:hidden_dtype)",
     )
     a = ap.parse_args()
