@@ -88,9 +88,10 @@ def check_policy(algo: str, sharing: str, policy: str) -> None:
 
 def buffer_for(algo: str, policy_name: str) -> dict:
     """Extra model keywords for ``policy_name``: ``OneHotMlpPolicy`` under PPO and TRPO gets the
-    rollout buffer that extracts its one-hot CSR once per rollout (``agents.onehot_buffer``)."""
+    rollout buffer that extracts its one-hot CSR once per rollout and hands minibatches nothing
+    else (``agents.onehot_buffer``, ``dense_obs=False``)."""
     if algo in ("ppo", "trpo") and policy_name == "OneHotMlpPolicy":
         from .onehot_buffer import OneHotRolloutBuffer
 
-        return {"rollout_buffer_class": OneHotRolloutBuffer}
+        return {"rollout_buffer_class": OneHotRolloutBuffer, "rollout_buffer_kwargs": {"dense_obs": False}}
     return {}

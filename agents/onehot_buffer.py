@@ -7,9 +7,16 @@ hands each minibatch its rows of that CSR as the attribute ``onehot_csr`` of the
 tensor (SB3 passes that tensor object unchanged to the policy for Box observations). Minibatch
 tensors are wrapped without the second copy SB3 makes (the fancy indexing already copied).
 
+With ``dense_obs=False`` (what ``agents.algos.buffer_for`` asks for ``OneHotMlpPolicy``, which
+reads nothing but the CSR) a minibatch's observations are not copied at all (2048 x 1281
+floats, about 2 ms per minibatch here): the tensor handed out has their shape and dtype but
+zero strides and no values, carries the CSR, and is marked ``onehot_only``, which
+``OneHotMlpExtractor`` checks so that it can never be read as values.
+
 Observations that are not the game's one-hot layout (e.g. the central learner's global state)
-get no CSR: the policy then does what it does without this buffer. Leans on SB3 2.9's
-``RolloutBuffer._get_samples`` (tests/test_agents_blas.py checks the samples equal SB3's).
+get no CSR and are always copied: the policy then does what it does without this buffer. Leans
+on SB3 2.9's ``RolloutBuffer._get_samples`` (tests/test_agents_blas.py checks the samples equal
+SB3's).
 """
 
 from __future__ import annotations
@@ -48,7 +55,12 @@ def take_rows(csr: CSR, rows: np.ndarray) -> CSR:
 
 
 class OneHotRolloutBuffer(RolloutBuffer):
-    """``RolloutBuffer`` whose minibatch observations carry their rows of a once-per-rollout CSR."""
+    """``RolloutBuffer`` whose minibatch observations carry their rows of a once-per-rollout CSR
+    (``dense_obs=False``: and nothing else, see the module)."""
+
+    def __init__(self, *args, dense_obs: bool = True, **kwargs) -> None:
+        self.dense_obs = dense_obs
+        super().__init__(*args, **kwargs)
 
     def reset(self) -> None:
         super().reset()
@@ -76,8 +88,10 @@ class OneHotRolloutBuffer(RolloutBuffer):
     def _get_samples(self, batch_inds: np.ndarray, env=None) -> RolloutBufferSamples:
         if env is not None or self.device.type != "cpu":
             return super()._get_samples(batch_inds, env)
+        csr = self._rollout_csr()
+        obs = None if csr is not None and not self.dense_obs else self.observations[batch_inds]
         data = (
-            self.observations[batch_inds],
+            np.empty(0, np.float32) if obs is None else obs,
             self.actions[batch_inds].astype(np.float32, copy=False),
             self.values[batch_inds].flatten(),
             self.log_probs[batch_inds].flatten(),
@@ -85,7 +99,10 @@ class OneHotRolloutBuffer(RolloutBuffer):
             self.returns[batch_inds].flatten(),
         )
         samples = RolloutBufferSamples(*(torch.as_tensor(a) for a in data))
-        csr = self._rollout_csr()
+        if obs is None:  # shape and dtype without values (see the module)
+            shape = (len(batch_inds), *self.observations.shape[1:])
+            samples = samples._replace(observations=torch.zeros((), dtype=torch.float32).expand(shape))
+            samples.observations.onehot_only = True
         if csr is not None:
             samples.observations.onehot_csr = take_rows(csr, batch_inds)
         return samples

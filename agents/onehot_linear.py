@@ -373,8 +373,8 @@ class _OneHotLinearFn(torch.autograd.Function):
     used for the input gradient, the dense ``g W``, when asked for)."""
 
     @staticmethod
-    def forward(ctx, x, weight, bias, csr: CSR):
-        delta, base, w_time = _tables(weight, bias, csr.n_planes, csr.plane)
+    def forward(ctx, x, weight, bias, csr: CSR, tables=None):
+        delta, base, w_time = tables or _tables(weight, bias, csr.n_planes, csr.plane)
         out = np.empty((csr.t.shape[0], weight.shape[0]), dtype=np.float32)
         _gather_kernel(csr.indptr, csr.idx, csr.t, delta, base, w_time, out)
         ctx.csr = csr
@@ -394,7 +394,7 @@ class _OneHotLinearFn(torch.autograd.Function):
                 grad_w = None
             if not (ctx.has_bias and ctx.needs_input_grad[2]):
                 grad_b = None
-        return grad_x, grad_w, grad_b, None
+        return grad_x, grad_w, grad_b, None, None
 
 
 class _OneHotGradFn(torch.autograd.Function):
@@ -439,6 +439,7 @@ class OneHotLinear(BlasLinear):
         super().__init__(in_features, out_features, bias=bias, device=device, dtype=dtype)
         self.strict = strict
         self.dense = False  # set once a non-strict layer met an input it cannot take
+        self._cache: tuple | None = None  # (weight copy, bias copy, tables) for inference
         try:
             self.n_planes, self.plane = infer_layout(in_features, n_planes)
         except ValueError:
@@ -467,7 +468,21 @@ class OneHotLinear(BlasLinear):
     def forward_csr(self, x: torch.Tensor, csr: CSR | None) -> torch.Tensor:
         if csr is None or not self.fast_path(x):
             return super().forward(x)
-        return _OneHotLinearFn.apply(x, self.weight, self.bias, csr)
+        tables = None if torch.is_grad_enabled() else self.inference_tables()
+        return _OneHotLinearFn.apply(x, self.weight, self.bias, csr, tables)
+
+    def inference_tables(self) -> tuple:
+        """The gather tables of the current parameters, rebuilt only when they changed (rollouts
+        call the layer 64 times between two optimiser steps; the weight is compared by value,
+        about a quarter of the rebuild, since torch's fused Adam does not bump ``_version``)."""
+        w = self.weight.detach().numpy()
+        b = None if self.bias is None else self.bias.detach().numpy()
+        c = self._cache
+        if c is not None and np.array_equal(c[0], w) and (b is None or np.array_equal(c[1], b)):
+            return c[2]
+        tables = _tables(self.weight, self.bias, self.n_planes, self.plane)
+        self._cache = (w.copy(), None if b is None else b.copy(), tables)
+        return tables
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if not self.fast_path(x):
@@ -507,10 +522,18 @@ def _rest(seq: nn.Sequential, h: torch.Tensor) -> torch.Tensor:
     return h
 
 
+_ONLY_CSR = (
+    "observations without their values (onehot_only, from OneHotRolloutBuffer(dense_obs=False)) "
+    "reached a layer that cannot take their CSR; build the buffer with dense_obs=True for this policy"
+)
+
+
 class OneHotMlpExtractor(MlpExtractor):
     """SB3's ``MlpExtractor`` whose policy and value first layers are ``OneHotLinear`` and whose
-    other dense layers and tanh run in numpy (``agents.blas_layers``); its ``forward`` extracts the
-    CSR once for both nets."""
+    other dense layers and tanh run in numpy (``agents.blas_layers``) or bfloat16
+    (``agents.bf16_layers``); its ``forward`` extracts the CSR once for both nets. A batch that
+    carries its CSR (``onehot_csr``, from ``agents.onehot_buffer``) is not rescanned; one marked
+    ``onehot_only`` (the buffer's placeholder for observations it did not copy) must carry it."""
 
     def __init__(self, feature_dim, net_arch, activation_fn, device="auto", n_planes: int | None = None,
                  strict: bool = False, hidden_dtype: str = "float32") -> None:  # fmt: skip
@@ -522,22 +545,46 @@ class OneHotMlpExtractor(MlpExtractor):
                 if hidden_dtype == "bfloat16":
                     bf16_layers(seq)
 
+    def _csr(self, features: torch.Tensor, layer: OneHotLinear) -> CSR | None:
+        """The batch's CSR: the one it carries if it fits ``layer``, else extracted now."""
+        csr = getattr(features, "onehot_csr", None)
+        fits = csr is not None and (csr.n_planes, csr.plane, csr.t.shape[0]) == (
+            layer.n_planes,
+            layer.plane,
+            features.shape[0],
+        )
+        if not fits and getattr(features, "onehot_only", False):
+            raise RuntimeError(_ONLY_CSR)
+        return csr if fits else layer.extract(features)
+
+    def _fast(self, features: torch.Tensor, *layers: OneHotLinear | None) -> bool:
+        ok = all(m is not None and m.fast_path(features) for m in layers)
+        if not ok and getattr(features, "onehot_only", False):
+            raise RuntimeError(_ONLY_CSR)
+        return ok
+
     def forward(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         pi, vf = _first_onehot(self.policy_net), _first_onehot(self.value_net)
-        if pi is None or vf is None or not (pi.fast_path(features) and vf.fast_path(features)):
+        if not self._fast(features, pi, vf):
             return super().forward(features)
-        csr = getattr(features, "onehot_csr", None)  # from agents.onehot_buffer, once per rollout
-        if csr is None or (csr.n_planes, csr.plane, csr.t.shape[0]) != (
-            pi.n_planes,
-            pi.plane,
-            features.shape[0],
-        ):
-            csr = pi.extract(features)
+        csr = self._csr(features, pi)
         if csr is None:
             vf.dense = True
         latent_pi = _rest(self.policy_net, pi.forward_csr(features, csr))
         latent_vf = _rest(self.value_net, vf.forward_csr(features, csr))
         return latent_pi, latent_vf
+
+    def forward_actor(self, features: torch.Tensor) -> torch.Tensor:
+        pi = _first_onehot(self.policy_net)
+        if not self._fast(features, pi):
+            return super().forward_actor(features)
+        return _rest(self.policy_net, pi.forward_csr(features, self._csr(features, pi)))
+
+    def forward_critic(self, features: torch.Tensor) -> torch.Tensor:
+        vf = _first_onehot(self.value_net)
+        if not self._fast(features, vf):
+            return super().forward_critic(features)
+        return _rest(self.value_net, vf.forward_csr(features, self._csr(features, vf)))
 
 
 class OneHotMlpPolicy(ActorCriticPolicy):

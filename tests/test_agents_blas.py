@@ -166,3 +166,36 @@ def test_trainers_use_the_buffer(kind):
         type(SingleTrainer(load_scenario("scenario1", setting="mmdp"), mlp, "shared").model.rollout_buffer)
         is RolloutBuffer
     )
+
+
+def test_buffer_without_dense_obs_gives_the_same_policy_outputs():
+    """``dense_obs=False``: minibatches carry only the CSR; every policy entry point SB3's PPO
+    and TRPO call (evaluate_actions, get_distribution, predict_values) gives exactly what the
+    copied observations give, and anything that would read the values is refused."""
+    obs = observations("scenario1", "mmdp", games=16, steps=40)
+    obs = obs[: len(obs) // 4 * 4]
+    ref = fill(OneHotRolloutBuffer, obs)
+    mine = fill(lambda *a, **k: OneHotRolloutBuffer(*a, dense_obs=False, **k), obs)
+    pol = make_policy(OneHotMlpPolicy, obs.shape[1])
+    np.random.seed(7)  # noqa: NPY002 - SB3's buffers shuffle with the legacy global RNG
+    a = list(ref.get(64))
+    np.random.seed(7)  # noqa: NPY002
+    b = list(mine.get(64))
+    for sa, sb in zip(a, b, strict=True):
+        assert sb.observations.onehot_only and sb.observations.shape == sa.observations.shape
+        assert sb.observations.stride() == (0, 0)  # nothing copied
+        act = sa.actions.long().flatten()
+        with torch.no_grad():
+            pairs = [
+                (pol.evaluate_actions(sb.observations, act), pol.evaluate_actions(sa.observations, act)),
+                ((pol.get_distribution(sb.observations).distribution.logits,),
+                 (pol.get_distribution(sa.observations).distribution.logits,)),
+                ((pol.predict_values(sb.observations),), (pol.predict_values(sa.observations),)),
+            ]  # fmt: skip
+        for xs, ys in pairs:
+            for x, y in zip(xs, ys, strict=True):
+                torch.testing.assert_close(x, y, rtol=0, atol=0)
+    dense = make_policy(OneHotMlpPolicy, obs.shape[1])
+    dense.mlp_extractor.policy_net[0].dense = True  # a layer that would read the values
+    with pytest.raises(RuntimeError, match="onehot_only"):
+        dense.evaluate_actions(b[0].observations, b[0].actions.long().flatten())

@@ -231,3 +231,24 @@ def test_double_backward_equals_dense():
         res.append((gw.detach(), gb.detach(), hw, hb))
     for a, b in zip(*res, strict=True):
         close(b, a)
+
+
+def test_inference_tables_follow_in_place_updates():
+    """Without autograd the layer reuses its tables while the parameters are unchanged; an
+    optimiser step that does not bump ``_version`` (torch's fused Adam) still reaches them."""
+    x = torch.from_numpy(observations("scenario1", "mmdp", games=4, steps=20))
+    torch.manual_seed(3)
+    dense = nn.Linear(x.shape[1], 64)
+    mine = OneHotLinear(x.shape[1], 64)
+    mine.load_state_dict(dense.state_dict())
+    opt = torch.optim.Adam(mine.parameters(), lr=0.05, fused=True)
+    for _ in range(3):
+        with torch.no_grad():
+            close(mine(x), dense(x))
+            close(mine(x), dense(x))  # second call: from the cache
+        version = mine.weight._version
+        opt.zero_grad()
+        mine(x).pow(2).mean().backward()
+        opt.step()
+        assert mine.weight._version == version  # the case a version check would miss
+        dense.load_state_dict(mine.state_dict())
