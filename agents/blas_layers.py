@@ -1,6 +1,6 @@
 """``nn.Linear`` and ``nn.Tanh`` computed with numpy (its OpenBLAS) instead of torch's CPU kernels.
 
-Why: on this machine (AMD EPYC, AVX2, one thread) numpy takes the tanh of ``2048 x 256`` float32
+Why: on this machine (AMD EPYC with AVX-512, one thread) numpy takes the tanh of ``2048 x 256`` float32
 in 0.2 ms against torch's 1.4 ms, and multiplies ``2048 x 256 @ 256 x 256`` in 2.7 ms against
 3.1 to 3.7 ms; the paper's obs-256-256 networks spend most of a PPO update there.
 

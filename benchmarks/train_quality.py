@@ -9,7 +9,9 @@ Usage (after ``wildfire-spoa run scenario1`` or ``python -m agents.train ...`` w
 Prints one JSON line per policy: ``{"policy", "healthy_fraction", "se", "episodes",
 "train_minutes", "agent_steps", "ratio_vs_random"}``. The healthy fraction is n_0,H / n^2 at the
 end of each episode (Fig. 4's metric), averaged uniformly over the fires of S0 (d0), ``episodes``
-per fire, actions sampled; se = std / sqrt(episodes x |S0|).
+per fire, actions sampled (the paper's protocol); se = std / sqrt(episodes x |S0|). With
+``--argmax`` each trained run is measured a second time with its most likely actions (line
+``"actions": "argmax"``): how much of the gap to a scripted policy is the sampling's noise.
 """
 
 from __future__ import annotations
@@ -29,7 +31,9 @@ from evaluation.montecarlo import needs_dense_obs  # noqa: E402
 from wildfire import BatchedWildfire, GameConfig, load_scenario  # noqa: E402
 
 
-def healthy_fractions(policy, cfg: GameConfig, episodes: int, seed: int) -> np.ndarray:
+def healthy_fractions(
+    policy, cfg: GameConfig, episodes: int, seed: int, deterministic: bool = False
+) -> np.ndarray:
     """Final healthy fraction of ``episodes`` episodes from every fire of S0 (all at once)."""
     centers = np.repeat(np.asarray(cfg.initial_fire_centers()), episodes, axis=0)
     sim = BatchedWildfire(cfg, len(centers), seed=seed, autoreset=False, dense_obs=needs_dense_obs(policy))
@@ -38,7 +42,7 @@ def healthy_fractions(policy, cfg: GameConfig, episodes: int, seed: int) -> np.n
     for _ in range(cfg.horizon):
         if not sim.live.any():
             break
-        sim.step(policy.act(sim, rng))
+        sim.step(policy.act(sim, rng, deterministic=deterministic))
     return (sim.trees == 0).sum(axis=(1, 2)) / cfg.n**2
 
 
@@ -50,6 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--settings", nargs="+", default=["mmdp", "mg"],
                     help="run folders <runs>/<scenario>/<setting>/seed* to measure (e.g. mmdp-conv)")  # fmt: skip
+    ap.add_argument("--argmax", action="store_true", help="also measure trained runs with argmax actions")
     a = ap.parse_args(argv)
     limit_threads(1)
     cfg = load_scenario(a.scenario, setting="mmdp")
@@ -64,10 +69,14 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 policies.append((f"{setting}/{run.name}", load_policy(run), summary))
     random_mean = None
-    for name, pol, summary in policies:
-        h = healthy_fractions(pol, cfg, a.episodes, a.seed)
+    modes = [False, True] if a.argmax else [False]
+    for (name, pol, summary), argmax in ((p, m) for p in policies for m in modes):
+        if argmax and not summary:
+            continue  # baselines: argmax of still / random / greedy says nothing new
+        h = healthy_fractions(pol, cfg, a.episodes, a.seed, deterministic=argmax)
         line = {"policy": name, "healthy_fraction": round(float(h.mean()), 4),
-                "se": round(float(h.std(ddof=1) / np.sqrt(h.size)), 4), "episodes": int(h.size)}  # fmt: skip
+                "se": round(float(h.std(ddof=1) / np.sqrt(h.size)), 4), "episodes": int(h.size),
+                "actions": "argmax" if argmax else "sampled"}  # fmt: skip
         if name == "random":
             random_mean = float(h.mean())
         if summary:
