@@ -110,8 +110,11 @@ conv:
 
 
 # Long preset (the main job's `long`): the quick block with the hidden layers' products in
-# bfloat16 (agents.bf16_layers; 1.2-1.3x the agent-steps/s of float32 here, on CPUs with
-# AVX512-BF16; elsewhere it stays float32 with a warning), so more agent-steps fit the same time.
+# bfloat16 (agents.bf16_layers; on CPUs with AVX512-BF16, elsewhere it stays float32 with a
+# warning), so more agent-steps fit the same time: 1.22x the agent-steps/s of float32 on the shared
+# fast path, 1.15x for separate learners (benchmarks/train_throughput.py); the main job trained
+# 18M agent-steps in 70 / 73 min (MMDP / MG side by side) against 12M in 72 / 77 min in float32.
+# Final healthy fraction of that run's MMDP agents 0.689 +- 0.004 (float32 12M: 0.667 +- 0.004).
 # The first layers stay exact; saved and exported weights are float32.
 long:
   <<: *quick
