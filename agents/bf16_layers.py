@@ -22,7 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .blas_layers import BlasLinear
+from .blas_layers import BlasLinear, relink_linear
 
 __all__ = ["Bf16Linear", "bf16_layers", "bf16_supported"]
 
@@ -61,12 +61,5 @@ def bf16_layers(seq: nn.Sequential) -> nn.Sequential:
         return seq
     for k, m in enumerate(seq):
         if type(m) in (nn.Linear, BlasLinear):
-            new = nn.utils.skip_init(
-                Bf16Linear, m.in_features, m.out_features, bias=m.bias is not None,
-                device=m.weight.device, dtype=m.weight.dtype,
-            )  # fmt: skip
-            new.weight = m.weight
-            if m.bias is not None:
-                new.bias = m.bias
-            seq[k] = new
+            seq[k] = relink_linear(m, Bf16Linear)
     return seq

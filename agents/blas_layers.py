@@ -1,8 +1,8 @@
 """``nn.Linear`` and ``nn.Tanh`` computed with numpy (its OpenBLAS) instead of torch's CPU kernels.
 
-Why: on this machine (AMD EPYC with AVX-512, one thread) numpy takes the tanh of ``2048 x 256`` float32
-in 0.2 ms against torch's 1.4 ms, and multiplies ``2048 x 256 @ 256 x 256`` in 2.7 ms against
-3.1 to 3.7 ms; the paper's obs-256-256 networks spend most of a PPO update there.
+Why: on this machine (AMD EPYC with AVX-512, one thread) numpy takes the tanh of ``2048 x 256``
+float32 in 0.2 ms against torch's 1.4 ms, and multiplies ``2048 x 256 @ 256 x 256`` in 2.7 ms
+against 3.1 to 3.7 ms; the paper's obs-256-256 networks spend most of a PPO update there.
 
 ``BlasLinear`` and ``BlasTanh`` are the torch modules themselves (same parameters, state dict,
 initialisation, maths); only the kernels differ. Forward and backward run in numpy for CPU
@@ -19,7 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
-__all__ = ["BlasLinear", "BlasTanh", "blas_layers", "numpy_path"]
+__all__ = ["BlasLinear", "BlasTanh", "blas_layers", "numpy_path", "relink_linear"]
 
 _DTYPES = (torch.float32, torch.float64)
 
@@ -100,19 +100,25 @@ class BlasTanh(nn.Tanh):
         return _TanhFn.apply(x)
 
 
+def relink_linear(m: nn.Linear, cls: type[nn.Linear], **kwargs) -> nn.Linear:
+    """A ``cls`` (an ``nn.Linear`` subclass) holding ``m``'s own weight and bias objects: no
+    parameter is allocated or initialised, so no random numbers are drawn."""
+    new = nn.utils.skip_init(
+        cls, m.in_features, m.out_features, bias=m.bias is not None,
+        device=m.weight.device, dtype=m.weight.dtype, **kwargs,
+    )  # fmt: skip
+    new.weight = m.weight
+    if m.bias is not None:
+        new.bias = m.bias
+    return new
+
+
 def blas_layers(seq: nn.Sequential) -> nn.Sequential:
     """Replace every plain ``nn.Linear`` and ``nn.Tanh`` of ``seq`` by its Blas twin, sharing the
     parameters (no random numbers drawn); subclasses of ``nn.Linear`` are left alone."""
     for k, m in enumerate(seq):
         if type(m) is nn.Linear:
-            new = nn.utils.skip_init(
-                BlasLinear, m.in_features, m.out_features, bias=m.bias is not None,
-                device=m.weight.device, dtype=m.weight.dtype,
-            )  # fmt: skip
-            new.weight = m.weight
-            if m.bias is not None:
-                new.bias = m.bias
-            seq[k] = new
+            seq[k] = relink_linear(m, BlasLinear)
         elif type(m) is nn.Tanh:
             seq[k] = BlasTanh()
     return seq

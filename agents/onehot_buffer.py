@@ -89,20 +89,18 @@ class OneHotRolloutBuffer(RolloutBuffer):
         if env is not None or self.device.type != "cpu":
             return super()._get_samples(batch_inds, env)
         csr = self._rollout_csr()
-        obs = None if csr is not None and not self.dense_obs else self.observations[batch_inds]
-        data = (
-            np.empty(0, np.float32) if obs is None else obs,
+        if csr is not None and not self.dense_obs:  # shape and dtype without values (see the module)
+            obs = torch.zeros((), dtype=torch.float32).expand(len(batch_inds), *self.observations.shape[1:])
+            obs.onehot_only = True
+        else:
+            obs = torch.as_tensor(self.observations[batch_inds])
+        rest = (
             self.actions[batch_inds].astype(np.float32, copy=False),
             self.values[batch_inds].flatten(),
             self.log_probs[batch_inds].flatten(),
             self.advantages[batch_inds].flatten(),
             self.returns[batch_inds].flatten(),
         )
-        samples = RolloutBufferSamples(*(torch.as_tensor(a) for a in data))
-        if obs is None:  # shape and dtype without values (see the module)
-            shape = (len(batch_inds), *self.observations.shape[1:])
-            samples = samples._replace(observations=torch.zeros((), dtype=torch.float32).expand(shape))
-            samples.observations.onehot_only = True
         if csr is not None:
-            samples.observations.onehot_csr = take_rows(csr, batch_inds)
-        return samples
+            obs.onehot_csr = take_rows(csr, batch_inds)
+        return RolloutBufferSamples(obs, *(torch.as_tensor(a) for a in rest))

@@ -45,7 +45,7 @@ from stable_baselines3.common.torch_layers import MlpExtractor
 from torch import nn
 
 from .bf16_layers import bf16_layers
-from .blas_layers import BlasLinear, blas_layers
+from .blas_layers import BlasLinear, blas_layers, relink_linear
 from .hyperparams import HIDDEN_DTYPES
 from .row_sums import add_rows
 
@@ -500,15 +500,8 @@ def onehot_first_layer(seq: nn.Sequential, n_planes: int | None = None, strict: 
         if isinstance(m, nn.Linear):
             if isinstance(m, OneHotLinear):
                 return m
-            new = nn.utils.skip_init(
-                OneHotLinear, m.in_features, m.out_features, bias=m.bias is not None, n_planes=n_planes,
-                strict=strict, device=m.weight.device, dtype=m.weight.dtype,
-            )  # fmt: skip
-            new.weight = m.weight
-            if m.bias is not None:
-                new.bias = m.bias
-            seq[k] = new
-            return new
+            seq[k] = relink_linear(m, OneHotLinear, n_planes=n_planes, strict=strict)
+            return seq[k]
     raise ValueError("no nn.Linear layer to replace")
 
 
