@@ -144,6 +144,26 @@ def test_separate_learners_keep_distinct_weights():
     assert len(sh.models) == 1
 
 
+@pytest.mark.parametrize("setting", ["mmdp", "mg"])
+def test_target_kl_stops_epochs_on_both_paths(setting):
+    """The long preset's target_kl reaches SB3's train() of the shared and the separate learners:
+    with a bound no update can meet, every rollout stops after its first epoch (SB3 counts the
+    epoch that broke), against n_epochs per rollout without it."""
+    from agents.separate import SeparateTrainer
+    from agents.trainers import SingleTrainer
+
+    cfg = load_scenario("scenario1", setting=setting)
+    base = ["n_envs:4", "n_steps:16", "batch_size:16", "n_epochs:3"]  # >= 4 minibatches per epoch
+    counts = {}
+    for kl in ("null", "1.0e-12"):
+        hp = resolve("scenario1", setting, None, [*base, f"target_kl:{kl}"])
+        tr = SeparateTrainer(cfg, hp, seed=0) if setting == "mg" else SingleTrainer(cfg, hp, sharing="shared", seed=0)
+        tr.learn(4 * 16 * 2 * 2)  # two rollouts of 4 games x 16 steps x 2 agents
+        counts[kl] = [m._n_updates for m in tr.models]
+    assert counts["null"] == [3 * 2] * len(counts["null"])
+    assert counts["1.0e-12"] == [1 * 2] * len(counts["null"])
+
+
 def test_sb3_version_pinned():
     from agents.separate import check_sb3_version
 

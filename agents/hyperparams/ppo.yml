@@ -109,15 +109,30 @@ conv:
     features_extractor_kwargs: {channels: [8, 8], strides: [1, 2], kernel: 3, features_dim: 256}
 
 
-# Long preset (the main job's `long`): the quick block with the hidden layers' products in
-# bfloat16 (agents.bf16_layers; on CPUs with AVX512-BF16, elsewhere it stays float32 with a
-# warning), so more agent-steps fit the same time: 1.22x the agent-steps/s of float32 on the shared
-# fast path, 1.15x for separate learners (benchmarks/train_throughput.py); the main job trained
-# 18M agent-steps in 70 / 73 min (MMDP / MG side by side) against 12M in 72 / 77 min in float32.
-# Final healthy fraction of that run's MMDP agents 0.689 +- 0.004 (float32 12M: 0.667 +- 0.004).
-# The first layers stay exact; saved and exported weights are float32.
+# Long preset (the main job's `long`): the quick block plus two levers that fit more agent-steps
+# into the same minutes.
+# - Hidden layers' products in bfloat16 (agents.bf16_layers; on CPUs with AVX512-BF16, elsewhere
+#   it stays float32 with a warning): 1.22x the agent-steps/s of float32 on the shared fast path,
+#   1.15x for separate learners (benchmarks/train_throughput.py). The first layers stay exact;
+#   saved and exported weights are float32.
+# - target_kl 0.02: SB3 stops a rollout's epochs once a minibatch's approx_kl exceeds 1.5 x 0.02.
+#   Without it the long run's approx_kl sat at 0.05 to 0.06 for its first half (the quick run's:
+#   0.03); with it approx_kl stays at 0.029 and the early-stopped epochs raise the agent-steps/s
+#   from 4.3k to 7.8k (MMDP, side by side with MG) until the decaying learning rate lets all 10
+#   epochs run. The healthy fraction per agent-step was not lower (TensorBoard, last 100 episodes,
+#   seed 0: 0.494 vs 0.454 at 5M, 0.600 vs 0.595 at 12M). With --algo trpo it is the trust
+#   region's size (TRPO's own default is 0.01).
+# Measured, scenario1, seed 0 (benchmarks/train_quality.py, 20 episodes x 169 fires):
+# - this block, 28M agent-steps, 69.7 min of training for MMDP: MMDP 0.747 +- 0.003 (argmax
+#   actions 0.751), greedy firefighter 0.752 +- 0.003: a tie, not yet a win;
+# - without target_kl, 18M agent-steps in 70 / 73 min (MMDP / MG): MMDP 0.689 +- 0.004;
+#   float32 12M in 72 / 77 min: 0.667 +- 0.004.
+# Probed and not taken (quick block, 3.5M, TensorBoard last-100 healthy fraction, se about 0.025):
+# 8 minibatches of 1024 instead of 4 of 2048: 0.411 vs 0.494 at 3M and 20% slower; lin_2.5e-4: 0.413
+# vs 0.440 at 2M; lin_3e-4 over a 25M run: the same curve as lin_5e-4 over its first 1.75M.
 long:
   <<: *quick
+  target_kl: 0.02
   policy_kwargs:
     <<: *paper_net
     hidden_dtype: bfloat16
