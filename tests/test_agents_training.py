@@ -161,7 +161,7 @@ def test_target_kl_stops_epochs_on_both_paths(setting):
         tr.learn(4 * 16 * 2 * 2)  # two rollouts of 4 games x 16 steps x 2 agents
         counts[kl] = [m._n_updates for m in tr.models]
     assert counts["null"] == [3 * 2] * len(counts["null"])
-    assert counts["1.0e-12"] == [1 * 2] * len(counts["null"])
+    assert counts["1.0e-12"] == [1 * 2] * len(counts["1.0e-12"])
 
 
 def test_sb3_version_pinned():

@@ -123,8 +123,9 @@ conv:
 #   seed 0: 0.494 vs 0.454 at 5M, 0.600 vs 0.595 at 12M). With --algo trpo it is the trust
 #   region's size (TRPO's own default is 0.01).
 # Measured, scenario1, seed 0 (benchmarks/train_quality.py, 20 episodes x 169 fires):
-# - this block, 28M agent-steps, 69.7 min of training for MMDP: MMDP 0.747 +- 0.003 (argmax
-#   actions 0.751), greedy firefighter 0.752 +- 0.003: a tie, not yet a win;
+# - this block, 28M agent-steps in 69.7 / 79.3 min (MMDP / MG side by side; the main job 81.0 min
+#   end to end): MMDP 0.747 +- 0.003 (argmax actions 0.751), MG 0.691 +- 0.004, greedy
+#   firefighter 0.752 +- 0.003: MMDP ties the script, it does not yet beat it;
 # - without target_kl, 18M agent-steps in 70 / 73 min (MMDP / MG): MMDP 0.689 +- 0.004;
 #   float32 12M in 72 / 77 min: 0.667 +- 0.004.
 # Probed and not taken (quick block, 3.5M, TensorBoard last-100 healthy fraction, se about 0.025):
