@@ -118,8 +118,8 @@ conv:
 # - target_kl 0.02: SB3 stops a rollout's epochs once a minibatch's approx_kl exceeds 1.5 x 0.02.
 #   Without it the long run's approx_kl sat at 0.05 to 0.06 for its first half (the quick run's:
 #   0.03); with it approx_kl stays at 0.029 and the early-stopped epochs raise the agent-steps/s
-#   from 4.3k to 7.8k (MMDP, side by side with MG) until the decaying learning rate lets all 10
-#   epochs run. The healthy fraction per agent-step was not lower (TensorBoard, last 100 episodes,
+#   from 4.3k to 7.8k (MMDP, side by side with MG, first 12M; 6.7k over the 28M run, MG 5.9k
+#   against 4.1k) until the decaying learning rate lets all 10 epochs run. The healthy fraction per agent-step was not lower (TensorBoard, last 100 episodes,
 #   seed 0: 0.494 vs 0.454 at 5M, 0.600 vs 0.595 at 12M). With --algo trpo it is the trust
 #   region's size (TRPO's own default is 0.01).
 # Measured, scenario1, seed 0 (benchmarks/train_quality.py, 20 episodes x 169 fires):
