@@ -17,9 +17,9 @@ quick:
   save_freq: 200000
   train_args: []
 long:
-  description: about 80 minutes on a 2-core machine (MG and MMDP side by side, bfloat16 hidden products, target_kl)
+  description: about 110 minutes on a 2-core machine (MG and MMDP side by side, bfloat16 hidden products, target_kl)
   hyperparams: long
-  timesteps: 28000000
+  timesteps: 38000000
   episodes: 1000
   seeds: [0]
   behaviour_episodes: 500

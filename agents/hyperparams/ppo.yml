@@ -118,21 +118,27 @@ conv:
 # - target_kl 0.02: SB3 stops a rollout's epochs once a minibatch's approx_kl exceeds 1.5 x 0.02.
 #   Without it the long run's approx_kl sat at 0.05 to 0.06 for its first half (the quick run's:
 #   0.03); with it approx_kl stays at 0.029 and the early-stopped epochs raise the agent-steps/s
-#   from 4.3k to 7.8k (MMDP, side by side with MG, first 12M; 6.7k over the 28M run, MG 5.9k
-#   against 4.1k) until the decaying learning rate lets all 10 epochs run. The healthy fraction per agent-step was not lower (TensorBoard, last 100 episodes,
-#   seed 0: 0.494 vs 0.454 at 5M, 0.600 vs 0.595 at 12M). With --algo trpo it is the trust
-#   region's size (TRPO's own default is 0.01).
-# Measured, scenario1, seed 0 (benchmarks/train_quality.py, 20 episodes x 169 fires):
-# - this block, 28M agent-steps in 69.7 / 79.3 min (MMDP / MG side by side; the main job 81.0 min
-#   end to end): MMDP 0.747 +- 0.003 (argmax actions 0.751), MG 0.691 +- 0.004, greedy
-#   firefighter 0.752 +- 0.003: MMDP ties the script, it does not yet beat it;
+#   from 4.3k to 7.8k (MMDP, side by side with MG, first 12M; 6.7k over a 28M run, MG 5.9k
+#   against 4.1k) until the decaying learning rate lets all 10 epochs run. The healthy fraction
+#   per agent-step was not lower (TensorBoard, last 100 episodes, seed 0: 0.494 vs 0.454 at 5M,
+#   0.600 vs 0.595 at 12M). With --algo trpo it is the trust region's size (TRPO's default 0.01).
+# - 38M agent-steps (n_timesteps below; the main job passes its preset's length anyway): what the
+#   two levers fit into the 2 hours of the issue, MG's separate learners being the slower side.
+# Measured, scenario1, seed 0 (benchmarks/train_quality.py, final healthy fraction over S0):
+# - this block, 38M agent-steps in 94.4 / 105.6 min (MMDP / MG side by side; the main job 107.3
+#   min end to end, killed at 49 min and resumed): 100 episodes x 169 fires: MMDP 0.755 +- 0.001
+#   (argmax actions 0.762 +- 0.001), greedy firefighter 0.751 +- 0.001: MMDP beats the script by
+#   0.004 (se 0.0018, z 2.2; argmax by 0.011, z 5.7); 20 episodes x 169: MG 0.707 +- 0.003;
+# - 28M agent-steps in 69.7 / 79.3 min (main job 81.0 min): MMDP 0.747 +- 0.003, a tie with the
+#   greedy firefighter's 0.752 +- 0.003 (20 episodes x 169), MG 0.691 +- 0.004;
 # - without target_kl, 18M agent-steps in 70 / 73 min (MMDP / MG): MMDP 0.689 +- 0.004;
 #   float32 12M in 72 / 77 min: 0.667 +- 0.004.
 # Probed and not taken (quick block, 3.5M, TensorBoard last-100 healthy fraction, se about 0.025):
-# 8 minibatches of 1024 instead of 4 of 2048: 0.411 vs 0.494 at 3M and 20% slower; lin_2.5e-4: 0.413
-# vs 0.440 at 2M; lin_3e-4 over a 25M run: the same curve as lin_5e-4 over its first 1.75M.
+# 8 minibatches of 1024 instead of 4 of 2048: 0.411 vs 0.494 at 3M and 20% slower; lin_2.5e-4:
+# 0.413 vs 0.440 at 2M; lin_3e-4 over a 25M run: the same curve as lin_5e-4 over its first 1.75M.
 long:
   <<: *quick
+  n_timesteps: 38000000
   target_kl: 0.02
   policy_kwargs:
     <<: *paper_net
