@@ -128,7 +128,8 @@ conv:
 # - this block, 38M agent-steps in 94.4 / 105.6 min (MMDP / MG side by side; the main job 107.3
 #   min end to end, killed at 49 min and resumed): 100 episodes x 169 fires: MMDP 0.755 +- 0.001
 #   (argmax actions 0.762 +- 0.001), greedy firefighter 0.751 +- 0.001: MMDP beats the script by
-#   0.004 (se 0.0018, z 2.2; argmax by 0.011, z 5.7); 20 episodes x 169: MG 0.707 +- 0.003;
+#   0.004 (se 0.0018, z 2.2; argmax by 0.011, z 5.7); an unbroken rerun (MMDP 91.4 min): MMDP
+#   0.754 +- 0.001 (+0.003, z 1.6), argmax 0.762 +- 0.001; 20 episodes x 169: MG 0.707 +- 0.003;
 # - 28M agent-steps in 69.7 / 79.3 min (main job 81.0 min): MMDP 0.747 +- 0.003, a tie with the
 #   greedy firefighter's 0.752 +- 0.003 (20 episodes x 169), MG 0.691 +- 0.004;
 # - without target_kl, 18M agent-steps in 70 / 73 min (MMDP / MG): MMDP 0.689 +- 0.004;
