@@ -122,8 +122,10 @@ conv:
 #   against 4.1k) until the decaying learning rate lets all 10 epochs run. The healthy fraction
 #   per agent-step was not lower (TensorBoard, last 100 episodes, seed 0: 0.494 vs 0.454 at 5M,
 #   0.600 vs 0.595 at 12M). With --algo trpo it is the trust region's size (TRPO's default 0.01).
-# - 38M agent-steps (n_timesteps below; the main job passes its preset's length anyway): what the
-#   two levers fit into the 2 hours of the issue, MG's separate learners being the slower side.
+# - The main job's `long` preset trains 38M agent-steps (wildfire_spoa/presets.yaml, the one
+#   place that length is set): what the two levers fit into the 2 hours of the issue, MG's
+#   separate learners being the slower side. `agents.train` with this block alone keeps the
+#   quick block's n_timesteps unless -n says otherwise.
 # Measured, scenario1, seed 0 (benchmarks/train_quality.py, final healthy fraction over S0):
 # - this block, 38M agent-steps in 94.4 / 105.6 min (MMDP / MG side by side; the main job 107.3
 #   min end to end, killed at 49 min and resumed): 100 episodes x 169 fires: MMDP 0.755 +- 0.001
@@ -139,7 +141,6 @@ conv:
 # 0.413 vs 0.440 at 2M; lin_3e-4 over a 25M run: the same curve as lin_5e-4 over its first 1.75M.
 long:
   <<: *quick
-  n_timesteps: 38000000
   target_kl: 0.02
   policy_kwargs:
     <<: *paper_net
