@@ -13,10 +13,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .algos import ALGOS, AlgoError, check_combination, check_policy
 from .hyperparams import DEFAULT_FILE, HyperparamError, resolve, validate
-from .run import (
-    DEFAULT_SHARING,
+from .learners.algos import ALGOS, DEFAULT_SHARING, VEC_ENVS, AlgoError, check_combination, check_policy
+from .run_folder import (
     RunFolderError,
     last_checkpoint,
     prepare,
@@ -93,8 +92,8 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
         raise CLIError(f"--setting = {args.setting!r} is invalid: 'mg' or 'mmdp'")
     sharing = args.sharing or DEFAULT_SHARING[args.setting]
     check_combination(args.algo, sharing, args.setting)
-    if args.vec_env not in ("fast", "supersuit"):
-        raise CLIError(f"--vec-env = {args.vec_env!r} is invalid: 'fast' or 'supersuit'")
+    if args.vec_env not in VEC_ENVS:
+        raise CLIError(f"--vec-env = {args.vec_env!r} is invalid: one of {list(VEC_ENVS)}")
     if args.vec_env == "supersuit" and (sharing != "shared" or args.algo == "maskable_ppo"):
         raise CLIError(
             "--vec-env supersuit is invalid here: it serves --sharing shared with ppo, trpo or recurrent_ppo"
@@ -117,14 +116,11 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
         cfg = load_scenario(args.scenario, setting=args.setting)
     except ConfigError as e:
         raise CLIError(str(e)) from None
-    folder = run_dir(args.log_folder, args.scenario, args.setting, sharing, args.algo, args.seed)
+    hp = resolve(args.scenario, args.setting, args.preset, args.hyperparams, args.conf_file)
+    folder = run_dir(args.log_folder, args.scenario, args.setting, sharing, args.algo, args.seed,
+                     vec_env=args.vec_env, policy=hp["policy"])  # fmt: skip
     if args.resume and (folder / "config.json").exists():
-        import json
-
-        saved = json.loads((folder / "config.json").read_text())
-        hp = saved["hyperparams"]
-    else:
-        hp = resolve(args.scenario, args.setting, args.preset, args.hyperparams, args.conf_file)
+        hp = json.loads((folder / "config.json").read_text())["hyperparams"]
     if args.n_timesteps is not None:
         hp["n_timesteps"] = args.n_timesteps
     if args.n_envs is not None and not args.resume:
@@ -134,30 +130,14 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
     return {"config": cfg, "hp": hp, "sharing": sharing, "folder": folder}
 
 
-def make_trainer(
-    cfg, hp: dict, sharing: str, algo: str, seed: int, device: str, tb: str, verbose: int = 0, vec_env="fast"
-):
-    """The trainer of a reduction."""
-    if sharing == "separate":
-        from .separate import SeparateTrainer
-
-        return SeparateTrainer(
-            cfg, hp, algo=algo, seed=seed, device=device, tensorboard_log=tb, verbose=verbose
-        )
-    from .trainers import SingleTrainer
-
-    return SingleTrainer(
-        cfg, hp, sharing=sharing, algo=algo, seed=seed, device=device, tensorboard_log=tb, verbose=verbose
-    )
-
-
 def run(args: argparse.Namespace) -> Path:
     """Validate, prepare the folder, train (resuming if asked), save and export; returns the run folder."""
     import numpy as np
     import stable_baselines3
     import torch
 
-    from .threads import limit_threads
+    from .kernels.threads import limit_threads
+    from .learners import make_trainer
 
     limit_threads(args.threads)
     p = plan(args)
@@ -172,14 +152,11 @@ def run(args: argparse.Namespace) -> Path:
     write_json(folder / "game.json", cfg.to_dict())
     write_json(folder / "config.json", resolved)
     trainer = make_trainer(
-        cfg, hp, sharing, args.algo, args.seed, args.device, tb, args.verbose, args.vec_env
+        cfg, hp, sharing, args.algo, args.seed, args.device, tb, args.verbose, vec_env=args.vec_env
     )
     if args.resume:
         ck = last_checkpoint(folder)
-        trainer.load(ck, device=args.device)
-        saved = json.loads((ck / "state.json").read_text())
-        if "stats" in saved:
-            trainer.stats.load_state_dict(saved["stats"])
+        trainer.resume(ck, device=args.device)
         print(f"resuming {folder} from {ck.name} ({trainer.agent_steps} agent-steps)", file=sys.stderr)
     callbacks = _callbacks(args, trainer, folder, cfg)
     t0, episodes0 = time.time(), trainer.stats.n_episodes
@@ -198,7 +175,7 @@ def run(args: argparse.Namespace) -> Path:
     }  # fmt: skip
     pol = trainer.joint_policy()
     if pol is not None:
-        from .callbacks import evaluate_healthy
+        from .learners.callbacks import evaluate_healthy
 
         summary["eval_64_games"] = evaluate_healthy(pol, cfg, 64, seed=12345)
     write_json(folder / "summary.json", summary)
@@ -210,13 +187,11 @@ def run(args: argparse.Namespace) -> Path:
 
 def trainer_total(args, folder: Path) -> int:
     """The run's target agent-steps, from its resolved config."""
-    import json
-
     return int(json.loads((folder / "config.json").read_text())["hyperparams"]["n_timesteps"])
 
 
 def _callbacks(args, trainer, folder: Path, cfg) -> list:
-    from .callbacks import PeriodicCallback, evaluate_healthy
+    from .learners.callbacks import PeriodicCallback, evaluate_healthy
 
     cbs = []
     total = int(trainer_total(args, folder))

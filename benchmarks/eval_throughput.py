@@ -20,8 +20,9 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.policies import load_policy, sample_categorical, save_policy  # noqa: E402
-from agents.threads import limit_threads  # noqa: E402
+from agents.inference.mlp import sample_categorical  # noqa: E402
+from agents.inference.policy_format import load_policy, save_policy  # noqa: E402
+from agents.kernels.threads import limit_threads  # noqa: E402
 from evaluation.montecarlo import Unit, evaluate_unit  # noqa: E402
 from wildfire import BatchedWildfire, load_scenario  # noqa: E402
 
@@ -146,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     if r2["episodes_per_s"] > best["episodes_per_s"]:
         best = {**r2, "compact": True}
     if args.runs:
-        from agents.policies import load_policy as _load
+        from agents.inference.policy_format import load_policy as _load
 
         per = {}
         for setting in ("mg", "mmdp"):

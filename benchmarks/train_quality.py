@@ -25,8 +25,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from agents.policies import load_policy, make_baseline  # noqa: E402
-from agents.threads import limit_threads  # noqa: E402
+from agents.inference.baselines import make_baseline  # noqa: E402
+from agents.inference.policy_format import load_policy  # noqa: E402
+from agents.kernels.threads import limit_threads  # noqa: E402
 from evaluation.montecarlo import needs_dense_obs  # noqa: E402
 from wildfire import BatchedWildfire, GameConfig, load_scenario  # noqa: E402
 

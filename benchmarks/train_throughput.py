@@ -19,9 +19,9 @@ import time
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from agents.hyperparams import resolve  # noqa: E402
-from agents.separate import SeparateTrainer  # noqa: E402
-from agents.threads import limit_threads  # noqa: E402
-from agents.trainers import SingleTrainer  # noqa: E402
+from agents.kernels.threads import limit_threads  # noqa: E402
+from agents.learners.separate import SeparateTrainer  # noqa: E402
+from agents.learners.single import SingleTrainer  # noqa: E402
 from wildfire import load_scenario  # noqa: E402
 
 

@@ -24,6 +24,7 @@ import pandas as pd
 import torch
 
 from wildfire import BatchedWildfire, GameConfig
+from wildfire.layout import fire_boundary
 
 from .montecarlo import needs_dense_obs
 
@@ -75,14 +76,7 @@ def _step_mask(traj: Trajectories) -> np.ndarray:
 
 def boundary_distance(trees: np.ndarray, pos: np.ndarray) -> np.ndarray:
     """(T, B, N) Manhattan distance to the nearest fire-boundary tree; inf where there is none."""
-    fire = trees == 1
-    healthy = trees == 0
-    nb = np.zeros_like(healthy)
-    nb[..., 1:, :] |= healthy[..., :-1, :]
-    nb[..., :-1, :] |= healthy[..., 1:, :]
-    nb[..., :, 1:] |= healthy[..., :, :-1]
-    nb[..., :, :-1] |= healthy[..., :, 1:]
-    bnd = fire & nb  # (T, B, n, n)
+    bnd = fire_boundary(trees)  # (T, B, n, n)
     n = trees.shape[-1]
     ys, xs = np.mgrid[0:n, 0:n]
     out = np.empty(pos.shape[:-1])

@@ -17,7 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from agents.threads import limit_threads
+from agents.kernels.threads import limit_threads
 from wildfire import load_scenario
 
 from .hoeffding import SCOPES, hoeffding_episodes

@@ -16,8 +16,7 @@ import seaborn as sns  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
 from wildfire import GameConfig  # noqa: E402
-
-TEAM_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
+from wildfire.render import team_colour_hex  # noqa: E402
 
 
 def save_figure(fig: plt.Figure, path_stem: str | Path) -> list[Path]:
@@ -42,10 +41,10 @@ def draw_layout(ax: plt.Axes, cfg: GameConfig) -> None:
     """Outline selfish regions in team colours and mark agent starts on a heatmap axis."""
     for k, r in enumerate(cfg.regions):
         (x0, x1), (y0, y1) = r.x_range, r.y_range
-        c = TEAM_COLOURS[k % len(TEAM_COLOURS)]
+        c = team_colour_hex(k)
         ax.add_patch(Rectangle((x0, y0), x1 - x0 + 1, y1 - y0 + 1, fill=False, ec=c, lw=2.5))
     for i, (x, y) in enumerate(cfg.agent_starts):
-        c = TEAM_COLOURS[cfg.agent_team[i] % len(TEAM_COLOURS)]
+        c = team_colour_hex(cfg.agent_team[i])
         ax.plot(x + 0.5, y + 0.5, marker="^", ms=9, mfc=c, mec="black", ls="none")
 
 

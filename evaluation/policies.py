@@ -7,7 +7,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from agents import policies as ap
+from agents.inference.baselines import BASELINES, make_baseline
+from agents.inference.policy_format import load_policy
 from wildfire import GameConfig, config_from_dict, load_scenario
 
 BASELINE_NAMES = ("still", "random", "greedy")
@@ -31,19 +32,17 @@ def run_config(folder: Path) -> GameConfig:
 
 def check_policy_spec(spec: str, scenario: str | None) -> tuple[GameConfig, dict[str, Any]]:
     """Validate ``spec`` before any work: the game config and a description of the policy."""
-    if spec in BASELINE_NAMES or spec in ap.BASELINES:
+    if spec in BASELINE_NAMES or spec in BASELINES:
         if scenario is None:
             raise ValueError(f"policy = {spec!r} is a baseline: --scenario is required")
-        if spec not in ap.BASELINES:
-            raise ValueError(
-                f"policy = {spec!r} is not available in agents.policies yet; baselines: {sorted(ap.BASELINES)}"
-            )
+        if spec not in BASELINES:
+            raise ValueError(f"policy = {spec!r} is not available; baselines: {sorted(BASELINES)}")
         cfg = load_scenario(scenario)
         return cfg, {"type": "baseline", "name": spec, "setting": "baseline"}
     folder = Path(spec)
     if not folder.is_dir():
         raise FileNotFoundError(
-            f"policy = {spec!r} is neither a baseline ({', '.join(sorted(ap.BASELINES))}) nor a run folder"
+            f"policy = {spec!r} is neither a baseline ({', '.join(sorted(BASELINES))}) nor a run folder"
         )
     for f in ("policy.json", "policy.safetensors", "game.json"):
         if not (folder / f).exists():
@@ -65,6 +64,6 @@ def check_policy_spec(spec: str, scenario: str | None) -> tuple[GameConfig, dict
 
 def build_policy(spec: str, cfg: GameConfig) -> object:
     """The joint policy object for a spec already checked by ``check_policy_spec``."""
-    if spec in ap.BASELINES:
-        return ap.make_baseline(spec, cfg)
-    return ap.load_policy(spec)
+    if spec in BASELINES:
+        return make_baseline(spec, cfg)
+    return load_policy(spec)

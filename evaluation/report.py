@@ -22,11 +22,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from agents.threads import limit_threads
+from agents.kernels.threads import limit_threads
+from wildfire.files import atomic_write_text
 
+from .learning_curves import write_learning_curves
 from .poa import TABLE3_COLUMNS, compute_poa
 from .spoa import check_pair, write_spoa
-from .store import EvalData, atomic_write_text, combine_evaluations, load_evaluation
+from .store import EvalData, combine_evaluations, load_evaluation
 
 SEED_RE = re.compile(r"^seed(\d+)$")
 
@@ -193,6 +195,8 @@ def build_report(
         if len(below):
             bs = ", ".join(f"({r.x}, {r.y})" for r in below.itertuples())
             text.append(f"- sPoA significantly below 1 (MMDP policy not optimal there): {bs}")
+        if plots:
+            write_learning_curves(runs, sc, so)
         if behaviour_episodes > 0 and plots:
             text += behaviour_section(mg, mm, res.table, so, behaviour_episodes, seed)
         text.append("")

@@ -16,8 +16,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from wildfire.files import atomic_write_text
+
 from .poa import CI_METHODS, SIGNS, TABLE3_COLUMNS, PoAResult, compute_poa
-from .store import EvalData, atomic_write_text, game_key, load_evaluation
+from .store import EvalData, game_key, load_evaluation
 
 
 def check_pair(mg: EvalData, mmdp: EvalData) -> list[str]:

@@ -17,7 +17,6 @@ Layout of an evaluation folder (every file written atomically, via a ``.part`` f
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import time
 from collections.abc import Callable, Sequence
@@ -29,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from wildfire import GameConfig, config_from_dict
+from wildfire.files import atomic_write, atomic_write_text
 
 from .hoeffding import return_range
 from .montecarlo import evaluate_unit, plan_units
@@ -38,24 +38,9 @@ VALUE_COLUMNS = ["x", "y", "mean", "std", "n", "se", "burnt_mean", "length_mean"
 _RESUME_KEYS = ("game", "policy", "episodes", "seed", "batch_size", "deterministic", "states")
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and an atomic rename."""
-    tmp = path.with_name(path.name + ".part")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode("utf-8"))
-
-
 def atomic_save_npz(path: Path, **arrays: np.ndarray) -> None:
-    tmp = path.with_name(path.name + ".part.npz")
-    np.savez_compressed(tmp, **arrays)
-    os.replace(tmp, path)
+    """``np.savez_compressed`` written atomically."""
+    atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays), suffix=".npz")
 
 
 @dataclass
@@ -227,7 +212,7 @@ _WORKER_JOB: tuple | None = None  # set in the parent before forking; read by th
 
 def _init_worker() -> None:
     """Once per worker process: one torch and one BLAS thread (the workers are the parallelism)."""
-    from agents.threads import limit_threads
+    from agents.kernels.threads import limit_threads
 
     limit_threads(1)
 

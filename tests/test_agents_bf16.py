@@ -14,11 +14,12 @@ import pytest
 import torch
 from torch import nn
 
-from agents import bf16_layers as bf16
-from agents.bf16_layers import Bf16Linear
-from agents.blas_layers import BlasLinear
 from agents.hyperparams import HyperparamError, resolve, validate
-from agents.onehot_linear import OneHotLinear, OneHotMlpPolicy
+from agents.kernels import bf16_layers as bf16
+from agents.kernels.bf16_layers import Bf16Linear
+from agents.kernels.blas_layers import BlasLinear
+from agents.kernels.onehot_linear import OneHotLinear
+from agents.networks.onehot_mlp import OneHotMlpPolicy
 from tests.test_agents_sparse import make_policy, observations
 
 U = 2.0**-8

@@ -15,14 +15,17 @@ import torch
 from stable_baselines3.common.buffers import RolloutBuffer
 from torch import nn
 
-from agents.blas_layers import BlasLinear, BlasTanh, blas_layers
 from agents.hyperparams import resolve
-from agents.onehot_buffer import OneHotRolloutBuffer, take_rows
-from agents.onehot_linear import OneHotLinear, OneHotMlpPolicy, extract_csr, infer_layout
-from agents.separate import SeparateTrainer
-from agents.trainers import SingleTrainer
+from agents.kernels.blas_layers import BlasLinear, BlasTanh, blas_layers
+from agents.kernels.csr import OneHotBatch, extract_csr, take_rows
+from agents.kernels.onehot_linear import OneHotLinear
+from agents.kernels.rollout_buffer import OneHotRolloutBuffer
+from agents.learners.separate import SeparateTrainer
+from agents.learners.single import SingleTrainer
+from agents.networks.onehot_mlp import OneHotMlpPolicy
 from tests.test_agents_sparse import close, make_policy, observations
 from wildfire import load_scenario
+from wildfire.layout import infer_layout
 
 
 def test_blas_sequential_equals_torch():
@@ -56,7 +59,7 @@ def test_blas_second_derivatives():
         return BlasTanh()(lin(x))
 
     def g(x, w, b):  # functional form so gradcheck differentiates the parameters too
-        from agents.blas_layers import _LinearFn, _TanhFn
+        from agents.kernels.blas_layers import _LinearFn, _TanhFn
 
         return _TanhFn.apply(_LinearFn.apply(x, w, b))
 
@@ -118,8 +121,8 @@ def test_buffer_samples_equal_sb3_and_carry_their_csr():
     for sa, sb in zip(a, b, strict=True):
         for ta, tb in zip(sa, sb, strict=True):
             torch.testing.assert_close(tb, ta, rtol=0, atol=0)
-        assert not hasattr(sa.observations, "onehot_csr")
-        got, want = sb.observations.onehot_csr, extract_csr(sa.observations, c, p)
+        assert not isinstance(sa.observations, OneHotBatch) and isinstance(sb.observations, OneHotBatch)
+        got, want = sb.observations.csr, extract_csr(sa.observations, c, p)
         for f in ("indptr", "t"):
             np.testing.assert_array_equal(getattr(got, f), getattr(want, f))
         np.testing.assert_array_equal(got.idx[: got.indptr[-1]], want.idx[: want.indptr[-1]])
@@ -133,13 +136,13 @@ def test_buffer_samples_equal_sb3_and_carry_their_csr():
                 torch.testing.assert_close(x, y, rtol=0, atol=0)
 
 
-def test_buffer_leaves_other_observations_alone():
+def test_buffer_refuses_other_observations():
     obs = np.random.default_rng(0).random((64, 1281), dtype=np.float32)  # right size, not one-hot
     buf = fill(OneHotRolloutBuffer, obs)
-    for s in buf.get(16):
-        assert not hasattr(s.observations, "onehot_csr")
-    small = fill(OneHotRolloutBuffer, np.zeros((64, 7), np.float32))  # no layout at all
-    assert all(not hasattr(s.observations, "onehot_csr") for s in small.get(16))
+    with pytest.raises(ValueError, match="not a one-hot observation"):
+        next(iter(buf.get(16)))
+    with pytest.raises(ValueError, match="no one-hot observation layout"):
+        fill(OneHotRolloutBuffer, np.zeros((64, 7), np.float32))
 
 
 def test_take_rows():
@@ -182,7 +185,8 @@ def test_buffer_without_dense_obs_gives_the_same_policy_outputs():
     np.random.seed(7)  # noqa: NPY002
     b = list(mine.get(64))
     for sa, sb in zip(a, b, strict=True):
-        assert sb.observations.onehot_only and sb.observations.shape == sa.observations.shape
+        assert isinstance(sb.observations, OneHotBatch) and not sb.observations.has_values
+        assert sb.observations.shape == sa.observations.shape
         assert sb.observations.stride() == (0, 0)  # nothing copied
         act = sa.actions.long().flatten()
         with torch.no_grad():
@@ -195,7 +199,16 @@ def test_buffer_without_dense_obs_gives_the_same_policy_outputs():
         for xs, ys in pairs:
             for x, y in zip(xs, ys, strict=True):
                 torch.testing.assert_close(x, y, rtol=0, atol=0)
-    dense = make_policy(OneHotMlpPolicy, obs.shape[1])
-    dense.mlp_extractor.policy_net[0].dense = True  # a layer that would read the values
-    with pytest.raises(RuntimeError, match="onehot_only"):
-        dense.evaluate_actions(b[0].observations, b[0].actions.long().flatten())
+    act = b[0].actions.long().flatten()
+    # a path that would read the values densely (float64 weights) is refused
+    dense = make_policy(OneHotMlpPolicy, obs.shape[1]).double()
+    with pytest.raises(RuntimeError, match="cannot be read densely"):
+        dense.evaluate_actions(b[0].observations, act)
+    # a copy of the placeholder (what a replaced sample would be) holds zeros: refused, not trained on
+    with pytest.raises(ValueError, match="not a one-hot observation"):
+        pol.evaluate_actions(b[0].observations.clone(), act)
+    assert type(b[0].observations.clone()) is torch.Tensor  # torch never passes the CSR on
+    # a batch whose CSR went missing or does not fit is refused
+    lost = b[0].observations.as_subclass(OneHotBatch)
+    with pytest.raises(RuntimeError, match="without a CSR"):
+        pol.evaluate_actions(lost, act)

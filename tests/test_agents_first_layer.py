@@ -5,7 +5,7 @@ import pytest
 import torch
 
 import wildfire
-from agents.policies import MLPActor, MLPJointPolicy, sample_categorical
+from agents.inference.mlp import MLPActor, MLPJointPolicy, sample_categorical
 
 
 def _actor(cfg, seed: int) -> MLPActor:

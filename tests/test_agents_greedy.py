@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from agents.callbacks import evaluate_healthy
-from agents.policies import JointPolicy, make_baseline
+from agents.inference.baselines import JointPolicy, make_baseline
+from agents.learners.callbacks import evaluate_healthy
 from wildfire import BatchedWildfire, load_scenario
 
 

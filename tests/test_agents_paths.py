@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.supersuit_env import TimeLimitWildfireEnv, make_supersuit_vec_env
+from agents.envs.fast import SharedVecEnv
+from agents.envs.supersuit import TimeLimitWildfireEnv, make_supersuit_vec_env
 from agents.train import main
-from agents.vec_env import SharedVecEnv
 from wildfire import load_scenario
 
 
@@ -84,9 +84,9 @@ def test_other_paths_train(tmp_path, extra):
 def test_maskable_export_keeps_the_wall_mask(tmp_path):
     """A MaskablePPO run's exported policy never walks into the wall ring (it was trained with
     that mask); the same weights without the mask do, so the check can fail."""
-    from agents.policies import load_policy
-    from agents.vec_env import wall_action_masks
+    from agents.inference.policy_format import load_policy
     from wildfire import BatchedWildfire
+    from wildfire.layout import wall_action_masks
 
     args = ["-f", str(tmp_path), "--n-envs", "4", "-n", "128", "--setting", "mmdp", "--algo", "maskable_ppo",
             "-params", "n_steps:16", "batch_size:64", "n_epochs:1"]  # fmt: skip
@@ -100,7 +100,7 @@ def test_maskable_export_keeps_the_wall_mask(tmp_path):
     sim.pos[:, 0] = (0, 0)  # corner: north and west lead into the wall
     sim.pos[:, 1] = (cfg.n - 1, cfg.n - 1)  # corner: east and south
     rng = np.random.default_rng(0)
-    allowed = wall_action_masks(sim)
+    allowed = wall_action_masks(sim.pos, sim.n)
     acts = pol.act(sim, rng)
     assert np.take_along_axis(allowed, acts[..., None], axis=-1).all()
     pol.meta["action_mask"] = None

@@ -6,8 +6,6 @@ Tolerance: float32 rounding relative to the scale of the compared tensor,
 
 from __future__ import annotations
 
-import warnings
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -16,11 +14,12 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
-from agents.export import actor_layers
-from agents.onehot_linear import OneHotLinear, OneHotMlpPolicy, extract_csr, infer_layout
-from agents.sparse import OneHotMlpPolicy as LegacyName
-from agents.sparse import SparseInputLinear
+from agents.inference.export import actor_layers
+from agents.kernels.csr import extract_csr
+from agents.kernels.onehot_linear import OneHotLinear
+from agents.networks.onehot_mlp import OneHotMlpPolicy
 from wildfire import BatchedWildfire, load_scenario
+from wildfire.layout import infer_layout
 
 SCENARIOS = [("scenario1", "mmdp"), ("scenario1", "mg"), ("agents4", "mg"), ("scenario3", "mmdp")]
 
@@ -118,19 +117,9 @@ def test_non_onehot_input_raises(kind):
     layer = OneHotLinear(obs.shape[1], 8)
     with pytest.raises(ValueError, match="not a one-hot observation"):
         layer(torch.from_numpy(x))
-    # non-strict: warns once, then dense (still exact)
-    lenient = OneHotLinear(obs.shape[1], 8, strict=False)
-    lenient.load_state_dict(layer.state_dict())
-    xt = torch.from_numpy(x)
-    with pytest.warns(RuntimeWarning, match="densely"):
-        y = lenient(xt)
-    assert lenient.dense
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        y2 = lenient(xt)
-    ref = nn.functional.linear(xt, layer.weight, layer.bias)
-    torch.testing.assert_close(y, ref, equal_nan=True)
-    torch.testing.assert_close(y2, ref, equal_nan=True)
+    # and again: there is no mode that falls back to a dense product after a refusal
+    with pytest.raises(ValueError, match="not a one-hot observation"):
+        layer(torch.from_numpy(x))
 
 
 def test_layout_inference():
@@ -141,7 +130,6 @@ def test_layout_inference():
         infer_layout(1281, n_planes=3)
     with pytest.raises(ValueError):
         OneHotLinear(1282, 4)
-    assert OneHotLinear(1282, 4, strict=False).dense
 
 
 def make_policy(cls, obs_size: int, seed: int = 0, **kwargs):
@@ -184,7 +172,7 @@ def test_policy_equals_mlp_policy(name, setting):
 
 def test_csr_shared_between_nets(monkeypatch):
     """One SB3 forward extracts the observations once for both first layers."""
-    import agents.onehot_linear as ol
+    import agents.kernels.onehot_linear as ol
 
     obs = torch.from_numpy(observations("scenario1", "mmdp", games=4, steps=10))
     p = make_policy(OneHotMlpPolicy, obs.shape[1])
@@ -197,13 +185,13 @@ def test_csr_shared_between_nets(monkeypatch):
     assert len(calls) == 2
 
 
-def test_save_load_and_legacy_names(tmp_path):
+def test_save_load(tmp_path):
     cfg = load_scenario("scenario1", setting="mmdp")
-    from agents.vec_env import SharedVecEnv
+    from agents.envs.fast import SharedVecEnv
 
     env = SharedVecEnv(cfg, 2, seed=0)
     model = PPO(
-        LegacyName, env, n_steps=16, batch_size=32, n_epochs=1, seed=0, policy_kwargs={"net_arch": [32]}
+        OneHotMlpPolicy, env, n_steps=16, batch_size=32, n_epochs=1, seed=0, policy_kwargs={"net_arch": [32]}
     )
     model.learn(64)
     model.save(tmp_path / "model.zip")
@@ -212,7 +200,6 @@ def test_save_load_and_legacy_names(tmp_path):
     obs = torch.from_numpy(observations("scenario1", "mmdp", games=4, steps=10))
     with torch.no_grad():
         torch.testing.assert_close(loaded.policy.predict_values(obs), model.policy.predict_values(obs))
-    assert SparseInputLinear is OneHotLinear
 
 
 def test_double_backward_equals_dense():

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 import torch
 
-from agents.algos import AlgoError, check_policy
 from agents.hyperparams import HyperparamError, resolve, validate
-from agents.policies import load_policy
-from agents.separate import SeparateTrainer
-from agents.torus_cnn import TorusCnnExtractor, torus_cnn_features
+from agents.inference.policy_format import load_policy
+from agents.learners.algos import AlgoError, check_policy
+from agents.learners.separate import SeparateTrainer
+from agents.learners.single import SingleTrainer
+from agents.networks.torus_cnn import TorusCnnExtractor, torus_cnn_features
 from agents.train import main
-from agents.trainers import SingleTrainer
 from evaluation.store import run_evaluation
 from tests.test_agents_sparse import observations
 from wildfire import BatchedWildfire, load_scenario

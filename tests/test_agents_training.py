@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from agents.hyperparams import resolve
-from agents.policies import load_policy
+from agents.inference.policy_format import load_policy
 from agents.train import main
 from wildfire import BatchedWildfire, load_scenario
 
@@ -52,7 +52,7 @@ def test_run_artefacts_and_weights_only_loader(tmp_path, setting, sharing, files
     cfg = load_scenario("scenario1", setting=setting)
     assert json.loads((run / "game.json").read_text()) == json.loads(json.dumps(cfg.to_dict()))
     pol = load_policy(run)
-    from agents.algos import algo_class
+    from agents.learners.algos import algo_class
 
     models = [algo_class("ppo").load(run / f, device="cpu") for f in files]
     sim = BatchedWildfire(cfg, 5, seed=3)
@@ -128,8 +128,8 @@ def test_callbacks_write_tags(tmp_path):
 
 
 def test_separate_learners_keep_distinct_weights():
-    from agents.separate import SeparateTrainer
-    from agents.trainers import SingleTrainer
+    from agents.learners.separate import SeparateTrainer
+    from agents.learners.single import SingleTrainer
 
     hp = resolve("scenario1", "mg", None, ["n_envs:4", "n_steps:16", "batch_size:64", "n_epochs:1"])
     cfg = load_scenario("scenario1", setting="mg")
@@ -149,8 +149,8 @@ def test_target_kl_stops_epochs_on_both_paths(setting):
     """The long preset's target_kl reaches SB3's train() of the shared and the separate learners:
     with a bound no update can meet, every rollout stops after its first epoch (SB3 counts the
     epoch that broke), against n_epochs per rollout without it."""
-    from agents.separate import SeparateTrainer
-    from agents.trainers import SingleTrainer
+    from agents.learners.separate import SeparateTrainer
+    from agents.learners.single import SingleTrainer
 
     cfg = load_scenario("scenario1", setting=setting)
     base = ["n_envs:4", "n_steps:16", "batch_size:16", "n_epochs:3"]  # >= 4 minibatches per epoch
@@ -165,7 +165,7 @@ def test_target_kl_stops_epochs_on_both_paths(setting):
 
 
 def test_sb3_version_pinned():
-    from agents.separate import check_sb3_version
+    from agents.learners.separate import check_sb3_version
 
     check_sb3_version()
     with pytest.raises(RuntimeError, match="pin stable-baselines3"):
@@ -176,7 +176,7 @@ def test_separate_truncation_is_bootstrapped():
     """At the horizon the buffer reward is r + gamma V(terminal obs); as a termination it would be r."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from agents.separate import SeparateTrainer
+    from agents.learners.separate import SeparateTrainer
 
     horizon = 4
     cfg = load_scenario("scenario1", setting="mg", horizon=horizon)
@@ -213,7 +213,7 @@ def test_separate_truncation_is_bootstrapped():
 
 
 def test_shared_env_reports_truncation_with_terminal_obs():
-    from agents.vec_env import SharedVecEnv
+    from agents.envs.fast import SharedVecEnv
 
     cfg = load_scenario("scenario1", setting="mmdp", horizon=3)
     env = SharedVecEnv(cfg, 8, seed=0)
@@ -230,23 +230,23 @@ def test_shared_env_reports_truncation_with_terminal_obs():
 
 
 def test_fig4_plot_reads_all_seeds(tmp_path):
-    from agents.plot import main as plot_main
+    from evaluation.learning_curves import main as plot_main
 
     for setting in ("mg", "mmdp"):
         for seed in ("0", "1"):
             _train(tmp_path, "--setting", setting, "--seed", seed, "-n", "1024")
-    assert plot_main(["-f", str(tmp_path), "--out", str(tmp_path / "fig4.png")]) == 0
-    assert (tmp_path / "fig4.png").stat().st_size > 0
+    assert plot_main(["-f", str(tmp_path), "--out", str(tmp_path / "fig")]) == 0
+    assert (tmp_path / "fig" / "fig4_learning_curves.png").stat().st_size > 0
     import pandas as pd
 
-    df = pd.read_csv(tmp_path / "fig4.csv")
+    df = pd.read_csv(tmp_path / "fig" / "fig4_learning_curves.csv")
     assert set(df.setting) == {"mg", "mmdp"} and df.seed.nunique() == 2
 
 
 def test_curves_are_in_agent_steps(tmp_path):
     """SB3 counts a central learner's and separate learners' steps in game-steps; the curves put
     them on agent-steps like the shared run trained for the same -n."""
-    from agents.plot import read_curves
+    from evaluation.learning_curves import read_curves
 
     _train(tmp_path, "--setting", "mmdp", "-n", "1024")
     _train(tmp_path, "--setting", "mmdp", "--sharing", "central", "-n", "1024")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from agents.policies import make_baseline
+from agents.inference.baselines import make_baseline
 from evaluation.behaviour import (
     METRICS,
     Trajectories,

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from agents.policies import make_baseline, save_policy
+from agents.inference.baselines import make_baseline
+from agents.inference.policy_format import save_policy
 from evaluation.evaluate import main as evaluate_main
 from evaluation.hoeffding import hoeffding_episodes, return_range
 from evaluation.montecarlo import evaluate_states, plan_units

@@ -94,7 +94,7 @@ def test_bootstrap_and_delta_agree_and_bootstrap_is_reproducible():
 
 def test_spoa_cli_and_mismatch_errors(tmp_path, capsys):
     cfg = load_scenario("scenario1")
-    from agents.policies import make_baseline
+    from agents.inference.baselines import make_baseline
 
     centers = [(7, 7), (1, 1), (11, 12)]
     a = run_evaluation(make_baseline("still", cfg), cfg, tmp_path / "a", 12, seed=0, centers=centers)

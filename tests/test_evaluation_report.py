@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 import torch
 
-from agents.policies import save_policy
+from agents.inference.policy_format import save_policy
 from evaluation.evaluate import main as evaluate_main
 from evaluation.poa import compute_poa
 from evaluation.report import main as report_main

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from agents.run import last_checkpoint
+from agents.run_folder import last_checkpoint
 from wildfire_spoa.cli import main
 
 TINY = ["--preset", "tiny", "--no-progress"]

@@ -11,6 +11,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from .layout import obs_planes
+
 Setting = Literal["mg", "mmdp"]
 SETTINGS: tuple[str, ...] = ("mg", "mmdp")
 
@@ -100,7 +102,7 @@ class GameConfig:
     @property
     def n_channels(self) -> int:
         """Observation channels: healthy, on fire, burnt, wall, then one per other agent."""
-        return 4 + self.n_agents - 1
+        return obs_planes(self.n_agents)
 
     @property
     def obs_size(self) -> int:

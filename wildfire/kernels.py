@@ -10,11 +10,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-HEALTHY, ON_FIRE, BURNT = 0, 1, 2
+from .layout import ACTION_DELTAS, BURNT, FIRST_AGENT_PLANE, HEALTHY, ON_FIRE, WALL_PLANE
+
 _IGNITING, _BURNING_OUT = 3, 4  # transient marks inside one synchronous update
 
-# action -> (dx, dy): 0 still, 1 north, 2 east, 3 south, 4 west
-ACTION_DELTAS = np.array([[0, 0], [0, -1], [1, 0], [0, 1], [-1, 0]], dtype=np.int64)
 # neighbour offsets used for spread, in the order of the survival table q[d]
 NEIGHBOUR_DELTAS = np.array([[0, -1], [1, 0], [0, 1], [-1, 0]], dtype=np.int64)  # N, E, S, W
 
@@ -179,20 +178,20 @@ def write_observations(trees, pos, t, horizon, games, out):  # pragma: no cover 
                 base = r * m
                 if r == wall_row:
                     for c in range(m):
-                        o[3 * plane + base + c] = 1.0
+                        o[WALL_PLANE * plane + base + c] = 1.0
                     continue
                 y = (ay + r) % m  # forest row for this observation row (r != wall_row)
                 c = 0
                 x = ax
                 while c < m:
                     if c == wall_col:
-                        o[3 * plane + base + c] = 1.0
+                        o[WALL_PLANE * plane + base + c] = 1.0
                         x = 0
                     else:
                         o[g[y, x] * plane + base + c] = 1.0
                         x += 1
                     c += 1
-            k = 4
+            k = FIRST_AGENT_PLANE
             for j in range(n_agents):
                 if j == a:
                     continue
@@ -251,20 +250,20 @@ def write_observation_indices(trees, pos, games, out):  # pragma: no cover - com
                 base = r * m
                 if r == wall_row:
                     for c in range(m):
-                        o[k] = 3 * plane + base + c
+                        o[k] = WALL_PLANE * plane + base + c
                         k += 1
                     continue
                 y = (ay + r) % m
                 x = ax
                 for c in range(m):
                     if c == wall_col:
-                        o[k] = 3 * plane + base + c
+                        o[k] = WALL_PLANE * plane + base + c
                         x = 0
                     else:
                         o[k] = g[y, x] * plane + base + c
                         x += 1
                     k += 1
-            ch = 4
+            ch = FIRST_AGENT_PLANE
             for j in range(n_agents):
                 if j == a:
                     continue

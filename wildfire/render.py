@@ -8,19 +8,25 @@ from pathlib import Path
 import numpy as np
 
 from .config import GameConfig
+from .files import atomic_write
 
 TREE_COLOURS = np.array([[34, 139, 34], [230, 60, 20], [60, 45, 40]], dtype=np.uint8)  # healthy, fire, burnt
 WALL_COLOUR = np.array([128, 128, 128], dtype=np.uint8)
-# team colours, colour-blind friendly (seaborn "colorblind" palette)
+# team colours (matplotlib's tab10 order), the one palette of every picture: frames, GIFs, figures
+TEAM_COLOURS_HEX = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2")
 TEAM_COLOURS = np.array(
-    [[1, 115, 178], [222, 143, 5], [2, 158, 115], [204, 120, 188], [202, 145, 97], [251, 175, 228]],
-    dtype=np.uint8,
+    [[int(h[i : i + 2], 16) for i in (1, 3, 5)] for h in TEAM_COLOURS_HEX], dtype=np.uint8
 )
 
 
 def team_colour(k: int) -> np.ndarray:
     """RGB colour of team ``k`` (cycled)."""
     return TEAM_COLOURS[k % len(TEAM_COLOURS)]
+
+
+def team_colour_hex(k: int) -> str:
+    """``#rrggbb`` colour of team ``k`` (cycled), for matplotlib."""
+    return TEAM_COLOURS_HEX[k % len(TEAM_COLOURS_HEX)]
 
 
 def render_frame(cfg: GameConfig, trees: np.ndarray, pos: np.ndarray, tile: int = 16) -> np.ndarray:
@@ -61,12 +67,10 @@ def save_gif(frames: Sequence[np.ndarray], path: str | Path, fps: int = 8) -> Pa
     """Write frames as an animated GIF (atomically: a temporary file renamed into place)."""
     import imageio.v3 as iio
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".part")
-    iio.imwrite(tmp, np.stack(list(frames)), extension=".gif", duration=1000 / fps, loop=0)
-    tmp.replace(path)
-    return path
+    stack = np.stack(list(frames))
+    return atomic_write(
+        path, lambda tmp: iio.imwrite(tmp, stack, extension=".gif", duration=1000 / fps, loop=0)
+    )
 
 
 def record_episode_gif(

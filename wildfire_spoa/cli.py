@@ -281,23 +281,6 @@ def run_evaluations(jobs: list[EvalJob], workers: int, progress: bool) -> None:
             bar.close()
 
 
-def write_curves(runs: Path, scenario: str, out: Path) -> Path | None:
-    """Fig. 4 learning curves of every seed (PNG + CSV) into the scenario's report folder."""
-    from agents.plot import plot, read_curves
-
-    try:
-        curves = read_curves(runs, scenario)
-    except FileNotFoundError:
-        return None
-    out.mkdir(parents=True, exist_ok=True)
-    png = out / "fig4_learning_curves.png"
-    tmp = png.with_name("tmp-" + png.name)
-    curves.to_csv(out / "fig4_learning_curves.csv", index=False)
-    plot(curves, tmp)
-    os.replace(tmp, png)
-    return png
-
-
 def summarise(report: Path, scenarios: list[str]) -> None:
     """ePoA, max dPoA, critical states and where everything is, per scenario."""
     import pandas as pd
@@ -321,7 +304,7 @@ def summarise(report: Path, scenarios: list[str]) -> None:
 
 
 def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
-    from agents.threads import limit_threads
+    from agents.kernels.threads import limit_threads
 
     limit_threads(1)
     try:
@@ -346,8 +329,6 @@ def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
 
         say("writing the report")
         report = build_report(runs, behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed)
-        for sc in dict.fromkeys(j.scenario for j in train):
-            write_curves(runs, sc, report / sc)
     except JobError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

@@ -11,7 +11,8 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from agents.run import DEFAULT_SHARING, last_checkpoint, run_dir
+from agents.learners.algos import DEFAULT_SHARING
+from agents.run_folder import last_checkpoint, run_dir
 
 SETTINGS = ("mmdp", "mg")
 

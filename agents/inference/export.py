@@ -9,7 +9,8 @@ from torch import nn
 
 from wildfire import GameConfig
 
-from .policies import MLPActor, MLPJointPolicy, save_policy
+from .mlp import MLPActor, MLPJointPolicy
+from .policy_format import save_policy
 
 _ACT_NAMES = {nn.Tanh: "tanh", nn.ReLU: "relu"}
 
@@ -37,7 +38,7 @@ def actor_extractor(policy) -> tuple[dict, dict[str, torch.Tensor]] | None:
     """``(spec, tensors)`` of the actor's feature extractor, or None for a plain flatten (MLP)."""
     from stable_baselines3.common.torch_layers import FlattenExtractor
 
-    from .torus_cnn import TorusCnnExtractor
+    from ..networks.torus_cnn import TorusCnnExtractor
 
     ext = policy.pi_features_extractor
     if isinstance(ext, TorusCnnExtractor):

@@ -12,19 +12,14 @@ from __future__ import annotations
 import numpy as np
 
 from wildfire import BatchedWildfire
-
-ON_FIRE, HEALTHY = 1, 0
-STILL, NORTH, EAST, SOUTH, WEST = range(5)
+from wildfire.layout import ACTION_DELTAS, EAST, NORTH, ON_FIRE, SOUTH, STILL, WEST, fire_boundary
 
 
 def boundary_fires(trees: np.ndarray) -> np.ndarray:
-    """(B, n, n) bool: burning trees with a healthy 4-neighbour, or all burning where none is."""
-    fire = trees == ON_FIRE
-    healthy = np.pad(trees == HEALTHY, ((0, 0), (1, 1), (1, 1)))
-    near = healthy[:, :-2, 1:-1] | healthy[:, 2:, 1:-1] | healthy[:, 1:-1, :-2] | healthy[:, 1:-1, 2:]
-    edge = fire & near
+    """(B, n, n) bool: the fire boundary, or every burning tree in games that have none."""
+    edge = fire_boundary(trees)
     none = ~edge.any(axis=(1, 2))
-    edge[none] = fire[none]
+    edge[none] = trees[none] == ON_FIRE
     return edge
 
 
@@ -67,7 +62,5 @@ class GreedyPolicy:
 
     @staticmethod
     def _free(action: np.ndarray, x: np.ndarray, y: np.ndarray, others: np.ndarray) -> np.ndarray:
-        mx = np.array([0, 0, 1, 0, -1])[action]
-        my = np.array([0, -1, 0, 1, 0])[action]
-        nx, ny = x + mx, y + my
+        nx, ny = x + ACTION_DELTAS[action, 0], y + ACTION_DELTAS[action, 1]
         return ~((others[:, :, 0] == nx[:, None]) & (others[:, :, 1] == ny[:, None])).any(axis=1)

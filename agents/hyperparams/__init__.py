@@ -9,7 +9,7 @@ from typing import Any
 import yaml
 from torch import nn
 
-DEFAULT_FILE = Path(__file__).parent / "hyperparams" / "ppo.yml"
+DEFAULT_FILE = Path(__file__).parent / "ppo.yml"
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
 EXTRA_KEYS = ("n_timesteps", "n_envs", "policy")
 POLICIES = ("MlpPolicy", "OneHotMlpPolicy", "TorusCnnPolicy")

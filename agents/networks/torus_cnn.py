@@ -23,7 +23,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 from torch.nn import functional as F
 
-from .onehot_linear import infer_layout
+from wildfire.layout import infer_layout
 
 __all__ = ["TorusCnnExtractor", "TorusCnnPolicy", "torus_cnn_features"]
 

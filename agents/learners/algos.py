@@ -4,6 +4,8 @@ from __future__ import annotations
 
 ALGOS = ("ppo", "trpo", "maskable_ppo", "recurrent_ppo")
 SHARINGS = ("shared", "separate", "central")
+DEFAULT_SHARING = {"mg": "separate", "mmdp": "shared"}  # the paper's reductions
+VEC_ENVS = ("fast", "supersuit")  # the batched simulator's own VecEnv, or SuperSuit over PettingZoo
 
 # (algo, sharing) pairs that cannot work, with the reason
 _UNSUPPORTED = {
@@ -57,18 +59,22 @@ def algo_class(algo: str) -> type:
     raise AlgoError(f"--algo = {algo!r} is invalid: one of {list(ALGOS)}")
 
 
-def policy_for(algo: str, name: str):
-    """The policy (class or SB3 name) for ``algo``; ``OneHotMlpPolicy`` only where it fits."""
+def policy_for(algo: str, name: str, sharing: str = "shared"):
+    """The policy (class or SB3 name) for ``algo``: recurrent and maskable PPO bring their own;
+    ``OneHotMlpPolicy`` serves ego-centric observations, so a central learner (global state)
+    gets the same network as SB3's ``MlpPolicy``."""
     if algo == "recurrent_ppo":
         return "MlpLstmPolicy"
     if algo == "maskable_ppo":
         return "MlpPolicy"
     if name == "OneHotMlpPolicy":
-        from .sparse import OneHotMlpPolicy
+        if sharing == "central":
+            return "MlpPolicy"
+        from ..networks.onehot_mlp import OneHotMlpPolicy
 
         return OneHotMlpPolicy
     if name == "TorusCnnPolicy":
-        from .torus_cnn import TorusCnnPolicy
+        from ..networks.torus_cnn import TorusCnnPolicy
 
         return TorusCnnPolicy
     return name
@@ -86,12 +92,12 @@ def check_policy(algo: str, sharing: str, policy: str) -> None:
             )
 
 
-def buffer_for(algo: str, policy_name: str) -> dict:
-    """Extra model keywords for ``policy_name``: ``OneHotMlpPolicy`` under PPO and TRPO gets the
-    rollout buffer that extracts its one-hot CSR once per rollout and hands minibatches nothing
-    else (``agents.onehot_buffer``, ``dense_obs=False``)."""
-    if algo in ("ppo", "trpo") and policy_name == "OneHotMlpPolicy":
-        from .onehot_buffer import OneHotRolloutBuffer
+def buffer_for(algo: str, policy) -> dict:
+    """Extra model keywords for ``policy`` (from ``policy_for``): ``OneHotMlpPolicy`` under PPO and
+    TRPO gets the rollout buffer that extracts its one-hot CSR once per rollout and hands
+    minibatches nothing else (``agents.kernels.rollout_buffer``, ``dense_obs=False``)."""
+    if algo in ("ppo", "trpo") and getattr(policy, "__name__", policy) == "OneHotMlpPolicy":
+        from ..kernels.rollout_buffer import OneHotRolloutBuffer
 
         return {"rollout_buffer_class": OneHotRolloutBuffer, "rollout_buffer_kwargs": {"dense_obs": False}}
     return {}

@@ -10,25 +10,22 @@ rewards, truncation bootstrap), then every learner's ``train()`` runs. This mirr
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import stable_baselines3
 import torch as th
-from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.utils import obs_as_tensor
-from stable_baselines3.common.vec_env import VecEnv
 
 from wildfire import GameConfig
 
-from .algos import algo_class, buffer_for, policy_for
+from ..envs.fast import SharedVecEnv
+from ..envs.placeholder import PlaceholderVecEnv
+from ..hyperparams import sb3_kwargs
+from .algos import buffer_for, policy_for
+from .base import Trainer
 from .callbacks import WildfireStatsCallback
-from .export import export_policy, joint_policy
-from .hyperparams import sb3_kwargs
-from .trainers import atomic_save
-from .vec_env import SharedVecEnv
 
 SUPPORTED_SB3 = "2.9."
 
@@ -42,39 +39,7 @@ def check_sb3_version(version: str = stable_baselines3.__version__) -> None:
         )
 
 
-class PlaceholderVecEnv(VecEnv):
-    """Spaces and slot count for one learner; never stepped (the joint env is)."""
-
-    def __init__(self, num_envs: int, observation_space: spaces.Space, action_space: spaces.Space) -> None:
-        self.render_mode = None
-        super().__init__(num_envs, observation_space, action_space)
-
-    def reset(self):
-        return np.zeros((self.num_envs, *self.observation_space.shape), dtype=np.float32)
-
-    def step_async(self, actions) -> None:
-        raise RuntimeError("a separate learner's placeholder env is stepped by SeparateTrainer only")
-
-    def step_wait(self):
-        raise RuntimeError("a separate learner's placeholder env is stepped by SeparateTrainer only")
-
-    def close(self) -> None:
-        pass
-
-    def get_attr(self, attr_name, indices=None):
-        return [None for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name, value, indices=None) -> None:
-        pass
-
-    def env_method(self, method_name, *args, indices=None, **kwargs):
-        return [None for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class, indices=None):
-        return [False for _ in self._get_indices(indices)]
-
-
-class SeparateTrainer:
+class SeparateTrainer(Trainer):
     """N learners, each with its own network, optimiser, rollout buffer and rewards."""
 
     sharing = "separate"
@@ -90,23 +55,23 @@ class SeparateTrainer:
         verbose: int = 0,
     ) -> None:
         check_sb3_version()
-        self.config, self.hp, self.algo, self.seed = config, hp, algo, seed
+        super().__init__(config, hp, algo, seed)
         self.n_agents = n = config.n_agents
         self.n_games = b = hp["n_envs"]
         self.env = SharedVecEnv(config, b, seed=seed)
-        self.cls = algo_class(algo)
         kw = sb3_kwargs(hp, self.cls, b)
+        policy = policy_for(algo, hp["policy"], self.sharing)
         self.placeholder = PlaceholderVecEnv(b, self.env.observation_space, self.env.action_space)
         self.models = [
             self.cls(
-                policy_for(algo, hp["policy"]),
+                policy,
                 self.placeholder,
                 seed=seed * 1000 + i,
                 device=device,
                 tensorboard_log=tensorboard_log,
                 verbose=verbose,
                 **kw,
-                **buffer_for(algo, hp["policy"]),
+                **buffer_for(algo, policy),
             )  # fmt: skip
             for i in range(n)
         ]
@@ -202,24 +167,5 @@ class SeparateTrainer:
     def model_files(self) -> list[str]:
         return [f"agent{i}.zip" for i in range(self.n_agents)]
 
-    def save(self, folder: Path) -> None:
-        folder.mkdir(parents=True, exist_ok=True)
-        for i, m in enumerate(self.models):
-            atomic_save(m, folder / f"agent{i}.zip")
-
-    def load(self, folder: Path, device: str = "cpu") -> None:
-        tb = self.models[0].tensorboard_log
-        self.models = [
-            self.cls.load(folder / f"agent{i}.zip", env=self.placeholder, device=device)
-            for i in range(self.n_agents)
-        ]
-        for m in self.models:
-            m.tensorboard_log = tb
-
-    def export(self, folder: Path) -> Path:
-        return export_policy(
-            folder, "separate", [m.policy for m in self.models], self.config, {"algo": self.algo}
-        )
-
-    def joint_policy(self):
-        return joint_policy("separate", [m.policy for m in self.models], self.config)
+    def _load_env(self):
+        return self.placeholder

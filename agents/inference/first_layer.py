@@ -17,7 +17,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .row_sums import add_rows
+from wildfire.layout import obs_planes
+
+from ..kernels.row_sums import add_rows
 
 
 def first_layer_tables(w1: np.ndarray, n: int, n_agents: int) -> tuple[np.ndarray, ...]:
@@ -26,7 +28,7 @@ def first_layer_tables(w1: np.ndarray, n: int, n_agents: int) -> tuple[np.ndarra
     burnt rows per relative cell, ``d_agent (N - 1, n+1, n+1, H)``, ``w_time (H,)``."""
     m = n + 1
     hidden, d = w1.shape
-    c = 4 + n_agents - 1
+    c = obs_planes(n_agents)
     if d != c * m * m + 1:
         raise ValueError(f"first layer has {d} inputs, the game's observation {c * m * m + 1}")
     wt = np.ascontiguousarray(w1[:, :-1].T, dtype=np.float64).reshape(c, m, m, hidden)

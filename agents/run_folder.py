@@ -1,42 +1,55 @@
-"""Run folders ``<log_folder>/<scenario>/<setting>[-<sharing>-<algo>]/seed<k>/``: layout, atomic
-writes, checkpoints, resume.
+"""Run folders ``<log_folder>/<scenario>/<run_name>/seed<k>/``: layout, checkpoints, resume.
 
 Layout: ``game.json`` (cfg.to_dict()), ``config.json`` (the resolved run config), ``model.zip``
 or ``agent{i}.zip`` (SB3), ``policy.json`` + ``policy.safetensors`` (weights-only),
 ``tb/`` (TensorBoard), ``checkpoints/step_<agent-steps>/`` (model zips + ``state.json``),
-``summary.json``. The default reductions (mg: separate, mmdp: shared, both PPO) use the bare
-setting as folder name.
+``summary.json``. The paper's reductions (mg: separate, mmdp: shared, both PPO, the default
+network and VecEnv) use the bare setting as folder name (``run_name``).
 """
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 from pathlib import Path
 from typing import Any
 
-DEFAULT_SHARING = {"mg": "separate", "mmdp": "shared"}
+from wildfire.files import atomic_write_json
+
+from .learners.algos import DEFAULT_SHARING
+
+DEFAULT_POLICY = "OneHotMlpPolicy"
 
 
 class RunFolderError(RuntimeError):
     """A run folder cannot be used as asked (exists, nothing to resume...)."""
 
 
-def run_dir(log_folder: str | Path, scenario: str, setting: str, sharing: str, algo: str, seed: int) -> Path:
-    """Where a run lives."""
-    name = (
-        setting if (sharing == DEFAULT_SHARING[setting] and algo == "ppo") else f"{setting}-{sharing}-{algo}"
-    )
-    return Path(log_folder) / scenario / name / f"seed{seed}"
+def run_name(
+    setting: str, sharing: str, algo: str, vec_env: str = "fast", policy: str = DEFAULT_POLICY
+) -> str:
+    """The folder name of a setting's run: the bare setting for the paper's reduction (PPO, the
+    default network, the fast VecEnv), else the setting followed by what differs, so that
+    variants never mix into one setting's seeds."""
+    parts = [setting]
+    if sharing != DEFAULT_SHARING[setting] or algo != "ppo":
+        parts += [sharing, algo]
+    if vec_env != "fast":
+        parts.append(vec_env)
+    if policy != DEFAULT_POLICY:
+        parts.append(policy)
+    return "-".join(parts)
+
+
+def run_dir(log_folder: str | Path, scenario: str, setting: str, sharing: str, algo: str, seed: int,
+            vec_env: str = "fast", policy: str = DEFAULT_POLICY) -> Path:  # fmt: skip
+    """Where a run lives: ``<log_folder>/<scenario>/<run_name>/seed<k>``."""
+    return Path(log_folder) / scenario / run_name(setting, sharing, algo, vec_env, policy) / f"seed{seed}"
 
 
 def write_json(path: Path, obj: Any) -> None:
-    """Write JSON atomically (temporary file, then rename)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".part")
-    tmp.write_text(json.dumps(obj, indent=2, default=str))
-    os.replace(tmp, path)
+    """Write strict JSON atomically (temporary file, then rename)."""
+    atomic_write_json(path, obj)
 
 
 def prepare(folder: Path, resume: bool, force: bool) -> None:

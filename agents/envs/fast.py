@@ -18,15 +18,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
 from wildfire import BatchedWildfire, GameConfig
-
-# action deltas (dx, dy): still, north, east, south, west
-_MOVES = np.array([[0, 0], [0, -1], [1, 0], [0, 1], [-1, 0]], dtype=np.int64)
-
-
-def wall_action_masks(sim: BatchedWildfire) -> np.ndarray:
-    """(B, N, 5) bool: which actions do not walk into the wall ring."""
-    nxt = sim.pos[:, :, None, :].astype(np.int64) + _MOVES[None, None]
-    return ((nxt >= 0) & (nxt < sim.n)).all(axis=-1)
+from wildfire.layout import N_ACTIONS, wall_action_masks
 
 
 class _WildfireVecEnvBase(VecEnv):
@@ -96,14 +88,14 @@ class SharedVecEnv(_WildfireVecEnvBase):
 
     def __init__(self, config: GameConfig, n_games: int, seed: int | None = None) -> None:
         obs = spaces.Box(0.0, 1.0, (config.obs_size,), dtype=np.float32)
-        super().__init__(config, n_games, seed, n_games * config.n_agents, obs, spaces.Discrete(5))
+        super().__init__(config, n_games, seed, n_games * config.n_agents, obs, spaces.Discrete(N_ACTIONS))
 
     def _observe(self) -> np.ndarray:
         return self.sim.obs.reshape(self.num_envs, -1).copy()
 
     def action_masks(self) -> np.ndarray:
         """(B * N, 5) bool masks that forbid moves into the wall ring."""
-        return wall_action_masks(self.sim).reshape(self.num_envs, 5)
+        return wall_action_masks(self.sim.pos, self.sim.n).reshape(self.num_envs, 5)
 
     def step_wait(self):
         r = self.sim.step(self._actions)
@@ -141,7 +133,7 @@ class CentralVecEnv(_WildfireVecEnvBase):
 
     def action_masks(self) -> np.ndarray:
         """(B, 5 * N) bool masks (MaskablePPO's MultiDiscrete layout)."""
-        return wall_action_masks(self.sim).reshape(self.num_envs, -1)
+        return wall_action_masks(self.sim.pos, self.sim.n).reshape(self.num_envs, -1)
 
     def step_wait(self):
         sim = self.sim

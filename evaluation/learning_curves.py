@@ -1,18 +1,24 @@
 """Fig. 4: learning curves over seeds from TensorBoard logs, MG beside MMDP (seaborn PNG + CSV).
 
-``python -m agents.plot --scenario scenario1 -f runs --out fig4.png``: for each setting folder
+``python -m evaluation.learning_curves --scenario scenario1 -f runs``: for each setting folder
 (``mg``, ``mmdp``) under ``runs/<scenario>/``, reads every ``seed*/tb`` event file, takes
 ``wildfire/healthy_fraction`` and ``wildfire/return_agent{i}`` (already means of the last 100
-episodes), aligns seeds on a common step grid and plots mean +- std over seeds.
+episodes), aligns seeds on a common step grid and plots mean +- std over seeds. The report
+writes the same figure into each scenario's folder (``write_learning_curves``).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from wildfire.files import atomic_write, atomic_write_text
+
+FIG4_STEM = "fig4_learning_curves"
 
 
 def _steps_per_logged_step(run: Path) -> int:
@@ -77,22 +83,39 @@ def plot(curves: pd.DataFrame, out: Path) -> None:
         ax.set_title(m.replace("_", " "))
         ax.set_xlabel("agent-steps")
     fig.tight_layout()
-    fig.savefig(out, dpi=120)
+    atomic_write(Path(out), lambda tmp: fig.savefig(tmp, dpi=120), suffix=Path(out).suffix)
+    plt.close(fig)
+
+
+def write_learning_curves(runs: Path, scenario: str, out: Path) -> Path | None:
+    """``fig4_learning_curves.png`` + ``.csv`` of a scenario into ``out``; None without logs."""
+    try:
+        curves = read_curves(runs, scenario)
+    except FileNotFoundError:
+        return None
+    png = out / f"{FIG4_STEM}.png"
+    atomic_write_text(png.with_suffix(".csv"), curves.to_csv(index=False))
+    plot(curves, png)
+    return png
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="agents.plot", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="evaluation.learning_curves", description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="scenario1")
-    ap.add_argument("-f", "--log-folder", default="runs")
+    ap.add_argument("-f", "--log-folder", default="runs", help="root of the run folders")
     ap.add_argument(
-        "--out", default=None, help="PNG path (default <log-folder>/<scenario>/fig4.png); CSV beside it"
+        "--out", default=None, help=f"folder (default <log-folder>/<scenario>); writes {FIG4_STEM}.png + .csv"
     )
     a = ap.parse_args(argv)
-    out = Path(a.out or Path(a.log_folder) / a.scenario / "fig4.png")
-    curves = read_curves(Path(a.log_folder), a.scenario)
-    curves.to_csv(out.with_suffix(".csv"), index=False)
-    plot(curves, out)
-    print(out)
+    out = Path(a.out or Path(a.log_folder) / a.scenario)
+    png = write_learning_curves(Path(a.log_folder), a.scenario, out)
+    if png is None:
+        print(
+            f"error: no TensorBoard logs under {Path(a.log_folder) / a.scenario}/<setting>/seed*/tb",
+            file=sys.stderr,
+        )
+        return 2
+    print(png)
     return 0
 
 

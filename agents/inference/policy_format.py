@@ -1,0 +1,121 @@
+"""The weights-only policy format (``policy.json`` + ``policy.safetensors`` in a run folder):
+written by training's export, read by evaluation, never unpickled.
+
+``policy.json`` holds ``{"format": "wildfire-spoa/policy-v1", "kind": "shared" | "separate" |
+"central", "n_agents", "obs_size", "input": "obs" | "state", "net_arch", "activation",
+"n_actions", "nets"}``; the tensors are ``{net}.{k}.weight/bias`` for hidden layer k (PyTorch
+``Linear`` layout, ``(out, in)``) and ``{net}.action.weight/bias``. ``shared`` uses one net for
+every agent, ``separate`` net i for agent i, ``central`` one net over the global state whose
+``N * n_actions`` logits are the agents' action logits in index order. An optional
+``"action_mask": "walls"`` (MaskablePPO runs) forbids moves into the wall ring at every step, as in
+training. An optional ``"extractor"`` entry (e.g. ``{"type": "torus_cnn", ...}``,
+``agents.networks.torus_cnn``) puts a feature extractor with tensors ``{net}.extractor.{name}`` in
+front of each net; such policies read the dense observation.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import torch
+
+from wildfire.files import atomic_write, atomic_write_text
+from wildfire.layout import N_ACTIONS
+
+from .mlp import MLPActor, MLPJointPolicy
+
+POLICY_FORMAT = "wildfire-spoa/policy-v1"
+KINDS = ("shared", "separate", "central")
+
+
+class PolicyFileError(ValueError):
+    """A policy folder's files are missing, foreign or corrupt; the message names the file."""
+
+
+def save_policy(
+    folder: str | Path,
+    kind: str,
+    nets: dict[str, list[tuple[torch.Tensor, torch.Tensor]]],
+    n_agents: int,
+    obs_size: int,
+    net_arch: list[int],
+    activation: str = "tanh",
+    extra: dict | None = None,
+    extractors: dict[str, tuple[dict, dict[str, torch.Tensor]]] | None = None,
+) -> Path:
+    """Write ``policy.json`` and ``policy.safetensors`` (atomically) for ``load_policy``.
+
+    ``nets`` maps net names (``shared``; ``agent0``...; ``central``) to their Linear layers
+    ``(weight, bias)``, hidden layers first, the action layer last; ``extractors`` the same names
+    to ``(spec, tensors)`` of a feature extractor in front (one spec for all nets).
+    """
+    from safetensors.torch import save_file
+
+    if kind not in KINDS:
+        raise ValueError(f"kind = {kind!r} is invalid: 'shared', 'separate' or 'central'")
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    tensors: dict[str, torch.Tensor] = {}
+    for name, layers in nets.items():
+        for k, (w, b) in enumerate(layers[:-1]):
+            tensors[f"{name}.{k}.weight"] = w.detach().cpu().float().contiguous()
+            tensors[f"{name}.{k}.bias"] = b.detach().cpu().float().contiguous()
+        w, b = layers[-1]
+        tensors[f"{name}.action.weight"] = w.detach().cpu().float().contiguous()
+        tensors[f"{name}.action.bias"] = b.detach().cpu().float().contiguous()
+    spec = None
+    if extractors:
+        if set(extractors) != set(nets) or kind == "central":
+            raise ValueError("extractors: one per net, and none for a central policy")
+        specs = [e[0] for e in extractors.values()]
+        if any(sp != specs[0] for sp in specs):
+            raise ValueError("extractors: every net needs the same extractor spec")
+        spec = specs[0]
+        for name, (_, ts) in extractors.items():
+            for key, v in ts.items():
+                tensors[f"{name}.extractor.{key}"] = v.detach().cpu().float().contiguous()
+    meta = {
+        "format": POLICY_FORMAT,
+        "kind": kind,
+        "n_agents": n_agents,
+        "obs_size": obs_size,
+        "input": "state" if kind == "central" else "obs",
+        "net_arch": list(net_arch),
+        "activation": activation,
+        "n_actions": N_ACTIONS,
+        "nets": list(nets),
+        **({"extractor": spec} if spec else {}),
+        **(extra or {}),
+    }
+    atomic_write(folder / "policy.safetensors", lambda tmp: save_file(tensors, str(tmp)))
+    atomic_write_text(folder / "policy.json", json.dumps(meta, indent=2))
+    return folder
+
+
+def load_policy(folder: str | Path) -> MLPJointPolicy:
+    """Load a joint policy from ``policy.json`` + ``policy.safetensors``; no unpickling."""
+    from safetensors.torch import load_file
+
+    folder = Path(folder)
+    meta_path, w_path = folder / "policy.json", folder / "policy.safetensors"
+    if not meta_path.exists() or not w_path.exists():
+        raise FileNotFoundError(f"{folder} is not a policy folder: needs policy.json and policy.safetensors")
+    meta = json.loads(meta_path.read_text())
+    if meta.get("format") != POLICY_FORMAT:
+        raise ValueError(f"{meta_path}: format = {meta.get('format')!r}, expected {POLICY_FORMAT!r}")
+    tensors = load_file(str(w_path))
+    actors = []
+    for name in meta["nets"]:
+        layers = []
+        for k in range(len(meta["net_arch"])):
+            layers.append((tensors[f"{name}.{k}.weight"], tensors[f"{name}.{k}.bias"]))
+        layers.append((tensors[f"{name}.action.weight"], tensors[f"{name}.action.bias"]))
+        ext = None
+        if meta.get("extractor"):
+            pre = f"{name}.extractor."
+            ext = (meta["extractor"], {k[len(pre) :]: v for k, v in tensors.items() if k.startswith(pre)})
+        actors.append(MLPActor(layers, meta["activation"], ext))
+    if meta["kind"] == "separate" and len(actors) != meta["n_agents"]:
+        raise ValueError(f"{meta_path}: kind 'separate' needs one net per agent, found {len(actors)}")
+    return MLPJointPolicy(meta, actors)

@@ -1,0 +1,2 @@
+"""CPU speed layers behind the networks (see README.md here): each is exact or opt-in, and
+measured by a benchmark in ``benchmarks/``."""

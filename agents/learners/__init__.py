@@ -1,0 +1,33 @@
+"""The learners: the multi-agent game reduced to SB3 learners (shared, separate, central)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from wildfire import GameConfig
+
+from .base import Trainer
+
+
+def make_trainer(
+    config: GameConfig, hp: dict[str, Any], sharing: str, algo: str = "ppo", seed: int = 0,
+    device: str = "cpu", tensorboard_log: str | None = None, verbose: int = 0, vec_env: str = "fast",
+) -> Trainer:  # fmt: skip
+    """The trainer of a reduction: ``separate`` (one learner per agent), ``shared`` or ``central``."""
+    if sharing == "separate":
+        if vec_env != "fast":
+            raise ValueError(f"vec_env = {vec_env!r} is invalid with sharing 'separate': 'fast'")
+        from .separate import SeparateTrainer
+
+        return SeparateTrainer(
+            config, hp, algo=algo, seed=seed, device=device, tensorboard_log=tensorboard_log, verbose=verbose
+        )
+    from .single import SingleTrainer
+
+    return SingleTrainer(
+        config, hp, sharing=sharing, algo=algo, seed=seed, device=device, tensorboard_log=tensorboard_log,
+        verbose=verbose, vec_env=vec_env,
+    )  # fmt: skip
+
+
+__all__ = ["Trainer", "make_trainer"]

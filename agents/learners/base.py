@@ -1,0 +1,104 @@
+"""``Trainer``: what every reduction of the game to SB3 learners shares.
+
+A trainer owns one or more SB3 models over one VecEnv of the game and counts ``agent_steps``
+(games x agents x steps) whatever the reduction. This base owns saving, loading, resuming,
+exporting to the weights-only format and the in-memory joint policy, once; a reduction says how
+it builds its models and how it learns (``single.SingleTrainer``: one learner, shared or central;
+``separate.SeparateTrainer``: one learner per agent in lockstep).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.callbacks import BaseCallback
+
+from wildfire import GameConfig
+from wildfire.files import atomic_write
+
+from ..inference.export import export_policy, joint_policy
+from .algos import algo_class
+from .callbacks import WildfireStatsCallback
+
+
+def atomic_save(model, path: Path) -> None:
+    """``model.save`` to a temporary ``.part.zip`` file, then rename."""
+    atomic_write(path, model.save, suffix=".zip")
+
+
+class Trainer:
+    """Save / load / resume / export for a list of SB3 models (``models``, one zip each)."""
+
+    sharing: str  # shared | separate | central: the reduction, and the exported policy's kind
+
+    def __init__(self, config: GameConfig, hp: dict[str, Any], algo: str, seed: int) -> None:
+        self.config, self.hp, self.algo, self.seed = config, hp, algo, seed
+        self.cls = algo_class(algo)
+        self.models: list = []
+        self.stats: WildfireStatsCallback
+
+    # --- what a reduction defines ---------------------------------------------------------------
+    @property
+    def agent_steps(self) -> int:
+        """Agent-steps trained so far (all agents together)."""
+        raise NotImplementedError
+
+    def learn(
+        self, total_agent_steps: int, callbacks: list[BaseCallback] = (), progress: bool = False
+    ) -> None:
+        """Train until ``total_agent_steps`` (continuing the step count)."""
+        raise NotImplementedError
+
+    def model_files(self) -> list[str]:
+        """The zip file name of each model, in ``models`` order."""
+        raise NotImplementedError
+
+    def _load_env(self):
+        """The VecEnv a loaded model is attached to."""
+        raise NotImplementedError
+
+    # --- shared by every reduction ----------------------------------------------------------------
+    def save(self, folder: Path) -> None:
+        """The SB3 model zips (weights, optimiser state, step count), each written atomically."""
+        folder.mkdir(parents=True, exist_ok=True)
+        for m, name in zip(self.models, self.model_files(), strict=True):
+            atomic_save(m, folder / name)
+
+    def load(self, folder: Path, device: str = "cpu") -> None:
+        """Replace the models by those saved in ``folder``."""
+        tb = self.models[0].tensorboard_log
+        self.models = [
+            self.cls.load(folder / f, env=self._load_env(), device=device) for f in self.model_files()
+        ]
+        for m in self.models:
+            m.tensorboard_log = tb
+
+    def resume(self, checkpoint: Path, device: str = "cpu") -> None:
+        """Continue from a checkpoint folder: its models and its episode-statistics windows."""
+        self.load(checkpoint, device=device)
+        state = json.loads((checkpoint / "state.json").read_text())
+        if "stats" in state:
+            self.stats.load_state_dict(state["stats"])
+
+    @property
+    def exportable(self) -> bool:
+        """Whether the weights-only format holds this run's policy (not recurrent ones)."""
+        return self.algo != "recurrent_ppo"
+
+    def _meta(self) -> dict:
+        mask = {"action_mask": "walls"} if self.algo == "maskable_ppo" else {}  # as in training
+        return {"algo": self.algo, **mask}
+
+    def export(self, folder: Path) -> Path | None:
+        """``policy.json`` + ``policy.safetensors``; None where the format cannot hold the policy."""
+        if not self.exportable:
+            return None
+        return export_policy(folder, self.sharing, [m.policy for m in self.models], self.config, self._meta())
+
+    def joint_policy(self):
+        """The joint policy an export would load, in memory (None where not exportable)."""
+        if not self.exportable:
+            return None
+        return joint_policy(self.sharing, [m.policy for m in self.models], self.config, self._meta())

@@ -1,0 +1,53 @@
+"""Atomic file writes, used by every module that writes results: a temporary ``.part`` file beside
+the target, then one rename, so a killed process never leaves a half-written file under the
+final name."""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+
+def part_path(path: Path, suffix: str = "") -> Path:
+    """The temporary name a file is written under before its rename (``suffix`` keeps an
+    extension that a writer insists on, e.g. ``.zip`` or ``.npz``)."""
+    return path.with_name(f"{path.stem}.part{suffix}" if suffix else path.name + ".part")
+
+
+def atomic_write(path: str | Path, write: Callable[[Path], Any], suffix: str = "") -> Path:
+    """``write(tmp)`` then rename ``tmp`` onto ``path``; the temporary file is removed on error."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = part_path(path, suffix)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (flushed to disk before the rename)."""
+
+    def _write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    return atomic_write(path, _write)
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    """Write UTF-8 text atomically."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_json(path: str | Path, obj: Any) -> Path:
+    """Write strict JSON atomically (indent 2; NaN and infinities are refused, not written)."""
+    return atomic_write_text(path, json.dumps(obj, indent=2, default=str, allow_nan=False))
