@@ -11,6 +11,9 @@ Conventions (documented in the output files):
 - ePoA is the mean of sPoA over the evaluated states (d0 uniform over S0); ``epoa_ratio_of_means``
   is the authors' ``E[V_MG] / E[V_MMDP]`` (eq. 12 order for non-negative rewards).
 - dPoA(s) = |sPoA(s) - ePoA|; its std is the population std over states (ddof = 0, d0 uniform).
+- ``authors_*``: Table 3 as the authors' code computes it: ePoA is the ratio of means, dPoA(s) is
+  taken against it, and its mean and population std run over the walled ``(n + 2)^2`` grid with
+  zeros in every cell without an evaluated state (``authors_grid_cells``); the max is over S0.
 - CIs: ``bootstrap`` (default) resamples each state's stored episodes with replacement
   (independently per state and policy, fixed seed), percentile intervals; ``delta`` uses the
   first-order delta method with normal quantiles. ``critical``: the CI of sPoA(s) - ePoA (same
@@ -31,10 +34,14 @@ SPOA_COLUMNS = [
     "x", "y", "spoa", "ci_low", "ci_high", "v_mg", "v_mmdp", "se_mg", "se_mmdp", "dpoa",
     "below_one", "infinite", "critical",
 ]  # fmt: skip
+AUTHORS_COLUMNS = [
+    "authors_epoa", "authors_dpoa_mean", "authors_dpoa_std", "authors_dpoa_max", "authors_grid_cells",
+]  # fmt: skip
 TABLE3_COLUMNS = [
     "scenario", "epoa", "epoa_ci_low", "epoa_ci_high", "epoa_ratio_of_means", "ratio_ci_low",
     "ratio_ci_high", "dpoa_mean", "dpoa_std", "dpoa_max", "n_states", "n_critical", "n_below_one",
     "n_infinite", "sign", "ci_method", "ci_level", "episodes_mg", "episodes_mmdp",
+    *AUTHORS_COLUMNS,
 ]  # fmt: skip
 
 
@@ -74,12 +81,32 @@ def ratio_of_means(v_mg: np.ndarray, v_mmdp: np.ndarray, sign: str) -> float:
     return float(spoa_values(np.mean(v_mg), np.mean(v_mmdp), sign))
 
 
-def _dpoa_stats(sp: np.ndarray) -> tuple[float, float, float, float]:
-    epoa = float(np.mean(sp))
-    if not np.isfinite(epoa):
-        return epoa, float("nan"), float("nan"), float("nan")
+def dpoa_stats(sp: np.ndarray, epoa: float, cells: int | None = None) -> tuple[float, float, float]:
+    """Mean, population std and max of |sPoA - ePoA|; with ``cells``, mean and std over that many
+    grid cells, zeros in those without a state. NaN when ePoA or any sPoA is not finite."""
+    sp = np.asarray(sp, dtype=np.float64)
+    cells = len(sp) if cells is None else int(cells)
+    if cells < len(sp):
+        raise ValueError(f"cells = {cells} is invalid: at least the {len(sp)} evaluated states")
+    if not (np.isfinite(epoa) and np.isfinite(sp).all()):
+        return float("nan"), float("nan"), float("nan")
     d = np.abs(sp - epoa)
-    return epoa, float(d.mean()), float(d.std()), float(d.max())
+    padded = np.concatenate([d, np.zeros(cells - len(d))])
+    return float(padded.mean()), float(padded.std()), float(d.max())
+
+
+def walled_grid_cells(n: int) -> int:
+    """Cells of the authors' grid for an ``n x n`` forest: the forest plus its wall ring, ``(n + 2)^2``."""
+    return (int(n) + 2) ** 2
+
+
+def authors_stats(v_mg: np.ndarray, v_mmdp: np.ndarray, grid_cells: int, sign: str) -> dict:
+    """Table 3 as the authors' code computes it (``AUTHORS_COLUMNS``): ePoA = ratio of means, dPoA
+    against it, mean and std over ``grid_cells`` cells with zeros outside the evaluated states."""
+    epoa = ratio_of_means(v_mg, v_mmdp, sign)
+    d_mean, d_std, d_max = dpoa_stats(spoa_values(v_mg, v_mmdp, sign), epoa, grid_cells)
+    vals = (epoa, d_mean, d_std, d_max, int(grid_cells))
+    return dict(zip(AUTHORS_COLUMNS, vals, strict=True))
 
 
 def _boot_means(returns: np.ndarray, n_boot: int, rng: np.random.Generator) -> np.ndarray:
@@ -114,8 +141,12 @@ def compute_poa(
     n_boot: int = 1000,
     level: float = 0.95,
     seed: int = 0,
+    grid_cells: int | None = None,
 ) -> PoAResult:
-    """sPoA, ePoA, ratio of means, dPoA statistics, CIs and critical states from stored returns (S, M)."""
+    """sPoA, ePoA, ratio of means, dPoA statistics, CIs and critical states from stored returns (S, M).
+
+    ``grid_cells`` (``walled_grid_cells(cfg.n)``) fills the ``authors_*`` columns; None leaves them NaN.
+    """
     mg, mm = np.asarray(mg_returns, dtype=np.float64), np.asarray(mmdp_returns, dtype=np.float64)
     if mg.ndim != 2 or mm.ndim != 2 or mg.shape[0] != mm.shape[0] or mg.shape[0] != len(centers):
         raise ValueError(f"returns of shapes {mg.shape} and {mm.shape} for {len(centers)} states")
@@ -132,8 +163,13 @@ def compute_poa(
     se_mg = mg.std(axis=1, ddof=1) / np.sqrt(mg.shape[1]) if mg.shape[1] > 1 else np.zeros(s)
     se_mm = mm.std(axis=1, ddof=1) / np.sqrt(mm.shape[1]) if mm.shape[1] > 1 else np.zeros(s)
     sp = spoa_values(v_mg, v_mm, sign)
-    epoa, d_mean, d_std, d_max = _dpoa_stats(sp)
+    epoa = float(np.mean(sp))
+    d_mean, d_std, d_max = dpoa_stats(sp, epoa)
     rom = ratio_of_means(v_mg, v_mm, sign)
+    if grid_cells is None:
+        authors = dict.fromkeys(AUTHORS_COLUMNS, float("nan"))
+    else:
+        authors = authors_stats(v_mg, v_mm, grid_cells, sign)
     a = (1 - level) / 2
     if ci == "bootstrap":
         ss = np.random.SeedSequence([int(seed), 0x5B0A])
@@ -205,4 +241,5 @@ def compute_poa(
         "episodes_mg": int(mg.shape[1]),
         "episodes_mmdp": int(mm.shape[1]),
     }
+    summary |= authors
     return PoAResult(table, summary)

@@ -24,7 +24,7 @@ import pandas as pd
 
 from agents.threads import limit_threads
 
-from .poa import TABLE3_COLUMNS, compute_poa
+from .poa import TABLE3_COLUMNS, compute_poa, walled_grid_cells
 from .spoa import check_pair, write_spoa
 from .store import EvalData, atomic_write_text, combine_evaluations, load_evaluation
 
@@ -58,7 +58,25 @@ def _fmt(v: float) -> str:
     return "inf" if np.isinf(v) else f"{v:.3f}"
 
 
+AUTHORS_TITLE = (
+    "As the authors' code computes it (ratio of means; ΔPoA over the walled grid, zeros outside S0)"
+)
+
+
+def _authors_values(r) -> tuple[float, float, float, float]:
+    return r.authors_epoa, r.authors_dpoa_mean, r.authors_dpoa_std, r.authors_dpoa_max
+
+
+def _cells(v: float) -> str:
+    return "n/a" if pd.isna(v) else str(int(v))
+
+
 def table3_markdown(t: pd.DataFrame) -> str:
+    """Table 3 (eq. 18 over S0) and below it the block as the authors' code computes it."""
+    return _eq18_markdown(t) + "\n" + authors_markdown(t)
+
+
+def _eq18_markdown(t: pd.DataFrame) -> str:
     head = (
         "| Scenario | ePoA [CI] | ePoA ratio of means | E[dPoA] | Std dPoA | Max dPoA | critical | sPoA<1 |\n"
     )
@@ -72,7 +90,23 @@ def table3_markdown(t: pd.DataFrame) -> str:
     return head + "\n".join(rows) + "\n"
 
 
+def authors_markdown(t: pd.DataFrame) -> str:
+    """The second Table 3 block: the ``authors_*`` columns under their heading."""
+    head = f"{AUTHORS_TITLE}:\n\n| Scenario | ePoA (ratio of means) | E[dPoA] | Std dPoA | Max dPoA | grid cells |\n"
+    head += "|---|---|---|---|---|---|\n"
+    rows = [
+        f"| {r.scenario} | {' | '.join(_fmt(v) for v in _authors_values(r))} | {_cells(r.authors_grid_cells)} |"
+        for r in t.itertuples()
+    ]
+    return head + "\n".join(rows) + "\n"
+
+
 def table3_latex(t: pd.DataFrame) -> str:
+    """Table 3 (eq. 18 over S0) and below it the block as the authors' code computes it."""
+    return _eq18_latex(t) + "\n" + authors_latex(t)
+
+
+def _eq18_latex(t: pd.DataFrame) -> str:
     lines = [
         r"\begin{tabular}{lrrrrr}",
         r"\hline",
@@ -87,6 +121,38 @@ def table3_latex(t: pd.DataFrame) -> str:
         lines.append(f"{name} & {vals} \\\\")
     lines += [r"\hline", r"\end{tabular}", ""]
     return "\n".join(lines)
+
+
+def authors_latex(t: pd.DataFrame) -> str:
+    """The second Table 3 block in LaTeX, headed by ``AUTHORS_TITLE``."""
+    title = AUTHORS_TITLE.replace("ΔPoA", r"$\Delta$PoA").replace("S0", "$S_0$")
+    lines = [
+        r"\begin{tabular}{lrrrrr}",
+        r"\hline",
+        rf"\multicolumn{{6}}{{l}}{{{title}}} \\",
+        r"\hline",
+        r"Scenario & ePoA (ratio of means) & Expected $\Delta$PoA & Std.\ dev.\ $\Delta$PoA & Max.\ $\Delta$PoA & grid cells \\",
+        r"\hline",
+    ]
+    for r in t.itertuples():
+        name = str(r.scenario).replace("_", r"\_")
+        vals = " & ".join(_fmt(v) for v in _authors_values(r))
+        lines.append(f"{name} & {vals} & {_cells(r.authors_grid_cells)} \\\\")
+    lines += [r"\hline", r"\end{tabular}", ""]
+    return "\n".join(lines)
+
+
+def both_conventions_line(row: dict, n: int) -> str:
+    """One report.md line: Table 3 by eq. 18 over the evaluated states and as the authors' code computes it."""
+    k, cells, side = row["n_states"], row["authors_grid_cells"], n + 2
+    return (
+        f"- eq. 18 over the {k} evaluated states: ePoA {_fmt(row['epoa'])}, ΔPoA mean {_fmt(row['dpoa_mean'])}, "
+        f"std {_fmt(row['dpoa_std'])}, max {_fmt(row['dpoa_max'])}; as the authors' code computes it "
+        f"(ePoA = ratio of means, ΔPoA against it over the {side} x {side} = {cells}-cell walled grid, "
+        f"zeros in its {cells - k} cells without a state): ePoA {_fmt(row['authors_epoa'])}, "
+        f"ΔPoA mean {_fmt(row['authors_dpoa_mean'])}, std {_fmt(row['authors_dpoa_std'])}, "
+        f"max {_fmt(row['authors_dpoa_max'])}"
+    )
 
 
 def _policy_for_state(ev: EvalData, state_row: int):
@@ -168,7 +234,10 @@ def build_report(
         mg = side(mg_ev, "worst", so / "mg_worst", single)
         mm = side(mm_ev, "best", so / "mmdp_best", single)
         check_pair(mg, mm)
-        res = compute_poa(mg.returns, mm.returns, mg.centers, scenario=sc, ci=ci, n_boot=n_boot, seed=seed)
+        res = compute_poa(
+            mg.returns, mm.returns, mg.centers, scenario=sc, ci=ci, n_boot=n_boot, seed=seed,
+            grid_cells=walled_grid_cells(mg.config.n),
+        )  # fmt: skip
         write_spoa(mg, mm, so, res, plots=plots)
         row = dict(res.summary)
         used_mg = mg_ev[:1] if single else mg_ev
@@ -185,6 +254,7 @@ def build_report(
         text.append(
             f"- ePoA {_fmt(row['epoa'])}, ratio of means {_fmt(row['epoa_ratio_of_means'])}, {row['ci_method']}"
         )
+        text.append(both_conventions_line(row, mg.config.n))
         cs = ", ".join(
             f"({r.x}, {r.y}) sPoA {_fmt(r.spoa)} [{_fmt(r.ci_low)}, {_fmt(r.ci_high)}]"
             for r in crit.itertuples()

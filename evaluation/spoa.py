@@ -2,8 +2,8 @@
 
 Writes ``spoa.csv`` (``x, y, spoa, ci_low, ci_high, v_mg, v_mmdp, se_mg, se_mmdp, dpoa, below_one,
 infinite, critical``), ``table3.csv`` (one row, columns ``poa.TABLE3_COLUMNS``: ``scenario, epoa, ...,
-epoa_ratio_of_means, ..., dpoa_mean, dpoa_std, dpoa_max, ...``), ``spoa.json`` (the same plus the
-sources) and ``spoa_heatmap.png/.pdf``. Conventions: ``evaluation.poa``.
+epoa_ratio_of_means, ..., dpoa_mean, dpoa_std, dpoa_max, ..., authors_epoa, ..., authors_grid_cells``),
+``spoa.json`` (the same plus the sources) and ``spoa_heatmap.png/.pdf``. Conventions: ``evaluation.poa``.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .poa import CI_METHODS, SIGNS, TABLE3_COLUMNS, PoAResult, compute_poa
+from .poa import CI_METHODS, SIGNS, TABLE3_COLUMNS, PoAResult, compute_poa, walled_grid_cells
 from .store import EvalData, atomic_write_text, game_key, load_evaluation
 
 
@@ -92,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         res = compute_poa(
             mg.returns, mmdp.returns, mg.centers, scenario=mg.scenario, sign=args.sign, ci=args.ci,
             n_boot=args.bootstrap, level=args.level, seed=args.seed,
+            grid_cells=walled_grid_cells(mg.config.n),
         )  # fmt: skip
     except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
