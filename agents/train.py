@@ -1,6 +1,6 @@
 """``python -m agents.train``: train wildfire learners with SB3 (rl-zoo-like flags), write a run folder.
 
-Example: ``python -m agents.train --scenario scenario1 --setting mmdp --preset quick -P``.
+Example: ``python -m agents.train --scenario scenario1 --setting mmdp --block quick -P``.
 ``-n`` counts agent-steps (games x agents x steps), for every reduction.
 """
 
@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Any
+
+from wildfire.files import check_writable
 
 from .hyperparams import DEFAULT_FILE, HyperparamError, resolve, validate
 from .learners.algos import ALGOS, DEFAULT_SHARING, VEC_ENVS, AlgoError, check_combination, check_policy
@@ -30,40 +32,53 @@ class CLIError(ValueError):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="agents.train", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="agents.train", description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )  # fmt: skip
     p.add_argument(
-        "--scenario", default="scenario1", help="shipped scenario name (wildfire.scenario_names())"
+        "--scenario", default="scenario1", help="scenario name (wildfire-spoa scenarios) or .yaml file"
     )
     p.add_argument("--setting", default="mmdp", help="mg | mmdp")
     p.add_argument(
-        "--sharing",
-        default=None,
-        help="shared | separate | central (default: separate for mg, shared for mmdp)",
+        "--sharing", default=None, help="shared | separate | central (none: separate for mg, shared for mmdp)"
     )
-    p.add_argument("--algo", default="ppo", help=f"one of {', '.join(ALGOS)}")
     p.add_argument(
-        "--vec-env", default="fast", help="fast | supersuit (the SuperSuit path, --sharing shared only)"
+        "--algo", default="ppo", help=f"one of {', '.join(ALGOS)} (recurrent_ppo runs export no policy.json)"
+    )
+    p.add_argument(
+        "--vec-env",
+        default="fast",
+        help="fast | supersuit (SuperSuit over the PettingZoo env; --sharing shared)",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
-        "-n", "--n-timesteps", type=int, default=None, help="agent-steps to train (default: from the YAML)"
+        "-n",
+        "--n-timesteps",
+        type=int,
+        default=None,
+        help="agent-steps to train; training stops at the first whole rollout past it (none: from the block)",
     )
     p.add_argument("--conf-file", default=str(DEFAULT_FILE), help="YAML hyperparameter file")
-    p.add_argument("--preset", default=None, help="named YAML block on top of default (authors, quick)")
+    p.add_argument(
+        "--block",
+        default="default",
+        help="hyperparameter block of --conf-file on top of 'default' (default = the paper's Table 2)",
+    )
     p.add_argument(
         "-params",
         "--hyperparams",
         nargs="+",
         default=[],
         metavar="KEY:VALUE",
-        help="overrides, value as YAML",
+        help="overrides of single values, read as YAML; a dotted key sets one entry of a nested one",
     )
-    p.add_argument("--n-envs", type=int, default=None, help="parallel games (default: from the YAML)")
+    p.add_argument("--n-envs", type=int, default=None, help="parallel games (none: from the block)")
     p.add_argument(
         "--save-freq",
         type=int,
         default=100_000,
-        help="checkpoint every this many agent-steps (0: only at the end)",
+        help="checkpoint every this many agent-steps (0: at the end only)",
     )
     p.add_argument(
         "--eval-freq",
@@ -71,25 +86,34 @@ def build_parser() -> argparse.ArgumentParser:
         default=0,
         help="evaluate over 64 games every this many agent-steps (0: never)",
     )
-    p.add_argument("-tb", "--tensorboard-log", default=None, help="TensorBoard folder (default: <run>/tb)")
-    p.add_argument("-f", "--log-folder", default="runs", help="root of the run folders")
+    p.add_argument("-tb", "--tensorboard-log", default=None, help="TensorBoard folder (none: <run>/tb)")
+    p.add_argument(
+        "-f", "--log-folder", "--runs", dest="log_folder", default="runs", help="root of the run folders"
+    )
     p.add_argument("--device", default="cpu", help="cpu | cuda | auto")
     p.add_argument("--threads", type=int, default=1, help="torch and BLAS threads (1 is fastest on 2 cores)")
     p.add_argument("-P", "--progress", action="store_true", help="show a progress bar")
     p.add_argument("--resume", action="store_true", help="continue the run from its last checkpoint")
-    p.add_argument("--force", action="store_true", help="delete an existing run folder first")
+    p.add_argument(
+        "--force", action="store_true", help="replace an existing run (removed once the new one can start)"
+    )
     p.add_argument("-v", "--verbose", type=int, default=0)
-    return p
+    return p  # fmt: skip
+
+
+def rollout_agent_steps(hp: dict[str, Any], n_agents: int) -> int:
+    """Agent-steps of one rollout (every reduction collects n_envs games x n_steps x N agents)."""
+    return int(hp["n_envs"]) * int(hp["n_steps"]) * n_agents
 
 
 def plan(args: argparse.Namespace) -> dict[str, Any]:
     """Validate every flag and resolve the run; raises with a clear message before any training."""
-    from wildfire import ConfigError, load_scenario, scenario_names
+    from wildfire import ConfigError, load_scenario
 
-    if args.scenario not in scenario_names():
-        raise CLIError(f"--scenario = {args.scenario!r} is invalid: one of {sorted(scenario_names())}")
     if args.setting not in DEFAULT_SHARING:
         raise CLIError(f"--setting = {args.setting!r} is invalid: 'mg' or 'mmdp'")
+    if args.resume and args.force:
+        raise CLIError("--resume and --force contradict each other: resume keeps the run, force replaces it")
     sharing = args.sharing or DEFAULT_SHARING[args.setting]
     check_combination(args.algo, sharing, args.setting)
     if args.vec_env not in VEC_ENVS:
@@ -115,52 +139,92 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
     try:
         cfg = load_scenario(args.scenario, setting=args.setting)
     except ConfigError as e:
-        raise CLIError(str(e)) from None
-    hp = resolve(args.scenario, args.setting, args.preset, args.hyperparams, args.conf_file)
-    folder = run_dir(args.log_folder, args.scenario, args.setting, sharing, args.algo, args.seed,
+        msg = str(e)
+        raise CLIError("--" + msg if msg.startswith("scenario = ") else f"--scenario {args.scenario}: {msg}") from None
+    hp = resolve(cfg.name, args.setting, args.block, args.hyperparams, args.conf_file)
+    folder = run_dir(args.log_folder, cfg.name, args.setting, sharing, args.algo, args.seed,
                      vec_env=args.vec_env, policy=hp["policy"])  # fmt: skip
-    if args.resume and (folder / "config.json").exists():
+    done = 0
+    if args.resume:
+        ck = last_checkpoint(folder)
+        if ck is None or not (folder / "config.json").exists():
+            raise CLIError(f"--resume: {folder} has no checkpoint to resume from")
         hp = json.loads((folder / "config.json").read_text())["hyperparams"]
+        done = int(json.loads((ck / "state.json").read_text())["agent_steps"])
+        if args.n_envs is not None and args.n_envs != hp["n_envs"]:
+            raise CLIError(
+                f"--n-envs = {args.n_envs} contradicts the run's {hp['n_envs']} games: a resumed run keeps them"
+            )
     if args.n_timesteps is not None:
+        if args.n_timesteps < done:
+            raise CLIError(
+                f"--n-timesteps = {args.n_timesteps} is invalid with --resume: the run has {done} agent-steps "
+                "already; give at least that many"
+            )
         hp["n_timesteps"] = args.n_timesteps
-    if args.n_envs is not None and not args.resume:
+    if args.n_envs is not None:
         hp["n_envs"] = args.n_envs
     validate(hp)
     check_policy(args.algo, sharing, hp["policy"])
+    rollout = rollout_agent_steps(hp, cfg.n_agents)
+    if hp["n_timesteps"] < rollout:
+        raise CLIError(
+            f"--n-timesteps = {hp['n_timesteps']} is invalid: less than one rollout ({rollout} agent-steps = "
+            f"n_envs {hp['n_envs']} x n_steps {hp['n_steps']} x {cfg.n_agents} agents); give at least {rollout} "
+            "or smaller n_envs / n_steps"
+        )
+    try:
+        check_writable(args.log_folder, "--log-folder")
+        if args.tensorboard_log:
+            check_writable(args.tensorboard_log, "--tensorboard-log")
+    except ValueError as e:
+        raise CLIError(str(e)) from None
     return {"config": cfg, "hp": hp, "sharing": sharing, "folder": folder}
 
 
+def build_trainer(args: argparse.Namespace, p: dict[str, Any]):
+    """The trainer of the run; a block or override SB3 or the policy refuses is a ``CLIError``."""
+    from .learners import make_trainer
+
+    tb = args.tensorboard_log or str(p["folder"] / "tb")
+    try:
+        return make_trainer(p["config"], p["hp"], p["sharing"], args.algo, args.seed, args.device, tb,
+                            args.verbose, vec_env=args.vec_env)  # fmt: skip
+    except (TypeError, ValueError) as e:
+        raise CLIError(
+            f"the hyperparameters (--block {args.block} and -params) are invalid for SB3: {e}"
+        ) from None
+
+
 def run(args: argparse.Namespace) -> Path:
-    """Validate, prepare the folder, train (resuming if asked), save and export; returns the run folder."""
+    """Validate, build the learners, prepare the folder, train (resuming if asked), save and
+    export; returns the run folder. Nothing on disk changes before the learners are built."""
     import numpy as np
     import stable_baselines3
     import torch
 
     from .kernels.threads import limit_threads
-    from .learners import make_trainer
 
     limit_threads(args.threads)
     p = plan(args)
     cfg, hp, sharing, folder = p["config"], p["hp"], p["sharing"], p["folder"]
+    trainer = build_trainer(args, p)
     prepare(folder, args.resume, args.force)
-    tb = args.tensorboard_log or str(folder / "tb")
     resolved = {
-        "scenario": args.scenario, "setting": args.setting, "sharing": sharing, "algo": args.algo,
-        "vec_env": args.vec_env, "seed": args.seed, "device": args.device, "threads": args.threads, "hyperparams": hp,
+        "scenario": cfg.name, "scenario_source": str(args.scenario), "setting": args.setting, "sharing": sharing,
+        "algo": args.algo, "vec_env": args.vec_env, "seed": args.seed, "device": args.device, "threads": args.threads,
+        "block": args.block, "hyperparams": hp,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__, "numpy": np.__version__},
     }  # fmt: skip
     write_json(folder / "game.json", cfg.to_dict())
     write_json(folder / "config.json", resolved)
-    trainer = make_trainer(
-        cfg, hp, sharing, args.algo, args.seed, args.device, tb, args.verbose, vec_env=args.vec_env
-    )
     if args.resume:
         ck = last_checkpoint(folder)
         trainer.resume(ck, device=args.device)
         print(f"resuming {folder} from {ck.name} ({trainer.agent_steps} agent-steps)", file=sys.stderr)
     callbacks = _callbacks(args, trainer, folder, cfg)
     t0, episodes0 = time.time(), trainer.stats.n_episodes
-    trainer.learn(hp["n_timesteps"], callbacks, progress=args.progress)
+    trainer.learn(hp["n_timesteps"], callbacks)
     minutes = (time.time() - t0) / 60
     save_checkpoint(folder, trainer, {"final": True, "stats": trainer.stats.state_dict()})
     trainer.save(folder)
@@ -191,10 +255,12 @@ def trainer_total(args, folder: Path) -> int:
 
 
 def _callbacks(args, trainer, folder: Path, cfg) -> list:
-    from .learners.callbacks import PeriodicCallback, evaluate_healthy
+    from .learners.callbacks import PeriodicCallback, ProgressBarCallback, evaluate_healthy
 
     cbs = []
     total = int(trainer_total(args, folder))
+    if args.progress:
+        cbs.append(ProgressBarCallback(total, lambda: trainer.agent_steps, desc=folder.parent.name))
 
     def _progress(steps: int) -> None:
         write_json(folder / "progress.json", {"agent_steps": int(trainer.agent_steps), "total": total})

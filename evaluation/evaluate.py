@@ -19,6 +19,7 @@ from pathlib import Path
 
 from agents.kernels.threads import limit_threads
 from wildfire import load_scenario
+from wildfire.files import check_writable
 
 from .hoeffding import SCOPES, hoeffding_episodes
 from .policies import build_policy, check_policy_spec
@@ -81,6 +82,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.episodes is None and args.epsilon is None:
             raise ValueError("give --episodes M or --epsilon (with --delta) for Hoeffding's M")
+        if args.episodes is not None and args.epsilon is not None:
+            raise ValueError(
+                f"--episodes {args.episodes} and --epsilon {args.epsilon} contradict each other: "
+                "give M directly or the error bound Hoeffding's M is computed from, not both"
+            )
         if args.episodes is not None and args.episodes < 1:
             raise ValueError(f"--episodes = {args.episodes} is invalid: an integer >= 1")
         if args.batch_size < 1:
@@ -89,9 +95,16 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--workers = {args.workers} is invalid: an integer >= 1")
         if len(args.policy) > 1 and args.combine is None:
             raise ValueError("several --policy given: say --combine best or --combine worst")
+        scenario_name = None
         if args.scenario is not None:
-            load_scenario(args.scenario)  # fails early with the list of scenarios
-        checked = [check_policy_spec(p, args.scenario) for p in args.policy]
+            scenario_name = load_scenario(args.scenario).name  # a name or a .yaml file; fails early
+        checked = [check_policy_spec(p, args.scenario, scenario_name) for p in args.policy]
+        settings = {info["setting"] for _, info in checked}
+        if args.combine and len(settings) > 1:
+            raise ValueError(
+                f"--combine {args.combine} over policies of different settings {sorted(settings)}: the best "
+                "or worst per state is taken within one setting (all MG runs, or all MMDP runs)"
+            )
         cfgs = {c.name for c, _ in checked}
         if len(cfgs) > 1:
             raise ValueError(f"the policies were trained on different scenarios: {sorted(cfgs)}")
@@ -118,6 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.combine and args.out is None:
             raise ValueError("--combine needs --out")
         out = Path(args.out) if args.out else default_out(args.policy[0], scenario)
+        check_writable(out, "--out")
+        policies = [build_policy(spec, cfg) for spec, (cfg, _) in zip(args.policy, checked, strict=True)]
     except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -128,9 +143,9 @@ def main(argv: list[str] | None = None) -> int:
         f"M = {m} episodes per state, seed {args.seed}, {'argmax' if args.deterministic else 'sampled'} actions"
     )
     outs = []
-    for k, (spec, (cfg, info)) in enumerate(zip(args.policy, checked, strict=True)):
+    for k, (cfg, info) in enumerate(checked):
         dest = out if len(args.policy) == 1 else out / "members" / f"{k}"
-        policy = build_policy(spec, cfg)
+        policy = policies[k]
         say(f"evaluating {info['name']} ({info['setting']}) on {cfg.name} -> {dest}")
 
         def progress(i: int, n: int) -> None:

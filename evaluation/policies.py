@@ -30,8 +30,12 @@ def run_config(folder: Path) -> GameConfig:
     return config_from_dict(json.loads(gj.read_text()))
 
 
-def check_policy_spec(spec: str, scenario: str | None) -> tuple[GameConfig, dict[str, Any]]:
-    """Validate ``spec`` before any work: the game config and a description of the policy."""
+def check_policy_spec(
+    spec: str, scenario: str | None, scenario_name: str | None = None
+) -> tuple[GameConfig, dict[str, Any]]:
+    """Validate ``spec`` before any work: the game config and a description of the policy.
+    ``scenario`` is a name or a .yaml file, ``scenario_name`` the game's name it gives."""
+    scenario_name = scenario_name or (None if scenario is None else load_scenario(scenario).name)
     if spec in BASELINE_NAMES or spec in BASELINES:
         if scenario is None:
             raise ValueError(f"policy = {spec!r} is a baseline: --scenario is required")
@@ -48,8 +52,8 @@ def check_policy_spec(spec: str, scenario: str | None) -> tuple[GameConfig, dict
         if not (folder / f).exists():
             raise FileNotFoundError(f"{folder} is not a run folder: it has no {f}")
     cfg = run_config(folder)
-    if scenario is not None and cfg.name != scenario:
-        raise ValueError(f"{folder} was trained on scenario {cfg.name!r}, not {scenario!r}")
+    if scenario_name is not None and cfg.name != scenario_name:
+        raise ValueError(f"{folder} was trained on scenario {cfg.name!r}, not {scenario_name!r}")
     meta = json.loads((folder / "policy.json").read_text())
     info = {
         "type": "run",

@@ -20,14 +20,14 @@ from agents.train import main
         (["--n-envs", "-2"], "--n-envs = -2 is invalid"),
         (["--seed", "-1"], "--seed = -1 is invalid"),
         (["--device", "tpu"], "--device = 'tpu' is invalid"),
-        (["--preset", "fast"], "--preset = 'fast' is invalid"),
+        (["--block", "fast"], "--block = 'fast' is invalid"),
         (["--conf-file", "/nonexistent.yml"], "no such file"),
         (["-params", "learning_rate"], "expected key:value"),
         (["-params", "learning_rate:-1"], "learning_rate = -1 is invalid"),
         (["-params", "batch_size:many"], "batch_size = 'many' is invalid"),
         (["-params", "bogus_key:1"], "'bogus_key' is not an argument"),
         (["--resume"], "no checkpoint"),
-        (["--resume", "--force"], "exclusive"),
+        (["--resume", "--force"], "contradict each other"),
     ],
 )
 def test_cli_rejects_bad_input(tmp_path, capsys, args, needle):

@@ -82,5 +82,5 @@ def test_refused_where_it_cannot_serve(tmp_path, capsys):
     check_policy("ppo", "separate", "TorusCnnPolicy")
     with pytest.raises(HyperparamError, match="policy = 'CnnPolicy' is invalid"):
         validate(resolve("scenario1", "mmdp", "quick", ["policy:CnnPolicy"]))
-    assert main(["-f", str(tmp_path), "--preset", "conv", "--sharing", "central", "--setting", "mmdp"]) == 2
+    assert main(["-f", str(tmp_path), "--block", "conv", "--sharing", "central", "--setting", "mmdp"]) == 2
     assert "TorusCnnPolicy is invalid with --sharing central" in capsys.readouterr().err

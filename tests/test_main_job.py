@@ -79,7 +79,7 @@ def test_a_second_run_skips_what_is_done(finished, capsys):
         (["run", "scenari1"], "Did you mean 'scenario1'"),
         (["run", "scenario1", "--timesteps", "0"], "--timesteps = 0 is invalid"),
         (["run", "scenario1", "--seeds", "1", "1"], "--seeds = [1, 1] is invalid"),
-        (["run", "scenario1", "--hyperparams", "nope"], "--hyperparams = 'nope' is invalid"),
+        (["run", "scenario1", "--block", "nope"], "--block = 'nope' is invalid"),
     ],
 )
 def test_bad_input_fails_before_any_work(tmp_path, capsys, argv, message):

@@ -51,3 +51,17 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
 def atomic_write_json(path: str | Path, obj: Any) -> Path:
     """Write strict JSON atomically (indent 2; NaN and infinities are refused, not written)."""
     return atomic_write_text(path, json.dumps(obj, indent=2, default=str, allow_nan=False))
+
+
+def check_writable(folder: str | Path, flag: str) -> None:
+    """Fail before any work, naming ``flag``, when ``folder`` cannot be created and written."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".write-probe"
+        probe.write_text("ok")
+        probe.unlink()
+    except OSError as e:
+        raise ValueError(
+            f"{flag} = {str(folder)!r} is invalid: not a writable folder ({e.strerror or e})"
+        ) from None

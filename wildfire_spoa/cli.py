@@ -22,19 +22,22 @@ from pathlib import Path
 import yaml
 
 # One thread per process for torch, OpenMP and BLAS (set before numpy and torch load): these
-# networks are small and the job already runs one process per core (stack-notes: 2 threads are
-# many times slower here).
+# networks are small and the job already runs one process per core; two threads per process are
+# many times slower on two cores.
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-from .jobs import SETTINGS, EvalJob, JobError, TrainJob  # noqa: E402
+from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob  # noqa: E402
 
 SUBCOMMANDS = {
     "train": ("agents.train", "train learners (python -m agents.train)"),
     "evaluate": ("evaluation.evaluate", "Monte Carlo evaluation of a policy (python -m evaluation.evaluate)"),
     "spoa": ("evaluation.spoa", "sPoA/ePoA/dPoA of an MG and an MMDP evaluation (python -m evaluation.spoa)"),
     "report": ("evaluation.report", "the report over a runs/ folder (python -m evaluation.report)"),
-    "curves": ("agents.plot", "Fig. 4 learning curves from TensorBoard logs (python -m agents.plot)"),
+    "curves": (
+        "evaluation.learning_curves",
+        "Fig. 4 learning curves from TensorBoard logs (python -m evaluation.learning_curves)",
+    ),
 }
 
 
@@ -57,32 +60,47 @@ def build_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
         description=__doc__.split("\n\n")[1],
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    run.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="shipped scenario names or .yaml files")
+    run.add_argument(
+        "scenarios",
+        nargs="+",
+        metavar="SCENARIO",
+        help="scenario names (wildfire-spoa scenarios) or .yaml files",
+    )
     run.add_argument(
         "--preset",
         default="quick",
         choices=sorted(presets),
         help="; ".join(f"{k}: {v['description']}" for k, v in presets.items()),
     )
+    run.add_argument("--timesteps", type=int, help="agent-steps of training per run (none: the preset's)")
     run.add_argument(
-        "--timesteps", type=int, help="agent-steps of training per run (default: from the preset)"
+        "--episodes", type=int, help="Monte Carlo episodes per initial fire (none: the preset's)"
+    )
+    run.add_argument("--seeds", type=int, nargs="+", help="training seeds per setting (none: the preset's)")
+    run.add_argument(
+        "--behaviour-episodes", type=int, help="episodes for the behaviour metrics (none: the preset's)"
+    )
+    run.add_argument("--save-freq", type=int, help="checkpoint interval in agent-steps (none: the preset's)")
+    run.add_argument(
+        "--block", help="hyperparameter block of agents/hyperparams/ppo.yml (none: the preset's)"
     )
     run.add_argument(
-        "--episodes", type=int, help="Monte Carlo episodes per initial fire (default: from the preset)"
+        "-params",
+        "--hyperparams",
+        nargs="+",
+        default=[],
+        metavar="KEY:VALUE",
+        help="hyperparameter overrides passed to every training run (as agents.train -params)",
     )
-    run.add_argument(
-        "--seeds", type=int, nargs="+", help="training seeds per setting (default: from the preset)"
-    )
-    run.add_argument(
-        "--behaviour-episodes", type=int, help="episodes for the behaviour metrics (default: preset)"
-    )
-    run.add_argument(
-        "--save-freq", type=int, help="checkpoint interval in agent-steps (default: from the preset)"
-    )
-    run.add_argument("--hyperparams", help="block of agents/hyperparams/ppo.yml (default: from the preset)")
     run.add_argument("--runs", default="runs", help="folder for runs, evaluations and the report")
-    run.add_argument("--jobs", type=int, default=2, help="training runs side by side (one per core)")
-    run.add_argument("--eval-workers", type=int, default=2, help="processes per Monte Carlo evaluation")
+    run.add_argument(
+        "--jobs",
+        type=int,
+        default=2,
+        help="training runs side by side, one per core (1 on a one-core machine)",
+    )
+    run.add_argument("--eval-workers", type=int, default=2,
+                     help="processes per Monte Carlo evaluation, one per core (1 on a one-core machine)")  # fmt: skip
     run.add_argument("--eval-seed", type=int, default=0, help="seed of the Monte Carlo evaluation")
     run.add_argument(
         "--force", action="store_true", help="train and evaluate again, replacing earlier results"
@@ -115,7 +133,7 @@ def check_writable(folder: Path) -> None:
 def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict:
     """The preset with the flags applied, validated."""
     p = dict(presets[args.preset])
-    for key in ("timesteps", "episodes", "seeds", "behaviour_episodes", "save_freq", "hyperparams"):
+    for key in ("timesteps", "episodes", "seeds", "behaviour_episodes", "save_freq", "block"):
         v = getattr(args, key)
         if v is not None:
             p[key] = v
@@ -129,43 +147,59 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict
     for key in ("jobs", "eval_workers"):
         if getattr(args, key) < 1:
             raise JobError(f"--{key.replace('_', '-')} = {getattr(args, key)} is invalid: an integer >= 1")
-    from agents.hyperparams import load_blocks
+    from agents.hyperparams import block_names
 
-    blocks = sorted(k for k in load_blocks() if "/" not in k)
-    if p["hyperparams"] not in blocks:
-        raise JobError(f"--hyperparams = {p['hyperparams']!r} is invalid: one of {blocks}")
+    if p["block"] not in block_names():
+        raise JobError(f"--block = {p['block']!r} is invalid: one of {block_names()}")
+    p["overrides"] = list(args.hyperparams)
     return p
 
 
 def plan_jobs(args: argparse.Namespace, p: dict) -> tuple[list[TrainJob], list[EvalJob]]:
-    """Every training and evaluation job, checked against what is on disk."""
+    """Every training and evaluation job, checked against what is on disk and, for the runs still
+    to train, by ``agents.train``'s own checks (and its learners built once), before any work."""
     from wildfire import ConfigError, load_scenario
 
     runs = Path(args.runs)
-    train, evals = [], []
+    train, evals, names = [], [], {}
     for sc in args.scenarios:
         try:
             cfg = load_scenario(sc)
         except ConfigError as e:
             raise JobError(str(e)) from None
-        if Path(sc).suffix in (".yaml", ".yml"):
+        if cfg.name in names:
             raise JobError(
-                f"scenario {sc!r}: the main job runs shipped scenarios; copy the file into wildfire/scenarios/ "
-                "(or train it with `wildfire-spoa train --conf-file`)"
+                f"scenario {sc!r} is given twice (as {names[cfg.name]!r} too): name each scenario once"
             )
+        names[cfg.name] = sc
         for seed in p["seeds"]:
-            for setting in SETTINGS:
-                tj = TrainJob(cfg.name, setting, seed, runs, int(p["timesteps"]), p["hyperparams"],
-                              int(p["save_freq"]), list(p.get("train_args", [])))  # fmt: skip
+            for setting in TRAIN_ORDER:
+                tj = TrainJob(cfg.name, setting, seed, runs, int(p["timesteps"]), p["block"], int(p["save_freq"]),
+                              list(p.get("train_args", [])), p["overrides"], source=str(sc))  # fmt: skip
                 train.append(tj)
                 evals.append(EvalJob(tj, int(p["episodes"]), args.eval_seed))
+    states = {id(j): ("force" if args.force else j.state()) for j in train}  # raises for folders in the way
+    for j in train:
+        if states[id(j)] != "done":
+            check_train_job(j, states[id(j)])
     if not args.force:
-        for j in train:
-            j.state()  # raises for foreign, corrupt or mismatching folders
         for e in evals:
-            if e.train.state() == "done":
+            if states[id(e.train)] == "done":
                 e.state()
     return train, evals
+
+
+def check_train_job(job: TrainJob, state: str) -> None:
+    """``agents.train``'s checks of the job's command, and its learners built (not trained), so a
+    bad block or override fails here rather than in a child process after other work began."""
+    from agents import train as agents_train
+
+    args = agents_train.build_parser().parse_args(job.command(state))
+    try:
+        plan = agents_train.plan(args)
+        agents_train.build_trainer(args, plan)
+    except (agents_train.CLIError, ValueError) as e:
+        raise JobError(f"training {job.label}: {e}") from None
 
 
 # ---- training, side by side ---------------------------------------------------------------

@@ -13,8 +13,9 @@ from pathlib import Path
 
 from agents.learners.algos import DEFAULT_SHARING
 from agents.run_folder import last_checkpoint, run_dir
+from wildfire.config import SETTINGS
 
-SETTINGS = ("mmdp", "mg")
+TRAIN_ORDER = tuple(sorted(SETTINGS, key=lambda s: s != "mmdp"))  # the MMDP run first, then MG
 
 
 class JobError(RuntimeError):
@@ -23,16 +24,20 @@ class JobError(RuntimeError):
 
 @dataclass
 class TrainJob:
-    """One ``agents.train`` run: scenario, setting (with its default reduction) and seed."""
+    """One ``agents.train`` run: scenario, setting (with its default reduction) and seed.
+    ``scenario`` is the game's name (its folder); ``source`` what ``--scenario`` is given
+    (the same name, or a .yaml file)."""
 
     scenario: str
     setting: str
     seed: int
     runs: Path
     timesteps: int
-    hyperparams: str
+    block: str
     save_freq: int
     extra: list[str] = field(default_factory=list)
+    overrides: list[str] = field(default_factory=list)
+    source: str = ""
 
     @property
     def folder(self) -> Path:
@@ -71,18 +76,26 @@ class TrainJob:
                 f"pass --timesteps {trained_for} to use it, or --force to train again"
             )
         if (f / "summary.json").exists():
-            if not ((f / "policy.json").exists() and (f / "policy.safetensors").exists()):
-                raise JobError(f"{f} has a summary but no policy files: corrupt; pass --force to train again")
+            from agents.inference.policy_format import PolicyFileError, load_policy
+
+            try:
+                load_policy(f)
+            except (OSError, PolicyFileError) as e:
+                raise JobError(
+                    f"{f} is a finished run whose policy cannot be loaded ({e}); pass --force to train again"
+                ) from None
             return "done"
         return "resume" if last_checkpoint(f) is not None else "restart"
 
     def command(self, state: str) -> list[str]:
         """The ``agents.train`` arguments for this job in ``state``."""
         args = [
-            "--scenario", self.scenario, "--setting", self.setting, "--seed", str(self.seed),
-            "-n", str(self.timesteps), "--preset", self.hyperparams, "--save-freq", str(self.save_freq),
+            "--scenario", self.source or self.scenario, "--setting", self.setting, "--seed", str(self.seed),
+            "-n", str(self.timesteps), "--block", self.block, "--save-freq", str(self.save_freq),
             "-f", str(self.runs), *self.extra,
         ]  # fmt: skip
+        if self.overrides:
+            args += ["-params", *self.overrides]
         if state == "resume":
             args.append("--resume")
         elif state in ("restart", "force"):

@@ -1,5 +1,5 @@
 # Presets of the main job (`wildfire-spoa run`). Every value can be overridden by a flag.
-#   hyperparams: the block of agents/hyperparams/ppo.yml the learners use
+#   block:       the block of agents/hyperparams/ppo.yml the learners use (agents.train --block)
 #   timesteps:   agent-steps of training per run (agents.train -n)
 #   episodes:    Monte Carlo episodes per initial fire (M) for each policy
 #   seeds:       training seeds per setting (the report takes the worst MG / best MMDP per state)
@@ -9,7 +9,7 @@
 #   train_args:  extra flags passed to agents.train as they are
 quick:
   description: about 30 minutes on a 2-core machine (MG and MMDP trained side by side)
-  hyperparams: quick
+  block: quick
   timesteps: 3500000
   episodes: 200
   seeds: [0]
@@ -17,8 +17,8 @@ quick:
   save_freq: 200000
   train_args: []
 long:
-  description: about 110 minutes on a 2-core machine (MG and MMDP side by side, bfloat16 hidden products, target_kl)
-  hyperparams: long
+  description: about 105 minutes on a 2-core machine (MG and MMDP side by side, bfloat16 hidden products, target_kl)
+  block: long
   timesteps: 38000000
   episodes: 1000
   seeds: [0]
@@ -27,7 +27,7 @@ long:
   train_args: []
 paper:
   description: the paper's protocol (20M steps, 5000 episodes per state, 3 seeds; Sec. V.B); days on a 2-core machine
-  hyperparams: default
+  block: default
   timesteps: 20000000
   episodes: 5000
   seeds: [0, 1, 2]
@@ -36,7 +36,7 @@ paper:
   train_args: []
 tiny:
   description: a smoke test of every phase in a minute or two (the agents learn nothing; for tests)
-  hyperparams: quick
+  block: quick
   timesteps: 1024
   episodes: 4
   seeds: [0]

@@ -46,24 +46,28 @@ def parse_override(item: str) -> tuple[str, Any]:
     return key, value
 
 
+def block_names(path: str | Path = DEFAULT_FILE) -> list[str]:
+    """The blocks ``--block`` can name (not the per-scenario ``<scenario>/<setting>`` ones)."""
+    return sorted(k for k in load_blocks(path) if "/" not in k)
+
+
 def resolve(
     scenario: str,
     setting: str,
-    preset: str | None = None,
+    block: str | None = "default",
     overrides: list[str] | None = None,
     path: str | Path = DEFAULT_FILE,
 ) -> dict[str, Any]:
-    """default <- ``<scenario>/<setting>`` block <- preset block <- overrides (plain, JSON-able)."""
+    """default <- ``<scenario>/<setting>`` block <- ``block`` <- overrides (plain, JSON-able)."""
     blocks = load_blocks(path)
     hp = copy.deepcopy(blocks["default"])
     key = f"{scenario}/{setting}"
     if key in blocks:
         hp.update(copy.deepcopy(blocks[key]))
-    if preset is not None:
-        if preset not in blocks or preset == "default":
-            named = sorted(k for k in blocks if "/" not in k and k != "default")
-            raise HyperparamError(f"--preset = {preset!r} is invalid: one of {named} in {path}")
-        hp.update(copy.deepcopy(blocks[preset]))
+    if block is not None and block != "default":
+        if block not in blocks or "/" in block:
+            raise HyperparamError(f"--block = {block!r} is invalid: one of {block_names(path)} in {path}")
+        hp.update(copy.deepcopy(blocks[block]))
     for item in overrides or []:
         k, v = parse_override(item)
         set_dotted(hp, k, v)

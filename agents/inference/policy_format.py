@@ -94,28 +94,41 @@ def save_policy(
 
 
 def load_policy(folder: str | Path) -> MLPJointPolicy:
-    """Load a joint policy from ``policy.json`` + ``policy.safetensors``; no unpickling."""
+    """Load a joint policy from ``policy.json`` + ``policy.safetensors``; no unpickling.
+    Missing, foreign or corrupt files raise ``PolicyFileError`` naming the file."""
     from safetensors.torch import load_file
 
     folder = Path(folder)
     meta_path, w_path = folder / "policy.json", folder / "policy.safetensors"
     if not meta_path.exists() or not w_path.exists():
-        raise FileNotFoundError(f"{folder} is not a policy folder: needs policy.json and policy.safetensors")
-    meta = json.loads(meta_path.read_text())
-    if meta.get("format") != POLICY_FORMAT:
-        raise ValueError(f"{meta_path}: format = {meta.get('format')!r}, expected {POLICY_FORMAT!r}")
-    tensors = load_file(str(w_path))
-    actors = []
-    for name in meta["nets"]:
-        layers = []
-        for k in range(len(meta["net_arch"])):
-            layers.append((tensors[f"{name}.{k}.weight"], tensors[f"{name}.{k}.bias"]))
-        layers.append((tensors[f"{name}.action.weight"], tensors[f"{name}.action.bias"]))
-        ext = None
-        if meta.get("extractor"):
-            pre = f"{name}.extractor."
-            ext = (meta["extractor"], {k[len(pre) :]: v for k, v in tensors.items() if k.startswith(pre)})
-        actors.append(MLPActor(layers, meta["activation"], ext))
+        raise PolicyFileError(f"{folder} is not a policy folder: needs policy.json and policy.safetensors")
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (OSError, ValueError) as e:
+        raise PolicyFileError(f"{meta_path} is not readable JSON ({e})") from None
+    if not isinstance(meta, dict) or meta.get("format") != POLICY_FORMAT:
+        got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+        raise PolicyFileError(f"{meta_path}: format = {got!r}, expected {POLICY_FORMAT!r}")
+    try:
+        tensors = load_file(str(w_path))
+    except Exception as e:  # safetensors raises its own error type for corrupt files
+        raise PolicyFileError(f"{w_path} is corrupt ({type(e).__name__}: {e})") from None
+    try:
+        actors = [_actor(meta, tensors, name) for name in meta["nets"]]
+    except KeyError as e:
+        raise PolicyFileError(f"{folder}: policy.json names {e} but the weights file lacks it") from None
     if meta["kind"] == "separate" and len(actors) != meta["n_agents"]:
-        raise ValueError(f"{meta_path}: kind 'separate' needs one net per agent, found {len(actors)}")
+        raise PolicyFileError(f"{meta_path}: kind 'separate' needs one net per agent, found {len(actors)}")
     return MLPJointPolicy(meta, actors)
+
+
+def _actor(meta: dict, tensors: dict[str, torch.Tensor], name: str) -> MLPActor:
+    layers = [
+        (tensors[f"{name}.{k}.weight"], tensors[f"{name}.{k}.bias"]) for k in range(len(meta["net_arch"]))
+    ]
+    layers.append((tensors[f"{name}.action.weight"], tensors[f"{name}.action.bias"]))
+    ext = None
+    if meta.get("extractor"):
+        pre = f"{name}.extractor."
+        ext = (meta["extractor"], {k[len(pre) :]: v for k, v in tensors.items() if k.startswith(pre)})
+    return MLPActor(layers, meta["activation"], ext)

@@ -45,9 +45,7 @@ class Trainer:
         """Agent-steps trained so far (all agents together)."""
         raise NotImplementedError
 
-    def learn(
-        self, total_agent_steps: int, callbacks: list[BaseCallback] = (), progress: bool = False
-    ) -> None:
+    def learn(self, total_agent_steps: int, callbacks: list[BaseCallback] = ()) -> None:
         """Train until ``total_agent_steps`` (continuing the step count)."""
         raise NotImplementedError
 

@@ -125,3 +125,29 @@ def evaluate_healthy(policy, config, n_games: int = 64, seed: int = 0) -> dict[s
         "healthy_fraction": float(sim.counts()[:, 0].mean() / config.n**2),
         "social_return": float(ret.mean()),
     }
+
+
+class ProgressBarCallback(BaseCallback):
+    """A tqdm bar of agent-steps (SB3's own ``progress_bar`` needs ``rich``, not a dependency)."""
+
+    def __init__(self, total: int, agent_steps: Callable[[], int], desc: str = "train") -> None:
+        super().__init__(0)
+        self.total, self.agent_steps, self.desc = int(total), agent_steps, desc
+        self.bar = None
+
+    def _on_training_start(self) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=self.total, initial=min(self.agent_steps(), self.total), desc=self.desc,
+                        unit="step", unit_scale=True, dynamic_ncols=True)  # fmt: skip
+
+    def _on_step(self) -> bool:
+        if self.bar is not None:
+            self.bar.n = min(self.agent_steps(), self.total)
+            self.bar.refresh()
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None

@@ -82,9 +82,7 @@ class SeparateTrainer(Trainer):
     def agent_steps(self) -> int:
         return int(sum(m.num_timesteps for m in self.models))
 
-    def learn(
-        self, total_agent_steps: int, callbacks: list[BaseCallback] = (), progress: bool = False
-    ) -> None:
+    def learn(self, total_agent_steps: int, callbacks: list[BaseCallback] = ()) -> None:
         """Train all learners in lockstep until ``total_agent_steps`` (all agents together)."""
         n, b = self.n_agents, self.n_games
         per_learner = max(0, total_agent_steps // n - self.models[0].num_timesteps)
@@ -94,7 +92,7 @@ class SeparateTrainer(Trainer):
         totals = []
         for i, m in enumerate(self.models):
             cb_in = CallbackList([self.stats, *callbacks]) if i == 0 else None
-            total, cb = m._setup_learn(per_learner, cb_in, False, f"agent{i}", progress and i == 0)
+            total, cb = m._setup_learn(per_learner, cb_in, False, f"agent{i}", False)
             totals.append(total)
             cbs.append(cb)
         if self._obs is None:

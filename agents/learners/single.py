@@ -81,16 +81,14 @@ class SingleTrainer(Trainer):
         """Agent-steps trained so far."""
         return int(self.model.num_timesteps) * self.steps_per_model_step
 
-    def learn(
-        self, total_agent_steps: int, callbacks: list[BaseCallback] = (), progress: bool = False
-    ) -> None:
+    def learn(self, total_agent_steps: int, callbacks: list[BaseCallback] = ()) -> None:
         """Train until ``total_agent_steps`` (continuing the step count)."""
         remaining = max(0, total_agent_steps - self.agent_steps) // self.steps_per_model_step
         if remaining <= 0:
             return
         self.model.learn(
             remaining, callback=CallbackList([self.stats, *callbacks]), reset_num_timesteps=False,
-            tb_log_name=self.sharing, progress_bar=progress,
+            tb_log_name=self.sharing,
         )  # fmt: skip
 
     def model_files(self) -> list[str]:
