@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from agents.kernels.threads import limit_threads
-from wildfire.files import atomic_write_text
+from wildfire.files import atomic_write_text, check_writable
 
 from .learning_curves import write_learning_curves
 from .poa import TABLE3_COLUMNS, compute_poa, walled_grid_cells
@@ -214,6 +214,16 @@ def behaviour_section(
     return lines
 
 
+BEHAVIOUR_FILES = ("behaviour.csv", "spider_*", "visitation_*")
+
+
+def remove_behaviour_files(folder: Path) -> None:
+    """Delete the behaviour-metric files of an earlier report in a scenario's folder."""
+    for pattern in BEHAVIOUR_FILES:
+        for f in folder.glob(pattern):
+            f.unlink()
+
+
 def build_report(
     runs: Path,
     out: Path | None = None,
@@ -267,6 +277,7 @@ def build_report(
             text.append(f"- sPoA significantly below 1 (MMDP policy not optimal there): {bs}")
         if plots:
             write_learning_curves(runs, sc, so)
+        remove_behaviour_files(so)  # an earlier report's metrics may be of other states or runs
         if behaviour_episodes > 0 and plots:
             text += behaviour_section(mg, mm, res.table, so, behaviour_episodes, seed)
         text.append("")
@@ -321,6 +332,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if not runs.is_dir():
             raise FileNotFoundError(f"--runs {runs}: no such folder")
+        if args.behaviour_episodes < 0:
+            raise ValueError(
+                f"--behaviour-episodes = {args.behaviour_episodes} is invalid: an integer >= 0 (0: skip)"
+            )
+        if args.bootstrap < 1:
+            raise ValueError(f"--bootstrap = {args.bootstrap} is invalid: an integer >= 1")
+        check_writable(args.out or runs / "report", "--out")
         out = build_report(
             runs, Path(args.out) if args.out else None, args.single, args.ci, args.bootstrap,
             args.behaviour_episodes, args.seed,

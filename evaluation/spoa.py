@@ -10,34 +10,49 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from wildfire.files import atomic_write_text
+from wildfire.files import atomic_write_text, check_writable
 
 from .poa import CI_METHODS, SIGNS, TABLE3_COLUMNS, PoAResult, compute_poa, walled_grid_cells
 from .store import EvalData, game_key, load_evaluation
 
 
-def check_pair(mg: EvalData, mmdp: EvalData) -> list[str]:
-    """Raise if the two evaluations cannot be compared; return warnings."""
+def check_pair(mg: EvalData, mmdp: EvalData) -> None:
+    """Raise if the two evaluations cannot be compared (other games or states, a swapped pair)."""
     if game_key(mg.meta["game"]) != game_key(mmdp.meta["game"]):
         raise ValueError(
             f"--mg ({mg.scenario}, {mg.folder}) and --mmdp ({mmdp.scenario}, {mmdp.folder}) evaluate different games"
         )
     if not np.array_equal(mg.centers, mmdp.centers):
         raise ValueError(f"{mg.folder} and {mmdp.folder} were evaluated on different states")
-    warn = []
     if mg.meta["policy"].get("setting") == "mmdp":
-        warn.append(f"--mg {mg.folder} holds an MMDP-trained policy")
+        raise ValueError(f"--mg {mg.folder} holds an MMDP-trained policy: did you swap --mg and --mmdp?")
     if mmdp.meta["policy"].get("setting") == "mg":
-        warn.append(f"--mmdp {mmdp.folder} holds an MG-trained policy")
+        raise ValueError(f"--mmdp {mmdp.folder} holds an MG-trained policy: did you swap --mg and --mmdp?")
     if mg.meta["gamma"] != mmdp.meta["gamma"]:
         raise ValueError(f"gamma differs: {mg.meta['gamma']} vs {mmdp.meta['gamma']}")
-    return warn
+
+
+def json_safe(obj: Any) -> Any:
+    """``obj`` with numpy scalars as Python numbers and non-finite floats spelled for strict JSON:
+    NaN (a statistic with too few episodes) as null, infinities (sPoA with a zero optimum) as the
+    strings ``"inf"`` / ``"-inf"``."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    return obj
 
 
 def write_spoa(mg: EvalData, mmdp: EvalData, out: Path, res: PoAResult, plots: bool = True) -> list[Path]:
@@ -57,7 +72,7 @@ def write_spoa(mg: EvalData, mmdp: EvalData, out: Path, res: PoAResult, plots: b
         "critical_states": [[int(r.x), int(r.y)] for r in res.table[res.table.critical].itertuples()],
         "below_one_states": [[int(r.x), int(r.y)] for r in res.table[res.table.below_one].itertuples()],
     }
-    atomic_write_text(out / "spoa.json", json.dumps(info, indent=2, default=float))
+    atomic_write_text(out / "spoa.json", json.dumps(json_safe(info), indent=2, allow_nan=False))
     files = [out / "spoa.csv", out / "table3.csv", out / "spoa.json"]
     if plots:
         from .plots import spoa_figure
@@ -89,8 +104,8 @@ def main(argv: list[str] | None = None) -> int:
         if not 0 < args.level < 1:
             raise ValueError(f"--level = {args.level} is invalid: in (0, 1)")
         mg, mmdp = load_evaluation(args.mg), load_evaluation(args.mmdp)
-        for w in check_pair(mg, mmdp):
-            print(f"warning: {w}", file=sys.stderr)
+        check_pair(mg, mmdp)
+        check_writable(args.out, "--out")
         res = compute_poa(
             mg.returns, mmdp.returns, mg.centers, scenario=mg.scenario, sign=args.sign, ci=args.ci,
             n_boot=args.bootstrap, level=args.level, seed=args.seed,
