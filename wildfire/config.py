@@ -1,7 +1,7 @@
 """Typed, immutable configuration of one wildfire game, validated before any work starts.
 
 Coordinates are forest coordinates: ``(x, y)``, x the column (east), y the row (south), both
-0-based over the ``n x n`` forest (``../shared/spec/scenarios.md``). The published environment
+0-based over the ``n x n`` forest (README.md, "The scenarios"). The published environment
 counts from its wall ring, i.e. its ``(x, y)`` is ours plus ``(1, 1)``.
 """
 

@@ -1,7 +1,7 @@
 """The batched simulator: B independent wildfire games held as arrays and stepped together.
 
-Semantics follow the published environment (``../shared/spec/reference-env.md``) and, where
-they differ, the paper: every ignition is rewarded (also on the final step), wind is read at
+Semantics follow the published environment (``wildfire-environment`` 0.2.1; README.md,
+"Differences from the paper and from the published env") and, where they differ, the paper: every ignition is rewarded (also on the final step), wind is read at
 the burning neighbour (eq. 22), and reset-to-state keeps agent order, burnt trees and the step.
 
 One ``numpy.random.Generator`` per simulator: the same seed and B give the same trajectories.

@@ -1,11 +1,11 @@
-"""The standard shared path: SuperSuit over the PettingZoo env, with stack-notes' fixes.
+"""The standard shared path: SuperSuit over the PettingZoo env, with the fixes of docs/stack.md.
 
 ``pettingzoo_env_to_vec_env_v1`` then ``concat_vec_envs_v1(..., base_class="stable_baselines3")``
 (row ``c * N + j`` is copy c, agent j, as in the fast path), then ``VecMonitor``. Fixes:
 (3) each copy's RNG is drawn afresh at its first unseeded reset, so pickled copies differ;
 (7) truncation sets ``TimeLimit.truncated`` in every agent's info (SuperSuit adds the
 ``terminal_observation``), so PPO bootstraps; (1, 2) the SB3 wrapper has ``seed`` and answers
-attribute queries from itself. Only ``num_cpus=0`` is offered: pitfalls 4 to 6 concern worker
+attribute queries from itself. Only ``num_cpus=0`` is offered: problems 4 to 6 of docs/stack.md concern worker
 processes, which bought no speed here (the update dominates).
 """
 
@@ -42,7 +42,7 @@ def _sb3_wrapper_class():
     from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
     class SeededSB3VecEnvWrapper(SB3VecEnvWrapper):
-        """SuperSuit's SB3 wrapper plus ``seed`` and attribute access (pitfalls 1 and 2)."""
+        """SuperSuit's SB3 wrapper plus ``seed`` and attribute access (docs/stack.md, problems 1 and 2)."""
 
         _pending_seed: int | None = None
 

@@ -1,7 +1,7 @@
 """One switch for the thread pools this project's processes use: torch's and numpy's BLAS.
 
 These networks are small; on 2 cores one thread per process is fastest, and the jobs already run
-one process per core (stack-notes). numpy's BLAS computes the hidden layers in training and
+one process per core (docs/stack.md). numpy's BLAS computes the hidden layers in training and
 evaluation (``agents.blas_layers``, ``agents.policies``), so its pool is limited beside torch's.
 """
 

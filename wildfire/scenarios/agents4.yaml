@@ -1,5 +1,5 @@
 # Four agents in two teams (paper Sec. V.D.3) on scenario 1's regions; starts are this project's choice.
-# Source: ../shared/spec/scenarios.md (row 'agents4'). Forest coordinates (x east, y south, 0-based).
+# Listed in README.md, 'The scenarios' (row 'agents4'). Forest coordinates (x east, y south, 0-based).
 n: 15
 teams: [[0, 1], [2, 3]]
 regions:

@@ -1,5 +1,5 @@
 # Six agents in three teams on a 20x20 forest (paper Sec. V.D.3); layout is this project's choice.
-# Source: ../shared/spec/scenarios.md (row 'agents6'). Forest coordinates (x east, y south, 0-based).
+# Listed in README.md, 'The scenarios' (row 'agents6'). Forest coordinates (x east, y south, 0-based).
 n: 20
 teams: [[0, 1], [2, 3], [4, 5]]
 regions:

@@ -1,5 +1,5 @@
 # The layout of the authors' training config (predicting-social-cost, marllib wildfire.yaml).
-# Source: ../shared/spec/scenarios.md (row 'authors-train'). Forest coordinates (x east, y south, 0-based).
+# Listed in README.md, 'The scenarios' (row 'authors-train'). Forest coordinates (x east, y south, 0-based).
 n: 15
 teams: [[0], [1]]
 regions:

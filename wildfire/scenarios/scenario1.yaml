@@ -1,5 +1,5 @@
 # Scenario 1 (paper Sec. V.B): two 3x3 selfish regions on the east side.
-# Source: ../shared/spec/scenarios.md (row 'scenario1'). Forest coordinates (x east, y south, 0-based).
+# Listed in README.md, 'The scenarios' (row 'scenario1'). Forest coordinates (x east, y south, 0-based).
 n: 15
 teams: [[0], [1]]
 regions:

@@ -1,5 +1,5 @@
 # Scenario 2 (paper Sec. V.B): scenario 1 with 5x5 selfish regions.
-# Source: ../shared/spec/scenarios.md (row 'scenario2'). Forest coordinates (x east, y south, 0-based).
+# Listed in README.md, 'The scenarios' (row 'scenario2'). Forest coordinates (x east, y south, 0-based).
 n: 15
 teams: [[0], [1]]
 regions:

@@ -1,5 +1,5 @@
 # Scenario 3 (paper Sec. V.B): a 5x3 and a 3x5 region on opposite sides.
-# Source: ../shared/spec/scenarios.md (row 'scenario3'). Forest coordinates (x east, y south, 0-based).
+# Listed in README.md, 'The scenarios' (row 'scenario3'). Forest coordinates (x east, y south, 0-based).
 n: 15
 teams: [[0], [1]]
 regions:

@@ -1,5 +1,5 @@
 # Scenario 4 (paper Sec. V.B): scenario 3 with a weaker retardant.
-# Source: ../shared/spec/scenarios.md (row 'scenario4'). Forest coordinates (x east, y south, 0-based).
+# Listed in README.md, 'The scenarios' (row 'scenario4'). Forest coordinates (x east, y south, 0-based).
 n: 15
 teams: [[0], [1]]
 regions:

@@ -1,5 +1,5 @@
 # Scenario 5 (paper Sec. V.B): scenario 3 with faster, longer-lasting fire.
-# Source: ../shared/spec/scenarios.md (row 'scenario5'). Forest coordinates (x east, y south, 0-based).
+# Listed in README.md, 'The scenarios' (row 'scenario5'). Forest coordinates (x east, y south, 0-based).
 n: 15
 teams: [[0], [1]]
 regions:

@@ -1,5 +1,5 @@
 # Scenario 1 with the spatially varying wind of paper Sec. V.D.4 (eq. 21-22).
-# Source: ../shared/spec/scenarios.md (row 'windy1'). Forest coordinates (x east, y south, 0-based).
+# Listed in README.md, 'The scenarios' (row 'windy1'). Forest coordinates (x east, y south, 0-based).
 n: 15
 teams: [[0], [1]]
 regions:
