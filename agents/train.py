@@ -15,7 +15,8 @@ from typing import Any
 
 from wildfire.files import check_writable
 
-from .hyperparams import DEFAULT_FILE, HyperparamError, resolve, validate
+from .help_format import DefaultsHelpFormatter
+from .hyperparams import DEFAULT_FILE, HyperparamError, block_names, resolve, validate
 from .learners.algos import ALGOS, DEFAULT_SHARING, VEC_ENVS, AlgoError, check_combination, check_policy
 from .run_folder import (
     RunFolderError,
@@ -34,7 +35,7 @@ class CLIError(ValueError):
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="agents.train", description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=DefaultsHelpFormatter,
     )  # fmt: skip
     p.add_argument(
         "--scenario", default="scenario1", help="scenario name (wildfire-spoa scenarios) or .yaml file"
@@ -63,7 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--block",
         default="default",
-        help="hyperparameter block of --conf-file on top of 'default' (default = the paper's Table 2)",
+        help=f"hyperparameter block of --conf-file on top of 'default' (the paper's Table 2); the shipped "
+        f"file has {', '.join(block_names())}",
     )
     p.add_argument(
         "-params",
@@ -140,7 +142,9 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
         cfg = load_scenario(args.scenario, setting=args.setting)
     except ConfigError as e:
         msg = str(e)
-        raise CLIError("--" + msg if msg.startswith("scenario = ") else f"--scenario {args.scenario}: {msg}") from None
+        raise CLIError(
+            "--" + msg if msg.startswith("scenario = ") else f"--scenario {args.scenario}: {msg}"
+        ) from None
     hp = resolve(cfg.name, args.setting, args.block, args.hyperparams, args.conf_file)
     folder = run_dir(args.log_folder, cfg.name, args.setting, sharing, args.algo, args.seed,
                      vec_env=args.vec_env, policy=hp["policy"])  # fmt: skip

@@ -27,6 +27,8 @@ import yaml
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+from agents.help_format import DefaultsHelpFormatter  # noqa: E402
+
 from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob  # noqa: E402
 
 SUBCOMMANDS = {
@@ -51,14 +53,14 @@ def build_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="wildfire-spoa",
         description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=DefaultsHelpFormatter,
     )
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     run = sub.add_parser(
         "run",
         help="train, evaluate and report one or more scenarios (the main job)",
         description=__doc__.split("\n\n")[1],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=DefaultsHelpFormatter,
     )
     run.add_argument(
         "scenarios",

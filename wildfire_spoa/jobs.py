@@ -69,6 +69,11 @@ class TrainJob:
                 f"{f} holds a run of {game.get('name')!r}/{conf.get('setting')!r}, not "
                 f"{self.scenario!r}/{self.setting!r}: move it away or pass --force"
             )
+        if conf.get("block", self.block) != self.block:
+            raise JobError(
+                f"{f} was trained with --block {conf.get('block')}, this job asks {self.block}: "
+                f"pass --block {conf.get('block')} to use it, or --force to train again"
+            )
         trained_for = int(conf.get("hyperparams", {}).get("n_timesteps", -1))
         if trained_for != self.timesteps:
             raise JobError(
