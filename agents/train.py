@@ -52,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="fast",
         help="fast | supersuit (SuperSuit over the PettingZoo env; --sharing shared)",
     )
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="training seed (learner i of a separate run: seed * 1000 + i)")
     p.add_argument(
         "-n",
         "--n-timesteps",
