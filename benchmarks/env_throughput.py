@@ -5,7 +5,8 @@ Prints one JSON object per line:
 8192 (dense observations written every step, uniform random actions drawn every step, auto-reset
 on), then ``{"impl": "published", ...}`` measured in the same run when ``wildfire_environment`` is
 importable, then ``{"ratio": ...}`` (batched at B = 1024 over published), then the peak memory at
-B = 8192.
+B = 8192. The lines are appended as one record to ``benchmarks/results.jsonl`` (``--no-record``:
+not).
 
 Peak memory is measured two ways for a fresh simulator at B = 8192 that is built and stepped:
 ``tracemalloc_peak_mib`` (Python and numpy allocations traced by ``tracemalloc``, numba's compiled
@@ -13,7 +14,7 @@ code excluded) and ``maxrss_delta_mib`` (growth of the process's peak resident s
 ``resource.getrusage``; 0 when an earlier phase already reached a higher peak, so it is measured
 first).
 
-Usage: ``python benchmarks/env_throughput.py [--scenario scenario1] [--seconds 2.0]``.
+Usage: ``python benchmarks/env_throughput.py [--scenario scenario1] [--seconds 2.0] [--no-record]``.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks.results import add_record_options, record_lines  # noqa: E402
 from wildfire import BatchedWildfire, GameConfig, load_scenario  # noqa: E402
 from wildfire.published import published_env  # noqa: E402
 
@@ -106,26 +108,32 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="scenario1")
     ap.add_argument("--seconds", type=float, default=2.0, help="timed seconds per measurement")
+    add_record_options(ap, "env_throughput")
     args = ap.parse_args(argv)
     cfg = load_scenario(args.scenario)
     # compile the kernels (cached on disk) before any measurement, then memory first (see doc)
     BatchedWildfire(cfg, batch_size=2, seed=0, autoreset=True).step(np.zeros((2, cfg.n_agents)))
     memory = peak_memory(cfg, 8192)
+    lines = []
+
+    def emit(line: dict) -> None:
+        print(json.dumps(line), flush=True)
+        lines.append(line)
+
     rates = {}
     for b in BATCHES:
         rates[b] = batched_agent_steps_per_s(cfg, b, args.seconds)
-        line = {"impl": "batched", "scenario": cfg.name, "batch": b, "agent_steps_per_s": round(rates[b])}
-        print(json.dumps(line), flush=True)
+        emit({"impl": "batched", "scenario": cfg.name, "batch": b, "agent_steps_per_s": round(rates[b])})
     try:
         import wildfire_environment  # noqa: F401
     except ImportError:
-        print(json.dumps({"impl": "published", "skipped": "wildfire_environment not installed"}))
+        emit({"impl": "published", "skipped": "wildfire_environment not installed"})
     else:
         pub = published_agent_steps_per_s(cfg, args.seconds)
-        line = {"impl": "published", "scenario": cfg.name, "batch": 1, "agent_steps_per_s": round(pub)}
-        print(json.dumps(line), flush=True)
-        print(json.dumps({"ratio": round(rates[RATIO_BATCH] / pub, 1), "batch": RATIO_BATCH}), flush=True)
-    print(json.dumps(memory), flush=True)
+        emit({"impl": "published", "scenario": cfg.name, "batch": 1, "agent_steps_per_s": round(pub)})
+        emit({"ratio": round(rates[RATIO_BATCH] / pub, 1), "batch": RATIO_BATCH})
+    emit(memory)
+    record_lines(args, lines)
 
 
 if __name__ == "__main__":

@@ -2,8 +2,9 @@
 scenario1, random weights) and the projected wall time of 169 states x 5000 episodes x 2 policies.
 
 Prints one JSON line per configuration (batch size, first layer sparse or dense, compaction) and a
-summary line with the speed-up against the dense-first-layer baseline measured in the same run.
-``python benchmarks/eval_throughput.py [--batch-sizes 1024,4096] [--episodes-per-config 4096]``
+summary line with the speed-up against the dense-first-layer baseline measured in the same run; the
+lines are appended as one record to ``benchmarks/results.jsonl`` (``--no-record``: not).
+``python benchmarks/eval_throughput.py [--batch-sizes 1024,4096] [--episodes-per-config 4096] [--no-record]``
 """
 
 from __future__ import annotations
@@ -23,10 +24,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from agents.inference.mlp import sample_categorical  # noqa: E402
 from agents.inference.policy_format import load_policy, save_policy  # noqa: E402
 from agents.kernels.threads import limit_threads  # noqa: E402
+from benchmarks.results import add_record_options, record_lines  # noqa: E402
 from evaluation.montecarlo import Unit, evaluate_unit  # noqa: E402
 from wildfire import BatchedWildfire, load_scenario  # noqa: E402
 
 PROTOCOL = 169 * 5000 * 2
+LINES: list[dict] = []  # what main printed, for the record
+
+
+def emit(line: dict) -> None:
+    """Print one JSON line and keep it for the record."""
+    print(json.dumps(line), flush=True)
+    LINES.append(line)
 
 
 class DenseFirstLayer:
@@ -105,25 +114,25 @@ def main(argv: list[str] | None = None) -> int:
         "--runs",
         help="also measure the trained runs <runs>/scenario1/{mg,mmdp}/seed0 (2 workers, every 7th fire x 500 episodes)",
     )
+    add_record_options(ap, "eval_throughput")
     args = ap.parse_args(argv)
+    LINES.clear()
     limit_threads(args.threads)
     cfg = load_scenario("scenario1", setting="mg")
     with tempfile.TemporaryDirectory() as tmp:
         pol = paper_policy(cfg, Path(tmp))
-    print(json.dumps({"check": "dense == sparse first layer", "max_abs_logit_diff": check_equal(cfg, pol)}))
+    emit({"check": "dense == sparse first layer", "max_abs_logit_diff": check_equal(cfg, pol)})
     bs = [int(b) for b in args.batch_sizes.split(",")]
     m = args.episodes_per_config
     base = measure(DenseFirstLayer(pol), cfg, bs[-1], m, compact=True)
-    print(
-        json.dumps({"config": "baseline dense first layer, dense obs", "batch": bs[-1], **base}), flush=True
-    )
+    emit({"config": "baseline dense first layer, dense obs", "batch": bs[-1], **base})
     best = None
     for b in bs:
         for compact in (True, False) if b == bs[-1] else (True,):
             r = measure(pol, cfg, b, m, compact)
             r = {"config": "state first layer (numba), dense_obs=False", "batch": b, "compact": compact, **r}
             r["speedup_vs_baseline"] = round(r["episodes_per_s"] / base["episodes_per_s"], 2)
-            print(json.dumps(r), flush=True)
+            emit(r)
             if best is None or r["episodes_per_s"] > best["episodes_per_s"]:
                 best = r
     # both cores: the same units in two forked worker processes (evaluation.store workers=2)
@@ -143,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
           "episodes": per_state * len(centers), "seconds": round(dt, 2), "episodes_per_s": round(eps2, 1),
           "projected_protocol_min": round(PROTOCOL / eps2 / 60, 1),
           "speedup_vs_baseline": round(eps2 / base["episodes_per_s"], 2)}  # fmt: skip
-    print(json.dumps(r2), flush=True)
+    emit(r2)
     if r2["episodes_per_s"] > best["episodes_per_s"]:
         best = {**r2, "compact": True}
     if args.runs:
@@ -159,19 +168,16 @@ def main(argv: list[str] | None = None) -> int:
                                centers=states, workers=2)  # fmt: skip
                 dt = time.perf_counter() - t0
             per[setting] = len(states) * 500 / dt
-            print(json.dumps({"config": f"trained {setting} run, state first layer, 2 workers", "run": str(run),
-                              "episodes": len(states) * 500, "seconds": round(dt, 2),
-                              "episodes_per_s": round(per[setting], 1)}), flush=True)  # fmt: skip
+            emit({"config": f"trained {setting} run, state first layer, 2 workers", "run": str(run),
+                  "episodes": len(states) * 500, "seconds": round(dt, 2),
+                  "episodes_per_s": round(per[setting], 1)})  # fmt: skip
         minutes = (169 * 5000 / per["mg"] + 169 * 5000 / per["mmdp"]) / 60
-        print(
-            json.dumps(
-                {"summary": "trained runs", "projected_protocol_min": round(minutes, 1), "target_min": 20}
-            )
-        )
-    print(json.dumps({"summary": "best", "batch": best["batch"], "compact": best["compact"],
-                      "episodes_per_s": best["episodes_per_s"], "projected_protocol_min": best["projected_protocol_min"],
-                      "speedup_vs_baseline": best["speedup_vs_baseline"], "target_min": 20,
-                      "note": "random-weight policies; trained ones end episodes sooner or later"}))  # fmt: skip
+        emit({"summary": "trained runs", "projected_protocol_min": round(minutes, 1), "target_min": 20})
+    emit({"summary": "best", "batch": best["batch"], "compact": best["compact"],
+          "episodes_per_s": best["episodes_per_s"], "projected_protocol_min": best["projected_protocol_min"],
+          "speedup_vs_baseline": best["speedup_vs_baseline"], "target_min": 20,
+          "note": "random-weight policies; trained ones end episodes sooner or later"})  # fmt: skip
+    record_lines(args, LINES)
     return 0
 
 

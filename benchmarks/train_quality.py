@@ -11,7 +11,9 @@ Prints one JSON line per policy: ``{"policy", "healthy_fraction", "se", "episode
 end of each episode (Fig. 4's metric), averaged uniformly over the fires of S0 (d0), ``episodes``
 per fire, actions sampled (the paper's protocol); se = std / sqrt(episodes x |S0|). With
 ``--argmax`` each trained run is measured a second time with its most likely actions (line
-``"actions": "argmax"``): how much of the gap to a scripted policy is the sampling's noise.
+``"actions": "argmax"``): how much of the gap to a scripted policy is the sampling's noise. The
+lines are appended as one record to ``benchmarks/results.jsonl`` (``--no-record``: not); record a
+preset other than the main one under its own name (``--record-as "train_quality quick"``).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from agents.inference.baselines import make_baseline  # noqa: E402
 from agents.inference.policy_format import load_policy  # noqa: E402
 from agents.kernels.threads import limit_threads  # noqa: E402
+from benchmarks.results import add_record_options, record_lines  # noqa: E402
 from evaluation.montecarlo import needs_dense_obs  # noqa: E402
 from wildfire import BatchedWildfire, GameConfig, load_scenario  # noqa: E402
 
@@ -56,6 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--settings", nargs="+", default=["mmdp", "mg"],
                     help="run folders <runs>/<scenario>/<setting>/seed* to measure (e.g. mmdp-conv)")  # fmt: skip
     ap.add_argument("--argmax", action="store_true", help="also measure trained runs with argmax actions")
+    add_record_options(ap, "train_quality")
     a = ap.parse_args(argv)
     limit_threads(1)
     cfg = load_scenario(a.scenario, setting="mmdp")
@@ -71,6 +75,7 @@ def main(argv: list[str] | None = None) -> int:
                 policies.append((f"{setting}/{run.name}", load_policy(run), summary))
     random_mean = None
     modes = [False, True] if a.argmax else [False]
+    lines = []
     for (name, pol, summary), argmax in ((p, m) for p in policies for m in modes):
         if argmax and not summary:
             continue  # baselines: argmax of still / random / greedy says nothing new
@@ -86,6 +91,8 @@ def main(argv: list[str] | None = None) -> int:
         if random_mean:
             line["ratio_vs_random"] = round(float(h.mean()) / random_mean, 2)
         print(json.dumps(line), flush=True)
+        lines.append(line)
+    record_lines(a, lines)
     return 0
 
 

@@ -1,0 +1,1 @@
+"""Benchmarks of the simulator, training and evaluation; ``benchmarks.results`` records their figures."""
