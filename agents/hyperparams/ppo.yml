@@ -1,6 +1,6 @@
 # PPO hyperparameters, rl-zoo style: `default` (the paper's Table 2 mapped onto SB3's PPO), optional
-# `<scenario>/<setting>` blocks picked automatically, and presets picked with --preset (`authors`,
-# `quick`, `conv`, `long`). Later blocks update earlier ones; -params key:value comes last.
+# `<scenario>/<setting>` blocks picked automatically, and named blocks picked with --block
+# (`authors`, `quick`, `conv`, `long`). Later blocks update earlier ones; -params key:value last.
 # Measured figures behind these choices: benchmarks/results.jsonl, shown in docs/benchmarks.md.
 default: &paper
   # OneHotMlpPolicy: SB3's MlpPolicy (same parameters, maths, export) with the first layers summed
@@ -63,7 +63,7 @@ quick: &quick
   # the paper's 5e-4 decayed linearly to 0: a constant rate left the healthy fraction swinging late
   learning_rate: lin_5e-4
 
-# A named option beside the paper's MLP (--preset conv): a small convolution over the ego-centric
+# A named option beside the paper's MLP (--block conv): a small convolution over the ego-centric
 # torus (agents.networks.torus_cnn), trained as `quick`.
 conv:
   <<: *quick
