@@ -299,7 +299,7 @@ def run_evaluations(jobs: list[EvalJob], workers: int, progress: bool) -> None:
             say(f"evaluation {e.train.label}: done, skipped ({e.folder})")
             continue
         spec = str(e.train.folder)
-        cfg, info = check_policy_spec(spec, e.train.scenario)
+        cfg, info = check_policy_spec(spec, None, e.train.scenario)
         say(
             f"evaluating {e.train.label}: {e.episodes} episodes x {len(cfg.initial_fire_centers())} fires -> {e.folder}"
         )

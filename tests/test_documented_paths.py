@@ -1,0 +1,234 @@
+"""Every documented path works, and no bad input costs finished work: one test per case that
+once failed (tiny budgets), so none comes back."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from agents.inference.policy_format import load_policy
+from agents.run_folder import run_dir
+from agents.train import main as train_main
+from evaluation.evaluate import main as evaluate_main
+from evaluation.learning_curves import main as curves_main
+from evaluation.report import main as report_main
+from evaluation.spoa import main as spoa_main
+from wildfire_spoa.cli import main as job_main
+
+TINY_TRAIN = ["--n-envs", "4", "-n", "1024", "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]
+TINY_JOB = ["--preset", "tiny", "--no-progress"]
+
+
+def _train(root: Path, *extra: str) -> int:
+    return train_main(["-f", str(root), "--block", "quick", *TINY_TRAIN, *extra])
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _one_line_error(capsys, *needles: str) -> str:
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    for n in needles:
+        assert n in err, (n, err)
+    return err
+
+
+@pytest.fixture(scope="module")
+def job(tmp_path_factory) -> Path:
+    """One finished tiny main job over scenario1 (both runs trained, evaluated, reported)."""
+    runs = tmp_path_factory.mktemp("job") / "runs"
+    assert job_main(["run", "scenario1", *TINY_JOB, "--runs", str(runs)]) == 0
+    return runs
+
+
+# ---- documented paths that used to fail -------------------------------------------------------
+@pytest.mark.slow
+def test_paper_preset_trains_the_default_block(tmp_path):
+    """--preset paper names the 'default' block, which training used to refuse after the start."""
+    runs = tmp_path / "runs"
+    tiny = ["--timesteps", "1024", "--episodes", "2", "--seeds", "0", "--behaviour-episodes", "0",
+            "-params", "n_envs:4", "n_steps:32", "batch_size:64", "n_epochs:1"]  # fmt: skip
+    assert job_main(["run", "scenario1", "--preset", "paper", "--no-progress", "--runs", str(runs), *tiny]) == 0
+    conf = json.loads((runs / "scenario1" / "mg" / "seed0" / "config.json").read_text())
+    assert conf["block"] == "default" and conf["hyperparams"]["n_envs"] == 4
+    assert (runs / "report" / "table3.csv").exists()
+
+
+def test_progress_bar_needs_no_rich(tmp_path, capsys):
+    assert _train(tmp_path, "-P") == 0
+    summary = json.loads(next(tmp_path.rglob("summary.json")).read_text())
+    assert summary["agent_steps"] >= 1024
+    assert "rich" not in capsys.readouterr().err
+
+
+def test_recurrent_runs_say_they_export_no_policy(tmp_path, capsys):
+    """recurrent_ppo trains and saves its SB3 model; the weights-only format cannot hold it, as
+    documented, and evaluating it is refused with a message, not a traceback."""
+    assert _train(tmp_path, "--algo", "recurrent_ppo") == 0
+    (run,) = [p.parent for p in tmp_path.rglob("summary.json")]
+    assert (run / "model.zip").exists() and not (run / "policy.json").exists()
+    capsys.readouterr()
+    assert evaluate_main(["--policy", str(run), "--episodes", "2"]) == 2
+    _one_line_error(capsys, "policy.json")
+
+
+def test_variants_get_their_own_run_folders(tmp_path):
+    """SuperSuit and conv runs used to land in mmdp/seed0 beside the default run."""
+    assert _train(tmp_path, "--setting", "mmdp") == 0
+    assert _train(tmp_path, "--setting", "mmdp", "--vec-env", "supersuit") == 0
+    names = sorted(p.parent.parent.name for p in tmp_path.rglob("summary.json"))
+    assert names == ["mmdp", "mmdp-supersuit"]
+    sup = json.loads((tmp_path / "scenario1" / "mmdp-supersuit" / "seed0" / "config.json").read_text())
+    assert sup["vec_env"] == "supersuit"
+    assert run_dir("r", "s", "mmdp", "shared", "ppo", 0, policy="TorusCnnPolicy").parent.name == "mmdp-TorusCnnPolicy"
+
+
+def test_main_job_refuses_less_than_a_rollout_and_repeated_scenarios(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    # the quick block's rollout is 64 games x 64 steps x 2 agents = 8192 agent-steps
+    assert job_main(["run", "scenario1", "--timesteps", "2048", "--runs", str(runs), "--no-progress"]) == 2
+    _one_line_error(capsys, "less than one rollout", "8192")
+    assert job_main(["run", "scenario1", "scenario1", *TINY_JOB, "--runs", str(runs)]) == 2
+    _one_line_error(capsys, "given twice")
+    assert not list(runs.rglob("config.json"))  # nothing started
+
+
+def test_report_alone_writes_the_learning_curves(job):
+    shutil.rmtree(job / "report")
+    assert report_main(["--runs", str(job)]) == 0
+    import pandas as pd
+
+    curves = pd.read_csv(job / "report" / "scenario1" / "fig4_learning_curves.csv")
+    assert set(curves.setting) == {"mg", "mmdp"}
+    assert (job / "report" / "scenario1" / "fig4_learning_curves.png").stat().st_size > 0
+
+
+def test_main_job_runs_a_scenario_file(tmp_path):
+    """The hint used to be `wildfire-spoa train --conf-file`; a .yaml scenario now runs directly."""
+    spec = tmp_path / "small.yaml"
+    spec.write_text("n: 9\nteams: [[0], [1]]\nregions:\n  - {center: [2, 2], size: [3, 3]}\n"
+                    "  - {center: [6, 6], size: [3, 3]}\nagent_starts: [[2, 2], [6, 6]]\n")  # fmt: skip
+    runs = tmp_path / "runs"
+    assert job_main(["run", str(spec), *TINY_JOB, "--runs", str(runs)]) == 0
+    game = json.loads((runs / "small" / "mg" / "seed0" / "game.json").read_text())
+    assert game["n"] == 9 and game["name"] == "small"
+    assert (runs / "report" / "small" / "spoa.csv").exists()
+
+
+# ---- bad input that used to cost work or end in a traceback -----------------------------------
+def test_a_typo_with_force_keeps_the_finished_run(tmp_path, capsys):
+    assert _train(tmp_path) == 0
+    run = tmp_path / "scenario1" / "mmdp" / "seed0"
+    before = _snapshot(run)
+    assert _train(tmp_path, "--force", "-params", "policy_kwargs.bogus:1") == 2
+    _one_line_error(capsys, "bogus")
+    assert _snapshot(run) == before
+
+
+def test_corrupt_weights_are_refused_before_any_work(job, tmp_path, capsys):
+    runs = tmp_path / "runs"
+    shutil.copytree(job, runs)
+    w = runs / "scenario1" / "mg" / "seed0" / "policy.safetensors"
+    w.write_bytes(b"\x00" * 64)
+    capsys.readouterr()
+    assert evaluate_main(["--policy", str(w.parent), "--episodes", "2", "--out", str(tmp_path / "ev")]) == 2
+    _one_line_error(capsys, "policy.safetensors", "corrupt")
+    assert not (tmp_path / "ev" / "eval.json").exists()
+    before = _snapshot(runs / "report")
+    assert job_main(["run", "scenario1", *TINY_JOB, "--runs", str(runs)]) == 2
+    _one_line_error(capsys, "cannot be loaded")
+    assert _snapshot(runs / "report") == before
+    with pytest.raises(ValueError, match="corrupt"):
+        load_policy(w.parent)
+
+
+def test_unwritable_or_file_outputs_are_refused(job, tmp_path, capsys):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    assert _train(a_file) == 2
+    _one_line_error(capsys, "--log-folder", "not a writable folder")
+    run = job / "scenario1" / "mg" / "seed0"
+    assert evaluate_main(["--policy", str(run), "--episodes", "2", "--out", str(a_file)]) == 2
+    _one_line_error(capsys, "--out", "not a writable folder")
+    mg, mm = run / "eval", job / "scenario1" / "mmdp" / "seed0" / "eval"
+    assert spoa_main(["--mg", str(mg), "--mmdp", str(mm), "--out", str(a_file / "sub")]) == 2
+    _one_line_error(capsys, "--out", "not a writable folder")
+
+
+def test_resume_with_fewer_steps_keeps_the_config(tmp_path, capsys):
+    assert train_main(["-f", str(tmp_path), "--block", "quick", "--n-envs", "4", "-n", "3072",
+                       "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]) == 0  # fmt: skip
+    conf = tmp_path / "scenario1" / "mmdp" / "seed0" / "config.json"
+    before = conf.read_bytes()
+    capsys.readouterr()
+    assert train_main(["-f", str(tmp_path), "--block", "quick", "--resume", "-n", "1024"]) == 2
+    _one_line_error(capsys, "--n-timesteps = 1024", "already")
+    assert conf.read_bytes() == before
+
+
+def test_learning_curves_without_logs(tmp_path, capsys):
+    assert curves_main(["-f", str(tmp_path)]) == 2
+    _one_line_error(capsys, "no TensorBoard logs")
+
+
+def test_contradictions_are_refused(job, tmp_path, capsys):
+    mg = job / "scenario1" / "mg" / "seed0"
+    mm = job / "scenario1" / "mmdp" / "seed0"
+    assert evaluate_main(["--policy", str(mg), "--episodes", "2", "--epsilon", "1"]) == 2
+    _one_line_error(capsys, "contradict")
+    assert evaluate_main(["--policy", str(mg), "--policy", str(mm), "--combine", "worst", "--episodes", "2",
+                          "--out", str(tmp_path / "c")]) == 2  # fmt: skip
+    _one_line_error(capsys, "different settings")
+    assert spoa_main(["--mg", str(mm / "eval"), "--mmdp", str(mg / "eval"), "--out", str(tmp_path / "s")]) == 2
+    _one_line_error(capsys, "swap")
+    assert report_main(["--runs", str(job), "--behaviour-episodes", "-1"]) == 2
+    _one_line_error(capsys, "--behaviour-episodes = -1")
+
+
+def test_a_rebuilt_report_drops_stale_behaviour_files(job):
+    sc = job / "report" / "scenario1"
+    assert report_main(["--runs", str(job), "--behaviour-episodes", "2"]) == 0
+    assert list(sc.glob("spider_*")) and (sc / "behaviour.csv").exists()
+    assert report_main(["--runs", str(job)]) == 0
+    assert not list(sc.glob("spider_*")) and not list(sc.glob("visitation_*"))
+    assert not (sc / "behaviour.csv").exists()
+
+
+def test_spoa_json_is_strict_json_with_two_episodes(tmp_path):
+    """With M = 2 some statistics are NaN; spoa.json used to hold a bare NaN."""
+    runs = tmp_path / "runs"
+    assert job_main(["run", "scenario1", *TINY_JOB, "--episodes", "2", "--behaviour-episodes", "0",
+                     "--runs", str(runs)]) == 0  # fmt: skip
+
+    def refuse(token: str):
+        raise AssertionError(f"{token} in spoa.json")
+
+    text = (runs / "report" / "scenario1" / "spoa.json").read_text()
+    json.loads(text, parse_constant=refuse)
+
+
+# ---- help that used to be stale -----------------------------------------------------------------
+def test_help_is_current(capsys):
+    from agents.hyperparams import block_names
+
+    with pytest.raises(SystemExit):
+        train_main(["--help"])
+    out = capsys.readouterr().out
+    assert all(b in out for b in block_names()) and ".yaml" in out
+    with pytest.raises(SystemExit):
+        job_main(["run", "--help"])
+    out = capsys.readouterr().out
+    assert "default: None" not in out and "(default: from the preset)" not in out
+    assert "110 minutes" not in out
+    assert "--jobs" in out and "--eval-workers" in out
+
+
+def test_no_traceback_for_a_missing_scenario_file(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert job_main(["run", "missing.yaml", *TINY_JOB]) == 2
+    _one_line_error(capsys, "missing.yaml")
