@@ -16,7 +16,15 @@ from typing import Any
 from wildfire.files import check_writable
 
 from .help_format import DefaultsHelpFormatter
-from .hyperparams import DEFAULT_FILE, HyperparamError, block_names, resolve, validate
+from .hyperparams import (
+    DEFAULT_FILE,
+    HyperparamError,
+    block_names,
+    get_dotted,
+    parse_override,
+    resolve,
+    validate,
+)
 from .learners.algos import ALGOS, DEFAULT_SHARING, VEC_ENVS, AlgoError, check_combination, check_policy
 from .run_folder import (
     RunFolderError,
@@ -52,7 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
         default="fast",
         help="fast | supersuit (SuperSuit over the PettingZoo env; --sharing shared)",
     )
-    p.add_argument("--seed", type=int, default=0, help="training seed (learner i of a separate run: seed * 1000 + i)")
+    p.add_argument(
+        "--seed", type=int, default=0, help="training seed (learner i of a separate run: seed * 1000 + i)"
+    )
     p.add_argument(
         "-n",
         "--n-timesteps",
@@ -153,7 +163,19 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
         ck = last_checkpoint(folder)
         if ck is None or not (folder / "config.json").exists():
             raise CLIError(f"--resume: {folder} has no checkpoint to resume from")
-        hp = json.loads((folder / "config.json").read_text())["hyperparams"]
+        saved = json.loads((folder / "config.json").read_text())
+        if saved.get("block", args.block) != args.block:
+            raise CLIError(
+                f"--block {args.block} contradicts the run's block {saved['block']}: a resumed run keeps it"
+            )
+        for item in args.hyperparams:
+            key, value = parse_override(item)
+            if get_dotted(saved["hyperparams"], key) != value:
+                raise CLIError(
+                    f"-params {item} contradicts the resumed run's {key} = "
+                    f"{get_dotted(saved['hyperparams'], key)!r}: a resumed run keeps its hyperparameters"
+                )
+        hp = saved["hyperparams"]
         done = int(json.loads((ck / "state.json").read_text())["agent_steps"])
         if args.n_envs is not None and args.n_envs != hp["n_envs"]:
             raise CLIError(

@@ -74,6 +74,16 @@ def resolve(
     return hp
 
 
+def get_dotted(hp: dict[str, Any], key: str) -> Any:
+    """``hp[key]``, a dotted key reading one entry of a nested block; None where absent."""
+    node: Any = hp
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
 def set_dotted(hp: dict[str, Any], key: str, value: Any) -> None:
     """``hp[key] = value``; a dotted key sets one entry of a nested block and keeps its others
     (``policy_kwargs.hidden_dtype:bfloat16``)."""
