@@ -20,8 +20,10 @@ from agents.kernels.bf16_layers import Bf16Linear
 from agents.kernels.blas_layers import BlasLinear
 from agents.kernels.onehot_linear import OneHotLinear
 from agents.networks.onehot_mlp import OneHotMlpPolicy
-from tests.test_agents_sparse import make_policy, observations
 
+from helpers import make_policy, observations
+
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
 U = 2.0**-8
 needs_bf16 = pytest.mark.skipif(not bf16.bf16_supported(), reason="no native bfloat16 products on this CPU")
 
@@ -85,6 +87,45 @@ def test_policy_hidden_layers_bfloat16_and_state_dict_unchanged():
 def test_unsupported_cpu_keeps_float32_with_a_warning(monkeypatch):
     monkeypatch.setattr(bf16, "bf16_supported", lambda: False)
     seq = nn.Sequential(BlasLinear(4, 4), nn.Tanh())
+    with pytest.warns(RuntimeWarning, match="no native bfloat16"):
+        bf16.bf16_layers(seq)
+    assert type(seq[0]) is BlasLinear
+    with pytest.warns(RuntimeWarning, match="keeping float32 hidden layers"):
+        p = make_policy(OneHotMlpPolicy, 1281, hidden_dtype="bfloat16")
+    for net in (p.mlp_extractor.policy_net, p.mlp_extractor.value_net):
+        assert type(net[2]) is BlasLinear and net[2].weight.dtype == torch.float32
+
+
+def test_supported_cpu_gets_bfloat16_layers(monkeypatch):
+    """Probe says yes (whatever this CPU is): plain dense layers become Bf16Linear holding the
+    same parameter objects, other modules stay, and nothing warns (RuntimeWarning is an error)."""
+    monkeypatch.setattr(bf16, "bf16_supported", lambda: True)
+    seq = nn.Sequential(OneHotLinear(1281, 8), nn.Tanh(), BlasLinear(8, 4), nn.Linear(4, 3))
+    params = [m.weight for m in seq if hasattr(m, "weight")]
+    bf16.bf16_layers(seq)
+    assert [type(m) for m in seq] == [OneHotLinear, nn.Tanh, Bf16Linear, Bf16Linear]
+    assert [m.weight for m in seq if hasattr(m, "weight")] == params
+    p = make_policy(OneHotMlpPolicy, 1281, hidden_dtype="bfloat16")
+    for net in (p.mlp_extractor.policy_net, p.mlp_extractor.value_net):
+        assert type(net[0]) is OneHotLinear and type(net[2]) is Bf16Linear
+
+
+@pytest.mark.parametrize(("avx512_bf16", "amx"), [(False, False), (True, False), (False, True), (True, True)])
+def test_probe_reads_both_private_torch_checks(monkeypatch, avx512_bf16, amx):
+    monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: avx512_bf16, raising=False)
+    monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: amx, raising=False)
+    assert bf16.bf16_supported() is (avx512_bf16 or amx)
+
+
+def test_probe_missing_from_torch_means_unsupported(monkeypatch):
+    """The checks are private torch functions: a torch without them gives False, not an error,
+    and the layers then stay float32 with the warning."""
+    monkeypatch.delattr(torch.cpu, "_is_avx512_bf16_supported", raising=False)
+    monkeypatch.delattr(torch.cpu, "_is_amx_tile_supported", raising=False)
+    assert not hasattr(torch.cpu, "_is_avx512_bf16_supported")
+    assert not hasattr(torch.cpu, "_is_amx_tile_supported")
+    assert bf16.bf16_supported() is False
+    seq = nn.Sequential(BlasLinear(4, 4))
     with pytest.warns(RuntimeWarning, match="no native bfloat16"):
         bf16.bf16_layers(seq)
     assert type(seq[0]) is BlasLinear

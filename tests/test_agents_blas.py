@@ -23,9 +23,12 @@ from agents.kernels.rollout_buffer import OneHotRolloutBuffer
 from agents.learners.separate import SeparateTrainer
 from agents.learners.single import SingleTrainer
 from agents.networks.onehot_mlp import OneHotMlpPolicy
-from tests.test_agents_sparse import close, make_policy, observations
 from wildfire import load_scenario
 from wildfire.layout import infer_layout
+
+from helpers import TINY_HP, close, make_policy, observations
+
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
 
 
 def test_blas_sequential_equals_torch():
@@ -158,8 +161,7 @@ def test_take_rows():
 @pytest.mark.parametrize("kind", ["shared", "separate"])
 def test_trainers_use_the_buffer(kind):
     cfg = load_scenario("scenario1", setting="mmdp" if kind == "shared" else "mg")
-    hp = resolve(cfg.name, "mmdp" if kind == "shared" else "mg", "quick",
-                 ["n_envs:2", "n_steps:16", "batch_size:16", "n_epochs:1"])  # fmt: skip
+    hp = resolve(cfg.name, "mmdp" if kind == "shared" else "mg", "quick", TINY_HP)
     tr = SingleTrainer(cfg, hp, "shared", seed=0) if kind == "shared" else SeparateTrainer(cfg, hp, seed=0)
     assert all(type(m.rollout_buffer) is OneHotRolloutBuffer for m in tr.models)
     tr.learn(64)

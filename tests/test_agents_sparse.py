@@ -6,7 +6,6 @@ Tolerance: float32 rounding relative to the scale of the compared tensor,
 
 from __future__ import annotations
 
-import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -18,29 +17,14 @@ from agents.inference.export import actor_layers
 from agents.kernels.csr import extract_csr
 from agents.kernels.onehot_linear import OneHotLinear
 from agents.networks.onehot_mlp import OneHotMlpPolicy
-from wildfire import BatchedWildfire, load_scenario
+from wildfire import load_scenario
 from wildfire.layout import infer_layout
 
+from helpers import close, make_policy, observations
+
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
+
 SCENARIOS = [("scenario1", "mmdp"), ("scenario1", "mg"), ("agents4", "mg"), ("scenario3", "mmdp")]
-
-
-def observations(name: str, setting: str, games: int = 24, steps: int = 45, seed: int = 0) -> np.ndarray:
-    """Observations (games x agents x steps-sampled, D) of random play: fresh, mid-episode and
-    late states (many burnt trees, t > 0), auto-reset so several episodes mix."""
-    cfg = load_scenario(name, setting=setting)
-    sim = BatchedWildfire(cfg, games, seed=seed, autoreset=True)
-    rng = np.random.default_rng(seed + 1)
-    out = [sim.obs.reshape(-1, cfg.obs_size).copy()]
-    for s in range(steps):
-        sim.step(rng.integers(0, 5, (games, cfg.n_agents)))
-        if s % 9 == 8:
-            out.append(sim.obs.reshape(-1, cfg.obs_size).copy())
-    return np.concatenate(out)
-
-
-def close(a: torch.Tensor, b: torch.Tensor) -> None:
-    scale = b.abs().max().item()
-    torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5 * max(scale, 1e-12))
 
 
 def check_layer(x: torch.Tensor, hidden: int = 256, seed: int = 0) -> None:
@@ -130,14 +114,6 @@ def test_layout_inference():
         infer_layout(1281, n_planes=3)
     with pytest.raises(ValueError):
         OneHotLinear(1282, 4)
-
-
-def make_policy(cls, obs_size: int, seed: int = 0, **kwargs):
-    torch.manual_seed(seed)
-    space = gym.spaces.Box(0.0, 1.0, (obs_size,), np.float32)
-    return cls(
-        space, gym.spaces.Discrete(5), lambda _: 5e-4, net_arch=[256, 256], activation_fn=nn.Tanh, **kwargs
-    )
 
 
 @pytest.mark.parametrize("name,setting", [("scenario1", "mmdp"), ("agents4", "mg")])

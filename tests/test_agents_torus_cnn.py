@@ -16,10 +16,11 @@ from agents.learners.single import SingleTrainer
 from agents.networks.torus_cnn import TorusCnnExtractor, torus_cnn_features
 from agents.train import main
 from evaluation.store import run_evaluation
-from tests.test_agents_sparse import observations
 from wildfire import BatchedWildfire, load_scenario
 
-TINY = ["n_envs:2", "n_steps:16", "batch_size:16", "n_epochs:1"]
+from helpers import TINY_HP, observations
+
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
 
 
 def test_convolutions_wrap_on_the_torus():
@@ -53,7 +54,7 @@ def test_bad_extractor_arguments(kw, needle):
 def test_trains_and_exports_exactly(tmp_path, sharing):
     setting = "mmdp" if sharing == "shared" else "mg"
     cfg = load_scenario("scenario1", setting=setting)
-    hp = resolve("scenario1", setting, "conv", TINY)
+    hp = resolve("scenario1", setting, "conv", TINY_HP)
     validate(hp)
     tr = SingleTrainer(cfg, hp, "shared", seed=0) if sharing == "shared" else SeparateTrainer(cfg, hp, seed=0)
     tr.learn(64)

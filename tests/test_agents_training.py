@@ -13,13 +13,10 @@ from agents.inference.policy_format import load_policy
 from agents.train import main
 from wildfire import BatchedWildfire, load_scenario
 
+from helpers import train_cli
+
 torch.set_num_threads(1)
-SMALL = ["-params", "n_steps:16", "batch_size:64", "n_epochs:2"]
-
-
-def _train(tmp_path, *extra):
-    args = ["--scenario", "scenario1", "-f", str(tmp_path), "--n-envs", "4", "--save-freq", "256", *extra]
-    assert main(args + SMALL) == 0
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
 
 
 def _sb3_logits(policy, obs: np.ndarray) -> torch.Tensor:
@@ -42,7 +39,7 @@ def _norm(logits: torch.Tensor, n_actions: int = 5) -> torch.Tensor:
     ],
 )
 def test_run_artefacts_and_weights_only_loader(tmp_path, setting, sharing, files, folder):
-    _train(tmp_path, "--setting", setting, "--sharing", sharing, "-n", "512")
+    train_cli(tmp_path, "--setting", setting, "--sharing", sharing, "-n", "512")
     run = tmp_path / "scenario1" / folder / "seed0"
     for f in [*files, "game.json", "config.json", "summary.json", "policy.json", "policy.safetensors"]:
         assert (run / f).exists(), f
@@ -78,7 +75,7 @@ def test_run_artefacts_and_weights_only_loader(tmp_path, setting, sharing, files
 
 @pytest.mark.parametrize("setting", ["mmdp", "mg"])
 def test_resume_continues_steps_and_optimiser(tmp_path, setting):
-    _train(tmp_path, "--setting", setting, "-n", "1024")
+    train_cli(tmp_path, "--setting", setting, "-n", "1024")
     run = tmp_path / "scenario1" / setting / "seed0"
     first = "model.zip" if setting == "mmdp" else "agent0.zip"
     from stable_baselines3 import PPO
@@ -105,7 +102,7 @@ def test_resume_continues_steps_and_optimiser(tmp_path, setting):
         == 2
     )
     first_summary = json.loads((run / "summary.json").read_text())
-    _train(tmp_path, "--setting", setting, "-n", "2048", "--resume")
+    train_cli(tmp_path, "--setting", setting, "-n", "2048", "--resume")
     after = PPO.load(run / first)
     # the episode statistics windows continue too (saved with the checkpoint)
     second = json.loads((run / "summary.json").read_text())
@@ -117,7 +114,7 @@ def test_resume_continues_steps_and_optimiser(tmp_path, setting):
 
 
 def test_callbacks_write_tags(tmp_path):
-    _train(tmp_path, "--setting", "mmdp", "-n", "1536", "--eval-freq", "512")
+    train_cli(tmp_path, "--setting", "mmdp", "-n", "1536", "--eval-freq", "512")
     from tbparse import SummaryReader
 
     df = SummaryReader(str(tmp_path / "scenario1" / "mmdp" / "seed0" / "tb")).scalars
@@ -127,19 +124,41 @@ def test_callbacks_write_tags(tmp_path):
         assert t in tags, (t, tags)
 
 
-def test_separate_learners_keep_distinct_weights():
+def test_separate_learners_diverge_through_training():
+    """Both learners start from the same weights (agent 0's copied into agent 1), so whatever
+    differs afterwards was learned: each learner trains on its own rows (its own observations,
+    actions and rewards) with its own optimiser. One minibatch per epoch (batch 64 = 4 games x
+    16 steps), so learners fed the same buffer would end equal up to float rounding of the
+    shuffled sum (~1e-7 of the weights), far below the criterion: the learners differ by more
+    than a tenth of how far either moved."""
     from agents.learners.separate import SeparateTrainer
     from agents.learners.single import SingleTrainer
 
     hp = resolve("scenario1", "mg", None, ["n_envs:4", "n_steps:16", "batch_size:64", "n_epochs:1"])
     cfg = load_scenario("scenario1", setting="mg")
     tr = SeparateTrainer(cfg, hp, seed=0)
+    p0, p1 = (m.policy for m in tr.models)
+    assert any(not torch.equal(a, b) for a, b in zip(p0.parameters(), p1.parameters(), strict=True))
+    p1.load_state_dict(p0.state_dict())
+    start = [{k: v.detach().clone() for k, v in p.state_dict().items()} for p in (p0, p1)]
+    for k in start[0]:
+        assert torch.equal(start[0][k], start[1][k]), k
     tr.learn(256)
-    w = [m.policy.mlp_extractor.policy_net[0].weight for m in tr.models]
-    assert not torch.equal(w[0], w[1])
-    assert tr.models[0].policy.optimizer is not tr.models[1].policy.optimizer
-    assert tr.models[0].rollout_buffer is not tr.models[1].rollout_buffer
     assert tr.agent_steps == 256
+    after = [{k: v.detach().clone() for k, v in p.state_dict().items()} for p in (p0, p1)]
+
+    def dist(a: dict, b: dict) -> float:
+        return max((a[k] - b[k]).abs().max().item() for k in a)
+
+    moved = [dist(after[i], start[i]) for i in range(2)]
+    assert min(moved) > 0, moved  # each learner trained
+    for i in range(2):  # every weight tensor of each learner changed (policy and value nets, heads)
+        unchanged = [k for k in start[i] if torch.equal(after[i][k], start[i][k])]
+        assert not unchanged, (i, unchanged)
+    apart = dist(after[0], after[1])
+    assert apart > 0.1 * min(moved), (apart, moved)
+    assert p0.optimizer is not p1.optimizer
+    assert tr.models[0].rollout_buffer is not tr.models[1].rollout_buffer
     sh = SingleTrainer(load_scenario("scenario1", setting="mmdp"), hp, sharing="shared", seed=0)
     assert len(sh.models) == 1
 
@@ -157,7 +176,11 @@ def test_target_kl_stops_epochs_on_both_paths(setting):
     counts = {}
     for kl in ("null", "1.0e-12"):
         hp = resolve("scenario1", setting, None, [*base, f"target_kl:{kl}"])
-        tr = SeparateTrainer(cfg, hp, seed=0) if setting == "mg" else SingleTrainer(cfg, hp, sharing="shared", seed=0)
+        tr = (
+            SeparateTrainer(cfg, hp, seed=0)
+            if setting == "mg"
+            else SingleTrainer(cfg, hp, sharing="shared", seed=0)
+        )
         tr.learn(4 * 16 * 2 * 2)  # two rollouts of 4 games x 16 steps x 2 agents
         counts[kl] = [m._n_updates for m in tr.models]
     assert counts["null"] == [3 * 2] * len(counts["null"])
@@ -234,7 +257,7 @@ def test_fig4_plot_reads_all_seeds(tmp_path):
 
     for setting in ("mg", "mmdp"):
         for seed in ("0", "1"):
-            _train(tmp_path, "--setting", setting, "--seed", seed, "-n", "1024")
+            train_cli(tmp_path, "--setting", setting, "--seed", seed, "-n", "1024")
     assert plot_main(["-f", str(tmp_path), "--out", str(tmp_path / "fig")]) == 0
     assert (tmp_path / "fig" / "fig4_learning_curves.png").stat().st_size > 0
     import pandas as pd
@@ -248,9 +271,9 @@ def test_curves_are_in_agent_steps(tmp_path):
     them on agent-steps like the shared run trained for the same -n."""
     from evaluation.learning_curves import read_curves
 
-    _train(tmp_path, "--setting", "mmdp", "-n", "1024")
-    _train(tmp_path, "--setting", "mmdp", "--sharing", "central", "-n", "1024")
-    _train(tmp_path, "--setting", "mg", "-n", "1024")  # separate learners: logged at learner 0
+    train_cli(tmp_path, "--setting", "mmdp", "-n", "1024")
+    train_cli(tmp_path, "--setting", "mmdp", "--sharing", "central", "-n", "1024")
+    train_cli(tmp_path, "--setting", "mg", "-n", "1024")  # separate learners: logged at learner 0
     shared = read_curves(tmp_path, "scenario1", settings=("mmdp",))
     central = read_curves(tmp_path, "scenario1", settings=("mmdp-central-ppo",))
     separate = read_curves(tmp_path, "scenario1", settings=("mg",))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -10,7 +9,6 @@ import pandas as pd
 import pytest
 import torch
 
-from agents.inference.policy_format import save_policy
 from evaluation.evaluate import main as evaluate_main
 from evaluation.poa import (
     AUTHORS_COLUMNS,
@@ -23,6 +21,8 @@ from evaluation.poa import (
 from evaluation.report import build_report
 from evaluation.store import load_evaluation
 from wildfire import load_scenario
+
+from helpers import const, fake_run
 
 torch.set_num_threads(1)
 
@@ -39,11 +39,6 @@ OLD_COLUMNS = [
     "ratio_ci_high", "dpoa_mean", "dpoa_std", "dpoa_max", "n_states", "n_critical", "n_below_one",
     "n_infinite", "sign", "ci_method", "ci_level", "episodes_mg", "episodes_mmdp",
 ]  # fmt: skip
-
-
-def const(values, m=3):
-    """Returns table whose every episode equals the state's value (zero variance)."""
-    return np.repeat(np.asarray(values, float)[:, None], m, axis=1)
 
 
 def test_walled_grid_comes_from_the_config():
@@ -115,27 +110,11 @@ def test_grid_smaller_than_the_states_and_missing_grid():
     assert s["epoa"] == pytest.approx(1.375)
 
 
-def _fake_run(folder, cfg, seed=0):
-    """A trained-run folder with small random separate-kind networks."""
-    g = torch.Generator().manual_seed(seed)
-    sizes = [cfg.obs_size, 16, 16, 5]
-    nets = {
-        f"agent{i}": [
-            (torch.randn(o, k, generator=g) * 0.05, torch.zeros(o))
-            for k, o in zip(sizes[:-1], sizes[1:], strict=True)
-        ]
-        for i in range(cfg.n_agents)
-    }
-    save_policy(folder, "separate", nets, cfg.n_agents, cfg.obs_size, [16, 16])
-    (folder / "game.json").write_text(json.dumps(cfg.to_dict()))
-    return folder
-
-
 def test_report_carries_the_authors_columns(tmp_path):
     runs = tmp_path / "runs"
     for setting in ("mg", "mmdp"):
         cfg = load_scenario("scenario1", setting=setting)
-        run = _fake_run(runs / "scenario1" / setting / "seed0", cfg, seed=len(setting))
+        run = fake_run(runs / "scenario1" / setting / "seed0", cfg, seed=len(setting))
         args = ["--policy", str(run), "--episodes", "6", "--states", "7,7;10,8;2,2", "--quiet"]
         assert evaluate_main(args) == 0
     rep = build_report(runs, n_boot=20, plots=False)

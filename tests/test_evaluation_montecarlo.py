@@ -10,12 +10,13 @@ import pytest
 import torch
 
 from agents.inference.baselines import make_baseline
-from agents.inference.policy_format import save_policy
 from evaluation.evaluate import main as evaluate_main
 from evaluation.hoeffding import hoeffding_episodes, return_range
 from evaluation.montecarlo import evaluate_states, plan_units
 from evaluation.store import combine_evaluations, load_evaluation, run_evaluation
 from wildfire import load_scenario, parallel_env
+
+from helpers import fake_run
 
 torch.set_num_threads(1)
 CFG = load_scenario("scenario1")
@@ -110,23 +111,8 @@ def test_state_numbers_do_not_depend_on_other_states():
     np.testing.assert_array_equal(both.returns[0], one.returns[0])
 
 
-def _fake_run(folder, cfg, seed=0, kind="separate"):
-    g = torch.Generator().manual_seed(seed)
-    nets = {}
-    names = ["agent0", "agent1"] if kind == "separate" else ["shared"]
-    for name in names:
-        sizes = [cfg.obs_size, 16, 16, 5]
-        nets[name] = [
-            (torch.randn(o, i, generator=g) * 0.05, torch.zeros(o))
-            for i, o in zip(sizes[:-1], sizes[1:], strict=True)
-        ]
-    save_policy(folder, kind, nets, cfg.n_agents, cfg.obs_size, [16, 16])
-    (folder / "game.json").write_text(json.dumps(cfg.to_dict()))
-    return folder
-
-
 def test_cli_run_folder_baseline_combine_and_errors(tmp_path, capsys):
-    run = _fake_run(tmp_path / "runs" / "scenario1" / "mg" / "seed0", CFG)
+    run = fake_run(tmp_path / "runs" / "scenario1" / "mg" / "seed0", CFG)
     args = ["--scenario", "scenario1", "--episodes", "8", "--states", "7,7;2,2", "--quiet"]
     assert evaluate_main([*args, "--policy", str(run)]) == 0
     ev = load_evaluation(run / "eval")

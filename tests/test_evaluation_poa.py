@@ -13,12 +13,9 @@ from evaluation.spoa import main as spoa_main
 from evaluation.store import run_evaluation
 from wildfire import load_scenario
 
+from helpers import const
+
 C3 = np.array([[1, 1], [2, 1], [3, 1]])
-
-
-def const(values, m=4):
-    """Returns table whose every episode equals the state's value (zero variance)."""
-    return np.repeat(np.asarray(values, float)[:, None], m, axis=1)
 
 
 def test_eq13_nonpositive_known_answer():

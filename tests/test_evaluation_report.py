@@ -2,37 +2,20 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pandas as pd
 import pytest
 import torch
 
-from agents.inference.policy_format import save_policy
 from evaluation.evaluate import main as evaluate_main
 from evaluation.poa import compute_poa
 from evaluation.report import main as report_main
 from evaluation.store import load_evaluation
 from wildfire import load_scenario
 
+from helpers import fake_run
+
 torch.set_num_threads(1)
-
-
-def _fake_run(folder, cfg, seed=0):
-    """A trained-run folder with small random separate-kind networks."""
-    g = torch.Generator().manual_seed(seed)
-    sizes = [cfg.obs_size, 16, 16, 5]
-    nets = {
-        f"agent{i}": [
-            (torch.randn(o, k, generator=g) * 0.05, torch.zeros(o))
-            for k, o in zip(sizes[:-1], sizes[1:], strict=True)
-        ]
-        for i in range(cfg.n_agents)
-    }
-    save_policy(folder, "separate", nets, cfg.n_agents, cfg.obs_size, [16, 16])
-    (folder / "game.json").write_text(json.dumps(cfg.to_dict()))
-    return folder
 
 
 def test_report_end_to_end(tmp_path):
@@ -41,7 +24,7 @@ def test_report_end_to_end(tmp_path):
     for setting, seeds in (("mg", (0, 1)), ("mmdp", (0,))):
         cfg = load_scenario("scenario1", setting=setting)
         for s in seeds:
-            run = _fake_run(runs / "scenario1" / setting / f"seed{s}", cfg, seed=10 * s + len(setting))
+            run = fake_run(runs / "scenario1" / setting / f"seed{s}", cfg, seed=10 * s + len(setting))
             args = ["--policy", str(run), "--episodes", "10", "--states", states, "--seed", str(s), "--quiet"]
             assert evaluate_main(args) == 0
     assert report_main(["--runs", str(runs), "--bootstrap", "100", "--behaviour-episodes", "4"]) == 0

@@ -14,7 +14,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from agents.inference.policy_format import load_policy
 from agents.run_folder import last_checkpoint
+from wildfire import BatchedWildfire, load_scenario
 from wildfire_spoa.cli import main
 
 TINY = ["--preset", "tiny", "--no-progress"]
@@ -28,6 +30,7 @@ def finished(tmp_path_factory) -> Path:
     return runs
 
 
+@pytest.mark.slow  # the module fixture `finished`: about 20 s of training, evaluation, report
 def test_every_promised_file_is_there(finished):
     rep = finished / "report"
     for f in ["report.md", "table3.csv", "table3.md", "table3.tex", "fig5_spoa.png", "fig5_spoa.pdf"]:
@@ -38,13 +41,24 @@ def test_every_promised_file_is_there(finished):
         assert (sc / f).stat().st_size > 0, f
     assert list(sc.glob("spider_high_*.png")) and list(sc.glob("spider_low_*.png"))
     assert list(sc.glob("visitation_high_*.png")) and list(sc.glob("visitation_low_*.png"))
-    for setting in ("mg", "mmdp"):
+    for setting, sharing in (("mg", "separate"), ("mmdp", "shared")):
         run = finished / "scenario1" / setting / "seed0"
         for f in ["policy.json", "policy.safetensors", "game.json", "config.json", "summary.json"]:
             assert (run / f).exists(), (setting, f)
         assert (run / "eval" / "values.csv").exists()
+        # and they hold what they promise: the asked run, trained to its length, a policy that plays
+        conf = json.loads((run / "config.json").read_text())
+        assert (conf["setting"], conf["sharing"]) == (setting, sharing)
+        assert conf["hyperparams"]["n_timesteps"] == 1024
+        assert json.loads((run / "summary.json").read_text())["agent_steps"] >= 1024
+        cfg = load_scenario("scenario1", setting=setting)
+        sim = BatchedWildfire(cfg, 8, seed=0)
+        sim.reset()
+        acts = load_policy(run).act(sim, np.random.default_rng(0))
+        assert acts.shape == (8, 2) and acts.min() >= 0 and acts.max() <= 4
 
 
+@pytest.mark.slow  # the module fixture `finished`: about 20 s of training, evaluation, report
 def test_report_is_consistent_with_the_evaluations(finished):
     """Table 3 recomputes from the per-state sPoA, and sPoA from the two value tables (eq. 13)."""
     rep = finished / "report"
@@ -64,6 +78,7 @@ def test_report_is_consistent_with_the_evaluations(finished):
     np.testing.assert_allclose(t3.epoa_ratio_of_means, mg["mean"].mean() / mm["mean"].mean(), rtol=1e-6)
 
 
+@pytest.mark.slow  # the module fixture `finished`: about 20 s of training, evaluation, report
 def test_a_second_run_skips_what_is_done(finished, capsys):
     before = {p: p.stat().st_mtime_ns for p in (finished / "scenario1").rglob("policy.safetensors")}
     assert main(["run", "scenario1", *TINY, "--runs", str(finished)]) == 0
@@ -105,6 +120,7 @@ def test_foreign_run_folder_is_refused_and_left_alone(tmp_path, capsys):
     assert (folder / "notes.txt").read_text() == "someone else's"
 
 
+@pytest.mark.slow  # the module fixture `finished`: about 20 s of training, evaluation, report
 def test_a_run_of_other_length_is_not_silently_reused(finished, capsys):
     assert main(["run", "scenario1", *TINY, "--timesteps", "2048", "--runs", str(finished)]) == 2
     assert "pass --timesteps 1024 to use it" in capsys.readouterr().err
