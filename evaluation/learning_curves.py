@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from wildfire.config import SETTINGS
 from wildfire.files import atomic_write, atomic_write_text
 
 FIG4_STEM = "fig4_learning_curves"
@@ -36,7 +37,7 @@ def _steps_per_logged_step(run: Path) -> int:
     return n_agents if sharing in ("central", "separate") else 1
 
 
-def read_curves(root: Path, scenario: str, settings=("mg", "mmdp"), points: int = 200) -> pd.DataFrame:
+def read_curves(root: Path, scenario: str, settings=SETTINGS, points: int = 200) -> pd.DataFrame:
     """Long table: setting, seed, metric, step, value (interpolated to a common grid)."""
     from tbparse import SummaryReader
 

@@ -151,13 +151,13 @@ def test_unwritable_or_file_outputs_are_refused(job, tmp_path, capsys):
     a_file = tmp_path / "a_file"
     a_file.write_text("x")
     assert _train(a_file) == 2
-    _one_line_error(capsys, "--log-folder", "not a writable folder")
+    _one_line_error(capsys, "--log-folder", "not writable")
     run = job / "scenario1" / "mg" / "seed0"
     assert evaluate_main(["--policy", str(run), "--episodes", "2", "--out", str(a_file)]) == 2
-    _one_line_error(capsys, "--out", "not a writable folder")
+    _one_line_error(capsys, "--out", "not writable")
     mg, mm = run / "eval", job / "scenario1" / "mmdp" / "seed0" / "eval"
     assert spoa_main(["--mg", str(mg), "--mmdp", str(mm), "--out", str(a_file / "sub")]) == 2
-    _one_line_error(capsys, "--out", "not a writable folder")
+    _one_line_error(capsys, "--out", "not writable")
 
 
 def test_resume_with_fewer_steps_keeps_the_config(tmp_path, capsys):

@@ -63,5 +63,5 @@ def check_writable(folder: str | Path, flag: str) -> None:
         probe.unlink()
     except OSError as e:
         raise ValueError(
-            f"{flag} = {str(folder)!r} is invalid: not a writable folder ({e.strerror or e})"
+            f"{flag} = {str(folder)!r} is invalid: the folder is not writable ({e.strerror or e})"
         ) from None

@@ -28,6 +28,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 from agents.help_format import DefaultsHelpFormatter  # noqa: E402
+from wildfire.files import check_writable  # noqa: E402
 
 from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob  # noqa: E402
 
@@ -119,19 +120,6 @@ def say(msg: str) -> None:
 
 
 # ---- checks before any work ---------------------------------------------------------------
-def check_writable(folder: Path) -> None:
-    """Fail now if ``folder`` cannot be created and written."""
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / ".write-probe"
-        probe.write_text("ok")
-        probe.unlink()
-    except OSError as e:
-        raise JobError(
-            f"--runs {folder}: not writable ({e.strerror}); choose another folder with --runs"
-        ) from None
-
-
 def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict:
     """The preset with the flags applied, validated."""
     p = dict(presets[args.preset])
@@ -345,7 +333,10 @@ def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
     limit_threads(1)
     try:
         p = resolve_settings(args, presets)
-        check_writable(Path(args.runs))
+        try:
+            check_writable(args.runs, "--runs")
+        except ValueError as e:
+            raise JobError(str(e)) from None
         train, evals = plan_jobs(args, p)
     except JobError as e:
         print(f"error: {e}", file=sys.stderr)
