@@ -2,7 +2,8 @@
 
 Modules: ``hoeffding`` (episode counts), ``montecarlo`` (Algorithm 1 in the batched simulator),
 ``store`` (evaluation folders on disk), ``policies`` (what ``--policy`` names), ``poa`` (sPoA,
-ePoA, dPoA, confidence intervals), ``behaviour`` (Sec. V.C metrics), ``plots`` (figures),
+ePoA, dPoA, confidence intervals, FDR-controlled critical states, sPoS), ``optimality`` (the MMDP
+side against cooperative references), ``behaviour`` (Sec. V.C metrics), ``plots`` (figures),
 and the commands ``evaluate``, ``spoa``, ``report``.
 """
 

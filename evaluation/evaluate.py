@@ -21,7 +21,7 @@ from agents.kernels.threads import limit_threads
 from wildfire import load_scenario
 from wildfire.files import check_writable
 
-from .hoeffding import SCOPES, hoeffding_episodes
+from .hoeffding import DEFAULT_SCOPE, SCOPES, hoeffding_episodes
 from .policies import build_policy, check_policy_spec
 from .store import combine_evaluations, run_evaluation
 
@@ -59,7 +59,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--episodes", type=int, help="M, episodes per state")
     ap.add_argument("--epsilon", type=float, help="Hoeffding error bound (instead of --episodes)")
     ap.add_argument("--delta", type=float, default=0.05, help="Hoeffding failure probability (default 0.05)")
-    ap.add_argument("--hoeffding-scope", choices=SCOPES, default="state")
+    ap.add_argument(
+        "--hoeffding-scope", choices=SCOPES, default=DEFAULT_SCOPE,
+        help="what --epsilon bounds: d0-mean (default, the paper's: the error of the average over d0), "
+        "state (each state's value), all-states (every state at once)",
+    )  # fmt: skip
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--batch-size", type=int, default=4096, help="games stepped together (default 4096)")
     ap.add_argument(
@@ -116,16 +120,17 @@ def main(argv: list[str] | None = None) -> int:
             if bad:
                 raise ValueError(f"--states: {bad} are not in S0 of {scenario}")
         m = args.episodes
+        hlines = []
         if m is None:
-            plan = hoeffding_episodes(
-                cfg0,
-                args.epsilon,
-                args.delta,
-                args.hoeffding_scope,
-                n_states=len(states or cfg0.initial_fire_centers()),
-            )
+            n_states = len(states or cfg0.initial_fire_centers())
+            plan = hoeffding_episodes(cfg0, args.epsilon, args.delta, args.hoeffding_scope, n_states=n_states)
             m = plan.episodes
             hinfo = plan.describe()
+            hlines = [f"{hinfo} (used)"]
+            for other in ("d0-mean", "state"):  # both M's: the paper's scope and per state
+                if other != args.hoeffding_scope:
+                    alt = hoeffding_episodes(cfg0, args.epsilon, args.delta, other, n_states=n_states)
+                    hlines.append(f"{alt.describe()} (--hoeffding-scope {other})")
         else:
             hinfo = None
         if args.combine and args.out is None:
@@ -137,8 +142,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     say = (lambda *a: None) if args.quiet else print
-    if hinfo:
-        say(hinfo)
+    for line in hlines:
+        say(line)
     say(
         f"M = {m} episodes per state, seed {args.seed}, {'argmax' if args.deterministic else 'sampled'} actions"
     )

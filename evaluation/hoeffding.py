@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from wildfire import GameConfig
 
 SCOPES = ("state", "all-states", "d0-mean")
+DEFAULT_SCOPE = "d0-mean"  # the paper's: the error of the average over d0 (``evaluate``'s default)
 
 
 def return_range(cfg: GameConfig) -> float:

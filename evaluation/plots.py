@@ -92,7 +92,34 @@ def spoa_figure(cfg: GameConfig, table: pd.DataFrame, path_stem: str | Path, tit
     crit = table[table.critical]
     for _, r in crit.iterrows():
         axes[0].plot(r.x + 0.5, r.y + 0.5, marker="*", color="white", mec="black", ms=9, ls="none")
-    fig.suptitle(f"{cfg.name}: * critical (sPoA > ePoA significantly), o sPoA < 1 significantly")
+    fig.suptitle(f"{cfg.name}: * critical (sPoA > ePoA significantly, FDR 5%), o sPoA < 1 significantly")
+    return save_figure(fig, path_stem)
+
+
+def trust_figure(
+    cfg: GameConfig, table: pd.DataFrame, gap: pd.DataFrame | None, path_stem: str | Path, title: str = ""
+) -> list[Path]:
+    """sPoA (worst MG) beside sPoS (best MG) on one colour scale from 1, and, with ``gap``
+    (``optimality.per_state_gap``: x, y, gap, beaten), the MMDP side's optimality gap
+    max_r V_r(s) - V_MMDP(s) with the states where a reference beats it significantly marked."""
+    sp = grid_of(cfg, table.x, table.y, table.spoa)
+    ps = grid_of(cfg, table.x, table.y, table.spos)
+    both = np.concatenate([table.spoa, table.spos])
+    fin = both[np.isfinite(both)]
+    top = max(1.0 + 1e-6, float(fin.max()) if len(fin) else 1.0 + 1e-6)
+    k = 3 if gap is not None and len(gap) else 2
+    fig, axes = plt.subplots(1, k, figsize=(5.7 * k, 5.2))
+    heatmap(axes[0], cfg, sp, "sPoA (worst MG seed)", vmin=1.0, vmax=top, label="sPoA")
+    for _, r in table[table.critical].iterrows():
+        axes[0].plot(r.x + 0.5, r.y + 0.5, marker="*", color="white", mec="black", ms=9, ls="none")
+    heatmap(axes[1], cfg, ps, "sPoS (best MG seed)", vmin=1.0, vmax=top, label="sPoS")
+    if k == 3:
+        g = grid_of(cfg, gap.x, gap.y, gap.gap)
+        heatmap(axes[2], cfg, g, "optimality gap max_r V_r - V_MMDP", label="value gap")
+        for _, r in gap[gap.beaten].iterrows():
+            axes[2].plot(r.x + 0.5, r.y + 0.5, marker="X", mfc="cyan", mec="black", ms=9, ls="none")
+    head = f"{title}: " if title else f"{cfg.name}: "
+    fig.suptitle(head + "* critical (BH, FDR 5%), x MMDP beaten by a reference significantly")
     return save_figure(fig, path_stem)
 
 

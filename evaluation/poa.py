@@ -17,11 +17,20 @@ Conventions (documented in the output files):
 - CIs: ``bootstrap`` (default) resamples each state's stored episodes with replacement
   (independently per state and policy, fixed seed), percentile intervals; ``delta`` uses the
   first-order delta method with normal quantiles. ``critical``: the CI of sPoA(s) - ePoA (same
-  method, at the same level) lies above 0; no multiple-comparison correction.
+  method, at the same level) lies above 0 is ``critical_uncorrected``; ``critical`` controls the
+  false discovery rate across S0 instead: a one-sided p-value per state for H0: sPoA(s) - ePoA <= 0
+  (``p_critical``: bootstrap, the share of replicates with sPoA*(s) - ePoA* not above 0, resolution
+  1/B; delta, 1 - Phi(d / se_d)), then Benjamini-Hochberg's step-up at ``fdr`` (0.05) over the
+  states. The uncorrected flag tests each state one-sided at (1 - level) / 2 and BH runs at
+  q = ``fdr``, so with many small p-values BH may also flag a state the uncorrected test does not.
+- sPoS(s) (price of stability, eq. 13 order): the best MG policy's value over V_MMDP(s)
+  (``mg_best_returns``: the per-state best of several MG seeds; with one MG run sPoS = sPoA);
+  ``epos`` is its mean over S0.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from statistics import NormalDist
 
@@ -32,7 +41,7 @@ SIGNS = ("auto", "nonpositive", "nonnegative")
 CI_METHODS = ("bootstrap", "delta")
 SPOA_COLUMNS = [
     "x", "y", "spoa", "ci_low", "ci_high", "v_mg", "v_mmdp", "se_mg", "se_mmdp", "dpoa",
-    "below_one", "infinite", "critical",
+    "below_one", "infinite", "critical", "critical_uncorrected", "p_critical", "spos", "v_mg_best",
 ]  # fmt: skip
 AUTHORS_COLUMNS = [
     "authors_epoa", "authors_dpoa_mean", "authors_dpoa_std", "authors_dpoa_max", "authors_grid_cells",
@@ -41,8 +50,9 @@ TABLE3_COLUMNS = [
     "scenario", "epoa", "epoa_ci_low", "epoa_ci_high", "epoa_ratio_of_means", "ratio_ci_low",
     "ratio_ci_high", "dpoa_mean", "dpoa_std", "dpoa_max", "n_states", "n_critical", "n_below_one",
     "n_infinite", "sign", "ci_method", "ci_level", "episodes_mg", "episodes_mmdp",
-    *AUTHORS_COLUMNS,
+    *AUTHORS_COLUMNS, "epos", "n_critical_uncorrected",
 ]  # fmt: skip
+FDR = 0.05  # Benjamini-Hochberg level of ``critical``
 
 
 def detect_sign(*returns: np.ndarray) -> str:
@@ -109,6 +119,29 @@ def authors_stats(v_mg: np.ndarray, v_mmdp: np.ndarray, grid_cells: int, sign: s
     return dict(zip(AUTHORS_COLUMNS, vals, strict=True))
 
 
+def benjamini_hochberg(p: np.ndarray, q: float = FDR) -> np.ndarray:
+    """Benjamini-Hochberg step-up: reject the k smallest p-values, k the largest rank with
+    ``p_(k) <= k q / m``; controls the false discovery rate at ``q`` (NaN counts as 1)."""
+    if not 0 < q < 1:
+        raise ValueError(f"q = {q!r} is invalid: in (0, 1)")
+    p = np.asarray(p, dtype=np.float64)
+    p = np.where(np.isnan(p), 1.0, p)
+    m = len(p)
+    out = np.zeros(m, dtype=bool)
+    order = np.argsort(p, kind="stable")
+    ok = np.nonzero(p[order] <= q * np.arange(1, m + 1) / m)[0]
+    if len(ok):
+        out[order[: ok[-1] + 1]] = True
+    return out
+
+
+def normal_sf(z: np.ndarray) -> np.ndarray:
+    """``1 - Phi(z)`` elementwise (NaN stays NaN)."""
+    z = np.asarray(z, dtype=np.float64)
+    flat = [0.5 * math.erfc(v / math.sqrt(2)) if not math.isnan(v) else np.nan for v in z.ravel()]
+    return np.array(flat, dtype=np.float64).reshape(z.shape)
+
+
 def _boot_means(returns: np.ndarray, n_boot: int, rng: np.random.Generator) -> np.ndarray:
     """(n_boot, S) bootstrap means, resampling each state's episodes with replacement."""
     s, m = returns.shape
@@ -142,10 +175,14 @@ def compute_poa(
     level: float = 0.95,
     seed: int = 0,
     grid_cells: int | None = None,
+    mg_best_returns: np.ndarray | None = None,
+    fdr: float = FDR,
 ) -> PoAResult:
     """sPoA, ePoA, ratio of means, dPoA statistics, CIs and critical states from stored returns (S, M).
 
     ``grid_cells`` (``walled_grid_cells(cfg.n)``) fills the ``authors_*`` columns; None leaves them NaN.
+    ``mg_best_returns`` (the best MG policy per state, same states) gives sPoS; None: sPoS = sPoA.
+    ``fdr``: the Benjamini-Hochberg level of ``critical``.
     """
     mg, mm = np.asarray(mg_returns, dtype=np.float64), np.asarray(mmdp_returns, dtype=np.float64)
     if mg.ndim != 2 or mm.ndim != 2 or mg.shape[0] != mm.shape[0] or mg.shape[0] != len(centers):
@@ -154,12 +191,21 @@ def compute_poa(
         raise ValueError(f"ci = {ci!r} is invalid: one of {list(CI_METHODS)}")
     if not 0 < level < 1:
         raise ValueError(f"level = {level!r} is invalid: in (0, 1)")
+    if not 0 < fdr < 1:
+        raise ValueError(f"fdr = {fdr!r} is invalid: in (0, 1)")
     if sign == "auto":
         sign = detect_sign(mg, mm)
     elif sign not in SIGNS:
         raise ValueError(f"sign = {sign!r} is invalid: one of {list(SIGNS)}")
     s = mg.shape[0]
     v_mg, v_mm = mg.mean(axis=1), mm.mean(axis=1)
+    if mg_best_returns is None:
+        v_best = v_mg
+    else:
+        best = np.asarray(mg_best_returns, dtype=np.float64)
+        if best.ndim != 2 or best.shape[0] != s:
+            raise ValueError(f"mg_best_returns of shape {best.shape} for {s} states")
+        v_best = best.mean(axis=1)
     se_mg = mg.std(axis=1, ddof=1) / np.sqrt(mg.shape[1]) if mg.shape[1] > 1 else np.zeros(s)
     se_mm = mm.std(axis=1, ddof=1) / np.sqrt(mm.shape[1]) if mm.shape[1] > 1 else np.zeros(s)
     sp = spoa_values(v_mg, v_mm, sign)
@@ -182,7 +228,9 @@ def compute_poa(
             lo, hi = np.quantile(b_sp, [a, 1 - a], axis=0)
             ep_lo, ep_hi = np.quantile(b_ep, [a, 1 - a])
             rom_lo, rom_hi = np.quantile(b_rom, [a, 1 - a])
-            d_lo = np.quantile(b_sp - b_ep[:, None], a, axis=0)
+            b_d = b_sp - b_ep[:, None]
+            d_lo = np.quantile(b_d, a, axis=0)
+            p_crit = np.mean(~(b_d > 0), axis=0)  # NaN replicates count as no evidence
     else:
         z = NormalDist().inv_cdf(1 - a)
         num, den, se_num, se_den = (
@@ -199,10 +247,13 @@ def compute_poa(
         with np.errstate(divide="ignore", invalid="ignore"):
             se_rom = np.sqrt(vn / md**2 + mn**2 * vd / md**4)
         rom_lo, rom_hi = rom - z * se_rom, rom + z * se_rom
-        with np.errstate(invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):
             se_d = np.sqrt((1 - 1 / s) ** 2 * var + (var.sum() - var) / s**2)
             d_lo = (sp - epoa) - z * se_d
+            p_crit = normal_sf((sp - epoa) / se_d)  # se_d = 0: 0 above ePoA, 1 below, NaN at it
+    p_crit = np.where(np.isnan(p_crit), 1.0, p_crit)
     infinite = ~np.isfinite(sp)
+    spos = spoa_values(v_best, v_mm, sign)
     table = pd.DataFrame(
         {
             "x": np.asarray(centers)[:, 0].astype(int),
@@ -217,7 +268,11 @@ def compute_poa(
             "dpoa": np.abs(sp - epoa) if np.isfinite(epoa) else np.full(s, np.nan),
             "below_one": np.asarray(hi) < 1.0,
             "infinite": infinite,
-            "critical": np.nan_to_num(np.asarray(d_lo, dtype=float), nan=-1.0) > 0,
+            "critical": benjamini_hochberg(p_crit, fdr),
+            "critical_uncorrected": np.nan_to_num(np.asarray(d_lo, dtype=float), nan=-1.0) > 0,
+            "p_critical": p_crit,
+            "spos": spos,
+            "v_mg_best": v_best,
         }
     )
     summary = {
@@ -242,4 +297,6 @@ def compute_poa(
         "episodes_mmdp": int(mm.shape[1]),
     }
     summary |= authors
+    summary["epos"] = float(np.mean(spos))
+    summary["n_critical_uncorrected"] = int(table["critical_uncorrected"].sum())
     return PoAResult(table, summary)

@@ -1,7 +1,8 @@
 """``python -m evaluation.spoa --mg <eval folder> --mmdp <eval folder> --out <folder>``: sPoA, ePoA, Table 3.
 
 Writes ``spoa.csv`` (``x, y, spoa, ci_low, ci_high, v_mg, v_mmdp, se_mg, se_mmdp, dpoa, below_one,
-infinite, critical``), ``table3.csv`` (one row, columns ``poa.TABLE3_COLUMNS``: ``scenario, epoa, ...,
+infinite, critical, critical_uncorrected, p_critical, spos, v_mg_best``), ``table3.csv`` (one row,
+columns ``poa.TABLE3_COLUMNS``: ``scenario, epoa, ...,
 epoa_ratio_of_means, ..., dpoa_mean, dpoa_std, dpoa_max, ..., authors_epoa, ..., authors_grid_cells``),
 ``spoa.json`` (the same plus the sources) and ``spoa_heatmap.png/.pdf``. Conventions: ``evaluation.poa``.
 """
@@ -24,9 +25,10 @@ from .poa import CI_METHODS, SIGNS, TABLE3_COLUMNS, PoAResult, compute_poa, wall
 from .store import EvalData, game_key, load_evaluation
 
 
-def check_pair(mg: EvalData, mmdp: EvalData) -> None:
-    """Raise if the two evaluations cannot be compared (other games or states, a swapped pair)."""
-    if game_key(mg.meta["game"]) != game_key(mmdp.meta["game"]):
+def check_pair(mg: EvalData, mmdp: EvalData, ignore: tuple[str, ...] = ()) -> None:
+    """Raise if the two evaluations cannot be compared (other games or states, a swapped pair);
+    ``ignore``: game fields allowed to differ (``store.game_key``)."""
+    if game_key(mg.meta["game"], ignore) != game_key(mmdp.meta["game"], ignore):
         raise ValueError(
             f"--mg ({mg.scenario}, {mg.folder}) and --mmdp ({mmdp.scenario}, {mmdp.folder}) evaluate different games"
         )
@@ -119,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"{s['scenario']}: ePoA {s['epoa']:.4f} [{s['epoa_ci_low']:.4f}, {s['epoa_ci_high']:.4f}], "
         f"ratio of means {s['epoa_ratio_of_means']:.4f}, dPoA mean {s['dpoa_mean']:.4f} std {s['dpoa_std']:.4f} "
-        f"max {s['dpoa_max']:.4f}; {s['n_critical']} critical, {s['n_below_one']} below 1 -> {args.out}"
+        f"max {s['dpoa_max']:.4f}; {s['n_critical']} critical (BH, FDR 5%; {s['n_critical_uncorrected']} "
+        f"uncorrected), {s['n_below_one']} below 1 -> {args.out}"
     )
     return 0
 

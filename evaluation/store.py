@@ -273,9 +273,12 @@ def load_evaluation(folder: str | Path) -> EvalData:
     )
 
 
-def game_key(meta_game: dict) -> dict:
-    """The game's dynamics and layout, without its reward setting (social returns ignore it)."""
-    return {k: v for k, v in meta_game.items() if k not in ("setting", "description")}
+def game_key(meta_game: dict, ignore: Sequence[str] = ()) -> dict:
+    """The game's dynamics and layout, without its reward setting (social returns ignore it) and
+    without the fields named in ``ignore`` (e.g. ``name`` and ``altruism_weight`` for an MMDP run
+    shared by every altruism weight)."""
+    drop = ("setting", "description", *ignore)
+    return {k: v for k, v in meta_game.items() if k not in drop}
 
 
 def combine_evaluations(folders: Sequence[str | Path], mode: str, out: str | Path) -> Path:

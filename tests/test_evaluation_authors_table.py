@@ -18,7 +18,7 @@ from evaluation.poa import (
     dpoa_stats,
     walled_grid_cells,
 )
-from evaluation.report import build_report
+from evaluation.report import TRUST_COLUMNS, build_report
 from evaluation.store import load_evaluation
 from wildfire import load_scenario
 
@@ -33,6 +33,7 @@ CENTERS = np.array([[0, 0], [1, 0], [0, 1], [1, 1]])
 CELLS = 16  # a 2 x 2 forest with its wall ring: (2 + 2)^2
 # The same sPoA table for a non-negative reward, eq. 12: sPoA = V_MMDP / V_MG.
 NONNEG = (-V_MMDP, -V_MG)
+TRUST3 = ["epos", "n_critical_uncorrected"]
 
 OLD_COLUMNS = [
     "scenario", "epoa", "epoa_ci_low", "epoa_ci_high", "epoa_ratio_of_means", "ratio_ci_low",
@@ -119,8 +120,10 @@ def test_report_carries_the_authors_columns(tmp_path):
         assert evaluate_main(args) == 0
     rep = build_report(runs, n_boot=20, plots=False)
     t3 = pd.read_csv(rep / "table3.csv")
-    assert list(t3.columns) == [*OLD_COLUMNS, *AUTHORS_COLUMNS, "mg_runs", "mmdp_runs"]
-    assert TABLE3_COLUMNS == [*OLD_COLUMNS, *AUTHORS_COLUMNS]
+    # issue 13 appended sPoS / FDR columns to TABLE3_COLUMNS and the report's trust columns
+    report_columns = [*TRUST_COLUMNS, "mg_runs", "mmdp_runs"]
+    assert list(t3.columns) == [*OLD_COLUMNS, *AUTHORS_COLUMNS, *TRUST3, *report_columns]
+    assert TABLE3_COLUMNS == [*OLD_COLUMNS, *AUTHORS_COLUMNS, *TRUST3]
     mg = load_evaluation(runs / "scenario1" / "mg" / "seed0" / "eval")
     mm = load_evaluation(runs / "scenario1" / "mmdp" / "seed0" / "eval")
     want = authors_stats(mg.returns.mean(1), mm.returns.mean(1), walled_grid_cells(mg.config.n), t3.sign[0])

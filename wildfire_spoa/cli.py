@@ -306,8 +306,10 @@ def run_evaluations(jobs: list[EvalJob], workers: int, progress: bool) -> None:
 
 
 def summarise(report: Path, scenarios: list[str]) -> None:
-    """ePoA, max dPoA, critical states and where everything is, per scenario."""
+    """ePoA, max dPoA, critical states, whether the report can be trusted, and where everything is."""
     import pandas as pd
+
+    from evaluation.report import BEATEN_SHARE
 
     t3 = pd.read_csv(report / "table3.csv")
     for sc in scenarios:
@@ -322,8 +324,22 @@ def summarise(report: Path, scenarios: list[str]) -> None:
         say(f"{sc}: ePoA {r.epoa:.3f} [{r.epoa_ci_low:.3f}, {r.epoa_ci_high:.3f}] "
             f"(ratio of means {r.epoa_ratio_of_means:.3f}); dPoA mean {r.dpoa_mean:.3f}, std {r.dpoa_std:.3f}, "
             f"max {r.dpoa_max:.3f}")  # fmt: skip
-        say(f"  highest sPoA {hi.spoa:.3f} at fire ({hi.x}, {hi.y}); critical states: {cs}")
-        say(f"  heatmap: {report / sc}; learning curves: {report / sc / 'fig4_learning_curves.png'}")
+        say(f"  highest sPoA {hi.spoa:.3f} at fire ({hi.x}, {hi.y}); critical states (FDR 5%): {cs}")
+        n_beaten = r.get("n_beaten", float("nan"))
+        if pd.notna(n_beaten):
+            by = r.get("beaten_by", "")
+            by = "" if pd.isna(by) else str(by)
+            say(f"  MMDP team beaten by a cooperative reference at {int(n_beaten)} of {r.n_states} states"
+                + (f" ({by})" if by else ""))  # fmt: skip
+            if n_beaten > BEATEN_SHARE * r.n_states:
+                say(f"  WARNING: the MMDP team loses to a reference at more than {BEATEN_SHARE:.0%} of the "
+                    "initial fires, so V_MMDP is not the optimum there and sPoA is underestimated: train "
+                    "longer (--preset long) or add seeds (--seeds 0 1 2); see optimality.csv")  # fmt: skip
+        if pd.notna(r.get("nashconv", float("nan"))):
+            say(f"  Nash gap: NashConv {r.nashconv:.3f} (CI high {r.nashconv_ci_high:.3f}), "
+                f"largest gain {r.nash_gap_max_agent}")  # fmt: skip
+        say(f"  heatmaps: {report / sc} (spoa_heatmap, trust_heatmap); learning curves: "
+            f"{report / sc / 'fig4_learning_curves.png'}")  # fmt: skip
     say(f"report: {report / 'report.md'} (Table 3: table3.csv, .md, .tex)")
 
 
@@ -354,8 +370,9 @@ def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
         run_evaluations(evals, args.eval_workers, progress)
         from evaluation.report import build_report
 
-        say("writing the report")
-        report = build_report(runs, behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed)
+        say("writing the report (first evaluating the greedy reference, if missing)")
+        report = build_report(runs, behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed,
+                              references=True, workers=args.eval_workers)  # fmt: skip
     except JobError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
