@@ -50,6 +50,15 @@ def load_presets() -> dict[str, dict]:
     return yaml.safe_load(text)
 
 
+PAIRINGS = ("single", "pooled")
+
+
+def agent_steps(p: dict, n_agents: int) -> int:
+    """A run's training length in agent-steps: ``timesteps`` as given, or the preset's
+    ``game_steps`` (RLlib's and so the paper's count: environment steps) times the agents."""
+    return int(p["game_steps"]) * n_agents if "game_steps" in p else int(p["timesteps"])
+
+
 def build_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="wildfire-spoa",
@@ -84,6 +93,9 @@ def build_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
         "--behaviour-episodes", type=int, help="episodes for the behaviour metrics (none: the preset's)"
     )
     run.add_argument("--save-freq", type=int, help="checkpoint interval in agent-steps (none: the preset's)")
+    run.add_argument("--pairing", choices=PAIRINGS,
+                     help="single: sPoA from the lowest seed's MG and MMDP runs (the paper's one pair); pooled: the "
+                          "per-state worst MG and best MMDP over seeds (none: the preset's)")  # fmt: skip
     run.add_argument(
         "--block", help="hyperparameter block of agents/hyperparams/ppo.yml (none: the preset's)"
     )
@@ -123,11 +135,15 @@ def say(msg: str) -> None:
 def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict:
     """The preset with the flags applied, validated."""
     p = dict(presets[args.preset])
-    for key in ("timesteps", "episodes", "seeds", "behaviour_episodes", "save_freq", "block"):
+    for key in ("timesteps", "episodes", "seeds", "behaviour_episodes", "save_freq", "block", "pairing"):
         v = getattr(args, key)
         if v is not None:
             p[key] = v
-    for key in ("timesteps", "episodes", "save_freq"):
+    if args.timesteps is not None:
+        p.pop("game_steps", None)  # --timesteps counts agent-steps and wins over the preset's unit
+    for key in ("timesteps", "game_steps", "episodes", "save_freq"):
+        if key not in p:
+            continue
         if int(p[key]) < 1:
             raise JobError(f"--{key.replace('_', '-')} = {p[key]} is invalid: an integer >= 1")
     if int(p["behaviour_episodes"]) < 0:
@@ -164,7 +180,7 @@ def plan_jobs(args: argparse.Namespace, p: dict) -> tuple[list[TrainJob], list[E
         names[cfg.name] = sc
         for seed in p["seeds"]:
             for setting in TRAIN_ORDER:
-                tj = TrainJob(cfg.name, setting, seed, runs, int(p["timesteps"]), p["block"], int(p["save_freq"]),
+                tj = TrainJob(cfg.name, setting, seed, runs, agent_steps(p, cfg.n_agents), p["block"], int(p["save_freq"]),
                               list(p.get("train_args", [])), p["overrides"], source=str(sc))  # fmt: skip
                 train.append(tj)
                 evals.append(EvalJob(tj, int(p["episodes"]), args.eval_seed))
@@ -359,8 +375,10 @@ def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
         return 2
     runs = Path(args.runs)
     progress = not args.no_progress
-    say(f"preset {args.preset}: {p['timesteps']} agent-steps per run, {p['episodes']} episodes per fire, "
-        f"seeds {p['seeds']}; outputs under {runs}/")  # fmt: skip
+    length = (f"{p['game_steps']} game-steps (x agents = agent-steps)" if "game_steps" in p
+              else f"{p['timesteps']} agent-steps")  # fmt: skip
+    say(f"preset {args.preset}: {length} per run, {p['episodes']} episodes per fire, seeds {p['seeds']} "
+        f"({p['pairing']} pairing); outputs under {runs}/")  # fmt: skip
     t0 = time.time()
     try:
         run_training(train, args.jobs, args.force, progress)
@@ -371,8 +389,8 @@ def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
         from evaluation.report import build_report
 
         say("writing the report (first evaluating the greedy reference, if missing)")
-        report = build_report(runs, behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed,
-                              references=True, workers=args.eval_workers)  # fmt: skip
+        report = build_report(runs, single=p["pairing"] == "single", behaviour_episodes=int(p["behaviour_episodes"]),
+                              seed=args.eval_seed, references=True, workers=args.eval_workers)  # fmt: skip
     except JobError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

@@ -1,6 +1,9 @@
 # Presets of the main job (`wildfire-spoa run`). Every value can be overridden by a flag.
 #   block:       the block of agents/hyperparams/ppo.yml the learners use (agents.train --block)
-#   timesteps:   agent-steps of training per run (agents.train -n)
+#   timesteps:   agent-steps of training per run (agents.train -n), or
+#   game_steps:  game-steps per run, times the scenario's agents (RLlib's count, as the paper's 20M)
+#   pairing:     single (sPoA from the lowest seed's pair, the paper's protocol) or pooled (per-state
+#                worst MG and best MMDP over seeds)
 #   episodes:    Monte Carlo episodes per initial fire (M) for each policy
 #   seeds:       training seeds per setting (the report takes the worst MG / best MMDP per state)
 #   behaviour_episodes: episodes per policy for the behaviour metrics at the states of highest and
@@ -13,6 +16,7 @@ quick:
   timesteps: 3500000
   episodes: 200
   seeds: [0]
+  pairing: pooled
   behaviour_episodes: 100
   save_freq: 200000
   train_args: []
@@ -22,13 +26,15 @@ long:
   timesteps: 38000000
   episodes: 1000
   seeds: [0]
+  pairing: pooled
   behaviour_episodes: 500
   save_freq: 500000
   train_args: []
 paper:
-  description: the paper's protocol (20M steps, 5000 episodes per state, 3 seeds; Sec. V.B); days on a 2-core machine
+  description: the paper's protocol (20M game-steps, 5000 episodes per state, sPoA from one pair, 3 seeds for Fig. 4; Sec. V.B); days on a 2-core machine
   block: default
-  timesteps: 20000000
+  game_steps: 20000000
+  pairing: single
   episodes: 5000
   seeds: [0, 1, 2]
   behaviour_episodes: 500
@@ -40,6 +46,7 @@ tiny:
   timesteps: 1024
   episodes: 4
   seeds: [0]
+  pairing: pooled
   behaviour_episodes: 4
   save_freq: 512
   train_args: ["--n-envs", "4", "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]
