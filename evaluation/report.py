@@ -24,320 +24,24 @@ another ``<base>-w*``) when the games agree but for the altruism weight (``PAIRI
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 from pathlib import Path
-from statistics import NormalDist
 
-import numpy as np
 import pandas as pd
 
 from agents.kernels.threads import limit_threads
 from wildfire.files import atomic_write_text, check_writable
 
+from .behaviour_section import behaviour_section, remove_behaviour_files
 from .learning_curves import write_learning_curves
 from .optimality import beaten_summary, collect_references, optimality_table, per_state_gap
+from .pairing import PAIRING_RULE, W_FREE, find_evaluations, mmdp_partner, side
 from .poa import FDR, TABLE3_COLUMNS, compute_poa, walled_grid_cells
 from .spoa import check_pair, write_spoa
-from .store import EvalData, combine_evaluations, game_key, load_evaluation
-
-SEED_RE = re.compile(r"^seed(\d+)$")
-
-
-def find_evaluations(runs: Path, scenario: str, setting: str) -> list[Path]:
-    """Finished evaluation folders ``<runs>/<scenario>/<setting>/seed<k>/eval``, by seed."""
-    base = runs / scenario / setting
-    found = []
-    for d in sorted(base.glob("seed*")) if base.is_dir() else []:
-        m = SEED_RE.match(d.name)
-        ev = d / "eval"
-        if m and (ev / "eval.json").exists():
-            try:
-                load_evaluation(ev)
-            except ValueError:
-                continue
-            found.append((int(m.group(1)), ev))
-    return [p for _, p in sorted(found)]
-
-
-def side(evals: list[Path], mode: str, dest: Path, single: bool) -> EvalData:
-    """One evaluation, or the per-state best/worst merge of several."""
-    if single or len(evals) == 1:
-        return load_evaluation(evals[0])
-    return load_evaluation(combine_evaluations(evals, mode, dest))
-
-
-def _fmt(v: float) -> str:
-    return "inf" if np.isinf(v) else f"{v:.3f}"
-
-
-AUTHORS_TITLE = (
-    "As the authors' code computes it (ratio of means; ΔPoA over the walled grid, zeros outside S0)"
-)
-
-
-def _authors_values(r) -> tuple[float, float, float, float]:
-    return r.authors_epoa, r.authors_dpoa_mean, r.authors_dpoa_std, r.authors_dpoa_max
-
-
-def _cells(v: float) -> str:
-    return "n/a" if pd.isna(v) else str(int(v))
-
-
-def table3_markdown(t: pd.DataFrame) -> str:
-    """Table 3 (eq. 18 over S0) and below it the block as the authors' code computes it."""
-    return _eq18_markdown(t) + "\n" + authors_markdown(t)
-
-
-def _eq18_markdown(t: pd.DataFrame) -> str:
-    head = (
-        "| Scenario | ePoA [CI] | ePoA ratio of means | E[dPoA] | Std dPoA | Max dPoA | critical | sPoA<1 "
-        "| ePoS | MMDP beaten |\n"
-    )
-    head += "|---|---|---|---|---|---|---|---|---|---|\n"
-    rows = [
-        f"| {r.scenario} | {_fmt(r.epoa)} [{_fmt(r.epoa_ci_low)}, {_fmt(r.epoa_ci_high)}] | "
-        f"{_fmt(r.epoa_ratio_of_means)} | {_fmt(r.dpoa_mean)} | {_fmt(r.dpoa_std)} | {_fmt(r.dpoa_max)} | "
-        f"{r.n_critical} | {r.n_below_one} | {_fmt(getattr(r, 'epos', float('nan')))} | "
-        f"{_cells(getattr(r, 'n_beaten', float('nan')))} |"
-        for r in t.itertuples()
-    ]
-    return head + "\n".join(rows) + "\n"
-
-
-def authors_markdown(t: pd.DataFrame) -> str:
-    """The second Table 3 block: the ``authors_*`` columns under their heading."""
-    head = f"{AUTHORS_TITLE}:\n\n| Scenario | ePoA (ratio of means) | E[dPoA] | Std dPoA | Max dPoA | grid cells |\n"
-    head += "|---|---|---|---|---|---|\n"
-    rows = [
-        f"| {r.scenario} | {' | '.join(_fmt(v) for v in _authors_values(r))} | {_cells(r.authors_grid_cells)} |"
-        for r in t.itertuples()
-    ]
-    return head + "\n".join(rows) + "\n"
-
-
-def table3_latex(t: pd.DataFrame) -> str:
-    """Table 3 (eq. 18 over S0) and below it the block as the authors' code computes it."""
-    return _eq18_latex(t) + "\n" + authors_latex(t)
-
-
-def _eq18_latex(t: pd.DataFrame) -> str:
-    lines = [
-        r"\begin{tabular}{lrrrrr}",
-        r"\hline",
-        r"Scenario & ePoA & ePoA (ratio of means) & Expected $\Delta$PoA & Std.\ dev.\ $\Delta$PoA & Max.\ $\Delta$PoA \\",
-        r"\hline",
-    ]
-    for r in t.itertuples():
-        name = str(r.scenario).replace("_", r"\_")
-        vals = " & ".join(
-            _fmt(v) for v in (r.epoa, r.epoa_ratio_of_means, r.dpoa_mean, r.dpoa_std, r.dpoa_max)
-        )
-        lines.append(f"{name} & {vals} \\\\")
-    lines += [r"\hline", r"\end{tabular}", ""]
-    return "\n".join(lines)
-
-
-def authors_latex(t: pd.DataFrame) -> str:
-    """The second Table 3 block in LaTeX, headed by ``AUTHORS_TITLE``."""
-    title = AUTHORS_TITLE.replace("ΔPoA", r"$\Delta$PoA").replace("S0", "$S_0$")
-    lines = [
-        r"\begin{tabular}{lrrrrr}",
-        r"\hline",
-        rf"\multicolumn{{6}}{{l}}{{{title}}} \\",
-        r"\hline",
-        r"Scenario & ePoA (ratio of means) & Expected $\Delta$PoA & Std.\ dev.\ $\Delta$PoA & Max.\ $\Delta$PoA & grid cells \\",
-        r"\hline",
-    ]
-    for r in t.itertuples():
-        name = str(r.scenario).replace("_", r"\_")
-        vals = " & ".join(_fmt(v) for v in _authors_values(r))
-        lines.append(f"{name} & {vals} & {_cells(r.authors_grid_cells)} \\\\")
-    lines += [r"\hline", r"\end{tabular}", ""]
-    return "\n".join(lines)
-
-
-def both_conventions_line(row: dict, n: int) -> str:
-    """One report.md line: Table 3 by eq. 18 over the evaluated states and as the authors' code computes it."""
-    k, cells, side = row["n_states"], row["authors_grid_cells"], n + 2
-    return (
-        f"- eq. 18 over the {k} evaluated states: ePoA {_fmt(row['epoa'])}, ΔPoA mean {_fmt(row['dpoa_mean'])}, "
-        f"std {_fmt(row['dpoa_std'])}, max {_fmt(row['dpoa_max'])}; as the authors' code computes it "
-        f"(ePoA = ratio of means, ΔPoA against it over the {side} x {side} = {cells}-cell walled grid, "
-        f"zeros in its {cells - k} cells without a state): ePoA {_fmt(row['authors_epoa'])}, "
-        f"ΔPoA mean {_fmt(row['authors_dpoa_mean'])}, std {_fmt(row['authors_dpoa_std'])}, "
-        f"max {_fmt(row['authors_dpoa_max'])}"
-    )
-
-
-def _policy_for_state(ev: EvalData, state_row: int):
-    """The run folder (and policy) that produced a state's numbers in a possibly merged evaluation."""
-    from .policies import build_policy
-
-    if ev.meta["policy"].get("type") == "combined":
-        src = ev.meta["sources"][int(ev.values.loc[state_row, "source"])]
-        pol = src["policy"]
-    else:
-        pol = ev.meta["policy"]
-    if pol.get("type") != "run":
-        return None, pol.get("name")
-    return build_policy(pol["path"], ev.config), pol["path"]
-
-
-def behaviour_section(
-    mg: EvalData, mm: EvalData, table: pd.DataFrame, out: Path, episodes: int, seed: int
-) -> list[str]:
-    """Spider and visitation figures at the highest- and lowest-sPoA states; lines for report.md."""
-    from .behaviour import behaviour_table, record_trajectories, visitation
-    from .plots import spider_chart, visitation_figure
-
-    cfg = mg.config
-    fin = table[np.isfinite(table.spoa)]
-    if fin.empty:
-        return []
-    lines, rows = [], []
-    for tag, idx in (("high", int(fin.spoa.idxmax())), ("low", int(fin.spoa.idxmin()))):
-        c = (int(table.loc[idx, "x"]), int(table.loc[idx, "y"]))
-        spider, visits = {}, {}
-        for label, ev in (("MG", mg), ("MMDP", mm)):
-            pol, src = _policy_for_state(ev, idx)
-            if pol is None:
-                lines.append(f"- behaviour at {c}: {label} policy {src} is not a run folder, skipped")
-                continue
-            tr = record_trajectories(pol, cfg, c, episodes, seed=seed)
-            bt = behaviour_table(tr, cfg, label)
-            bt["state_x"], bt["state_y"], bt["which"], bt["source"] = c[0], c[1], tag, src
-            rows.append(bt)
-            vis = visitation(tr, cfg)
-            for a in range(cfg.n_agents):
-                spider[f"{label} agent {a}"] = {
-                    k: float(bt.loc[a, k]) for k in ("BA", "d_agents", "d_SR", "TOF", "TOF_SR")
-                }
-                visits[f"{label} agent {a}"] = vis[a]
-        if spider:
-            spider_chart(
-                spider, out / f"spider_{tag}_{c[0]}_{c[1]}", title=f"{cfg.name}, fire at {c} ({tag} sPoA)"
-            )
-            visitation_figure(cfg, visits, out / f"visitation_{tag}_{c[0]}_{c[1]}")
-            lines.append(
-                f"- {tag} sPoA state {c}: spider_{tag}_{c[0]}_{c[1]}.png, visitation_{tag}_{c[0]}_{c[1]}.png"
-            )
-    if rows:
-        atomic_write_text(out / "behaviour.csv", pd.concat(rows).to_csv(index=False, float_format="%.6f"))
-    return lines
-
-
-BEHAVIOUR_FILES = ("behaviour.csv", "spider_*", "visitation_*")
-
-
-def remove_behaviour_files(folder: Path) -> None:
-    """Delete the behaviour-metric files of an earlier report in a scenario's folder."""
-    for pattern in BEHAVIOUR_FILES:
-        for f in folder.glob(pattern):
-            f.unlink()
-
-
-OPTIMA = ("mmdp", "best-of-references")
-W_RE = re.compile(r"^(?P<base>.+)-w[0-9.]+$")
-W_FREE = ("name", "altruism_weight")  # the MMDP reward (eq. 17) does not read the altruism weight
-TRUST_COLUMNS = ["optimum", "n_beaten", "beaten_by", "nashconv", "nashconv_ci_high", "nash_gap_max_agent"]
-BEATEN_SHARE = 0.10  # report.md and the main job's summary warn above this share of S0
-PAIRING_RULE = (
-    "the MMDP reward (eq. 17) does not depend on the altruism weight w, so an MG run of "
-    "`<base>-w<w>` without an MMDP evaluation of its own is paired with the MMDP evaluation of "
-    "`<base>` or of another `<base>-w*` folder (in that order) whose game equals the MG game with "
-    "`altruism_weight` and `name` left out"
-)
-
-
-def mmdp_partner(runs: Path, sc: str, mg_eval: Path) -> tuple[str, list[Path]]:
-    """The scenario folder and MMDP evaluations that serve MG scenario ``sc`` (``PAIRING_RULE``):
-    its own, else those of ``<base>`` or ``<base>-w*`` with the same game but for w and name."""
-    own = find_evaluations(runs, sc, "mmdp")
-    if own:
-        return sc, own
-    m = W_RE.match(sc)
-    base = m.group("base") if m else sc
-    others = sorted(
-        d.name for d in runs.iterdir()
-        if d.is_dir() and d.name != sc and (mm := W_RE.match(d.name)) and mm.group("base") == base
-    )  # fmt: skip
-    key = game_key(load_evaluation(mg_eval).meta["game"], W_FREE)
-    for cand in [c for c in (base, *others) if c != sc]:
-        ev = find_evaluations(runs, cand, "mmdp")
-        if ev and game_key(load_evaluation(ev[0]).meta["game"], W_FREE) == key:
-            return cand, ev
-    return sc, []
-
-
-def read_nashgap(mg_runs: list[Path]) -> tuple[dict, list[str]]:
-    """Table 3's Nash-gap columns from ``<mg run>/nashgap/nashgap.json`` (written by
-    ``evaluation.nashgap``) of each MG run that has one, and report.md lines.
-
-    The file holds ``nashconv`` (a number, or a mapping with ``value`` and ``ci_high``; or a
-    top-level ``nashconv_ci_high``) and per agent a mapping with ``gain, ci_low, ci_high,
-    relative_gain``, under ``agents`` or at the top level. Over several runs: the largest NashConv
-    (with its CI bound) and the agent of largest gain, named ``<seed>:<agent>``. NaN / empty when
-    no run was measured."""
-    cols = {"nashconv": float("nan"), "nashconv_ci_high": float("nan"), "nash_gap_max_agent": ""}
-    measured, best_gain, exploitable = [], -np.inf, []
-    for run in mg_runs:
-        f = run / "nashgap" / "nashgap.json"
-        if not f.exists():
-            continue
-        data = json.loads(f.read_text())
-        agents = data.get("agents", {k: v for k, v in data.items() if isinstance(v, dict) and "gain" in v})
-        if isinstance(agents, list):
-            agents = {str(a.get("agent", i)): a for i, a in enumerate(agents)}
-        nc = data.get("nashconv", float("nan"))
-        nc_hi = data.get("nashconv_ci_high", float("nan"))
-        if isinstance(nc, dict):
-            nc, nc_hi = nc.get("value", float("nan")), nc.get("ci_high", nc_hi)
-        nc, nc_hi = float("nan" if nc is None else nc), float("nan" if nc_hi is None else nc_hi)
-        measured.append(run)
-        if np.isnan(cols["nashconv"]) or nc > cols["nashconv"]:
-            cols["nashconv"], cols["nashconv_ci_high"] = nc, nc_hi
-        for a, v in agents.items():
-            name = a if len(mg_runs) == 1 else f"{run.name}:{a}"
-            gain = float(v.get("gain", float("nan")))
-            if gain > best_gain:
-                best_gain, cols["nash_gap_max_agent"] = gain, name
-            lo, hi = float(v.get("ci_low", float("nan"))), float(v.get("ci_high", float("nan")))
-            if lo > 0:
-                exploitable.append(f"{name} gains {gain:.3f} [{lo:.3f}, {hi:.3f}]")
-    if not measured:
-        return cols, []
-    lines = [
-        f"- Nash gap ({len(measured)} of {len(mg_runs)} MG runs measured): NashConv {_fmt(cols['nashconv'])} "
-        f"(CI high {_fmt(cols['nashconv_ci_high'])}), largest gain: {cols['nash_gap_max_agent'] or 'n/a'}"
-    ]
-    if exploitable:
-        lines.append(
-            f"- **the MG side is exploitable**: {'; '.join(exploitable)} by deviating alone (gain CI above 0): "
-            "the MG policies are not an equilibrium, so sPoA compares the MMDP side with them, not with an "
-            "equilibrium; train the MG agents longer (--preset long) before reading sPoA as a price of anarchy"
-        )
-    return cols, lines
-
-
-def beaten_lines(n_beaten: int, beaten_by: str, n_states: int, refs: list[str], level: float) -> list[str]:
-    """report.md lines on the MMDP side's optimality against the references."""
-    z = NormalDist().inv_cdf(1 - (1 - level) / 2)
-    lines = [
-        f"- optimality of the MMDP side (optimality.csv) against {', '.join(refs)}: beaten at {n_beaten} of "
-        f"{n_states} states ({beaten_by or 'by none'}); diff = V_ref - V_MMDP, CI diff ± z sqrt(se_ref² + "
-        f"se_MMDP²), independent samples, normal approximation, z = {z:.3f} ({level:.0%})"
-    ]
-    if n_beaten > BEATEN_SHARE * n_states:
-        lines.append(
-            f"- **the MMDP team loses to a cooperative reference at {n_beaten} of {n_states} initial fires "
-            f"(more than {BEATEN_SHARE:.0%} of S0)**: V_MMDP is not the optimum there, so sPoA is "
-            "underestimated at those states and this report cannot be trusted as a price of anarchy. "
-            "Train longer (--preset long), add seeds (--seeds 0 1 2), or take the per-state best "
-            "cooperative policy as the optimum (--optimum best-of-references)"
-        )
-    return lines
+from .store import combine_evaluations, game_key, load_evaluation
+from .table3_format import both_conventions_line, fmt, table3_latex, table3_markdown
+from .trust import OPTIMA, TRUST_COLUMNS, beaten_lines, read_nashgap
 
 
 def build_report(
@@ -429,16 +133,16 @@ def build_report(
         if opt_note:
             text.append(opt_note)
         text.append(
-            f"- ePoA {_fmt(row['epoa'])}, ratio of means {_fmt(row['epoa_ratio_of_means'])}, {row['ci_method']}"
+            f"- ePoA {fmt(row['epoa'])}, ratio of means {fmt(row['epoa_ratio_of_means'])}, {row['ci_method']}"
         )
         text.append(both_conventions_line(row, mg.config.n))
         text.append(
             f"- ePoS (price of stability, mean over S0 of sPoS = V_MG best / V_MMDP, eq. 13 order) "
-            f"{_fmt(row['epos'])}"
+            f"{fmt(row['epos'])}"
             + (f", best of {len(used_mg)} MG seeds" if len(used_mg) > 1 else ": one MG seed, so sPoS = sPoA")
         )
         cs = ", ".join(
-            f"({r.x}, {r.y}) sPoA {_fmt(r.spoa)} [{_fmt(r.ci_low)}, {_fmt(r.ci_high)}]"
+            f"({r.x}, {r.y}) sPoA {fmt(r.spoa)} [{fmt(r.ci_low)}, {fmt(r.ci_high)}]"
             for r in crit.itertuples()
         )
         text.append(

@@ -18,8 +18,9 @@ from evaluation.poa import (
     dpoa_stats,
     walled_grid_cells,
 )
-from evaluation.report import TRUST_COLUMNS, build_report
+from evaluation.report import build_report
 from evaluation.store import load_evaluation
+from evaluation.trust import TRUST_COLUMNS
 from wildfire import load_scenario
 
 from helpers import const, fake_run

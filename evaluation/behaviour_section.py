@@ -1,0 +1,80 @@
+"""The report's behaviour section (Sec. V.C, Fig. 9/10): metrics, spider and visitation charts
+of MG and MMDP agents at the states of highest and lowest sPoA."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from wildfire.files import atomic_write_text
+
+from .store import EvalData
+
+
+def _policy_for_state(ev: EvalData, state_row: int):
+    """The run folder (and policy) that produced a state's numbers in a possibly merged evaluation."""
+    from .policies import build_policy
+
+    if ev.meta["policy"].get("type") == "combined":
+        src = ev.meta["sources"][int(ev.values.loc[state_row, "source"])]
+        pol = src["policy"]
+    else:
+        pol = ev.meta["policy"]
+    if pol.get("type") != "run":
+        return None, pol.get("name")
+    return build_policy(pol["path"], ev.config), pol["path"]
+
+
+def behaviour_section(
+    mg: EvalData, mm: EvalData, table: pd.DataFrame, out: Path, episodes: int, seed: int
+) -> list[str]:
+    """Spider and visitation figures at the highest- and lowest-sPoA states; lines for report.md."""
+    from .behaviour import behaviour_table, record_trajectories, visitation
+    from .plots import spider_chart, visitation_figure
+
+    cfg = mg.config
+    fin = table[np.isfinite(table.spoa)]
+    if fin.empty:
+        return []
+    lines, rows = [], []
+    for tag, idx in (("high", int(fin.spoa.idxmax())), ("low", int(fin.spoa.idxmin()))):
+        c = (int(table.loc[idx, "x"]), int(table.loc[idx, "y"]))
+        spider, visits = {}, {}
+        for label, ev in (("MG", mg), ("MMDP", mm)):
+            pol, src = _policy_for_state(ev, idx)
+            if pol is None:
+                lines.append(f"- behaviour at {c}: {label} policy {src} is not a run folder, skipped")
+                continue
+            tr = record_trajectories(pol, cfg, c, episodes, seed=seed)
+            bt = behaviour_table(tr, cfg, label)
+            bt["state_x"], bt["state_y"], bt["which"], bt["source"] = c[0], c[1], tag, src
+            rows.append(bt)
+            vis = visitation(tr, cfg)
+            for a in range(cfg.n_agents):
+                spider[f"{label} agent {a}"] = {
+                    k: float(bt.loc[a, k]) for k in ("BA", "d_agents", "d_SR", "TOF", "TOF_SR")
+                }
+                visits[f"{label} agent {a}"] = vis[a]
+        if spider:
+            spider_chart(
+                spider, out / f"spider_{tag}_{c[0]}_{c[1]}", title=f"{cfg.name}, fire at {c} ({tag} sPoA)"
+            )
+            visitation_figure(cfg, visits, out / f"visitation_{tag}_{c[0]}_{c[1]}")
+            lines.append(
+                f"- {tag} sPoA state {c}: spider_{tag}_{c[0]}_{c[1]}.png, visitation_{tag}_{c[0]}_{c[1]}.png"
+            )
+    if rows:
+        atomic_write_text(out / "behaviour.csv", pd.concat(rows).to_csv(index=False, float_format="%.6f"))
+    return lines
+
+
+BEHAVIOUR_FILES = ("behaviour.csv", "spider_*", "visitation_*")
+
+
+def remove_behaviour_files(folder: Path) -> None:
+    """Delete the behaviour-metric files of an earlier report in a scenario's folder."""
+    for pattern in BEHAVIOUR_FILES:
+        for f in folder.glob(pattern):
+            f.unlink()
