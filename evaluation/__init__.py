@@ -3,7 +3,8 @@
 Modules: ``hoeffding`` (episode counts), ``montecarlo`` (Algorithm 1 in the batched simulator),
 ``store`` (evaluation folders on disk), ``policies`` (what ``--policy`` names), ``poa`` (sPoA,
 ePoA, dPoA, confidence intervals), ``behaviour`` (Sec. V.C metrics), ``plots`` (figures),
-and the commands ``evaluate``, ``spoa``, ``report``.
+``nashgap_stats`` (the Nash gap's statistics), and the commands ``evaluate``, ``spoa``,
+``report``, ``nashgap``.
 """
 
 from .hoeffding import hoeffding_episodes, return_range

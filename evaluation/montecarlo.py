@@ -1,11 +1,13 @@
 """Algorithm 1 (MC policy evaluation) in the batched simulator: many episodes of one or more states at once.
 
 Return of an episode: ``G = sum_{t>=0} gamma^t r_t`` with ``r_t`` the social reward (eq. 17) of
-the (t+1)-th step, every step counted (also the truncating one). The work is cut into *units*:
-either all M episodes of several consecutive states (when ``k * M <= batch_size``) or a slice of
-at most ``batch_size`` episodes of one state. Each unit's simulator and action streams come from
-``SeedSequence([seed, first_state_index, slice_index])``, so units are independent of each other
-and of the order they run in: a resumed evaluation reproduces an unbroken one exactly.
+the (t+1)-th step, every step counted (also the truncating one); with ``reward_agent=i``, agent
+i's own reward of the game's setting instead (``StepResult.rewards[:, i]``, eq. 23 in ``mg``).
+The work is cut into *units*: either all M episodes of several consecutive states (when
+``k * M <= batch_size``) or a slice of at most ``batch_size`` episodes of one state. Each unit's
+simulator and action streams come from ``SeedSequence([seed, first_state_index, slice_index])``,
+so units are independent of each other and of the order they run in: a resumed evaluation
+reproduces an unbroken one exactly.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ COMPACT_MIN_GAMES = 32
 class EpisodeStats:
     """Per-episode outcomes of a batch of episodes, arrays of shape (B,)."""
 
-    returns: np.ndarray  # float64 discounted social return
+    returns: np.ndarray  # float64 discounted social return (or agent i's own, see reward_agent)
     burnt: np.ndarray  # int16 trees burnt at the end
     length: np.ndarray  # int16 steps played
     terminated: np.ndarray  # bool, fire out before the horizon
@@ -92,8 +94,10 @@ def simulate(
     deterministic: bool = False,
     compact: bool = True,
     dense_obs: bool | None = None,
+    reward_agent: int | None = None,
 ) -> EpisodeStats:
-    """Play one episode from each fire center of ``centers`` (B, 2) to its end; social returns."""
+    """Play one episode from each fire center of ``centers`` (B, 2) to its end; social returns,
+    or agent ``reward_agent``'s own."""
     b = int(centers.shape[0])
     dense = needs_dense_obs(policy) if dense_obs is None else dense_obs
     sim = BatchedWildfire(cfg, batch_size=b, seed=0, autoreset=False, dense_obs=dense)
@@ -126,7 +130,8 @@ def simulate(
                 rows = rows[keep]
             actions = policy.act(sim, policy_rng, deterministic=deterministic)
             res = sim.step(actions)
-            g[rows] += disc * res.social_reward.astype(np.float64)
+            r = res.social_reward if reward_agent is None else res.rewards[:, reward_agent]
+            g[rows] += disc * r.astype(np.float64)
             disc *= cfg.gamma
     flush(np.arange(sim.batch_size))
     return EpisodeStats(g, out_burnt, out_t, ~out_alive)
@@ -140,12 +145,14 @@ def evaluate_unit(
     seed: int,
     deterministic: bool = False,
     compact: bool = True,
+    reward_agent: int | None = None,
 ) -> EpisodeStats:
     """Run one unit; arrays come back state-major: ``(len(unit.states) * episodes,)``."""
     m = unit.e1 - unit.e0
     c = np.repeat(np.asarray([centers[s] for s in unit.states], dtype=np.int64), m, axis=0)
     sim_rng, pol_rng = unit_streams(seed, unit)
-    return simulate(policy, cfg, c, sim_rng, pol_rng, deterministic=deterministic, compact=compact)
+    return simulate(policy, cfg, c, sim_rng, pol_rng, deterministic=deterministic, compact=compact,
+                    reward_agent=reward_agent)  # fmt: skip
 
 
 def evaluate_states(
@@ -156,13 +163,14 @@ def evaluate_states(
     centers: Sequence[tuple[int, int]] | None = None,
     batch_size: int = 4096,
     deterministic: bool = False,
+    reward_agent: int | None = None,
 ) -> EpisodeStats:
     """In-memory Algorithm 1 over ``centers`` (default S0): stats arrays of shape ``(S, M)``."""
     centers = list(cfg.initial_fire_centers() if centers is None else centers)
     s, m = len(centers), int(episodes)
     ret = np.zeros((s, m)), np.zeros((s, m), np.int16), np.zeros((s, m), np.int16), np.zeros((s, m), bool)
     for u in plan_units(s, m, batch_size):
-        st = evaluate_unit(policy, cfg, centers, u, seed, deterministic)
+        st = evaluate_unit(policy, cfg, centers, u, seed, deterministic, reward_agent=reward_agent)
         k = len(u.states)
         for arr, src in zip(ret, (st.returns, st.burnt, st.length, st.terminated), strict=True):
             arr[list(u.states), u.e0 : u.e1] = src.reshape(k, u.e1 - u.e0)

@@ -5,7 +5,8 @@ Layout of an evaluation folder (every file written atomically, via a ``.part`` f
 - ``eval.json``: ``format`` (``wildfire-spoa/eval-v1``), ``scenario``, ``game`` (GameConfig.to_dict),
   ``policy`` (type run/baseline/combined, name, setting, weights hash), ``episodes`` M, ``seed``,
   ``batch_size``, ``deterministic``, ``gamma``, ``return_range``, ``states`` ([x, y] in S0 order),
-  ``complete``, and for combined folders ``sources`` and ``mode``.
+  ``complete``, and for combined folders ``sources`` and ``mode``; ``reward`` (``agent<i>``) when
+  the returns are agent i's own rather than the social reward.
 - ``episodes.npz``: ``returns`` float32 (S, M) discounted social returns, ``burnt`` int16 (S, M)
   trees burnt at the end, ``length`` int16 (S, M) steps, ``terminated`` bool (S, M) fire out before
   the horizon, ``centers`` int16 (S, 2) fire centers (x, y); combined folders add ``source`` (S,).
@@ -35,7 +36,7 @@ from .montecarlo import evaluate_unit, plan_units
 
 EVAL_FORMAT = "wildfire-spoa/eval-v1"
 VALUE_COLUMNS = ["x", "y", "mean", "std", "n", "se", "burnt_mean", "length_mean", "terminated_frac"]
-_RESUME_KEYS = ("game", "policy", "episodes", "seed", "batch_size", "deterministic", "states")
+_RESUME_KEYS = ("game", "policy", "episodes", "seed", "batch_size", "deterministic", "states", "reward")
 
 
 def atomic_save_npz(path: Path, **arrays: np.ndarray) -> None:
@@ -119,13 +120,15 @@ def run_evaluation(
     stop_after_units: int | None = None,
     extra_meta: dict[str, Any] | None = None,
     workers: int = 1,
+    reward_agent: int | None = None,
 ) -> Path:
     """Evaluate ``policy`` from every state of ``centers`` (default S0) into folder ``out``, resumably.
 
     A folder with an unfinished run of the same settings is continued; one with other settings
     raises ``ValueError``. ``stop_after_units`` stops early (tests of resumption). ``workers > 1``
     runs units in that many forked processes; units carry their own random streams, so the
-    numbers do not depend on ``workers``.
+    numbers do not depend on ``workers``. ``reward_agent=i`` records agent i's own discounted
+    return instead of the social one (``montecarlo.simulate``).
     """
     if not isinstance(workers, (int, np.integer)) or workers < 1:
         raise ValueError(f"workers = {workers!r} is invalid: an integer >= 1")
@@ -148,6 +151,8 @@ def run_evaluation(
         "complete": False,
         **(extra_meta or {}),
     }
+    if reward_agent is not None:
+        meta["reward"] = f"agent{int(reward_agent)}"
     meta = json.loads(json.dumps(meta))  # normalise tuples to lists for comparison
     mpath = out / "eval.json"
     if mpath.exists():
@@ -185,9 +190,13 @@ def run_evaluation(
 
     if workers == 1 or len(todo) <= 1:
         for k in todo:
-            save(k, evaluate_unit(policy, cfg, centers, units[k], seed, deterministic))
+            save(
+                k,
+                evaluate_unit(policy, cfg, centers, units[k], seed, deterministic, reward_agent=reward_agent),
+            )
     else:
-        for k, st in _run_units_in_processes(policy, cfg, centers, units, todo, seed, deterministic, workers):
+        job = (policy, cfg, centers, units, seed, deterministic, reward_agent)
+        for k, st in _run_units_in_processes(job, todo, workers):
             save(k, st)
     if stop_after_units is not None and n_done < len(units):
         return out
@@ -218,17 +227,18 @@ def _init_worker() -> None:
 
 
 def _worker_unit(k: int):
-    policy, cfg, centers, units, seed, deterministic = _WORKER_JOB
-    return k, evaluate_unit(policy, cfg, centers, units[k], seed, deterministic)
+    policy, cfg, centers, units, seed, deterministic, reward_agent = _WORKER_JOB
+    return k, evaluate_unit(policy, cfg, centers, units[k], seed, deterministic, reward_agent=reward_agent)
 
 
-def _run_units_in_processes(policy, cfg, centers, units, todo, seed, deterministic, workers):
-    """Yield ``(k, stats)`` for units ``todo`` as forked workers finish them."""
+def _run_units_in_processes(job: tuple, todo: list[int], workers: int):
+    """Yield ``(k, stats)`` for units ``todo`` as forked workers finish them; ``job`` is
+    ``(policy, cfg, centers, units, seed, deterministic, reward_agent)``."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     global _WORKER_JOB
-    _WORKER_JOB = (policy, cfg, centers, units, seed, deterministic)
+    _WORKER_JOB = job
     try:
         with ProcessPoolExecutor(
             max_workers=workers, mp_context=mp.get_context("fork"), initializer=_init_worker

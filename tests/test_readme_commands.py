@@ -61,6 +61,8 @@ def shrink(cmd: str, k: int) -> list[str] | None:
         return [*argv, "--states", "7,7"] if "--epsilon" in argv else [*argv, "--episodes", "2"]
     if module == "evaluation.report":
         return [*argv, "--behaviour-episodes", "2"]
+    if module == "evaluation.nashgap":
+        return [*argv, "--timesteps", "128", "--episodes", "2"]
     if module in ("evaluation.spoa", "evaluation.learning_curves"):
         return argv
     raise AssertionError(f"README command {cmd!r}: this test does not know how to shrink {module}")

@@ -37,6 +37,7 @@ SUBCOMMANDS = {
     "evaluate": ("evaluation.evaluate", "Monte Carlo evaluation of a policy (python -m evaluation.evaluate)"),
     "spoa": ("evaluation.spoa", "sPoA/ePoA/dPoA of an MG and an MMDP evaluation (python -m evaluation.spoa)"),
     "report": ("evaluation.report", "the report over a runs/ folder (python -m evaluation.report)"),
+    "nashgap": ("evaluation.nashgap", "Nash gap of an MG run, best responses (python -m evaluation.nashgap)"),
     "curves": (
         "evaluation.learning_curves",
         "Fig. 4 learning curves from TensorBoard logs (python -m evaluation.learning_curves)",

@@ -82,6 +82,18 @@ class _WildfireVecEnvBase(VecEnv):
             "burnt": int(r.burnt[g]),
         }
 
+    @staticmethod
+    def _end_info(r, g: int, stats: dict[str, float], terminal_obs: np.ndarray, ret: float) -> dict[str, Any]:
+        """The info of a slot whose game ``g`` just finished: the terminal observation, whether
+        the horizon cut it (PPO bootstraps then), the game's outcome and the slot's return."""
+        return {
+            "terminal_observation": terminal_obs.copy(),
+            "TimeLimit.truncated": bool(r.truncated[g] and not r.terminated[g]),
+            "healthy_fraction": stats["healthy_fraction"],
+            "burnt": stats["burnt"],
+            "episode": {"r": float(ret), **stats},
+        }
+
 
 class SharedVecEnv(_WildfireVecEnvBase):
     """One slot per (game, agent), for a parameter-shared learner (or per-agent row slices)."""
@@ -108,14 +120,8 @@ class SharedVecEnv(_WildfireVecEnvBase):
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for g in np.flatnonzero(done):
             stats = self._episode_stats(r, g)
-            trunc = bool(r.truncated[g] and not r.terminated[g])
             for i in range(n):
-                info = infos[g * n + i]
-                info["terminal_observation"] = r.final_obs[g, i].copy()
-                info["TimeLimit.truncated"] = trunc
-                info["healthy_fraction"] = stats["healthy_fraction"]
-                info["burnt"] = stats["burnt"]
-                info["episode"] = {"r": float(self._returns[g, i]), **stats}
+                infos[g * n + i] = self._end_info(r, g, stats, r.final_obs[g, i], self._returns[g, i])
             self._returns[g] = 0.0
         return obs, rewards, dones, infos
 
@@ -144,13 +150,7 @@ class CentralVecEnv(_WildfireVecEnvBase):
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         finished = np.flatnonzero(done)
         for g in finished:
-            stats = self._episode_stats(r, g)
-            info = infos[g]
-            info["terminal_observation"] = obs[g].copy()
-            info["TimeLimit.truncated"] = bool(r.truncated[g] and not r.terminated[g])
-            info["healthy_fraction"] = stats["healthy_fraction"]
-            info["burnt"] = stats["burnt"]
-            info["episode"] = {"r": float(self._returns[g, 0]), **stats}
+            infos[g] = self._end_info(r, g, self._episode_stats(r, g), obs[g], self._returns[g, 0])
             self._returns[g] = 0.0
         rewards = r.social_reward.astype(np.float32).copy()
         if finished.size:

@@ -84,3 +84,36 @@ def joint_policy(kind: str, policies: list, config: GameConfig, extra: dict | No
     if ext:
         meta["extractor"] = next(iter(ext.values()))[0]
     return MLPJointPolicy(meta, [MLPActor(layers, act, ext.get(name)) for name, layers in nets.items()])
+
+
+def with_actor(joint: MLPJointPolicy, agent: int, policy) -> MLPJointPolicy:
+    """``joint`` (kind ``separate``) with agent ``agent``'s actor replaced by SB3 ``policy``'s actor
+    (a unilateral deviation); the other actors are shared, not copied."""
+    if joint.kind != "separate":
+        raise ValueError(
+            f"joint policy kind = {joint.kind!r} is invalid here: 'separate' (one net per agent)"
+        )
+    if activation_name(policy) != joint.meta["activation"]:
+        raise ValueError(
+            f"activation {activation_name(policy)!r} differs from the joint policy's {joint.meta['activation']!r}"
+        )
+    actors = list(joint.actors)
+    actors[agent] = MLPActor(actor_layers(policy), activation_name(policy), actor_extractor(policy))
+    return MLPJointPolicy(dict(joint.meta), actors)
+
+
+_FORMAT_KEYS = ("format", "kind", "n_agents", "obs_size", "input", "net_arch", "activation", "n_actions",
+                "nets", "extractor")  # fmt: skip
+
+
+def save_joint_policy(folder: str | Path, joint: MLPJointPolicy, config: GameConfig) -> Path:
+    """Write an in-memory joint policy (e.g. ``with_actor``'s) in the weights-only format."""
+    nets = {name: a.layers for name, a in zip(joint.meta["nets"], joint.actors, strict=True)}
+    ext = {name: a.extractor for name, a in zip(joint.meta["nets"], joint.actors, strict=True)}
+    arch = [int(w.shape[0]) for w, _ in joint.actors[0].layers[:-1]]
+    in_size = config.state_size if joint.kind == "central" else config.obs_size
+    extra = {k: v for k, v in joint.meta.items() if k not in _FORMAT_KEYS}
+    return save_policy(
+        folder, joint.kind, nets, config.n_agents, in_size, arch, joint.meta["activation"], extra,
+        ext if any(e is not None for e in ext.values()) else None,
+    )  # fmt: skip

@@ -1,0 +1,339 @@
+"""``python -m evaluation.nashgap``: the Nash gap (exploitability) of an MG run, by learned best responses.
+
+For each agent i: freeze the others' exported policies, train a PPO best response of i on its own
+MG reward (eq. 23), warm-started from ``agent{i}.zip`` (``--from-scratch``: a fresh network),
+for ``--timesteps`` agent-steps of agent i; then evaluate i's own discounted return by Monte
+Carlo from every state of S0, before (the run's joint policy) and after (i deviating), with the
+same random streams. Example::
+
+    python -m evaluation.nashgap --run runs/scenario1/mg/seed0 --timesteps 500000 --episodes 100 --out out/nashgap
+
+Writes ``nashgap.csv`` (per state and agent) and ``nashgap.json`` (per agent gain, CI, relative
+gain; NashConv; verdict) into ``--out``; statistics in ``evaluation.nashgap_stats``. Layout of
+``--out``: ``settings.json`` (what was asked; a rerun must ask the same), ``agent{i}/``
+(``checkpoints/``, ``tb/``, ``best_response.zip``, the deviation's ``policy.json`` +
+``policy.safetensors`` + ``game.json``, ``done.json``), ``agent{i}/eval_before`` and
+``agent{i}/eval_after`` (evaluation folders). Rerun the same command after a kill: training
+resumes from its last checkpoint and finished evaluation units are kept.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import sys
+import time
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from agents.help_format import DefaultsHelpFormatter
+from wildfire import GameConfig
+from wildfire.files import atomic_write_json, atomic_write_text, check_writable
+
+from .nashgap_stats import LOWER_BOUND_NOTE, gap_statistics
+
+NASHGAP_FORMAT = "wildfire-spoa/nashgap-v1"
+SETTINGS_KEYS = (
+    "format",
+    "run",
+    "weights_sha256",
+    "timesteps",
+    "episodes",
+    "seed",
+    "from_scratch",
+    "hyperparams",
+)
+
+
+class NashGapError(ValueError):
+    """An input of the Nash gap is invalid; the one-line message says which and why."""
+
+
+@dataclass
+class Plan:
+    """A validated Nash gap job."""
+
+    run: Path
+    config: GameConfig
+    hp: dict[str, Any]
+    out: Path
+    timesteps: int
+    episodes: int
+    seed: int
+    workers: int
+    from_scratch: bool
+    save_freq: int
+    settings: dict[str, Any]
+    run_info: dict[str, Any]
+
+    @property
+    def n_agents(self) -> int:
+        return self.config.n_agents
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m evaluation.nashgap", description=__doc__.split("\n\n")[0],
+                                 formatter_class=DefaultsHelpFormatter)  # fmt: skip
+    ap.add_argument("--run", required=True, help="an MG run folder, runs/<scenario>/mg/seed<k>")
+    ap.add_argument(
+        "--timesteps", type=int, required=True, help="best-response budget, agent-steps of agent i"
+    )
+    ap.add_argument(
+        "--episodes", type=int, required=True, help="Monte Carlo episodes per initial fire (>= 2)"
+    )
+    ap.add_argument("--out", required=True, help="output folder")
+    ap.add_argument("--from-scratch", action="store_true", help="train fresh networks, not agent{i}.zip")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="evaluation seed; best response of agent i: seed * 1000 + i")  # fmt: skip
+    ap.add_argument("--workers", type=int, default=1, help="processes per Monte Carlo evaluation")
+    ap.add_argument("-params", "--hyperparams", nargs="+", default=[], metavar="KEY:VALUE",
+                    help="overrides of the run's hyperparameters for the best responses (as agents.train -params; "
+                         "a warm start keeps the run's network)")  # fmt: skip
+    ap.add_argument("--save-freq", type=int, default=None,
+                    help="checkpoint every this many agent-steps (none: a tenth of --timesteps)")  # fmt: skip
+    return ap
+
+
+def _run_folder(run: Path) -> tuple[GameConfig, dict, dict]:
+    """The run's game, resolved config and policy description; ``NashGapError`` if not an MG run."""
+    from agents.inference.policy_format import PolicyFileError, load_policy
+    from wildfire import config_from_dict
+
+    from .policies import check_policy_spec
+
+    where = f"--run = {str(run)!r} is invalid"
+    if not run.is_dir():
+        raise NashGapError(f"{where}: no such folder")
+    for f in ("config.json", "game.json"):
+        if not (run / f).exists():
+            raise NashGapError(f"{where}: not a run folder of agents.train (it has no {f})")
+    try:
+        conf = json.loads((run / "config.json").read_text())
+        cfg = config_from_dict(json.loads((run / "game.json").read_text()))
+    except (OSError, ValueError) as e:
+        raise NashGapError(f"{where}: config.json or game.json is unreadable ({e})") from None
+    if conf.get("setting") != "mg" or cfg.setting != "mg":
+        raise NashGapError(
+            f"{where}: its setting is {conf.get('setting')!r}, the Nash gap needs an MG run ('mg')"
+        )
+    if conf.get("sharing") != "separate" or conf.get("algo") != "ppo":
+        raise NashGapError(
+            f"{where}: sharing {conf.get('sharing')!r} with algo {conf.get('algo')!r}; the Nash gap needs "
+            "separate PPO learners (sharing 'separate', algo 'ppo')"
+        )
+    for i in range(cfg.n_agents):
+        z = run / f"agent{i}.zip"
+        if not z.exists():
+            raise NashGapError(
+                f"{where}: it has no agent{i}.zip (agent {i}'s SB3 model; was training finished?)"
+            )
+        if not zipfile.is_zipfile(z):
+            raise NashGapError(f"{where}: agent{i}.zip is not a readable SB3 model zip")
+    try:
+        pol = load_policy(run)
+        _, info = check_policy_spec(str(run), None)
+    except (PolicyFileError, FileNotFoundError) as e:
+        raise NashGapError(f"{where}: {e}") from None
+    if pol.kind != "separate" or pol.n_agents != cfg.n_agents:
+        raise NashGapError(f"{where}: policy.json is a {pol.kind} policy of {pol.n_agents} agents, "
+                           f"expected separate with {cfg.n_agents}")  # fmt: skip
+    return cfg, conf, info
+
+
+def best_response_hyperparams(
+    run_hp: dict[str, Any], overrides: list[str], from_scratch: bool
+) -> dict[str, Any]:
+    """The run's resolved hyperparameters with ``-params`` overrides, validated."""
+    from agents.hyperparams import HyperparamError, parse_override, set_dotted, validate
+
+    hp = copy.deepcopy(run_hp)
+    try:
+        for item in overrides:
+            key, value = parse_override(item)
+            if key == "n_timesteps":
+                raise NashGapError(f"-params {item} is invalid: the budget is --timesteps")
+            if key.split(".")[0] in ("policy", "policy_kwargs") and not from_scratch:
+                raise NashGapError(f"-params {item} is invalid with a warm start, which keeps the run's network: "
+                                   "add --from-scratch")  # fmt: skip
+            set_dotted(hp, key, value)
+        if hp:
+            validate(hp)
+    except HyperparamError as e:
+        raise NashGapError(str(e)) from None
+    return hp
+
+
+def plan(args: argparse.Namespace) -> Plan:
+    """Validate every flag and the run folder before any work; ``NashGapError`` names what is wrong."""
+    for flag, v, lo in (
+        ("--seed", args.seed, 0),
+        ("--workers", args.workers, 1),
+        ("--episodes", args.episodes, 2),
+    ):
+        if v < lo:
+            extra = " (the confidence intervals need a standard deviation)" if flag == "--episodes" else ""
+            raise NashGapError(f"{flag} = {v} is invalid: an integer >= {lo}{extra}")
+    run = Path(args.run)
+    cfg, conf, info = _run_folder(run)
+    hp = best_response_hyperparams(conf.get("hyperparams") or {}, args.hyperparams, args.from_scratch)
+    try:
+        rollout = int(hp["n_envs"]) * int(hp["n_steps"])
+    except (KeyError, TypeError, ValueError):
+        raise NashGapError(
+            f"--run = {str(run)!r} is invalid: config.json lacks hyperparams n_envs / n_steps"
+        ) from None
+    if args.timesteps < rollout:
+        raise NashGapError(
+            f"--timesteps = {args.timesteps} is invalid: less than one rollout of the best response ({rollout} "
+            f"agent-steps of agent i = n_envs {hp['n_envs']} x n_steps {hp['n_steps']}); give at least {rollout}"
+        )
+    hp["n_timesteps"] = int(args.timesteps)  # the best response's length, not the run's
+    save_freq = args.save_freq if args.save_freq is not None else max(rollout, args.timesteps // 10)
+    if save_freq < 1:
+        raise NashGapError(f"--save-freq = {save_freq} is invalid: an integer >= 1")
+    settings = {
+        "format": NASHGAP_FORMAT, "run": str(run.resolve()), "weights_sha256": info["weights_sha256"],
+        "timesteps": int(args.timesteps), "episodes": int(args.episodes), "seed": int(args.seed),
+        "from_scratch": bool(args.from_scratch), "hyperparams": hp,
+    }  # fmt: skip
+    out = Path(args.out)
+    sp = out / "settings.json"
+    if sp.exists():
+        try:
+            old = json.loads(sp.read_text())
+        except ValueError:
+            old = {}
+        diff = [k for k in SETTINGS_KEYS if old.get(k) != settings[k]]
+        if diff:
+            raise NashGapError(
+                f"--out = {str(out)!r} holds a Nash gap of other settings ({', '.join(diff)} differ): "
+                "choose another --out or delete it"
+            )
+    try:
+        check_writable(out, "--out")
+    except ValueError as e:
+        raise NashGapError(str(e)) from None
+    return Plan(run, cfg, hp, out, int(args.timesteps), int(args.episodes), int(args.seed), int(args.workers),
+                bool(args.from_scratch), int(save_freq), settings, info)  # fmt: skip
+
+
+def say(msg: str) -> None:
+    print(f"[nashgap] {msg}", flush=True)
+
+
+def train_best_response(p: Plan, agent: int, frozen) -> Path:
+    """Agent ``agent``'s best response, resumably: the folder holding the deviation's policy files."""
+    from agents.learners.best_response import BestResponseTrainer
+    from agents.learners.callbacks import PeriodicCallback
+    from agents.run_folder import last_checkpoint, save_checkpoint
+
+    folder = p.out / f"agent{agent}"
+    if (folder / "done.json").exists():
+        say(f"agent {agent}: best response done, skipped ({folder})")
+        return folder
+    ck = last_checkpoint(folder)
+    warm = None if (p.from_scratch or ck is not None) else p.run / f"agent{agent}.zip"
+    trainer = BestResponseTrainer(p.config, p.hp, frozen, agent, seed=p.seed * 1000 + agent, warm_start=warm,
+                                  tensorboard_log=str(folder / "tb"))  # fmt: skip
+    if ck is not None:
+        trainer.resume(ck)
+        say(f"agent {agent}: resuming the best response from {ck.name} ({trainer.agent_steps} agent-steps)")
+    else:
+        start = "a fresh network" if p.from_scratch else f"{warm.name}"
+        say(f"agent {agent}: best response from {start}, {p.timesteps} agent-steps")
+
+    def checkpoint(_steps: int = 0, final: bool = False) -> None:
+        save_checkpoint(
+            folder, trainer, {"stats": trainer.stats.state_dict(), **({"final": True} if final else {})}
+        )
+
+    t0 = time.time()
+    trainer.learn(p.timesteps, [PeriodicCallback(p.save_freq, lambda: trainer.agent_steps, checkpoint)])
+    checkpoint(final=True)
+    trainer.save(folder)
+    trainer.export(folder)
+    atomic_write_json(folder / "game.json", p.config.to_dict())
+    s = trainer.stats
+    atomic_write_json(folder / "done.json", {
+        "agent": agent, "agent_steps": trainer.agent_steps, "minutes_this_session": round((time.time() - t0) / 60, 3),
+        "return_last100": float(sum(s.returns[0]) / len(s.returns[0])) if s.returns[0] else None,
+    })  # fmt: skip
+    return folder
+
+
+def evaluate_own(p: Plan, agent: int, spec: Path, dest: Path):
+    """Monte Carlo returns ``(S, M)`` of agent ``agent``'s own reward under the joint policy in
+    ``spec`` (a policy folder), resumably into ``dest``; the seed is the same for every policy."""
+    from .policies import build_policy, check_policy_spec
+    from .store import load_evaluation, run_evaluation
+
+    spec = spec.resolve()  # the evaluation's policy name, the same however --run was spelt
+    _, info = check_policy_spec(str(spec), None)
+    run_evaluation(build_policy(str(spec), p.config), p.config, dest, p.episodes, seed=p.seed, policy_info=info,
+                   workers=p.workers, reward_agent=agent)  # fmt: skip
+    ev = load_evaluation(dest)
+    return ev.returns, ev.centers
+
+
+def run(p: Plan) -> dict[str, Any]:
+    """Every agent's best response and evaluations (skipping what is done), then the files."""
+    import numpy as np
+
+    from agents.inference.policy_format import load_policy
+
+    atomic_write_json(p.out / "settings.json", p.settings)
+    frozen = load_policy(p.run)
+    before, after, centers, steps = [], [], None, []
+    for i in range(p.n_agents):
+        folder = train_best_response(p, i, frozen)
+        steps.append(int(json.loads((folder / "done.json").read_text())["agent_steps"]))
+        say(f"agent {i}: evaluating its own return before and after ({p.episodes} episodes per fire)")
+        b, centers = evaluate_own(p, i, p.run, folder / "eval_before")
+        a, _ = evaluate_own(p, i, folder, folder / "eval_after")
+        before.append(b)
+        after.append(a)
+    table, summary = gap_statistics(np.stack(before), np.stack(after), centers)
+    result = {
+        "format": NASHGAP_FORMAT, "run": str(p.run), "scenario": p.config.name, **summary,
+        "budget": p.timesteps, "agent_steps_trained": steps, "episodes": p.episodes,
+        "seeds": {"evaluation": p.seed, "best_response": [p.seed * 1000 + i for i in range(p.n_agents)]},
+        "from_scratch": p.from_scratch, "hyperparams": p.hp, "gamma": p.config.gamma, "confidence": 0.95,
+        "lower_bound_note": LOWER_BOUND_NOTE,
+    }  # fmt: skip
+    atomic_write_text(p.out / "nashgap.csv", table.to_csv(index=False, float_format="%.6f"))
+    atomic_write_json(p.out / "nashgap.json", result)
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point; returns the exit status (2 for invalid input)."""
+    from agents.kernels.threads import limit_threads
+
+    args = build_parser().parse_args(argv)
+    limit_threads(1)
+    try:
+        p = plan(args)
+    except NashGapError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
+        res = run(p)
+    except KeyboardInterrupt:
+        print("\ninterrupted: run the same command again to resume where it stopped", file=sys.stderr)
+        return 130
+    for a in res["agents"]:
+        rel = "" if a["relative_gain"] is None else f" ({100 * a['relative_gain']:.1f}% of |V|)"
+        say(f"agent {a['agent']}: V {a['v_before']:.3f} -> {a['v_after']:.3f}, gain {a['gain']:.3f} "
+            f"[{a['ci_low']:.3f}, {a['ci_high']:.3f}]{rel}")  # fmt: skip
+    nc = res["nashconv"]
+    say(f"NashConv {nc['value']:.3f} [{nc['ci_low']:.3f}, {nc['ci_high']:.3f}]")
+    say(res["verdict"])
+    say(f"wrote {p.out / 'nashgap.csv'} and {p.out / 'nashgap.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,280 @@
+"""The Nash gap of an MG run: its statistics by hand, the best-response env, the tiny run's
+exploitability, resumption and bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from agents.envs.best_response import BestResponseVecEnv
+from agents.hyperparams import resolve
+from agents.inference.baselines import make_baseline
+from agents.inference.mlp import MLPActor, MLPJointPolicy
+from agents.train import main as train_main
+from evaluation.montecarlo import evaluate_states
+from evaluation.nashgap import main as nashgap_main
+from evaluation.nashgap_stats import Z95, gap_statistics, verdict
+from wildfire import load_scenario
+from wildfire_spoa.cli import main as cli_main
+
+from helpers import fake_run
+
+torch.set_num_threads(1)
+MG = load_scenario("scenario1", setting="mg")
+TINY_TRAIN = ["--n-envs", "4", "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]  # the tiny preset's
+
+
+# ---- (a) the statistics, by hand ----------------------------------------------------------------
+def test_gap_statistics_by_hand():
+    # 2 agents, 2 states, 2 episodes per state
+    before = np.array([[[-10, -12], [-20, -20]], [[-5, -5], [-6, -6]]], float)
+    after = np.array([[[-8, -8], [-16, -18]], [[-4, -6], [-6, -6]]], float)
+    centers = np.array([[7, 7], [2, 3]])
+    table, s = gap_statistics(before, after, centers)
+    # agent 0: d = [[2, 4], [4, 2]]: per-state gains 3, 3; sd sqrt(2) each, se sqrt(2)/sqrt(2) = 1;
+    # d0 gain 3 with se sqrt(1 + 1) / 2 = 0.7071; V_before = (-11 - 20) / 2 = -15.5, V_after = -12.5
+    a0 = s["agents"][0]
+    assert a0["gain"] == pytest.approx(3.0)
+    assert a0["se"] == pytest.approx(math.sqrt(2) / 2)
+    assert (a0["ci_low"], a0["ci_high"]) == pytest.approx((3 - Z95 * 0.70711, 3 + Z95 * 0.70711), abs=1e-4)
+    assert (a0["v_before"], a0["v_after"]) == pytest.approx((-15.5, -12.5))
+    assert a0["relative_gain"] == pytest.approx(3 / 15.5)
+    # agent 1: d = [[1, -1], [0, 0]]: gains 0, 0; se 1 and 0; d0 se 1 / 2; V_before = V_after = -5.5
+    a1 = s["agents"][1]
+    assert (a1["gain"], a1["se"], a1["relative_gain"]) == pytest.approx((0.0, 0.5, 0.0))
+    assert (a1["ci_low"], a1["ci_high"]) == pytest.approx((-Z95 / 2, Z95 / 2))
+    # NashConv from the per-episode sums D = [[3, 3], [4, 2]]: gains 3, 3; se 0 and 1; d0 se 1 / 2
+    nc = s["nashconv"]
+    assert (nc["value"], nc["se"]) == pytest.approx((3.0, 0.5))
+    assert (nc["ci_low"], nc["ci_high"]) == pytest.approx((3 - Z95 / 2, 3 + Z95 / 2))
+    # the table: one row per (agent, state), per-state CI gain_s +- z se_s
+    assert list(table.columns) == ["x", "y", "agent", "v_before", "v_after", "gain", "ci_low", "ci_high"]
+    row = table[(table.agent == 0) & (table.x == 2)].iloc[0]
+    assert (row.y, row.v_before, row.v_after, row.gain) == (3, -20.0, -17.0, 3.0)
+    assert (row.ci_low, row.ci_high) == pytest.approx((3 - Z95, 3 + Z95))
+    assert table[table.agent == 1].ci_low.tolist() == pytest.approx([-Z95, 0.0])
+    # agent 0's CI lies above 0: not at equilibrium, its numbers named
+    assert s["verdict"].startswith("agent 0 gains 3.000 [95% CI 1.614, 4.386], 19.4% of |V_0|")
+    assert s["verdict"].endswith("the MG side is not at equilibrium")
+
+
+def test_verdict_epsilon_is_the_largest_upper_bound_floored_at_0():
+    a = [{"agent": 0, "gain": -0.2, "ci_low": -0.5, "ci_high": 0.1, "relative_gain": None},
+         {"agent": 1, "gain": 0.0, "ci_low": -0.25, "ci_high": 0.25, "relative_gain": 0.0}]  # fmt: skip
+    assert verdict(a).startswith("an epsilon-equilibrium with epsilon = 0.250 at 95%")
+    worse = [dict(x, ci_high=-0.01) for x in a]  # every learned deviation significantly worse
+    assert verdict(worse).startswith("an epsilon-equilibrium with epsilon = 0.000 at 95%")
+    _, s = gap_statistics(np.zeros((1, 1, 3)), np.ones((1, 1, 3)), np.array([[7, 7]]))
+    assert s["agents"][0]["relative_gain"] is None  # V_i = 0: no relative gain, and no NaN in the JSON
+    json.dumps(s, allow_nan=False)
+
+
+# ---- the evaluation of an agent's own return ---------------------------------------------------
+def test_own_return_option_of_the_monte_carlo_evaluation():
+    """``reward_agent=i`` sums agent i's own reward: in the MMDP every agent's reward is the social
+    one (eq. 17), so the numbers equal the default path's; in the MG (eq. 23) a new fire costs agent
+    i 0.5 inside its region and 0.5 w outside, never more than the social 0.5."""
+    pol = make_baseline("random", MG)
+    kw = {"centers": [(7, 7), (11, 5)], "seed": 2, "batch_size": 64}
+    mmdp = MG.replace(setting="mmdp")
+    social = evaluate_states(pol, mmdp, 16, **kw).returns
+    np.testing.assert_array_equal(evaluate_states(pol, mmdp, 16, reward_agent=1, **kw).returns, social)
+    own = evaluate_states(pol, MG, 16, reward_agent=0, **kw).returns
+    assert (own >= social - 1e-9).all() and (own > social + 1e-6).any()
+
+
+# ---- (b) the best-response env ---------------------------------------------------------------
+def still_policy(cfg, bias_still: float = 30.0) -> MLPJointPolicy:
+    """A separate joint policy whose every actor plays 'still' (logits: bias only)."""
+    layers = [(torch.zeros(8, cfg.obs_size), torch.zeros(8)),
+              (torch.zeros(5, 8), torch.tensor([bias_still, 0.0, 0.0, 0.0, 0.0]))]  # fmt: skip
+    names = [f"agent{i}" for i in range(cfg.n_agents)]
+    meta = {"kind": "separate", "n_agents": cfg.n_agents, "nets": names, "activation": "tanh"}
+    return MLPJointPolicy(meta, [MLPActor(layers) for _ in names])
+
+
+@pytest.mark.parametrize(("scenario", "agent"), [("scenario1", 1), ("agents4", 2)])
+def test_best_response_env_others_frozen_rewards_own(scenario, agent):
+    cfg = load_scenario(scenario, setting="mg")
+    env = BestResponseVecEnv(cfg, 6, still_policy(cfg), agent, seed=3)
+    env.seed(3)
+    steps = []
+    step = env.sim.step
+
+    def recording(actions):
+        r = step(actions)
+        steps.append(
+            (actions.copy(), r.rewards.copy(), r.final_obs.copy(), r.terminated.copy(), r.truncated.copy())
+        )
+        return r
+
+    env.sim.step = recording
+    obs = env.reset()
+    assert obs.shape == (6, cfg.obs_size) and env.num_envs == 6
+    np.testing.assert_array_equal(obs, env.sim.obs[:, agent])
+    others = [j for j in range(cfg.n_agents) if j != agent]
+    starts = np.asarray(cfg.agent_starts)[others]
+    rng = np.random.default_rng(0)
+    ret, finished, differs = np.zeros(6), 0, False
+    for _ in range(130):  # past the horizon (100): every game ends at least once
+        a = rng.integers(0, 5, 6)
+        obs, rew, dones, infos = env.step(a)
+        acts, rewards, final_obs, term, trunc = steps[-1]
+        np.testing.assert_array_equal(acts[:, agent], a)
+        assert (acts[:, others] == 0).all()  # the frozen agents play 'still', so they never move
+        np.testing.assert_array_equal(env.sim.pos[:, others], np.broadcast_to(starts, (6, len(others), 2)))
+        np.testing.assert_array_equal(rew, rewards[:, agent])  # its own MG reward (eq. 23)
+        differs |= bool((rewards[:, agent] != rewards[:, others[0]]).any())
+        ret += rew
+        for g in np.flatnonzero(dones):
+            info = infos[g]
+            assert info["episode"]["r"] == pytest.approx(ret[g], abs=1e-4)
+            np.testing.assert_array_equal(info["terminal_observation"], final_obs[g, agent])
+            assert info["TimeLimit.truncated"] == bool(trunc[g] and not term[g])
+            ret[g], finished = 0.0, finished + 1
+        np.testing.assert_array_equal(obs, env.sim.obs[:, agent])
+    assert finished >= 6 and differs  # rewards are agent-specific, not the social reward
+
+
+# ---- a tiny MG run, and the Nash gap on it ------------------------------------------------------
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory) -> Path:
+    """The main job's tiny preset MG run of scenario1 (1024 agent-steps; about 20 s)."""
+    runs = tmp_path_factory.mktemp("nashgap") / "runs"
+    args = ["--scenario", "scenario1", "--setting", "mg", "--block", "quick", "-n", "1024", "-f", str(runs),
+            "--save-freq", "512", *TINY_TRAIN]  # fmt: skip
+    assert train_main(args) == 0
+    return runs / "scenario1" / "mg" / "seed0"
+
+
+def read_result(out: Path) -> tuple[dict, pd.DataFrame]:
+    return json.loads((out / "nashgap.json").read_text()), pd.read_csv(out / "nashgap.csv")
+
+
+@pytest.mark.slow  # the tiny run (20 s) and two short best responses with their evaluations
+def test_resume_reuses_what_is_done(tiny_run, tmp_path, capsys):
+    out = tmp_path / "ng"
+    args = [
+        "--run",
+        str(tiny_run),
+        "--timesteps",
+        "384",
+        "--episodes",
+        "2",
+        "--out",
+        str(out),
+        "--save-freq",
+        "128",
+    ]
+    assert nashgap_main(args) == 0
+    first, table = read_result(out)
+    assert table.shape == (2 * len(MG.initial_fire_centers()), 8)
+    assert first["agent_steps_trained"] == [384, 384] and first["budget"] == 384 and first["episodes"] == 2
+    for i in range(2):
+        assert first["agents"][i]["v_before"] == pytest.approx(table[table.agent == i].v_before.mean())
+    before0 = (out / "agent0" / "eval_before" / "eval.json").read_text()
+    # a kill during agent 1's training: its later checkpoints, the final files and the results gone
+    a1 = out / "agent1"
+    for p in [*sorted((a1 / "checkpoints").iterdir())[1:], a1 / "eval_before", a1 / "eval_after"]:
+        shutil.rmtree(p)
+    for f in ["done.json", "best_response.zip", "policy.json", "policy.safetensors"]:
+        (a1 / f).unlink()
+    (out / "nashgap.json").unlink()
+    capsys.readouterr()
+    assert nashgap_main(args) == 0
+    said = capsys.readouterr().out
+    assert "agent 0: best response done, skipped" in said
+    assert "agent 1: resuming the best response from step_000000000128 (128 agent-steps)" in said
+    second, _ = read_result(out)
+    assert second["agent_steps_trained"] == [384, 384]
+    assert (out / "agent0" / "eval_before" / "eval.json").read_text() == before0  # kept, not redone
+    assert second["agents"][0] == first["agents"][0]  # agent 0's numbers come from the same files
+    # a rerun of a finished job redoes nothing and gives the same files
+    assert nashgap_main(args) == 0
+    assert read_result(out)[0] == second
+
+
+# The tiny run's own hyperparameters (4 games, 1 epoch of 2 minibatches per 128 steps) and the quick
+# block's (lin_5e-4, gae_lambda 0.95) learn too slowly for a test: no gain within 200k agent-steps
+# with the former, 0.245 +- 0.061 after 400k with the latter (agent 0). These overrides, measured on
+# the same run, reach 0.18 +- 0.05 at 100k and 0.28 +- 0.06 at 120k (agent 0, 8 episodes per fire).
+FAST_BR = ["-params", "n_envs:64", "n_steps:64", "batch_size:2048", "n_epochs:10", "learning_rate:0.002",
+           "gae_lambda:0.8"]  # fmt: skip
+
+
+@pytest.mark.slow  # the tiny run (20 s), then 2 x 123k agent-steps of best responses and 4 evaluations
+def test_tiny_mg_run_is_clearly_exploitable(tiny_run, tmp_path):
+    out = tmp_path / "ng"
+    argv = ["nashgap", "--run", str(tiny_run), "--timesteps", "120000", "--episodes", "8", "--out", str(out)]
+    assert cli_main([*argv, *FAST_BR]) == 0
+    res, table = read_result(out)
+    json.loads((out / "nashgap.json").read_text(), parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+    # 169 fires x 8 paired episodes: se of a d0 gain about 0.05, so a gain of 0.2 to 0.3 is 4 to 6 se
+    gainers = [a for a in res["agents"] if a["ci_low"] > 0]
+    assert gainers, res["agents"]
+    assert "not at equilibrium" in res["verdict"] and f"agent {gainers[0]['agent']} gains" in res["verdict"]
+    nc = res["nashconv"]
+    assert nc["value"] == pytest.approx(sum(a["gain"] for a in res["agents"]))
+    for a in res["agents"]:
+        assert a["gain"] == pytest.approx(table[table.agent == a["agent"]].gain.mean())
+    assert res["lower_bound_note"] and res["from_scratch"] is False and res["budget"] == 120000
+    assert res["hyperparams"]["learning_rate"] == 0.002 and res["agent_steps_trained"] == [122880, 122880]
+
+
+# ---- (e) bad input, refused before any work ------------------------------------------------------
+def fake_mg_run(folder: Path, setting: str = "mg") -> Path:
+    """An MG run folder that passes every check (policy files, config, agent zips) without training."""
+    fake_run(folder, MG)
+    hp = resolve("scenario1", "mg", "quick", ["n_envs:4", "n_steps:32"])
+    conf = {"setting": setting, "sharing": "separate", "algo": "ppo", "hyperparams": hp}
+    (folder / "config.json").write_text(json.dumps(conf))
+    for i in range(2):
+        with zipfile.ZipFile(folder / f"agent{i}.zip", "w") as z:
+            z.writestr("data", "{}")
+    return folder
+
+
+def test_bad_input_is_refused_with_one_line(tmp_path, capsys):
+    run = fake_mg_run(tmp_path / "run")
+    out = tmp_path / "out"
+    ok = ["--run", str(run), "--timesteps", "128", "--episodes", "2", "--out", str(out)]
+
+    def refused(argv: list[str], expect: str) -> None:
+        assert nashgap_main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("error: ") and expect in err, err
+        assert not out.exists()  # nothing done
+
+    def variant(name: str, change) -> Path:
+        f = shutil.copytree(run, tmp_path / name)
+        change(f)
+        return f
+
+    refused([*ok[:1], str(tmp_path / "nope"), *ok[2:]], "no such folder")
+    refused(
+        [*ok[:1], str(variant("noconf", lambda f: (f / "config.json").unlink())), *ok[2:]], "no config.json"
+    )
+    mmdp = variant("mmdp", lambda f: fake_mg_run(f, setting="mmdp"))
+    refused([*ok[:1], str(mmdp), *ok[2:]], "needs an MG run")
+    refused([*ok[:1], str(variant("nozip", lambda f: (f / "agent1.zip").unlink())), *ok[2:]], "no agent1.zip")
+    nopol = variant("nopol", lambda f: (f / "policy.safetensors").unlink())
+    refused([*ok[:1], str(nopol), *ok[2:]], "policy.json and policy.safetensors")
+    refused([*ok[:3], "127", *ok[4:]], "less than one rollout of the best response (128 agent-steps")
+    refused([*ok[:5], "1", *ok[6:]], "--episodes = 1 is invalid")
+    refused([*ok, "--workers", "0"], "--workers = 0 is invalid")
+    (tmp_path / "file").write_text("x")
+    assert nashgap_main([*ok[:7], str(tmp_path / "file" / "out")]) == 2
+    assert "--out" in capsys.readouterr().err
+    # an --out that holds a Nash gap of other settings
+    out.mkdir()
+    (out / "settings.json").write_text(json.dumps({"format": "wildfire-spoa/nashgap-v1", "timesteps": 5}))
+    assert cli_main(["nashgap", *ok]) == 2
+    assert "holds a Nash gap of other settings" in capsys.readouterr().err
