@@ -3,8 +3,9 @@
 Modules: ``hoeffding`` (episode counts), ``montecarlo`` (Algorithm 1 in the batched simulator),
 ``store`` (evaluation folders on disk), ``policies`` (what ``--policy`` names), ``poa`` (sPoA,
 ePoA, dPoA, confidence intervals, FDR-controlled critical states, sPoS), ``optimality`` (the MMDP
-side against cooperative references), ``behaviour`` (Sec. V.C metrics), ``plots`` (figures),
-and the commands ``evaluate``, ``spoa``, ``report``.
+side against cooperative references), ``nashgap_stats`` (the Nash gap's statistics),
+``behaviour`` (Sec. V.C metrics), ``plots`` (figures), and the commands ``evaluate``, ``spoa``,
+``report``, ``nashgap``.
 """
 
 from .hoeffding import hoeffding_episodes, return_range
