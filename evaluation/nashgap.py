@@ -84,12 +84,13 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument(
         "--episodes", type=int, required=True, help="Monte Carlo episodes per initial fire (>= 2)"
     )
-    ap.add_argument("--out", required=True, help="output folder")
+    ap.add_argument("--out", default=None,
+                    help="output folder (none: <run>/nashgap, where the report reads nashgap.json)")  # fmt: skip
     ap.add_argument("--from-scratch", action="store_true", help="train fresh networks, not agent{i}.zip")
     ap.add_argument("--seed", type=int, default=0,
                     help="evaluation seed; best response of agent i: seed * 1000 + i")  # fmt: skip
     ap.add_argument("--workers", type=int, default=1, help="processes per Monte Carlo evaluation")
-    ap.add_argument("-params", "--hyperparams", nargs="+", default=[], metavar="KEY:VALUE",
+    ap.add_argument("-params", "--hyperparams", nargs="+", action="extend", default=[], metavar="KEY:VALUE",
                     help="overrides of the run's hyperparameters for the best responses (as agents.train -params; "
                          "a warm start keeps the run's network)")  # fmt: skip
     ap.add_argument("--save-freq", type=int, default=None,
@@ -199,7 +200,7 @@ def plan(args: argparse.Namespace) -> Plan:
         "timesteps": int(args.timesteps), "episodes": int(args.episodes), "seed": int(args.seed),
         "from_scratch": bool(args.from_scratch), "hyperparams": hp,
     }  # fmt: skip
-    out = Path(args.out)
+    out = Path(args.out) if args.out else Path(args.run) / "nashgap"
     sp = out / "settings.json"
     if sp.exists():
         try:
