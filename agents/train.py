@@ -248,7 +248,7 @@ def run(args: argparse.Namespace) -> Path:
         ck = last_checkpoint(folder)
         trainer.resume(ck, device=args.device)
         print(f"resuming {folder} from {ck.name} ({trainer.agent_steps} agent-steps)", file=sys.stderr)
-    callbacks = _callbacks(args, trainer, folder, cfg)
+    callbacks = _callbacks(args, trainer, folder, cfg, int(hp["n_timesteps"]))
     t0, episodes0 = time.time(), trainer.stats.n_episodes
     trainer.learn(hp["n_timesteps"], callbacks)
     minutes = (time.time() - t0) / 60
@@ -275,16 +275,10 @@ def run(args: argparse.Namespace) -> Path:
     return folder
 
 
-def trainer_total(args, folder: Path) -> int:
-    """The run's target agent-steps, from its resolved config."""
-    return int(json.loads((folder / "config.json").read_text())["hyperparams"]["n_timesteps"])
-
-
-def _callbacks(args, trainer, folder: Path, cfg) -> list:
+def _callbacks(args, trainer, folder: Path, cfg, total: int) -> list:
     from .learners.callbacks import PeriodicCallback, ProgressBarCallback, evaluate_healthy
 
     cbs = []
-    total = int(trainer_total(args, folder))
     if args.progress:
         cbs.append(ProgressBarCallback(total, lambda: trainer.agent_steps, desc=folder.parent.name))
 
