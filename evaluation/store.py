@@ -20,10 +20,10 @@ from __future__ import annotations
 import json
 import shutil
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import pandas as pd
@@ -32,7 +32,7 @@ from wildfire import GameConfig, config_from_dict
 from wildfire.files import atomic_write, atomic_write_text
 
 from .hoeffding import return_range
-from .montecarlo import evaluate_unit, plan_units
+from .montecarlo import EpisodeStats, evaluate_unit, plan_units
 
 EVAL_FORMAT = "wildfire-spoa/eval-v1"
 VALUE_COLUMNS = ["x", "y", "mean", "std", "n", "se", "burnt_mean", "length_mean", "terminated_frac"]
@@ -42,6 +42,31 @@ _RESUME_KEYS = ("game", "policy", "episodes", "seed", "batch_size", "determinist
 def atomic_save_npz(path: Path, **arrays: np.ndarray) -> None:
     """``np.savez_compressed`` written atomically."""
     atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays), suffix=".npz")
+
+
+def unit_path(parts: Path, k: int) -> Path:
+    """The file of finished unit ``k`` in an evaluation's ``parts/``."""
+    return Path(parts) / f"unit_{k:05d}.npz"
+
+
+def write_unit(parts: Path, k: int, st: EpisodeStats) -> None:
+    """Unit ``k``'s outcomes into ``parts/``, atomically (rewriting a unit writes the same bytes)."""
+    atomic_save_npz(
+        unit_path(parts, k), returns=st.returns, burnt=st.burnt, length=st.length, terminated=st.terminated
+    )
+
+
+@runtime_checkable
+class UnitRunner(Protocol):
+    """Runs an evaluation's units elsewhere (a cluster); ``run_evaluation(workers=runner)``.
+
+    ``job`` is ``(policy, cfg, centers, units, seed, deterministic, reward_agent)``; it yields
+    ``(k, stats)`` as units finish, or ``(k, None)`` when it wrote the unit into ``parts`` itself
+    (with ``write_unit``)."""
+
+    def run_units(
+        self, job: tuple, todo: list[int], parts: Path
+    ) -> Iterator[tuple[int, EpisodeStats | None]]: ...
 
 
 @dataclass
@@ -119,7 +144,7 @@ def run_evaluation(
     progress: Callable[[int, int], None] | None = None,
     stop_after_units: int | None = None,
     extra_meta: dict[str, Any] | None = None,
-    workers: int = 1,
+    workers: int | UnitRunner = 1,
     reward_agent: int | None = None,
 ) -> Path:
     """Evaluate ``policy`` from every state of ``centers`` (default S0) into folder ``out``, resumably.
@@ -127,10 +152,12 @@ def run_evaluation(
     A folder with an unfinished run of the same settings is continued; one with other settings
     raises ``ValueError``. ``stop_after_units`` stops early (tests of resumption). ``workers > 1``
     runs units in that many forked processes; units carry their own random streams, so the
-    numbers do not depend on ``workers``. ``reward_agent=i`` records agent i's own discounted
-    return instead of the social one (``montecarlo.simulate``).
+    numbers do not depend on ``workers``; a ``UnitRunner`` runs them where it puts them (a Ray
+    cluster). ``reward_agent=i`` records agent i's own discounted return instead of the social
+    one (``montecarlo.simulate``).
     """
-    if not isinstance(workers, (int, np.integer)) or workers < 1:
+    runner = workers if isinstance(workers, UnitRunner) else None
+    if runner is None and (not isinstance(workers, (int, np.integer)) or workers < 1):
         raise ValueError(f"workers = {workers!r} is invalid: an integer >= 1")
     if not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes = {episodes!r} is invalid: an integer >= 1")
@@ -173,29 +200,30 @@ def run_evaluation(
     parts = out / "parts"
     parts.mkdir(exist_ok=True)
     units = plan_units(len(centers), int(episodes), int(batch_size))
-    todo = [k for k in range(len(units)) if not (parts / f"unit_{k:05d}.npz").exists()]
+    todo = [k for k in range(len(units)) if not unit_path(parts, k).exists()]
     n_done = len(units) - len(todo)
     if stop_after_units is not None:
         todo = todo[:stop_after_units]
 
-    def save(k: int, st) -> None:
+    def save(k: int, st: EpisodeStats | None) -> None:
         nonlocal n_done
-        atomic_save_npz(
-            parts / f"unit_{k:05d}.npz",
-            returns=st.returns, burnt=st.burnt, length=st.length, terminated=st.terminated,
-        )  # fmt: skip
+        if st is not None:
+            write_unit(parts, k, st)
         n_done += 1
         if progress is not None:
             progress(n_done, len(units))
 
-    if workers == 1 or len(todo) <= 1:
+    job = (policy, cfg, centers, units, seed, deterministic, reward_agent)
+    if runner is not None:
+        for k, st in runner.run_units(job, todo, parts):
+            save(k, st)
+    elif workers == 1 or len(todo) <= 1:
         for k in todo:
             save(
                 k,
                 evaluate_unit(policy, cfg, centers, units[k], seed, deterministic, reward_agent=reward_agent),
             )
     else:
-        job = (policy, cfg, centers, units, seed, deterministic, reward_agent)
         for k, st in _run_units_in_processes(job, todo, workers):
             save(k, st)
     if stop_after_units is not None and n_done < len(units):
@@ -208,7 +236,7 @@ def run_evaluation(
         "terminated": np.zeros((s, m), bool),
     }
     for k, u in enumerate(units):
-        with np.load(parts / f"unit_{k:05d}.npz") as z:
+        with np.load(unit_path(parts, k)) as z:
             for name, arr in arrays.items():
                 arr[list(u.states), u.e0 : u.e1] = z[name].reshape(len(u.states), u.e1 - u.e0)
     _write_final(out, meta, np.asarray(centers), arrays)
@@ -226,9 +254,14 @@ def _init_worker() -> None:
     limit_threads(1)
 
 
+def job_unit(job: tuple, k: int) -> EpisodeStats:
+    """Unit ``k`` of a ``UnitRunner`` job (see there)."""
+    policy, cfg, centers, units, seed, deterministic, reward_agent = job
+    return evaluate_unit(policy, cfg, centers, units[k], seed, deterministic, reward_agent=reward_agent)
+
+
 def _worker_unit(k: int):
-    policy, cfg, centers, units, seed, deterministic, reward_agent = _WORKER_JOB
-    return k, evaluate_unit(policy, cfg, centers, units[k], seed, deterministic, reward_agent=reward_agent)
+    return k, job_unit(_WORKER_JOB, k)
 
 
 def _run_units_in_processes(job: tuple, todo: list[int], workers: int):

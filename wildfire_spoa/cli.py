@@ -27,8 +27,9 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 from agents.help_format import DefaultsHelpFormatter  # noqa: E402
 from wildfire.files import check_writable  # noqa: E402
 
+from .backends import add_backend_args, check_backend_args, make_backend  # noqa: E402
 from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob  # noqa: E402
-from .phases import run_evaluations, run_training, say  # noqa: E402
+from .phases import run_evaluations, run_report, run_training, say  # noqa: E402
 
 SUBCOMMANDS = {
     "train": ("agents.train", "train learners (python -m agents.train)"),
@@ -41,6 +42,15 @@ SUBCOMMANDS = {
         "Fig. 4 learning curves from TensorBoard logs (python -m evaluation.learning_curves)",
     ),
 }
+
+
+RAY_HELP = (
+    ". A cluster: `ray start --head --port 6379 --num-cpus N` on one machine, `ray start --address HEAD:6379 "
+    "--num-cpus N` on each other one (the project installed on each, the same versions); then `wildfire-spoa run "
+    "... --backend ray --address HEAD:6379` from any of them. --runs (and the folder the job is started from) must "
+    "be one filesystem every node mounts at the same path: the job checks and refuses otherwise. --jobs and "
+    "--eval-workers are for the local backend; on Ray each task declares --task-cpus CPUs"
+)
 
 
 def load_presets() -> dict[str, dict]:
@@ -120,6 +130,7 @@ def build_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
         "--force", action="store_true", help="train and evaluate again, replacing earlier results"
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bars (log lines instead)")
+    add_backend_args(run, RAY_HELP)
     sub.add_parser("scenarios", help="list the shipped scenarios")
     for name, (_, helptext) in SUBCOMMANDS.items():
         sub.add_parser(name, help=helptext, add_help=False)
@@ -152,6 +163,7 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict
 
     if p["block"] not in block_names():
         raise JobError(f"--block = {p['block']!r} is invalid: one of {block_names()}")
+    check_backend_args(args)
     p["overrides"] = list(args.hyperparams)
     return p
 
@@ -252,6 +264,22 @@ def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
         except ValueError as e:
             raise JobError(str(e)) from None
         train, evals = plan_jobs(args, p)
+        backend = make_backend(args, parallel=args.jobs)
+    except JobError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
+        return _run_phases(args, p, train, evals, backend)
+    finally:
+        backend.close()
+
+
+def _run_phases(
+    args: argparse.Namespace, p: dict, train: list[TrainJob], evals: list[EvalJob], backend
+) -> int:
+    """Training, evaluation and the report on ``backend`` (after the shared-folder check)."""
+    try:
+        backend.check_shared(Path(args.runs))
     except JobError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -263,16 +291,14 @@ def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
         f"({p['pairing']} pairing); outputs under {runs}/")  # fmt: skip
     t0 = time.time()
     try:
-        run_training(train, args.jobs, args.force, progress)
+        run_training(train, backend, args.force, progress)
         if args.force:
             for e in evals:  # training --force removed the old evaluations with the run folders
                 assert e.state() == "new" or not e.folder.exists()
-        run_evaluations(evals, args.eval_workers, progress)
-        from evaluation.report import build_report
-
+        run_evaluations(evals, args.eval_workers, progress, backend)
         say("writing the report (first evaluating the greedy reference, if missing)")
-        report = build_report(runs, single=p["pairing"] == "single", behaviour_episodes=int(p["behaviour_episodes"]),
-                              seed=args.eval_seed, references=True, workers=args.eval_workers)  # fmt: skip
+        report = run_report(runs, backend, args.eval_workers, single=p["pairing"] == "single",
+                            behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed, references=True)  # fmt: skip
     except JobError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

@@ -1,0 +1,70 @@
+"""The local backend (the default): training runs as child processes on this machine's cores,
+``parallel`` at a time; Monte Carlo units in forked processes; other work in this process."""
+
+from __future__ import annotations
+
+import subprocess
+import time
+from collections.abc import Callable, Iterable, Iterator
+from typing import Any
+
+from ..jobs import JobError, TrainJob
+from . import Backend, Work
+from .child import VERBS, failure, log_path, start_training
+
+
+def say(msg: str) -> None:
+    """A line of the main job's log (as ``phases.say``; imported late there to avoid a cycle)."""
+    from ..phases import say as _say
+
+    _say(msg)
+
+
+class LocalBackend(Backend):
+    """Child processes of this machine, no cluster."""
+
+    name = "local"
+
+    def __init__(self, parallel: int = 1) -> None:
+        self.parallel = int(parallel)
+
+    def train(self, todo: list[tuple[TrainJob, str]], poll: Callable[[], None]) -> Iterator[TrainJob]:
+        running: dict[int, tuple[TrainJob, subprocess.Popen, object]] = {}
+        queue = list(enumerate(todo))
+        try:
+            while queue or running:
+                while queue and len(running) < self.parallel:
+                    k, (j, st) = queue.pop(0)
+                    j.folder.parent.mkdir(parents=True, exist_ok=True)
+                    log = open(log_path(j), "a")  # noqa: SIM115
+                    say(f"{VERBS.get(st, 'training')} {j.label} -> {j.folder} (log: {log.name})")
+                    running[k] = (j, start_training(j, st, log), log)
+                time.sleep(1.0)
+                poll()
+                for k, (j, proc, log) in list(running.items()):
+                    rc = proc.poll()
+                    if rc is None:
+                        continue
+                    log.close()
+                    del running[k]
+                    if rc != 0:
+                        raise JobError(failure(j, rc))
+                    yield j
+        finally:
+            for _j, proc, log in running.values():
+                proc.terminate()
+                try:
+                    proc.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                log.close()
+
+    def map(
+        self, works: Iterable[Work], poll: Callable[[], None] | None = None
+    ) -> Iterator[tuple[Work, Any]]:
+        """One after another, in this process, errors raised as they are (as before there were backends)."""
+        for w in works:
+            yield w, w.fn(*w.args)
+
+    def unit_runner(self, workers: int) -> int:
+        return int(workers)
