@@ -4,7 +4,8 @@ For each agent i: freeze the others' exported policies, train a PPO best respons
 MG reward (eq. 23), warm-started from ``agent{i}.zip`` (``--from-scratch``: a fresh network),
 for ``--timesteps`` agent-steps of agent i; then evaluate i's own discounted return by Monte
 Carlo from every state of S0, before (the run's joint policy) and after (i deviating), with the
-same random streams. Example::
+same random streams. ``--backend ray`` runs the agents' best responses side by side as Ray tasks
+and the evaluations' units as tasks too (``wildfire_spoa.backends``). Example::
 
     python -m evaluation.nashgap --run runs/scenario1/mg/seed0 --timesteps 500000 --episodes 100 --out out/nashgap
 
@@ -93,6 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("-params", "--hyperparams", nargs="+", action="extend", default=[], metavar="KEY:VALUE",
                     help="overrides of the run's hyperparameters for the best responses (as agents.train -params; "
                          "a warm start keeps the run's network)")  # fmt: skip
+    from wildfire_spoa.backends import add_backend_args
+
+    add_backend_args(ap)
     ap.add_argument("--save-freq", type=int, default=None,
                     help="checkpoint every this many agent-steps (none: a tenth of --timesteps)")  # fmt: skip
     return ap
@@ -265,35 +269,45 @@ def train_best_response(p: Plan, agent: int, frozen) -> Path:
     return folder
 
 
-def evaluate_own(p: Plan, agent: int, spec: Path, dest: Path):
+def evaluate_own(p: Plan, agent: int, spec: Path, dest: Path, units=None):
     """Monte Carlo returns ``(S, M)`` of agent ``agent``'s own reward under the joint policy in
-    ``spec`` (a policy folder), resumably into ``dest``; the seed is the same for every policy."""
+    ``spec`` (a policy folder), resumably into ``dest``; the seed is the same for every policy.
+    ``units``: ``run_evaluation``'s ``workers`` (none: ``p.workers`` processes)."""
     from .policies import build_policy, check_policy_spec
     from .store import load_evaluation, run_evaluation
 
     spec = spec.resolve()  # the evaluation's policy name, the same however --run was spelt
     _, info = check_policy_spec(str(spec), None)
     run_evaluation(build_policy(str(spec), p.config), p.config, dest, p.episodes, seed=p.seed, policy_info=info,
-                   workers=p.workers, reward_agent=agent)  # fmt: skip
+                   workers=p.workers if units is None else units, reward_agent=agent)  # fmt: skip
     ev = load_evaluation(dest)
     return ev.returns, ev.centers
 
 
-def run(p: Plan) -> dict[str, Any]:
-    """Every agent's best response and evaluations (skipping what is done), then the files."""
+def run(p: Plan, backend=None) -> dict[str, Any]:
+    """Every agent's best response (pieces of work on ``backend``, none: one after another here)
+    and evaluations (skipping what is done), then the files."""
     import numpy as np
 
     from agents.inference.policy_format import load_policy
+    from wildfire_spoa.backends import Work
+    from wildfire_spoa.backends.local import LocalBackend
 
+    backend = backend or LocalBackend()
     atomic_write_json(p.out / "settings.json", p.settings)
     frozen = load_policy(p.run)
+    works = [
+        Work(f"best response of agent {i}", train_best_response, (p, i, frozen)) for i in range(p.n_agents)
+    ]
+    folders = {w.args[1]: folder for w, folder in backend.map(works)}
+    units = backend.unit_runner(p.workers)
     before, after, centers, steps = [], [], None, []
     for i in range(p.n_agents):
-        folder = train_best_response(p, i, frozen)
+        folder = folders[i]
         steps.append(int(json.loads((folder / "done.json").read_text())["agent_steps"]))
         say(f"agent {i}: evaluating its own return before and after ({p.episodes} episodes per fire)")
-        b, centers = evaluate_own(p, i, p.run, folder / "eval_before")
-        a, _ = evaluate_own(p, i, folder, folder / "eval_after")
+        b, centers = evaluate_own(p, i, p.run, folder / "eval_before", units)
+        a, _ = evaluate_own(p, i, folder, folder / "eval_after", units)
         before.append(b)
         after.append(a)
     table, summary = gap_statistics(np.stack(before), np.stack(after), centers)
@@ -312,19 +326,29 @@ def run(p: Plan) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     """Console entry point; returns the exit status (2 for invalid input)."""
     from agents.kernels.threads import limit_threads
+    from wildfire_spoa.backends import check_backend_args, make_backend
+    from wildfire_spoa.jobs import JobError
 
     args = build_parser().parse_args(argv)
     limit_threads(1)
     try:
         p = plan(args)
-    except NashGapError as e:
+        check_backend_args(args)
+        backend = make_backend(args)
+    except (NashGapError, JobError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     try:
-        res = run(p)
+        backend.check_shared(p.out)
+        res = run(p, backend)
+    except JobError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("\ninterrupted: run the same command again to resume where it stopped", file=sys.stderr)
         return 130
+    finally:
+        backend.close()
     for a in res["agents"]:
         rel = "" if a["relative_gain"] is None else f" ({100 * a['relative_gain']:.1f}% of |V|)"
         say(f"agent {a['agent']}: V {a['v_before']:.3f} -> {a['v_after']:.3f}, gain {a['gain']:.3f} "
