@@ -75,7 +75,9 @@ def assert_same_files(a: Path, b: Path, skip_settings: tuple[str, ...] = ()) -> 
         if skip and (str(f).startswith(skip) or str(f).startswith(str(Path("runs") / "report"))):
             continue
         assert (b / f).exists(), f
-        assert (a / f).read_bytes() == (b / f).read_bytes(), f"{f} differs"
+        # a few report files name the runs by absolute path (behaviour.csv): the folder itself aside
+        got = (b / f).read_bytes().replace(str(b.resolve()).encode(), b"<cwd>")
+        assert (a / f).read_bytes().replace(str(a.resolve()).encode(), b"<cwd>") == got, f"{f} differs"
         n += 1
     return n
 
@@ -281,3 +283,18 @@ def test_backend_flags_are_checked_before_any_work(tmp_path, capsys):
         assert main(["run", "scenario1", "--preset", "tiny", "--runs", str(runs), *extra]) == 2
         assert msg in capsys.readouterr().err
     assert not (runs / "scenario1").exists()
+
+
+@pytest.mark.slow  # two Nash-gap checks of a tiny run (local, then on the cluster)
+def test_nashgap_best_responses_on_ray_give_the_local_numbers(local_ref, cluster):
+    """The per-agent best responses as Ray tasks (side by side), their evaluations' units too."""
+    args = ["--run", "runs/scenario1/mg/seed0", "--timesteps", "384", "--episodes", "2", "--save-freq", "128"]
+    outs = {}
+    for name, extra in (("local", []), ("ray", ["--backend", "ray", "--address", cluster])):
+        out = f"ng-{name}"
+        res = subprocess.run([sys.executable, "-m", "evaluation.nashgap", *args, "--out", out, *extra],
+                             cwd=local_ref, env=env(), capture_output=True, text=True, timeout=300)  # fmt: skip
+        assert res.returncode == 0, res.stderr[-3000:]
+        outs[name] = local_ref / out
+    for f in ("nashgap.csv", "nashgap.json", "agent0/policy.safetensors", "agent1/policy.safetensors"):
+        assert (outs["local"] / f).read_bytes() == (outs["ray"] / f).read_bytes(), f
