@@ -1,9 +1,10 @@
 """Ray's overhead against the local backend on the same main job, and the projected wall time of the
 paper's whole campaign on 2, 16, 64 and 256 CPUs.
 
-1. ``wildfire-spoa run scenario1 --preset P`` twice, in two fresh folders: ``--backend local``
-   (the baseline) and ``--backend ray`` (a local Ray instance on this machine's cores, its start
-   included); prints both wall times and their ratio.
+1. ``wildfire-spoa run scenario1 --preset P`` in fresh folders with ``--backend local`` (the
+   baseline) and ``--backend ray`` (a local Ray instance on this machine's cores, its start
+   included), ``--repeats`` times each in alternating order (local, ray, ray, local, ...); prints
+   the fastest wall time of each and their ratio.
 2. Task durations measured in this run: seconds per agent-step of training (each run's
    ``summary.json``), seconds per Monte Carlo episode of each trained policy and of the greedy
    reference (one unit of ``--unit-episodes`` episodes each), and the report's wall time.
@@ -11,11 +12,14 @@ paper's whole campaign on 2, 16, 64 and 256 CPUs.
    main job runs them: 5 scenarios x 2 settings x 3 seeds training runs of 20M game-steps; every
    run's evaluation (169 states x 5000 episodes, ``plan_units``' units, one evaluation after the
    other); the report with the greedy reference per scenario; then the Nash-gap check of every MG
-   run (a best response per agent, of the run's length, costed as MG training per agent-step,
-   and its before/after evaluations). Prints one line per N.
+   run (a best response per agent of the run's game-steps, costed as one MG training run, and its
+   before/after evaluations). One CPU per task, as by default: beyond the 30 training runs more
+   CPUs do not shorten training. Prints one line per N.
 
-``python benchmarks/backend_overhead.py [--preset tiny] [--no-record]``; the README's table is
-``python benchmarks/backend_overhead.py --preset quick --timesteps 200000``'s projection.
+The costs are those of the job's block (``--block``; the paper's is ``default``) on this machine.
+``python benchmarks/backend_overhead.py [--preset tiny] [--block B] [--no-record]``; the README's
+table is ``python benchmarks/backend_overhead.py --preset quick --timesteps 200000 --block default``'s
+projection.
 """
 
 from __future__ import annotations
@@ -127,7 +131,7 @@ def campaign_phases(
     evaluations = [evaluation(episode[st]) for _sc, st, _seed in runs]
     report = [evaluation(episode["greedy"]) for _ in range(c["scenarios"])] + [[report_s]]
     mg_runs = [r for r in runs if r[1] == "mg"]
-    best = [[c["game_steps"] * train["mg"] for _ in mg_runs for _agent in range(c["n_agents"])]]
+    best = [[agent_steps * train["mg"] for _ in mg_runs for _agent in range(c["n_agents"])]]
     br_evals = [
         evaluation(episode["mg"]) for _ in mg_runs for _agent in range(c["n_agents"]) for _side in range(2)
     ]
@@ -140,19 +144,28 @@ def main(argv: list[str] | None = None) -> int:
         "--preset", default="tiny", help="the main job's preset (tiny: a smoke test of the benchmark)"
     )
     ap.add_argument("--timesteps", type=int, help="agent-steps per training run (none: the preset's)")
+    ap.add_argument("--block", help="hyperparameter block of the job's runs (none: the preset's)")
+    ap.add_argument("--repeats", type=int, default=2, help="runs of the job per backend (the fastest counts)")
     ap.add_argument("--unit-episodes", type=int, default=256, help="episodes of the unit timed per policy")
     add_record_options(ap, "backend_overhead")
     args = ap.parse_args(argv)
     LINES.clear()
+    if args.repeats < 1:
+        ap.error(f"--repeats = {args.repeats} is invalid: an integer >= 1")
     extra = [] if args.timesteps is None else ["--timesteps", str(args.timesteps)]
+    extra += [] if args.block is None else ["--block", args.block]
     with tempfile.TemporaryDirectory() as tmp:
-        local, ray_dir = Path(tmp) / "local", Path(tmp) / "ray"
-        local.mkdir()
-        ray_dir.mkdir()
-        t_local = run_job(local, args.preset, extra)
-        t_ray = run_job(ray_dir, args.preset, [*extra, "--backend", "ray"])
-        emit({"what": f"main job scenario1 --preset {args.preset}, wall s", "local": round(t_local, 2),
-              "ray": round(t_ray, 2), "ratio_ray_over_local": round(t_ray / t_local, 3)})  # fmt: skip
+        walls: dict[str, list[float]] = {"local": [], "ray": []}
+        for r in range(args.repeats):
+            for backend in ("local", "ray") if r % 2 == 0 else ("ray", "local"):
+                cwd = Path(tmp) / f"{backend}{r}"
+                cwd.mkdir()
+                walls[backend].append(run_job(cwd, args.preset, [*extra, "--backend", backend]))
+        t_local, t_ray = min(walls["local"]), min(walls["ray"])
+        emit({"what": f"main job scenario1 --preset {args.preset} {' '.join(extra)}, wall s (fastest of "
+              f"{args.repeats})", "local": round(t_local, 2), "ray": round(t_ray, 2),
+              "ratio_ray_over_local": round(t_ray / t_local, 3)})  # fmt: skip
+        local = Path(tmp) / "local0"
         train = train_cost(local / "runs")
         episode = episode_cost(local / "runs", args.unit_episodes)
         report_s = report_seconds(local / "runs")

@@ -36,6 +36,7 @@ JOB = ["run", "scenario1", "--preset", "tiny", "--no-progress", "--timesteps", s
        "--runs", "runs"]  # fmt: skip
 SETTINGS = ("mmdp", "mg")
 DETERMINISTIC = (".csv", ".md", ".tex", ".npz", ".safetensors")
+KILLED = ["--behaviour-episodes", "0"]  # the jobs killed on the way: their report is not compared
 RESUMING = re.compile(r"resuming \S+ from (step_\d+)")
 
 
@@ -187,7 +188,7 @@ def test_local_ray_instance_writes_the_local_backends_files(local_ref, tmp_path)
 
 @pytest.mark.slow  # a tiny job on the two-node cluster, one worker killed, one training resumed
 def test_two_node_cluster_retries_a_killed_worker_from_its_checkpoint(local_ref, cluster, tmp_path):
-    proc = start_job(tmp_path, "--backend", "ray", "--address", cluster)
+    proc = start_job(tmp_path, "--backend", "ray", "--address", cluster, *KILLED)
     mmdp = run_folder(tmp_path, "mmdp")
     log = mmdp.parent / "train-seed0.log"
     try:
@@ -207,13 +208,13 @@ def test_two_node_cluster_retries_a_killed_worker_from_its_checkpoint(local_ref,
 
 @pytest.mark.slow  # a tiny job on the cluster, its driver killed, run again
 def test_driver_killed_then_rerun_resumes(local_ref, cluster, tmp_path):
-    proc = start_job(tmp_path, "--backend", "ray", "--address", cluster)
+    proc = start_job(tmp_path, "--backend", "ray", "--address", cluster, *KILLED)
     wait_for(lambda: any(last_checkpoint(run_folder(tmp_path, s)) for s in SETTINGS if run_folder(tmp_path, s).exists()),
              240, "a first checkpoint")  # fmt: skip
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     wait_for(lambda: not trainers_of(tmp_path), 60, "the trainers to die with the driver's job")
-    res = job(tmp_path, "--backend", "ray", "--address", cluster)
+    res = job(tmp_path, "--backend", "ray", "--address", cluster, *KILLED)
     assert res.returncode == 0, res.stderr[-3000:]
     assert "resuming scenario1" in res.stdout
     for setting in SETTINGS:
@@ -282,6 +283,25 @@ def test_backend_flags_are_checked_before_any_work(tmp_path, capsys):
                        (["--backend", "ray", "--task-cpus", "0"], "--task-cpus = 0 is invalid")):  # fmt: skip
         assert main(["run", "scenario1", "--preset", "tiny", "--runs", str(runs), *extra]) == 2
         assert msg in capsys.readouterr().err
+    nobody = f"127.0.0.1:{free_port()}"  # a port nothing listens on (Ray itself would wait minutes)
+    assert (
+        main(
+            [
+                "run",
+                "scenario1",
+                "--preset",
+                "tiny",
+                "--runs",
+                str(runs),
+                "--backend",
+                "ray",
+                "--address",
+                nobody,
+            ]
+        )
+        == 2
+    )
+    assert f"--address = '{nobody}': no Ray cluster answers there" in capsys.readouterr().err
     assert not (runs / "scenario1").exists()
 
 

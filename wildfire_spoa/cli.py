@@ -44,12 +44,13 @@ SUBCOMMANDS = {
 }
 
 
-RAY_HELP = (
-    ". A cluster: `ray start --head --port 6379 --num-cpus N` on one machine, `ray start --address HEAD:6379 "
+RAY_EPILOG = (
+    "Many machines (--backend ray): start a cluster with `ray start --head --port 6379 --num-cpus N` on one machine, `ray start --address HEAD:6379 "
     "--num-cpus N` on each other one (the project installed on each, the same versions); then `wildfire-spoa run "
     "... --backend ray --address HEAD:6379` from any of them. --runs (and the folder the job is started from) must "
     "be one filesystem every node mounts at the same path: the job checks and refuses otherwise. --jobs and "
-    "--eval-workers are for the local backend; on Ray each task declares --task-cpus CPUs"
+    "--eval-workers are for the local backend; on Ray each task declares --task-cpus CPUs. `ray stop` on each "
+    "machine stops the cluster."
 )
 
 
@@ -79,6 +80,7 @@ def build_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
         "run",
         help="train, evaluate and report one or more scenarios (the main job)",
         description=__doc__.split("\n\n")[1],
+        epilog=RAY_EPILOG,
         formatter_class=DefaultsHelpFormatter,
     )
     run.add_argument(
@@ -130,7 +132,7 @@ def build_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
         "--force", action="store_true", help="train and evaluate again, replacing earlier results"
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bars (log lines instead)")
-    add_backend_args(run, RAY_HELP)
+    add_backend_args(run, " (see below)")
     sub.add_parser("scenarios", help="list the shipped scenarios")
     for name, (_, helptext) in SUBCOMMANDS.items():
         sub.add_parser(name, help=helptext, add_help=False)

@@ -33,10 +33,24 @@ from .child import VERBS, failure, log_path, start_training
 LOCAL_OBJECT_STORE_BYTES = 256 * 2**20
 PROBE_TIMEOUT_S = 120
 POLL_S = 1.0
+CONNECT_TIMEOUT_S = 10
 
 
 class WorkerLost(RuntimeError):
     """The task's child process was killed (its worker or node going away): retry the task."""
+
+
+def check_reachable(address: str) -> None:
+    """Fail fast (``JobError``) when ``host:port`` does not answer: Ray itself waits minutes."""
+    host, sep, port = address.rpartition(":")
+    if not sep or "://" in address or not port.isdigit():
+        return  # auto, or a form Ray resolves itself
+    try:
+        with socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT_S):
+            pass
+    except OSError as e:
+        raise JobError(f"--address = {address!r}: no Ray cluster answers there ({e}); start one with "
+                       "`ray start --head --port PORT` and pass HOST:PORT, or leave --address out") from None  # fmt: skip
 
 
 @contextlib.contextmanager
@@ -178,6 +192,8 @@ class RayBackend(Backend):
         self.task_cpus = int(task_cpus)
         self.cwd = os.getcwd()
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage report over the network
+        if address:
+            check_reachable(address)
         try:
             if address:
                 ray.init(address=address, log_to_driver=True)
