@@ -45,12 +45,12 @@ SUBCOMMANDS = {
 
 
 RAY_EPILOG = (
-    "Many machines (--backend ray): start a cluster with `ray start --head --port 6379 --num-cpus N` on one machine, `ray start --address HEAD:6379 "
-    "--num-cpus N` on each other one (the project installed on each, the same versions); then `wildfire-spoa run "
-    "... --backend ray --address HEAD:6379` from any of them. --runs (and the folder the job is started from) must "
-    "be one filesystem every node mounts at the same path: the job checks and refuses otherwise. --jobs and "
-    "--eval-workers are for the local backend; on Ray each task declares --task-cpus CPUs. `ray stop` on each "
-    "machine stops the cluster."
+    "Many machines (--backend ray): start a cluster with `ray start --head --port 6379 --num-cpus N` on one "
+    "machine and `ray start --address HEAD:6379 --num-cpus N` on each other one (the project installed on each, "
+    "the same versions); then `wildfire-spoa run ... --backend ray --address HEAD:6379` from any of them. --runs "
+    "(for a relative one, the folder the job is started from too) must be one filesystem that every node mounts at "
+    "the same path: the job checks and refuses otherwise. --jobs and --eval-workers are for the local backend; on "
+    "Ray each task declares --task-cpus CPUs. `ray stop` on each machine stops the cluster."
 )
 
 

@@ -198,7 +198,7 @@ class RayBackend(Backend):
             if address:
                 ray.init(address=address, log_to_driver=True)
             else:
-                ray.init(num_cpus=os.cpu_count(), include_dashboard=False, object_store_memory=LOCAL_OBJECT_STORE_BYTES,
+                ray.init(num_cpus=len(os.sched_getaffinity(0)), include_dashboard=False, object_store_memory=LOCAL_OBJECT_STORE_BYTES,
                          _node_ip_address="127.0.0.1", log_to_driver=True)  # fmt: skip
         except (ConnectionError, RuntimeError, ValueError) as e:
             where = f"--address = {address!r}" if address else "a local Ray instance"
