@@ -37,10 +37,11 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.results import add_record_options, record_lines  # noqa: E402
+from wildfire_spoa.jobs import TRAIN_ORDER  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CPUS = (2, 16, 64, 256)
-CAMPAIGN = {"scenarios": 5, "settings": ("mg", "mmdp"), "seeds": 3, "game_steps": 20_000_000, "n_agents": 2,
+CAMPAIGN = {"scenarios": 5, "settings": TRAIN_ORDER, "seeds": 3, "game_steps": 20_000_000, "n_agents": 2,
             "states": 169, "episodes": 5000, "batch_size": 4096}  # fmt: skip
 LINES: list[dict] = []
 
