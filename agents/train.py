@@ -229,6 +229,8 @@ def run(args: argparse.Namespace) -> Path:
     import stable_baselines3
     import torch
 
+    from wildfire.provenance import provenance
+
     from .kernels.threads import limit_threads
 
     limit_threads(args.threads)
@@ -241,6 +243,7 @@ def run(args: argparse.Namespace) -> Path:
         "algo": args.algo, "vec_env": args.vec_env, "seed": args.seed, "device": args.device, "threads": args.threads,
         "block": args.block, "hyperparams": hp,
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__, "numpy": np.__version__},
+        "provenance": provenance(),
     }  # fmt: skip
     write_json(folder / "game.json", cfg.to_dict())
     write_json(folder / "config.json", resolved)

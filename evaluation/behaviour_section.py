@@ -1,5 +1,5 @@
 """The report's behaviour section (Sec. V.C, Fig. 9/10): metrics, spider and visitation charts
-of MG and MMDP agents at the states of highest and lowest sPoA."""
+of MG and MMDP agents at the states of highest and lowest sPoA, and at chosen states."""
 
 from __future__ import annotations
 
@@ -27,10 +27,28 @@ def _policy_for_state(ev: EvalData, state_row: int):
     return build_policy(pol["path"], ev.config), pol["path"]
 
 
+def chosen_rows(table: pd.DataFrame, states: list[tuple[int, int]]) -> list[tuple[str, int]]:
+    """``("chosen", row)`` for each ``(x, y)`` in ``states``; a state outside S0 raises ``ValueError``."""
+    out = []
+    for x, y in states:
+        hit = table.index[(table.x == x) & (table.y == y)]
+        if len(hit) == 0:
+            raise ValueError(f"behaviour state ({x}, {y}) is not an initial fire of S0 of this scenario")
+        out.append(("chosen", int(hit[0])))
+    return out
+
+
 def behaviour_section(
-    mg: EvalData, mm: EvalData, table: pd.DataFrame, out: Path, episodes: int, seed: int
+    mg: EvalData,
+    mm: EvalData,
+    table: pd.DataFrame,
+    out: Path,
+    episodes: int,
+    seed: int,
+    states: list[tuple[int, int]] = (),
 ) -> list[str]:
-    """Spider and visitation figures at the highest- and lowest-sPoA states; lines for report.md."""
+    """Spider and visitation figures at the highest- and lowest-sPoA states and at ``states``
+    (forest coordinates); lines for report.md."""  # fmt: skip
     from .behaviour import behaviour_table, record_trajectories, visitation
     from .plots import spider_chart, visitation_figure
 
@@ -39,7 +57,12 @@ def behaviour_section(
     if fin.empty:
         return []
     lines, rows = [], []
-    for tag, idx in (("high", int(fin.spoa.idxmax())), ("low", int(fin.spoa.idxmin()))):
+    picks = [
+        ("high", int(fin.spoa.idxmax())),
+        ("low", int(fin.spoa.idxmin())),
+        *chosen_rows(table, list(states)),
+    ]
+    for tag, idx in picks:
         c = (int(table.loc[idx, "x"]), int(table.loc[idx, "y"]))
         spider, visits = {}, {}
         for label, ev in (("MG", mg), ("MMDP", mm)):
@@ -62,9 +85,12 @@ def behaviour_section(
                 spider, out / f"spider_{tag}_{c[0]}_{c[1]}", title=f"{cfg.name}, fire at {c} ({tag} sPoA)"
             )
             visitation_figure(cfg, visits, out / f"visitation_{tag}_{c[0]}_{c[1]}")
-            lines.append(
-                f"- {tag} sPoA state {c}: spider_{tag}_{c[0]}_{c[1]}.png, visitation_{tag}_{c[0]}_{c[1]}.png"
+            what = (
+                f"{tag} sPoA state"
+                if tag != "chosen"
+                else f"chosen state (sPoA {table.loc[idx, 'spoa']:.3f})"
             )
+            lines.append(f"- {what} {c}: spider_{tag}_{c[0]}_{c[1]}.png, visitation_{tag}_{c[0]}_{c[1]}.png")
     if rows:
         atomic_write_text(out / "behaviour.csv", pd.concat(rows).to_csv(index=False, float_format="%.6f"))
     return lines

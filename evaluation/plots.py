@@ -1,5 +1,5 @@
-"""Figures (PNG and PDF): sPoA / value heatmaps (Fig. 3/5), dPoA vs altruism (Fig. 8), spider charts
-(Fig. 9/10) and state visitation heatmaps. Headless (Agg)."""
+"""Figures (PNG and PDF): sPoA / value heatmaps (Fig. 3/5), the wind field (Fig. 7), dPoA vs altruism
+(Fig. 8), spider charts (Fig. 9/10) and state visitation heatmaps. Headless (Agg)."""
 
 from __future__ import annotations
 
@@ -132,6 +132,30 @@ def spoa_panels(items: Sequence[tuple[GameConfig, pd.DataFrame]], path_stem: str
         fin = t.spoa[np.isfinite(t.spoa)]
         top = max(1.0 + 1e-6, float(fin.max()) if len(fin) else 1.0 + 1e-6)
         heatmap(ax, cfg, g, cfg.name, vmin=1.0, vmax=top, label="sPoA")
+    return save_figure(fig, path_stem)
+
+
+def wind_figure(cfg: GameConfig, table: pd.DataFrame, path_stem: str | Path) -> list[Path]:
+    """Fig. 7: the wind field (arrows per forest cell, grid directions) beside the sPoA heatmap."""
+    from wildfire.simulator import wind_field
+
+    w = wind_field(cfg)  # [y, x] -> (wx, wy), y pointing south
+    fig, axes = plt.subplots(1, 2, figsize=(11.5, 5.2))
+    ys, xs = np.mgrid[0 : cfg.n, 0 : cfg.n]
+    axes[0].quiver(xs + 0.5, ys + 0.5, w[..., 0], w[..., 1], angles="xy", scale_units="xy", scale=1.6,
+                   color="0.25")  # fmt: skip
+    draw_layout(axes[0], cfg)
+    axes[0].set_xlim(0, cfg.n)
+    axes[0].set_ylim(cfg.n, 0)
+    axes[0].set_aspect("equal")
+    axes[0].set_title(f"wind field (downwind {cfg.wind.alpha_down}, cross {cfg.wind.alpha_cross}, "
+                      f"upwind {cfg.wind.alpha_up})")  # fmt: skip
+    axes[0].set_xlabel("x (east)")
+    axes[0].set_ylabel("y (south)")
+    sp = grid_of(cfg, table.x, table.y, table.spoa)
+    fin = table.spoa[np.isfinite(table.spoa)]
+    top = max(1.0 + 1e-6, float(fin.max()) if len(fin) else 1.0 + 1e-6)
+    heatmap(axes[1], cfg, sp, f"sPoA {cfg.name}", vmin=1.0, vmax=top, label="sPoA")
     return save_figure(fig, path_stem)
 
 

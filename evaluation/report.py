@@ -24,7 +24,6 @@ another ``<base>-w*``) when the games agree but for the altruism weight (``PAIRI
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 from pathlib import Path
 
@@ -36,7 +35,7 @@ from wildfire.files import atomic_write_text, check_writable
 from .behaviour_section import behaviour_section, remove_behaviour_files
 from .learning_curves import write_learning_curves
 from .optimality import beaten_summary, collect_references, optimality_table, per_state_gap
-from .pairing import PAIRING_RULE, W_FREE, find_evaluations, mmdp_partner, side
+from .pairing import PAIRING_RULE, W_FREE, W_RE, find_evaluations, mmdp_partner, side
 from .poa import FDR, TABLE3_COLUMNS, compute_poa, walled_grid_cells
 from .spoa import check_pair, write_spoa
 from .store import combine_evaluations, game_key, load_evaluation
@@ -57,6 +56,7 @@ def build_report(
     optimum: str = "mmdp",
     level: float = 0.95,
     workers: int = 1,
+    behaviour_states: dict[str, list[tuple[int, int]]] | None = None,
 ) -> Path:
     """Write the report; returns its folder. Raises ``ValueError`` when nothing is evaluated.
 
@@ -64,7 +64,9 @@ def build_report(
     scenario, ``workers`` processes); references already evaluated are compared either way.
     ``optimum``: ``mmdp`` (the MMDP side, the paper's) or ``best-of-references`` (per state the
     best of the MMDP side and the references with the same episode count: V* is at least every
-    policy's value, so the best is the tighter estimate of the optimum)."""
+    policy's value, so the best is the tighter estimate of the optimum).
+    ``behaviour_states``: per scenario, initial fires (forest coordinates) whose behaviour metrics
+    are computed besides those of the highest- and lowest-sPoA states."""
     if optimum not in OPTIMA:
         raise ValueError(f"optimum = {optimum!r} is invalid: one of {list(OPTIMA)}")
     out = out or runs / "report"
@@ -166,7 +168,8 @@ def build_report(
             write_learning_curves(runs, sc, so)
         remove_behaviour_files(so)  # an earlier report's metrics may be of other states or runs
         if behaviour_episodes > 0 and plots:
-            text += behaviour_section(mg, mm, res.table, so, behaviour_episodes, seed)
+            chosen = (behaviour_states or {}).get(sc, [])
+            text += behaviour_section(mg, mm, res.table, so, behaviour_episodes, seed, chosen)
         text.append("")
     if not rows:
         raise ValueError(
@@ -179,30 +182,36 @@ def build_report(
     atomic_write_text(out / "table3.tex", table3_latex(t3))
     fig8 = []
     if plots:
-        from .plots import dpoa_vs_altruism, spoa_panels
+        from .plots import dpoa_vs_altruism, spoa_panels, wind_figure
 
         spoa_panels(panels, out / "fig5_spoa")
-        w_rows = [
-            (float(r["scenario"].split("-w")[1]), r)
-            for r in rows
-            if re.match(r"^scenario1-w[0-9.]+$", r["scenario"])
-        ]
-        if w_rows:
-            w_rows.sort(key=lambda p: p[0])
-            dpoa_vs_altruism(
-                [w for w, _ in w_rows],
-                [r["dpoa_mean"] for _, r in w_rows],
-                [r["dpoa_std"] for _, r in w_rows],
-                out / "fig8_dpoa_vs_w",
-            )
-            fig8 = [
-                "",
-                f"Fig. 8 (fig8_dpoa_vs_w): {len(w_rows)} altruism weights; pairing rule: {PAIRING_RULE}.",
-                "",
-            ]
+        for cfg_sc, table in panels:
+            if cfg_sc.wind is not None:
+                wind_figure(cfg_sc, table, out / cfg_sc.name / "fig7_wind")
+        for base, w_rows in altruism_families(rows, [c for c, _ in panels]).items():
+            stem = "fig8_dpoa_vs_w" if base == "scenario1" else f"fig8_{base}_dpoa_vs_w"
+            dpoa_vs_altruism([w for w, _ in w_rows], [r["dpoa_mean"] for _, r in w_rows],
+                             [r["dpoa_std"] for _, r in w_rows], out / stem)  # fmt: skip
+            used = ", ".join(f"w={w:g}: {r['scenario']}" for w, r in w_rows)
+            fig8 += ["", f"Fig. 8 ({stem}): {used}; pairing rule: {PAIRING_RULE}.", ""]
     md = ["# sPoA report\n", table3_markdown(t3), *fig8, "", *text]
     atomic_write_text(out / "report.md", "\n".join(md))
     return out
+
+
+def altruism_families(rows: list[dict], configs: list) -> dict[str, list[tuple[float, dict]]]:
+    """Fig. 8's points: for each ``<base>`` with ``<base>-w<w>`` rows, the Table 3 rows of ``<base>``
+    and of its ``-w`` variants by the altruism weight of their games (one row per w, the
+    ``-w`` variant first)."""
+    names = {r["scenario"] for r in rows}
+    bases = {m.group("base") for n in names if (m := W_RE.match(n))}
+    fams: dict[str, dict[float, dict]] = {}
+    for r, cfg in sorted(zip(rows, configs, strict=True), key=lambda p: p[0]["scenario"] in bases):
+        m = W_RE.match(r["scenario"])
+        base = m.group("base") if m else r["scenario"]
+        if base in bases:
+            fams.setdefault(base, {}).setdefault(float(cfg.altruism_weight), r)
+    return {b: sorted(f.items(), key=lambda p: p[0]) for b, f in fams.items()}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -28,6 +28,15 @@ WALL_PLANE = 3
 FIRST_AGENT_PLANE = 4
 N_CELL_PLANES = 4  # healthy, on fire, burnt, wall: one of them per cell
 
+# the published environment (and the authors' scripts) count cells from the wall ring around the
+# forest: their (x, y) is ours plus (WALL_OFFSET, WALL_OFFSET)
+WALL_OFFSET = 1
+
+
+def from_walled(x: int, y: int) -> tuple[int, int]:
+    """Forest coordinates of the published environment's cell ``(x, y)``."""
+    return int(x) - WALL_OFFSET, int(y) - WALL_OFFSET
+
 
 def obs_side(n: int) -> int:
     """Side of the observation torus of an ``n x n`` forest: the two wall rings fold onto one."""

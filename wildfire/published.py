@@ -8,6 +8,7 @@ Its coordinates count from its wall ring: ours plus ``(1, 1)``, and its size is 
 from __future__ import annotations
 
 from .config import GameConfig
+from .layout import WALL_OFFSET as W
 
 
 def published_env(cfg: GameConfig):
@@ -21,9 +22,9 @@ def published_env(cfg: GameConfig):
         alpha=cfg.alpha,
         beta=cfg.beta,
         delta_beta=cfg.delta_beta,
-        size=cfg.n + 2,
+        size=cfg.n + 2 * W,
         num_agents=cfg.n_agents,
-        agent_start_positions=tuple((x + 1, y + 1) for x, y in cfg.agent_starts),
+        agent_start_positions=tuple((x + W, y + W) for x, y in cfg.agent_starts),
         agent_colors=("red", "blue", "green", "purple", "yellow", "grey")[: max(len(cfg.teams), 2)],
         agent_groups=groups,
         initial_fire_size=cfg.fire_size,
@@ -31,8 +32,8 @@ def published_env(cfg: GameConfig):
         cooperative_reward=cfg.setting == "mmdp",
         altruism_weight=cfg.altruism_weight,
         log_selfish_region_metrics=True,
-        selfish_region_xmin=[a + 1 for a, _ in xs],
-        selfish_region_xmax=[b + 1 for _, b in xs],
-        selfish_region_ymin=[a + 1 for a, _ in ys],
-        selfish_region_ymax=[b + 1 for _, b in ys],
+        selfish_region_xmin=[a + W for a, _ in xs],
+        selfish_region_xmax=[b + W for _, b in xs],
+        selfish_region_ymin=[a + W for a, _ in ys],
+        selfish_region_ymax=[b + W for _, b in ys],
     )

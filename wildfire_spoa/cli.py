@@ -50,6 +50,7 @@ def load_presets() -> dict[str, dict]:
 
 
 PAIRINGS = ("single", "pooled")
+DEFAULT_EVAL_WORKERS = 2  # one per core of a 2-core machine
 
 
 def agent_steps(p: dict, n_agents: int) -> int:
@@ -88,6 +89,9 @@ def build_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
         "--episodes", type=int, help="Monte Carlo episodes per initial fire (none: the preset's)"
     )
     run.add_argument("--seeds", type=int, nargs="+", help="training seeds per setting (none: the preset's)")
+    run.add_argument("--settings", nargs="+", choices=TRAIN_ORDER, default=list(TRAIN_ORDER),
+                     help="settings to train and evaluate (mg alone: a scenario <base>-w<w> borrows the MMDP "
+                          "run of <base>, whose reward does not read w)")  # fmt: skip
     run.add_argument(
         "--behaviour-episodes", type=int, help="episodes for the behaviour metrics (none: the preset's)"
     )
@@ -113,13 +117,16 @@ def build_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
         default=2,
         help="training runs side by side, one per core (1 on a one-core machine)",
     )
-    run.add_argument("--eval-workers", type=int, default=2,
+    run.add_argument("--eval-workers", type=int, default=DEFAULT_EVAL_WORKERS,
                      help="processes per Monte Carlo evaluation, one per core (1 on a one-core machine)")  # fmt: skip
     run.add_argument("--eval-seed", type=int, default=0, help="seed of the Monte Carlo evaluation")
     run.add_argument(
         "--force", action="store_true", help="train and evaluate again, replacing earlier results"
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bars (log lines instead)")
+    from .reproduce import add_parser as add_reproduce
+
+    add_reproduce(sub, presets)
     sub.add_parser("scenarios", help="list the shipped scenarios")
     for name, (_, helptext) in SUBCOMMANDS.items():
         sub.add_parser(name, help=helptext, add_help=False)
@@ -174,7 +181,7 @@ def plan_jobs(args: argparse.Namespace, p: dict) -> tuple[list[TrainJob], list[E
             )
         names[cfg.name] = sc
         for seed in p["seeds"]:
-            for setting in TRAIN_ORDER:
+            for setting in (s for s in TRAIN_ORDER if s in args.settings):
                 tj = TrainJob(cfg.name, setting, seed, runs, agent_steps(p, cfg.n_agents), p["block"], int(p["save_freq"]),
                               list(p.get("train_args", [])), p["overrides"], source=str(sc))  # fmt: skip
                 train.append(tj)
@@ -299,6 +306,10 @@ def main(argv: list[str] | None = None) -> int:
 
         print("\n".join(scenario_names()))
         return 0
+    if args.command == "reproduce":
+        from .reproduce import cmd_reproduce
+
+        return cmd_reproduce(args, presets)
     return cmd_run(args, presets)
 
 

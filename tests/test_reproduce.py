@@ -1,0 +1,170 @@
+"""``wildfire-spoa reproduce``: the campaign file, its checks, results/ and the resumable campaign."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from evaluation.report import altruism_families
+from wildfire import load_scenario
+from wildfire_spoa.campaign import load_campaign, parse_campaign
+from wildfire_spoa.jobs import JobError
+from wildfire_spoa.results import comparison_markdown, comparison_table, training_minutes
+
+PAPER = {"scenario1": {"epoa": 1.22, "dpoa_mean": 0.10, "dpoa_std": 0.16, "dpoa_max": 0.85}}
+
+
+def _camp(**extra) -> dict:
+    exp = {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"], **extra}
+    return {"experiments": [exp], "paper": {"table3": PAPER}}
+
+
+def test_shipped_campaign_loads_and_converts_the_papers_coordinates():
+    camp = load_campaign()
+    ids = [e.id for e in camp.experiments]
+    assert ids[0] == "table3" and {"fig4", "fig6", "fig7", "fig8", "fig9_10"} <= set(ids)
+    assert sorted(camp.paper_table3) == [f"scenario{k}" for k in range(1, 6)]
+    fig = camp.by_id("fig9_10")
+    # walled (the published env's) (7, 4) and (13, 8) are forest (6, 3) and (12, 7)
+    assert fig.behaviour_states["scenario3"] == ((6, 3), (12, 7))
+    assert fig.paper_states["scenario3"] == ((7, 4), (13, 8))
+    assert camp.by_id("fig8").settings == ("mg",)
+    # --only fig8 brings in what it needs (scenario1's MMDP run, in table3)
+    assert [e.id for e in camp.select(["fig8"])] == ["table3", "fig8"]
+
+
+@pytest.mark.parametrize(
+    "extra, field",
+    [
+        ({"seeds": [0, 0]}, "table3.seeds"),
+        ({"seeds": [-1]}, "table3.seeds"),
+        ({"settings": ["coop"]}, "table3.settings"),
+        ({"colour": "red"}, "key"),
+        ({"needs": ["fig4"]}, "table3.needs"),
+        ({"paper_coordinates": "latlon"}, "table3.paper_coordinates"),
+        ({"behaviour_states": {"scenario1": [[1]]}}, "behaviour_states.scenario1"),
+        ({"behaviour_states": {"scenario2": [[1, 1]]}}, "table3.behaviour_states"),
+        ({"scenarios": ["nosuchscenario"]}, "table3.scenarios"),
+    ],
+)
+def test_campaign_refuses_bad_fields_by_name(extra, field):
+    with pytest.raises(JobError, match=field.replace(".", r"\.")):
+        parse_campaign(_camp(**extra))
+
+
+def test_comparison_against_the_paper_and_the_target():
+    row = {"scenario": "scenario1", "epoa": 1.30, "dpoa_mean": 0.2, "dpoa_std": 0.1, "dpoa_max": 0.9,
+           "epoa_ci_low": 1.25, "epoa_ci_high": 1.35, "authors_epoa": 1.35, "authors_dpoa_mean": 0.1,
+           "authors_dpoa_std": 0.2, "authors_dpoa_max": 0.9}  # fmt: skip
+    camp = parse_campaign(_camp())
+    cmp = comparison_table(camp, pd.DataFrame([row]))
+    r = cmp.iloc[0]
+    # |1.30 - 1.22| = 0.08 <= 0.1; |1.35 - 1.22| = 0.13 > 0.1
+    assert r.within_target and not r.within_target_authors
+    assert r.paper_epoa == 1.22 and r.ours_epoa == 1.30 and r.authors_dpoa_std == 0.2
+    md = comparison_markdown(cmp, 0.1)
+    assert "1.220 / 1.300 / 1.350" in md and "[1.250, 1.350]" in md and "yes / no" in md
+    empty = comparison_table(camp, pd.DataFrame([{**row, "scenario": "other"}]))
+    assert "not run yet" in comparison_markdown(empty, 0.1)
+
+
+def test_training_minutes_sum_within_sessions(tmp_path):
+    from torch.utils.tensorboard import SummaryWriter
+
+    w = SummaryWriter(str(tmp_path / "tb" / "agent0_0"))
+    for step, t in enumerate([1000.0, 1030.0, 1090.0, 5000.0, 5060.0]):  # a stop of over an hour
+        w.add_scalar("x", 1.0, step, walltime=t)
+    w.close()
+    # 30 + 60 s in the first session, 60 s in the second: the 3910 s stop is left out
+    assert training_minutes(tmp_path) == pytest.approx(150 / 60)
+
+
+def test_fig8_takes_w_from_the_games_and_prefers_the_w_variant():
+    rows = [
+        {"scenario": s, "dpoa_mean": k}
+        for k, s in enumerate(["scenario1", "scenario1-w0.2", "scenario1-w0.6", "scenario2"])
+    ]
+    cfgs = [load_scenario(s) for s in ("scenario1", "scenario1-w0.2", "scenario1-w0.6", "scenario2")]
+    fams = altruism_families(rows, cfgs)
+    assert list(fams) == ["scenario1"]
+    assert [(w, r["scenario"]) for w, r in fams["scenario1"]] == [
+        (0.2, "scenario1-w0.2"),
+        (0.6, "scenario1-w0.6"),
+    ]
+    fams = altruism_families(rows[:1] + rows[2:3], [cfgs[0], cfgs[2]])
+    assert [(w, r["scenario"]) for w, r in fams["scenario1"]] == [(0.2, "scenario1"), (0.6, "scenario1-w0.6")]
+
+
+def _reproduce(tmp_path: Path, *extra: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "wildfire_spoa", "reproduce", "--preset", "tiny", "--runs", str(tmp_path / "runs"),
+           "--results", str(tmp_path / "results"), "--no-progress", *extra]  # fmt: skip
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+
+
+def test_reproduce_refuses_bad_input_before_any_work(tmp_path):
+    r = _reproduce(tmp_path, "--only", "fig99")
+    assert r.returncode == 2 and "fig99" in r.stderr and "table3" in r.stderr
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(json.dumps(_camp(seeds=[0, 0])))
+    r = _reproduce(tmp_path, "--campaign", str(bad))
+    assert r.returncode == 2 and "table3.seeds" in r.stderr
+    r = _reproduce(tmp_path, "--jobs", "0")
+    assert r.returncode == 2 and "--jobs" in r.stderr
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "results").exists()
+
+
+@pytest.mark.slow  # three tiny runs, their evaluations and two reports: about a minute
+def test_reproduce_runs_resumes_and_writes_results(tmp_path):
+    camp = {
+        "experiments": [
+            {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"],
+             "behaviour_states": {"scenario1": [[7, 7]]}, "paper_coordinates": "walled"},
+            {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.4"], "settings": ["mg"], "needs": ["table3"]},
+        ],
+        "paper": {"table3": {**PAPER, "scenario2": {"epoa": 1.18, "dpoa_mean": 0.085, "dpoa_std": 0.15, "dpoa_max": 0.99}}},
+    }  # fmt: skip
+    path = tmp_path / "camp.yaml"
+    path.write_text(json.dumps(camp))
+    r = _reproduce(tmp_path, "--campaign", str(path), "--only", "fig8")
+    assert r.returncode == 0, r.stderr[-3000:]
+    runs, res = tmp_path / "runs", tmp_path / "results"
+    assert not (runs / "scenario1-w0.4" / "mmdp").exists()  # MG only: it borrows scenario1's MMDP run
+    ours = pd.read_csv(res / "table3.csv")
+    report = pd.read_csv(runs / "report" / "table3.csv")
+    assert list(ours.scenario) == ["scenario1"]  # only the paper's Table 3 scenarios
+    pd.testing.assert_frame_equal(
+        ours.reset_index(drop=True), report[report.scenario == "scenario1"].reset_index(drop=True)
+    )
+    md = (res / "table3.md").read_text()
+    assert (
+        f"1.220 / {report.epoa[report.scenario == 'scenario1'].iloc[0]:.3f} /" in md and "not run yet" in md
+    )
+    meta = json.loads((res / "campaign.json").read_text())
+    assert [e["status"] for e in meta["experiments"]] == ["done", "done"]
+    assert all(r["commit"] for e in meta["experiments"] for r in e["runs"])
+    assert (res / "figures" / "fig8_dpoa_vs_w.png").exists() and (res / "figures" / "fig5_spoa.png").exists()
+    assert "w=0.2: scenario1, w=0.4: scenario1-w0.4" in (runs / "report" / "report.md").read_text()
+    beh = pd.read_csv(res / "scenario1" / "behaviour.csv")
+    chosen = beh[beh.which == "chosen"]
+    assert set(zip(chosen.state_x, chosen.state_y, strict=True)) == {(6, 6)}  # walled (7, 7)
+    assert (res / "figures" / "scenario1" / "spider_chosen_6_6.png").exists()
+    readme = (res / "README.md").read_text()
+    assert "paper (7, 7) = ours (6, 6)" in readme and "| table3 | Table 3 | done | 2/2 |" in readme
+    assert not list(res.rglob("*.npz")) and not list(res.rglob("*.safetensors"))  # small files only
+    ledger = (runs / "reproduce.jsonl").read_text().splitlines()
+    assert [json.loads(x)["experiment"] for x in ledger] == ["table3", "fig8"]
+
+    # run again: nothing is trained or evaluated again, results are rebuilt the same; notes.md is kept
+    (res / "notes.md").write_text("Scenario 1 differs because the runs are tiny.\n")
+    before = (res / "table3.csv").read_bytes()
+    r = _reproduce(tmp_path, "--campaign", str(path))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stdout.count("every run trained and evaluated, skipped") == 2
+    assert len((runs / "reproduce.jsonl").read_text().splitlines()) == 2
+    assert (res / "table3.csv").read_bytes() == before
+    assert "Scenario 1 differs because the runs are tiny." in (res / "README.md").read_text()

@@ -1,0 +1,180 @@
+"""The paper's experiments as data (``campaign.yaml``): loaded and checked before any work, each one
+a set of main-job runs (scenarios, seeds, settings) plus what the report computes for it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+from wildfire.layout import from_walled
+
+from .jobs import TRAIN_ORDER, JobError
+
+COORDINATES = ("forest", "walled")  # walled: the published environment's, from the wall ring
+_EXPERIMENT_KEYS = {
+    "id",
+    "title",
+    "scenarios",
+    "seeds",
+    "settings",
+    "behaviour_states",
+    "paper_coordinates",
+    "needs",
+}
+TABLE3_KEYS = ("epoa", "dpoa_mean", "dpoa_std", "dpoa_max")
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One experiment of the paper: its runs and, for the report, behaviour states (forest coordinates)."""
+
+    id: str
+    title: str
+    scenarios: tuple[str, ...]
+    seeds: tuple[int, ...] | None = None
+    settings: tuple[str, ...] = TRAIN_ORDER
+    behaviour_states: dict[str, tuple[tuple[int, int], ...]] = field(default_factory=dict)
+    paper_states: dict[str, tuple[tuple[int, int], ...]] = field(default_factory=dict)
+    needs: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """Every experiment, in the order they run, and the paper's Table 3."""
+
+    experiments: tuple[Experiment, ...]
+    paper_table3: dict[str, dict[str, float]]
+    target_epoa_within: float
+
+    def by_id(self, eid: str) -> Experiment:
+        for e in self.experiments:
+            if e.id == eid:
+                return e
+        raise JobError(
+            f"experiment {eid!r} is not in the campaign: one of {[e.id for e in self.experiments]}"
+        )
+
+    def select(self, only: list[str] | None) -> list[Experiment]:
+        """The experiments ``only`` names (all when None) and those they need, in campaign order."""
+        if not only:
+            return list(self.experiments)
+        want = set()
+        todo = list(only)
+        while todo:
+            e = self.by_id(todo.pop())
+            if e.id not in want:
+                want.add(e.id)
+                todo += list(e.needs)
+        return [e for e in self.experiments if e.id in want]
+
+
+def _fail(where: str, value, allowed: str) -> None:
+    raise JobError(f"campaign {where} = {value!r} is invalid: {allowed}")
+
+
+def _states(where: str, raw, coordinates: str) -> dict[str, tuple[tuple[int, int], ...]]:
+    if not isinstance(raw, dict):
+        _fail(where, raw, "a mapping scenario -> list of [x, y]")
+    out = {}
+    for sc, cells in raw.items():
+        ok = isinstance(cells, list) and all(
+            isinstance(c, list) and len(c) == 2 and all(isinstance(v, int) for v in c) for c in cells
+        )
+        if not ok:
+            _fail(f"{where}.{sc}", cells, "a list of [x, y] integer pairs")
+        conv = from_walled if coordinates == "walled" else (lambda x, y: (int(x), int(y)))
+        out[sc] = tuple(conv(x, y) for x, y in cells)
+    return out
+
+
+def parse_campaign(data: dict, source: str = "campaign.yaml") -> Campaign:
+    """A ``Campaign`` from the YAML's mapping; every field is checked (``JobError`` names it)."""
+    from wildfire import ConfigError, load_scenario
+
+    if not isinstance(data, dict) or not isinstance(data.get("experiments"), list) or not data["experiments"]:
+        _fail(f"{source}: experiments", (data or {}).get("experiments") if isinstance(data, dict) else data,
+              "a non-empty list of experiments")  # fmt: skip
+    exps: list[Experiment] = []
+    for k, raw in enumerate(data["experiments"]):
+        where = f"experiments[{k}]"
+        if not isinstance(raw, dict):
+            _fail(where, raw, "a mapping with id, title, scenarios")
+        unknown = set(raw) - _EXPERIMENT_KEYS
+        if unknown:
+            _fail(f"{where} key", sorted(unknown)[0], f"one of {sorted(_EXPERIMENT_KEYS)}")
+        eid = raw.get("id")
+        if not isinstance(eid, str) or not eid.isidentifier() or any(e.id == eid for e in exps):
+            _fail(f"{where}.id", eid, "a unique identifier (letters, digits, _)")
+        scen = raw.get("scenarios")
+        if not isinstance(scen, list) or not scen or not all(isinstance(s, str) for s in scen):
+            _fail(f"{eid}.scenarios", scen, "a non-empty list of scenario names")
+        for s in scen:
+            try:
+                load_scenario(s)
+            except ConfigError as e:
+                raise JobError(f"campaign {eid}.scenarios: {e}") from None
+        seeds = raw.get("seeds")
+        if seeds is not None and (
+            not isinstance(seeds, list) or not seeds or not all(isinstance(v, int) and v >= 0 for v in seeds)
+            or len(set(seeds)) != len(seeds)
+        ):  # fmt: skip
+            _fail(f"{eid}.seeds", seeds, "distinct integers >= 0")
+        settings = raw.get("settings", list(TRAIN_ORDER))
+        if not isinstance(settings, list) or not settings or not set(settings) <= set(TRAIN_ORDER):
+            _fail(f"{eid}.settings", settings, f"a non-empty list of {list(TRAIN_ORDER)}")
+        coords = raw.get("paper_coordinates", "forest")
+        if coords not in COORDINATES:
+            _fail(f"{eid}.paper_coordinates", coords, f"one of {list(COORDINATES)}")
+        paper_states = raw.get("behaviour_states", {})
+        states = _states(f"{eid}.behaviour_states", paper_states, coords)
+        for sc in states:
+            if sc not in scen:
+                _fail(f"{eid}.behaviour_states", sc, f"a scenario of the experiment: {scen}")
+        needs = raw.get("needs", [])
+        known = [e.id for e in exps]
+        if not isinstance(needs, list) or not all(n in known for n in needs):
+            _fail(f"{eid}.needs", needs, f"ids of earlier experiments: {known}")
+        exps.append(Experiment(
+            eid, str(raw.get("title", eid)), tuple(scen), tuple(seeds) if seeds else None,
+            tuple(s for s in TRAIN_ORDER if s in settings), states,
+            {sc: tuple((int(x), int(y)) for x, y in c) for sc, c in paper_states.items()}, tuple(needs),
+        ))  # fmt: skip
+    paper = data.get("paper", {}) or {}
+    t3 = paper.get("table3", {}) or {}
+    if not isinstance(t3, dict):
+        _fail("paper.table3", t3, "a mapping scenario -> {epoa, dpoa_mean, dpoa_std, dpoa_max}")
+    for sc, row in t3.items():
+        if (
+            not isinstance(row, dict)
+            or set(row) != set(TABLE3_KEYS)
+            or not all(isinstance(v, int | float) for v in row.values())
+        ):
+            _fail(f"paper.table3.{sc}", row, f"a mapping with the numbers {list(TABLE3_KEYS)}")
+    within = paper.get("target_epoa_within", 0.1)
+    if not isinstance(within, int | float) or within <= 0:
+        _fail("paper.target_epoa_within", within, "a number > 0")
+    return Campaign(
+        tuple(exps), {k: {kk: float(vv) for kk, vv in v.items()} for k, v in t3.items()}, float(within)
+    )
+
+
+def load_campaign(path: str | Path | None = None) -> Campaign:
+    """The shipped campaign (``wildfire_spoa/campaign.yaml``) or the one in ``path``."""
+    if path is None:
+        text, source = (
+            (resources.files("wildfire_spoa") / "campaign.yaml").read_text(encoding="utf-8"),
+            "campaign.yaml",
+        )
+    else:
+        p = Path(path)
+        if not p.is_file():
+            raise JobError(f"--campaign {p}: no such file")
+        text, source = p.read_text(encoding="utf-8"), str(p)
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise JobError(f"--campaign {source}: not valid YAML ({e})") from None
+    return parse_campaign(data, source)

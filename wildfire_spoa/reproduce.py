@@ -1,0 +1,179 @@
+"""``wildfire-spoa reproduce``: the paper's whole campaign (``campaign.yaml``) as one resumable command.
+
+Every experiment is a set of main-job runs (training and Monte Carlo evaluation, exactly as
+``wildfire-spoa run`` does them, skipping what is done); then one report over all of them and
+``results/``: the small files that a reproduction keeps in the repository (``results.py``).
+A ledger (``<runs>/reproduce.jsonl``) records each experiment's minutes, commit and machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from agents.help_format import DefaultsHelpFormatter
+from wildfire.files import check_writable
+from wildfire.provenance import provenance
+
+from .campaign import Campaign, Experiment, load_campaign
+from .jobs import EvalJob, JobError, TrainJob
+from .phases import run_evaluations, run_training, say
+
+LEDGER = "reproduce.jsonl"
+
+
+def add_parser(sub: argparse._SubParsersAction, presets: dict[str, dict]) -> None:
+    """The ``reproduce`` subcommand's flags."""
+    ap = sub.add_parser("reproduce", help="the paper's whole campaign, resumable, and results/",
+                        description=__doc__.split("\n\n")[1], formatter_class=DefaultsHelpFormatter)  # fmt: skip
+    ap.add_argument("--preset", default="long", choices=sorted(presets),
+                    help="the main job's preset for every run (long: the least a reproduction should use)")  # fmt: skip
+    ap.add_argument(
+        "--only", nargs="+", metavar="ID", help="run only these experiments (and those they need)"
+    )
+    ap.add_argument("--campaign", help="a campaign file instead of the shipped wildfire_spoa/campaign.yaml")
+    ap.add_argument("--runs", default="runs", help="folder for runs, evaluations, the report and the ledger")
+    ap.add_argument(
+        "--results", default="results", help="folder of the kept results (CSV, Markdown, PNG, JSON)"
+    )
+    ap.add_argument("--pairing", choices=("single", "pooled"), default="single",
+                    help="sPoA from the lowest seed's pair (the paper's protocol) or pooled over seeds")  # fmt: skip
+    ap.add_argument("--jobs", type=int, default=2, help="training runs side by side, one per core")
+    ap.add_argument("--eval-workers", type=int, default=2, help="processes per Monte Carlo evaluation")
+    ap.add_argument("--eval-seed", type=int, default=0, help="seed of the Monte Carlo evaluations")
+    ap.add_argument("--collect-only", action="store_true",
+                    help="train and evaluate nothing: rebuild the report and results/ from what is done")  # fmt: skip
+    ap.add_argument("--no-progress", action="store_true", help="no progress bars (log lines instead)")
+
+
+def run_args(exp: Experiment, args: argparse.Namespace, presets: dict[str, dict]) -> argparse.Namespace:
+    """The ``wildfire-spoa run`` arguments of one experiment, parsed by the main job's own parser."""
+    from .cli import build_parser
+
+    argv = ["run", *exp.scenarios, "--preset", args.preset, "--runs", args.runs, "--pairing", args.pairing,
+            "--jobs", str(args.jobs), "--eval-workers", str(args.eval_workers), "--eval-seed", str(args.eval_seed),
+            "--settings", *exp.settings]  # fmt: skip
+    if exp.seeds:
+        argv += ["--seeds", *map(str, exp.seeds)]
+    if args.no_progress:
+        argv.append("--no-progress")
+    return build_parser(presets).parse_args(argv)
+
+
+def plan(args: argparse.Namespace, presets: dict[str, dict]):
+    """Every experiment's jobs, checked before any work: ``(campaign, [(experiment, run args,
+    settings, train jobs, eval jobs)])``."""
+    from .cli import plan_jobs, resolve_settings
+
+    for key in ("jobs", "eval_workers"):
+        if getattr(args, key) < 1:
+            raise JobError(f"--{key.replace('_', '-')} = {getattr(args, key)} is invalid: an integer >= 1")
+    camp = load_campaign(args.campaign)
+    chosen = camp.select(args.only)
+    for flag, folder in (("--runs", args.runs), ("--results", args.results)):
+        try:
+            check_writable(folder, flag)
+        except ValueError as e:
+            raise JobError(str(e)) from None
+    planned = []
+    for exp in chosen:
+        a = run_args(exp, args, presets)
+        p = resolve_settings(a, presets)
+        train, evals = plan_jobs(a, p)
+        planned.append((exp, a, p, train, evals))
+    return camp, planned
+
+
+def _ledger(runs: Path, entry: dict) -> None:
+    """Append one line to the ledger (a line cut by a kill is skipped by the reader)."""
+    runs.mkdir(parents=True, exist_ok=True)
+    with open(runs / LEDGER, "a", encoding="utf-8") as f:
+        f.write(json.dumps(entry, sort_keys=True) + "\n")
+
+
+def read_ledger(runs: Path) -> list[dict]:
+    """The ledger's entries, skipping unreadable lines."""
+    p = Path(runs) / LEDGER
+    out = []
+    for line in p.read_text(encoding="utf-8").splitlines() if p.exists() else []:
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return out
+
+
+def execute(
+    exp: Experiment, a: argparse.Namespace, p: dict, train: list[TrainJob], evals: list[EvalJob]
+) -> None:
+    """Train and evaluate one experiment's runs (what is done is skipped), and log it in the ledger."""
+    todo_train = [j for j in train if j.state() != "done"]
+    todo_eval = [e for e in evals if e.state() != "done"]
+    if not todo_train and not todo_eval:
+        say(f"experiment {exp.id}: every run trained and evaluated, skipped")
+        return
+    say(
+        f"experiment {exp.id} ({exp.title}): {len(todo_train)} training runs, {len(todo_eval)} evaluations to do"
+    )
+    t0 = time.time()
+    run_training(train, a.jobs, False, not a.no_progress)
+    run_evaluations(evals, a.eval_workers, not a.no_progress)
+    _ledger(Path(a.runs), {
+        "experiment": exp.id, "started": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(t0)),
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "minutes": round((time.time() - t0) / 60, 2),
+        "preset": a.preset, "jobs": a.jobs, "eval_workers": a.eval_workers,
+        "trained": [str(j.folder) for j in todo_train], "evaluated": [str(e.folder) for e in todo_eval],
+        **provenance(),
+    })  # fmt: skip
+
+
+def behaviour_states(camp: Campaign) -> dict[str, list[tuple[int, int]]]:
+    """Every experiment's behaviour states by scenario (forest coordinates)."""
+    out: dict[str, list[tuple[int, int]]] = {}
+    for e in camp.experiments:
+        for sc, cells in e.behaviour_states.items():
+            out.setdefault(sc, []).extend(c for c in cells if c not in out.get(sc, []))
+    return out
+
+
+def cmd_reproduce(args: argparse.Namespace, presets: dict[str, dict]) -> int:
+    from agents.kernels.threads import limit_threads
+
+    from .results import write_results
+
+    limit_threads(1)
+    try:
+        camp, planned = plan(args, presets)
+    except JobError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    runs = Path(args.runs)
+    t0 = time.time()
+    try:
+        if not args.collect_only:
+            for exp, a, p, train, evals in planned:
+                execute(exp, a, p, train, evals)
+        from evaluation.report import build_report
+
+        p = planned[0][2]
+        say("writing the report over every scenario of the campaign")
+        try:
+            report = build_report(runs, single=args.pairing == "single", behaviour_episodes=int(p["behaviour_episodes"]),
+                                  seed=args.eval_seed, references=True, workers=args.eval_workers,
+                                  behaviour_states=behaviour_states(camp))  # fmt: skip
+        except ValueError as e:
+            raise JobError(f"no report yet: {e}") from None
+        out = write_results(camp, runs, report, Path(args.results), args.preset, read_ledger(runs))
+    except JobError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("\ninterrupted: run the same command again to resume where it stopped", file=sys.stderr)
+        return 130
+    say(
+        f"results: {out / 'README.md'} (table3.csv, table3.md, figures/); done in {(time.time() - t0) / 60:.1f} min"
+    )
+    return 0

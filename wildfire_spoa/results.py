@@ -1,0 +1,292 @@
+"""``results/``: what a reproduction keeps in the repository, made from the report and the run folders.
+
+Small files only: ``table3.csv`` (the report's Table 3 columns, one row per scenario of the paper's
+Table 3), ``table3.md`` (the paper's values beside ours in both conventions), ``campaign.json``
+(every experiment's runs with commit, machine and minutes), per scenario ``<scenario>/`` the sPoA
+table, behaviour metrics, optimality and Nash-gap files, ``figures/`` the PNGs, and ``README.md``
+tying them together (with the hand-written ``notes.md``, kept, when there is one).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from datetime import datetime
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from evaluation.poa import TABLE3_COLUMNS
+from wildfire.files import atomic_write, atomic_write_json, atomic_write_text
+
+from .campaign import TABLE3_KEYS, Campaign, Experiment
+from .jobs import TRAIN_ORDER
+
+NOTES = "notes.md"  # hand-written: where and why our numbers differ; kept across regenerations
+SCENARIO_FILES = ("spoa.csv", "table3.csv", "behaviour.csv", "optimality.csv", "spoa.json")
+FIGURES = ("spoa_heatmap.png", "trust_heatmap.png", "fig4_learning_curves.png", "fig7_wind.png",
+           "spider_*.png", "visitation_*.png")  # fmt: skip
+SESSION_GAP_S = 600  # TensorBoard events further apart than this belong to different sessions
+
+
+def training_minutes(run: Path) -> float | None:
+    """Wall minutes a run trained, summed over its sessions: the gaps between consecutive TensorBoard
+    events (every rollout logs one), leaving out gaps over ``SESSION_GAP_S`` (a stopped job)."""
+    from tbparse import SummaryReader
+
+    tb = run / "tb"
+    if not tb.is_dir():
+        return None
+    df = SummaryReader(str(tb), extra_columns={"wall_time"}).scalars
+    if df.empty:
+        return None
+    t = np.sort(df.wall_time.to_numpy(dtype=float))
+    gaps = np.diff(t)
+    return float(gaps[gaps <= SESSION_GAP_S].sum() / 60)
+
+
+def evaluation_minutes(eval_meta: dict) -> float | None:
+    """Wall minutes from an evaluation's start to its end (``eval.json``; a resumed one counts the pause)."""
+    try:
+        a = datetime.fromisoformat(eval_meta["started"])
+        b = datetime.fromisoformat(eval_meta["finished"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    return (b - a).total_seconds() / 60
+
+
+def _json(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return {}
+
+
+def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
+    """One run's state and provenance: trained, evaluated, commit, machine, minutes."""
+    folder = runs / scenario / setting / f"seed{seed}"
+    conf = _json(folder / "config.json")
+    ev = _json(folder / "eval" / "eval.json")
+    prov = conf.get("provenance", {})
+    trained = (folder / "summary.json").exists()
+    return {
+        "scenario": scenario, "setting": setting, "seed": seed, "folder": str(folder.relative_to(runs)),
+        "trained": trained, "evaluated": bool(ev.get("complete")),
+        "agent_steps": int(conf.get("hyperparams", {}).get("n_timesteps", 0)) or None,
+        "block": conf.get("block"), "episodes": ev.get("episodes"),
+        "commit": prov.get("git_commit"), "machine": prov.get("machine"),
+        "train_minutes": training_minutes(folder) if trained else None,
+        "eval_minutes": evaluation_minutes(ev) if ev.get("complete") else None,
+    }  # fmt: skip
+
+
+def experiment_runs(exp: Experiment, runs: Path, seeds: list[int]) -> list[dict]:
+    """Every run an experiment consists of."""
+    return [
+        run_record(runs, sc, st, sd)
+        for sc in exp.scenarios
+        for st in TRAIN_ORDER
+        if st in exp.settings
+        for sd in (exp.seeds or seeds)
+    ]
+
+
+def status(records: list[dict]) -> str:
+    """``done``, ``partial`` or ``not started``."""
+    if records and all(r["trained"] and r["evaluated"] for r in records):
+        return "done"
+    return "partial" if any(r["trained"] or r["evaluated"] for r in records) else "not started"
+
+
+def comparison_table(camp: Campaign, t3: pd.DataFrame) -> pd.DataFrame:
+    """The paper's Table 3 beside ours: per scenario and quantity the paper's value, ours by eq. 18
+    over S0, ours as the authors' code computes it, and whether ePoA is within the target."""
+    rows = []
+    for sc, paper in camp.paper_table3.items():
+        ours = t3[t3.scenario == sc]
+        r = ours.iloc[0] if len(ours) else None
+        row = {"scenario": sc}
+        for k in TABLE3_KEYS:
+            row[f"paper_{k}"] = paper[k]
+            row[f"ours_{k}"] = float(r[k]) if r is not None else float("nan")
+            row[f"authors_{k}"] = float(r[f"authors_{k}"]) if r is not None else float("nan")
+        row["epoa_ci"] = f"[{r.epoa_ci_low:.3f}, {r.epoa_ci_high:.3f}]" if r is not None else ""
+        row["within_target"] = (
+            bool(abs(row["ours_epoa"] - paper["epoa"]) <= camp.target_epoa_within) if r is not None else None
+        )
+        row["within_target_authors"] = (
+            bool(abs(row["authors_epoa"] - paper["epoa"]) <= camp.target_epoa_within)
+            if r is not None
+            else None
+        )
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _f(v, d: int = 3) -> str:
+    return "—" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v:.{d}f}"
+
+
+def comparison_markdown(cmp: pd.DataFrame, within: float) -> str:
+    """``table3.md``: one row per scenario, each quantity as paper / ours (eq. 18) / ours (authors')."""
+    head = ["scenario", *[f"{k}: paper / eq. 18 / authors'" for k in ("ePoA", "mean dPoA", "std dPoA", "max dPoA")],
+            "ePoA 95% CI (eq. 18)", f"ePoA within {within:g} (eq. 18 / authors')"]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in cmp.itertuples():
+        cells = [r.scenario]
+        for k in TABLE3_KEYS:
+            cells.append(f"{_f(getattr(r, f'paper_{k}'), 3)} / {_f(getattr(r, f'ours_{k}'))} / "
+                         f"{_f(getattr(r, f'authors_{k}'))}")  # fmt: skip
+        cells.append(r.epoa_ci or "not run yet")
+        yn = {True: "yes", False: "no", None: "—"}
+        cells.append(f"{yn[r.within_target]} / {yn[r.within_target_authors]}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _copy(src: Path, dst: Path) -> None:
+    atomic_write(dst, lambda tmp: shutil.copyfile(src, tmp), suffix=src.suffix)
+
+
+def copy_scenario_files(report: Path, dest: Path, scenarios: list[str]) -> dict[str, list[str]]:
+    """The report's small per-scenario files and PNG figures into ``dest``; returns what was copied."""
+    copied: dict[str, list[str]] = {}
+    for sc in scenarios:
+        src = report / sc
+        if not src.is_dir():
+            continue
+        for stale in [*(dest / sc).glob("*"), *(dest / "figures" / sc).glob("*.png")]:
+            stale.unlink()  # an earlier collection's files of other states or runs
+        names = []
+        for name in SCENARIO_FILES:
+            if (src / name).exists():
+                _copy(src / name, dest / sc / name)
+                names.append(f"{sc}/{name}")
+        for pattern in FIGURES:
+            for f in sorted(src.glob(pattern)):
+                _copy(f, dest / "figures" / sc / f.name)
+                names.append(f"figures/{sc}/{f.name}")
+        copied[sc] = names
+    for f in sorted(report.glob("fig*.png")):
+        _copy(f, dest / "figures" / f.name)
+        copied.setdefault("", []).append(f"figures/{f.name}")
+    return copied
+
+
+def cpu_minutes(rec: dict, runs: Path, ledger: list[dict]) -> float:
+    """A run's CPU-minutes: its training minutes (one core) plus its evaluation minutes times the
+    evaluation workers the ledger names for it (the main job's default when none does)."""
+    from .cli import DEFAULT_EVAL_WORKERS
+
+    folder = str(runs / rec["folder"] / "eval")
+    workers = next((int(le.get("eval_workers", DEFAULT_EVAL_WORKERS)) for le in ledger
+                    if folder in le.get("evaluated", [])), DEFAULT_EVAL_WORKERS)  # fmt: skip
+    return (rec["train_minutes"] or 0.0) + (rec["eval_minutes"] or 0.0) * workers
+
+
+def _minutes(records: list[dict], key: str) -> float:
+    return float(sum(r[key] for r in records if r[key] is not None))
+
+
+def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: str, cpu_h: float) -> str:
+    """``results/README.md``."""
+    out = [
+        "# The paper, reproduced with wildfire-spoa",
+        "",
+        "Made by `wildfire-spoa reproduce` (this folder is rewritten by it; `notes.md` is written by hand).",
+        f"Every run uses the `{preset}` preset unless a row says otherwise; sPoA is taken from one MG/MMDP pair "
+        "(seed 0), the paper's protocol. Re-run or continue the whole campaign with",
+        "",
+        "```bash",
+        f"wildfire-spoa reproduce --preset {preset}",
+        "```",
+        "",
+        "or one experiment with `--only ID`; it skips what is done. Minutes are wall minutes on the machine "
+        "named, summed over the experiment's runs (training: one core per run; evaluation: its workers). "
+        f"CPU-hours so far, each run counted once: {cpu_h:.1f}.",
+        "",
+        "## Experiments",
+        "",
+        "| id | experiment | status | runs done | commit | machine | training min | evaluation min | command |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for e in exps:
+        recs = e["runs"]
+        commits = sorted({r["commit"] or "not recorded" for r in recs if r["trained"]}) or ["—"]
+        machines = sorted({f"{m['cpus']} CPUs, {m['processor']}" for r in recs if (m := r["machine"])}) or (
+            ["not recorded"] if any(r["trained"] for r in recs) else ["—"]
+        )
+        done = sum(r["trained"] and r["evaluated"] for r in recs)
+        out.append(
+            f"| {e['id']} | {e['title']} | {e['status']} | {done}/{len(recs)} | {', '.join(c[:12] for c in commits)} | "
+            f"{'; '.join(machines)} | {_minutes(recs, 'train_minutes'):.0f} | {_minutes(recs, 'eval_minutes'):.0f} | "
+            f"`wildfire-spoa reproduce --only {e['id']} --preset {preset}` |"
+        )
+    out += ["", "## Table 3", "", "Each cell: the paper's value / ours by eq. 18 over S0 (the primary convention) / "
+            "ours as the authors' code computes it (ePoA as the ratio of means, dPoA over the walled grid with "
+            "zeros outside S0). Our full rows, with CIs, critical states and the trust columns: `table3.csv`.", "",
+            table_md]  # fmt: skip
+    figs = sorted({f for e in exps for f in e["files"] if f.startswith("figures/")})
+    if figs:
+        out += ["## Figures", ""]
+        top = [f for f in figs if f.count("/") == 1]
+        out += [f"- [{Path(f).stem}]({f})" for f in top]
+        by_sc: dict[str, list[str]] = {}
+        for f in figs:
+            if f.count("/") == 2:
+                by_sc.setdefault(f.split("/")[1], []).append(f)
+        out += [f"- {sc}: " + ", ".join(f"[{Path(f).stem}]({f})" for f in fs) for sc, fs in by_sc.items()]
+        out.append("")
+    states = [(e["id"], sc, p, q) for e in exps for sc, ps in e["behaviour_states_paper"].items()
+              for p, q in zip(ps, e["behaviour_states_forest"][sc], strict=True)]  # fmt: skip
+    if states:
+        out += ["## Behaviour states", "", "The paper's cells are read in the published environment's "
+                "coordinates (counted from the wall ring, as the authors' scripts configure it), so ours are "
+                "theirs minus (1, 1):", ""]  # fmt: skip
+        out += [f"- {eid}: {sc} paper ({p[0]}, {p[1]}) = ours ({q[0]}, {q[1]}): "
+                f"[spider](figures/{sc}/spider_chosen_{q[0]}_{q[1]}.png), "
+                f"[visitation](figures/{sc}/visitation_chosen_{q[0]}_{q[1]}.png), metrics in `{sc}/behaviour.csv`"
+                for eid, sc, p, q in states]  # fmt: skip
+        out.append("")
+    if notes.strip():
+        out += ["## Where our numbers differ, and why", "", notes.strip(), ""]
+    return "\n".join(out)
+
+
+def write_results(
+    camp: Campaign, runs: Path, report: Path, dest: Path, preset: str, ledger: list[dict]
+) -> Path:
+    """Write ``dest`` (results/) from the report and the run folders; returns ``dest``."""
+    from .cli import load_presets
+
+    seeds = list(load_presets()[preset]["seeds"])
+    t3 = pd.read_csv(report / "table3.csv")
+    dest.mkdir(parents=True, exist_ok=True)
+    ours = t3[t3.scenario.isin(list(camp.paper_table3))][
+        TABLE3_COLUMNS + [c for c in t3.columns if c not in TABLE3_COLUMNS]
+    ]
+    atomic_write_text(dest / "table3.csv", ours.to_csv(index=False, float_format="%.6f"))
+    cmp = comparison_table(camp, t3)
+    table_md = comparison_markdown(cmp, camp.target_epoa_within)
+    atomic_write_text(dest / "table3.md", table_md)
+    exps, cpu_min = [], {}
+    for exp in camp.experiments:
+        recs = experiment_runs(exp, runs, seeds)
+        files = copy_scenario_files(report, dest, list(exp.scenarios))
+        for r in recs:
+            cpu_min[r["folder"]] = cpu_minutes(r, runs, ledger)
+        exps.append({
+            "id": exp.id, "title": exp.title, "status": status(recs), "runs": recs,
+            "files": sorted({f for v in files.values() for f in v}),
+            "cpu_hours": sum(cpu_minutes(r, runs, ledger) for r in recs) / 60,
+            "behaviour_states_paper": {k: [list(c) for c in v] for k, v in exp.paper_states.items()},
+            "behaviour_states_forest": {k: [list(c) for c in v] for k, v in exp.behaviour_states.items()},
+            "ledger": [le for le in ledger if le.get("experiment") == exp.id],
+        })  # fmt: skip
+    total = sum(cpu_min.values()) / 60  # each run once, though experiments share runs
+    atomic_write_json(dest / "campaign.json", {"preset": preset, "cpu_hours": total, "experiments": exps,
+                                               "paper_table3": camp.paper_table3})  # fmt: skip
+    notes = (dest / NOTES).read_text(encoding="utf-8") if (dest / NOTES).exists() else ""
+    atomic_write_text(dest / "README.md", readme(camp, exps, table_md, preset, notes, total))
+    return dest
