@@ -21,6 +21,15 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 TINY_TRAIN = ["-n", "1024", "--n-envs", "4", "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]
 TINY_JOB = ["--timesteps", "1024", "--episodes", "2", "--behaviour-episodes", "2", "--save-freq", "512",
             "--no-progress", "-params", "n_envs:4", "n_steps:32", "batch_size:64", "n_epochs:1"]  # fmt: skip
+# the campaign cut to one scenario per experiment that the README names (the shipped one is days long)
+TINY_CAMPAIGN = """experiments:
+  - {id: table3, title: Table 3, scenarios: [scenario1]}
+  - {id: fig8, title: Fig. 8, scenarios: [scenario1-w0.4], settings: [mg], needs: [table3]}
+paper:
+  table3: {scenario1: {epoa: 1.22, dpoa_mean: 0.1, dpoa_std: 0.16, dpoa_max: 0.85}}
+"""
+TINY_REPRODUCE = ["--preset", "tiny", "--campaign", "tiny_campaign.yaml", "--runs", "reproduce",
+                  "--results", "results", "--no-progress"]  # fmt: skip
 SKIPPED = ("tensorboard ",)  # another program
 SET_UP = ("python3 -m venv",)  # the two set-up commands: CI installs and tests exactly so
 
@@ -50,6 +59,8 @@ def shrink(cmd: str, k: int) -> list[str] | None:
         argv = [sys.executable, "-m", "wildfire_spoa", *argv[1:]]
         if argv[3:4] == ["run"] and "--help" not in argv:
             return [*argv, *TINY_JOB, "--runs", f"main{k}"]
+        if argv[3:4] == ["reproduce"] and "--help" not in argv:
+            return [*argv, *TINY_REPRODUCE]
         return argv
     if argv[:2] != ["python", "-m"]:
         raise AssertionError(f"README command {cmd!r}: this test does not know how to run it")
@@ -81,16 +92,22 @@ def test_every_readme_command_runs(tmp_path):
     scenario_files = [b for b in blocks("yaml") if b.startswith("# myscenario.yaml")]
     assert scenario_files, "the README's scenario example is gone"
     (tmp_path / "myscenario.yaml").write_text(scenario_files[0])
+    (tmp_path / "tiny_campaign.yaml").write_text(TINY_CAMPAIGN)
     ran = 0
     for k, cmd in enumerate(commands()):
         argv = shrink(cmd, k)
         if argv is None:
             continue
         res = subprocess.run(argv, cwd=tmp_path, capture_output=True, text=True, timeout=900)
-        assert res.returncode == 0, f"README command failed: {cmd}\n{res.stdout[-2000:]}\n{res.stderr[-3000:]}"
+        assert res.returncode == 0, (
+            f"README command failed: {cmd}\n{res.stdout[-2000:]}\n{res.stderr[-3000:]}"
+        )
         ran += 1
     for k, code in enumerate(blocks("python")):
-        res = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        res = subprocess.run(
+            [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300
+        )
         assert res.returncode == 0, f"README python block {k} failed:\n{res.stderr[-3000:]}"
     assert ran >= 15
     assert (tmp_path / "runs" / "report" / "table3.csv").exists()
+    assert (tmp_path / "results" / "table3.md").exists()
