@@ -82,7 +82,7 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
     for exp in chosen:
         a = run_args(exp, args, presets)
         p = resolve_settings(a, presets)
-        train, evals = plan_jobs(a, p)
+        train, evals = ([], []) if args.collect_only else plan_jobs(a, p)
         planned.append((exp, a, p, train, evals))
     return camp, planned
 
