@@ -156,7 +156,9 @@ def copy_scenario_files(report: Path, dest: Path, scenarios: list[str]) -> dict[
         src = report / sc
         if not src.is_dir():
             continue
-        for stale in [*(dest / sc).glob("*"), *(dest / "figures" / sc).glob("*.png")]:
+        for stale in [
+            f for f in [*(dest / sc).glob("*"), *(dest / "figures" / sc).glob("*.png")] if f.is_file()
+        ]:
             stale.unlink()  # an earlier collection's files of other states or runs
         names = []
         for name in SCENARIO_FILES:
