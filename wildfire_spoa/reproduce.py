@@ -18,9 +18,10 @@ from agents.help_format import DefaultsHelpFormatter
 from wildfire.files import check_writable
 from wildfire.provenance import provenance
 
+from .backends import Backend, add_backend_args, check_backend_args, make_backend
 from .campaign import Campaign, Experiment, load_campaign
 from .jobs import EvalJob, JobError, TrainJob
-from .phases import run_evaluations, run_training, say
+from .phases import run_evaluations, run_report, run_training, say
 
 LEDGER = "reproduce.jsonl"
 
@@ -47,6 +48,7 @@ def add_parser(sub: argparse._SubParsersAction, presets: dict[str, dict]) -> Non
     ap.add_argument("--collect-only", action="store_true",
                     help="train and evaluate nothing: rebuild the report and results/ from what is done")  # fmt: skip
     ap.add_argument("--no-progress", action="store_true", help="no progress bars (log lines instead)")
+    add_backend_args(ap, " (see wildfire-spoa run --help)")
 
 
 def run_args(exp: Experiment, args: argparse.Namespace, presets: dict[str, dict]) -> argparse.Namespace:
@@ -71,6 +73,7 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
     for key in ("jobs", "eval_workers"):
         if getattr(args, key) < 1:
             raise JobError(f"--{key.replace('_', '-')} = {getattr(args, key)} is invalid: an integer >= 1")
+    check_backend_args(args)
     camp = load_campaign(args.campaign)
     chosen = camp.select(args.only)
     for flag, folder in (("--runs", args.runs), ("--results", args.results)):
@@ -107,9 +110,15 @@ def read_ledger(runs: Path) -> list[dict]:
 
 
 def execute(
-    exp: Experiment, a: argparse.Namespace, p: dict, train: list[TrainJob], evals: list[EvalJob]
+    exp: Experiment,
+    a: argparse.Namespace,
+    p: dict,
+    train: list[TrainJob],
+    evals: list[EvalJob],
+    backend: Backend,
 ) -> None:
-    """Train and evaluate one experiment's runs (what is done is skipped), and log it in the ledger."""
+    """Train and evaluate one experiment's runs on ``backend`` (what is done is skipped), and log it
+    in the ledger."""
     todo_train = [j for j in train if j.state() != "done"]
     todo_eval = [e for e in evals if e.state() != "done"]
     if not todo_train and not todo_eval:
@@ -119,12 +128,12 @@ def execute(
         f"experiment {exp.id} ({exp.title}): {len(todo_train)} training runs, {len(todo_eval)} evaluations to do"
     )
     t0 = time.time()
-    run_training(train, a.jobs, False, not a.no_progress)
-    run_evaluations(evals, a.eval_workers, not a.no_progress)
+    run_training(train, backend, False, not a.no_progress)
+    run_evaluations(evals, a.eval_workers, not a.no_progress, backend)
     _ledger(Path(a.runs), {
         "experiment": exp.id, "started": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(t0)),
         "finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "minutes": round((time.time() - t0) / 60, 2),
-        "preset": a.preset, "jobs": a.jobs, "eval_workers": a.eval_workers,
+        "preset": a.preset, "jobs": a.jobs, "eval_workers": a.eval_workers, "backend": backend.name,
         "trained": [str(j.folder) for j in todo_train], "evaluated": [str(e.folder) for e in todo_eval],
         **provenance(),
     })  # fmt: skip
@@ -142,28 +151,40 @@ def behaviour_states(camp: Campaign) -> dict[str, list[tuple[int, int]]]:
 def cmd_reproduce(args: argparse.Namespace, presets: dict[str, dict]) -> int:
     from agents.kernels.threads import limit_threads
 
-    from .results import write_results
-
     limit_threads(1)
     try:
         camp, planned = plan(args, presets)
+        backend = make_backend(args, parallel=args.jobs)
     except JobError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    try:
+        return _reproduce(args, camp, planned, backend)
+    finally:
+        backend.close()
+
+
+def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend: Backend) -> int:
+    """The experiments, the report and results/ on ``backend`` (after the shared-folder check)."""
+    from .results import write_results
+
     runs = Path(args.runs)
+    try:
+        backend.check_shared(runs)
+    except JobError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     t0 = time.time()
     try:
         if not args.collect_only:
             for exp, a, p, train, evals in planned:
-                execute(exp, a, p, train, evals)
-        from evaluation.report import build_report
-
+                execute(exp, a, p, train, evals, backend)
         p = planned[0][2]
         say("writing the report over every scenario of the campaign")
         try:
-            report = build_report(runs, single=args.pairing == "single", behaviour_episodes=int(p["behaviour_episodes"]),
-                                  seed=args.eval_seed, references=True, workers=args.eval_workers,
-                                  behaviour_states=behaviour_states(camp))  # fmt: skip
+            report = run_report(runs, backend, args.eval_workers, single=args.pairing == "single",
+                                behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed, references=True,
+                                behaviour_states=behaviour_states(camp))  # fmt: skip
         except ValueError as e:
             raise JobError(f"no report yet: {e}") from None
         out = write_results(camp, runs, report, Path(args.results), args.preset, read_ledger(runs))
