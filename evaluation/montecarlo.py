@@ -7,7 +7,9 @@ The work is cut into *units*: either all M episodes of several consecutive state
 ``k * M <= batch_size``) or a slice of at most ``batch_size`` episodes of one state. Each unit's
 simulator and action streams come from ``SeedSequence([seed, first_state_index, slice_index])``,
 so units are independent of each other and of the order they run in: a resumed evaluation
-reproduces an unbroken one exactly.
+reproduces an unbroken one exactly. A state is a fire center of S0 (a fresh game) or a full game
+state (``wildfire.GameStates``: grid, burnt trees, positions, step t); from step t the return is
+``sum_{k>=0} gamma^k r_{t+k}`` over the remaining steps, and ``length`` counts the steps played.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from wildfire import BatchedWildfire, GameConfig
+from wildfire import BatchedWildfire, GameConfig, GameStates
 
 # a simulator is compacted to its live games once fewer than this fraction remain live
 COMPACT_FRACTION = 0.5
@@ -37,7 +39,8 @@ class EpisodeStats:
 
 @dataclass(frozen=True)
 class Unit:
-    """One batch of work: episodes ``[e0, e1)`` of states ``states`` (indices into S0)."""
+    """One batch of work: episodes ``[e0, e1)`` of states ``states`` (indices into the list of
+    fire centers or the ``GameStates``)."""
 
     states: tuple[int, ...]
     e0: int
@@ -88,7 +91,7 @@ def _compact(cfg: GameConfig, sim: BatchedWildfire, keep: np.ndarray, dense: boo
 def simulate(
     policy: object,
     cfg: GameConfig,
-    centers: np.ndarray,
+    centers: np.ndarray | GameStates,
     sim_rng: np.random.Generator,
     policy_rng: np.random.Generator,
     deterministic: bool = False,
@@ -96,13 +99,18 @@ def simulate(
     dense_obs: bool | None = None,
     reward_agent: int | None = None,
 ) -> EpisodeStats:
-    """Play one episode from each fire center of ``centers`` (B, 2) to its end; social returns,
-    or agent ``reward_agent``'s own."""
-    b = int(centers.shape[0])
+    """Play one episode from each fire center of ``centers`` (B, 2), or from each full state of a
+    ``GameStates`` of B rows, to its end; social returns, or agent ``reward_agent``'s own."""
+    b = len(centers)
     dense = needs_dense_obs(policy) if dense_obs is None else dense_obs
     sim = BatchedWildfire(cfg, batch_size=b, seed=0, autoreset=False, dense_obs=dense)
     sim.rng = sim_rng
-    sim.reset(fire_centers=centers)
+    if isinstance(centers, GameStates):
+        sim.restore(None, centers)
+        t0 = centers.t.astype(np.int16)
+    else:
+        sim.reset(fire_centers=centers)
+        t0 = np.zeros(b, dtype=np.int16)
     rows = np.arange(b)  # row of the full batch held by each game of ``sim``
     g = np.zeros(b, dtype=np.float64)
     disc = 1.0
@@ -134,22 +142,26 @@ def simulate(
             g[rows] += disc * r.astype(np.float64)
             disc *= cfg.gamma
     flush(np.arange(sim.batch_size))
-    return EpisodeStats(g, out_burnt, out_t, ~out_alive)
+    return EpisodeStats(g, out_burnt, out_t - t0, ~out_alive)
 
 
 def evaluate_unit(
     policy: object,
     cfg: GameConfig,
-    centers: Sequence[tuple[int, int]],
+    centers: Sequence[tuple[int, int]] | GameStates,
     unit: Unit,
     seed: int,
     deterministic: bool = False,
     compact: bool = True,
     reward_agent: int | None = None,
 ) -> EpisodeStats:
-    """Run one unit; arrays come back state-major: ``(len(unit.states) * episodes,)``."""
+    """Run one unit; arrays come back state-major: ``(len(unit.states) * episodes,)``.
+    ``centers``: fire centers, or full states (``GameStates``)."""
     m = unit.e1 - unit.e0
-    c = np.repeat(np.asarray([centers[s] for s in unit.states], dtype=np.int64), m, axis=0)
+    if isinstance(centers, GameStates):
+        c = centers.take(np.repeat(np.asarray(unit.states, dtype=np.int64), m))
+    else:
+        c = np.repeat(np.asarray([centers[s] for s in unit.states], dtype=np.int64), m, axis=0)
     sim_rng, pol_rng = unit_streams(seed, unit)
     return simulate(policy, cfg, c, sim_rng, pol_rng, deterministic=deterministic, compact=compact,
                     reward_agent=reward_agent)  # fmt: skip

@@ -6,7 +6,9 @@ Layout of an evaluation folder (every file written atomically, via a ``.part`` f
   ``policy`` (type run/baseline/combined, name, setting, weights hash), ``episodes`` M, ``seed``,
   ``batch_size``, ``deterministic``, ``gamma``, ``return_range``, ``states`` ([x, y] in S0 order),
   ``complete``, and for combined folders ``sources`` and ``mode``; ``reward`` (``agent<i>``) when
-  the returns are agent i's own rather than the social reward.
+  the returns are agent i's own rather than the social reward. An evaluation from full game states
+  (``starts``) adds ``start`` = ``states`` and ``states_sha256`` (``GameStates.sha256``); its
+  ``states`` and ``centers`` are then the initial fires the states were reached from.
 - ``episodes.npz``: ``returns`` float32 (S, M) discounted social returns, ``burnt`` int16 (S, M)
   trees burnt at the end, ``length`` int16 (S, M) steps, ``terminated`` bool (S, M) fire out before
   the horizon, ``centers`` int16 (S, 2) fire centers (x, y); combined folders add ``source`` (S,).
@@ -28,7 +30,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from wildfire import GameConfig, config_from_dict
+from wildfire import GameConfig, GameStates, config_from_dict
 from wildfire.files import atomic_write, atomic_write_text
 
 from .hoeffding import return_range
@@ -36,7 +38,10 @@ from .montecarlo import evaluate_unit, plan_units
 
 EVAL_FORMAT = "wildfire-spoa/eval-v1"
 VALUE_COLUMNS = ["x", "y", "mean", "std", "n", "se", "burnt_mean", "length_mean", "terminated_frac"]
-_RESUME_KEYS = ("game", "policy", "episodes", "seed", "batch_size", "deterministic", "states", "reward")
+_RESUME_KEYS = (
+    "game", "policy", "episodes", "seed", "batch_size", "deterministic", "states", "reward", "start",
+    "states_sha256",
+)  # fmt: skip
 
 
 def atomic_save_npz(path: Path, **arrays: np.ndarray) -> None:
@@ -121,8 +126,11 @@ def run_evaluation(
     extra_meta: dict[str, Any] | None = None,
     workers: int = 1,
     reward_agent: int | None = None,
+    starts: GameStates | None = None,
 ) -> Path:
     """Evaluate ``policy`` from every state of ``centers`` (default S0) into folder ``out``, resumably.
+    With ``starts`` (full game states) the episodes start from those states instead, and
+    ``centers`` (required, one per state) names the initial fire each was reached from.
 
     A folder with an unfinished run of the same settings is continued; one with other settings
     raises ``ValueError``. ``stop_after_units`` stops early (tests of resumption). ``workers > 1``
@@ -135,6 +143,8 @@ def run_evaluation(
     if not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes = {episodes!r} is invalid: an integer >= 1")
     out = Path(out)
+    if starts is not None and (centers is None or len(centers) != len(starts)):
+        raise ValueError(f"starts: {len(starts)} states need as many centers (their initial fires)")
     centers = [tuple(int(v) for v in c) for c in (cfg.initial_fire_centers() if centers is None else centers)]
     meta = {
         "format": EVAL_FORMAT,
@@ -153,6 +163,8 @@ def run_evaluation(
     }
     if reward_agent is not None:
         meta["reward"] = f"agent{int(reward_agent)}"
+    if starts is not None:
+        meta["start"], meta["states_sha256"] = "states", starts.sha256()
     meta = json.loads(json.dumps(meta))  # normalise tuples to lists for comparison
     mpath = out / "eval.json"
     if mpath.exists():
@@ -173,6 +185,7 @@ def run_evaluation(
     parts = out / "parts"
     parts.mkdir(exist_ok=True)
     units = plan_units(len(centers), int(episodes), int(batch_size))
+    origin = centers if starts is None else starts  # what each unit's games start from
     todo = [k for k in range(len(units)) if not (parts / f"unit_{k:05d}.npz").exists()]
     n_done = len(units) - len(todo)
     if stop_after_units is not None:
@@ -192,10 +205,10 @@ def run_evaluation(
         for k in todo:
             save(
                 k,
-                evaluate_unit(policy, cfg, centers, units[k], seed, deterministic, reward_agent=reward_agent),
+                evaluate_unit(policy, cfg, origin, units[k], seed, deterministic, reward_agent=reward_agent),
             )
     else:
-        job = (policy, cfg, centers, units, seed, deterministic, reward_agent)
+        job = (policy, cfg, origin, units, seed, deterministic, reward_agent)
         for k, st in _run_units_in_processes(job, todo, workers):
             save(k, st)
     if stop_after_units is not None and n_done < len(units):

@@ -3,11 +3,13 @@
 from .config import ConfigError, GameConfig, Region, Wind
 from .scenarios import config_from_dict, load_scenario, scenario_names
 from .simulator import BatchedWildfire, StepResult
+from .states import GameStates
 
 __all__ = [
     "BatchedWildfire",
     "ConfigError",
     "GameConfig",
+    "GameStates",
     "Region",
     "StepResult",
     "Wind",

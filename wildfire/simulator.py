@@ -15,6 +15,7 @@ import numpy as np
 
 from . import kernels
 from .config import GameConfig, fire_center_error
+from .states import GameStates
 
 DIRECTIONS = ("north", "east", "south", "west")
 
@@ -243,6 +244,16 @@ class BatchedWildfire:
         if self.dense_obs:
             kernels.write_observations(self.trees, self.pos, self.t, self.config.horizon, g, self._obs)
         return self._obs
+
+    def snapshot(self, games: np.ndarray | list[int] | None = None) -> GameStates:
+        """Copies of the full states of ``games`` (all by default), for ``restore``."""
+        g = self._games(games)
+        return GameStates(self.trees[g].copy(), self.pos[g].copy(), self.t[g].copy())
+
+    def restore(self, games: np.ndarray | list[int] | None, states: GameStates) -> np.ndarray:
+        """Reset ``games`` to these exact states (one per game, or one for all); stepping on gives
+        the same game as stepping the original would. Returns the observation buffer."""
+        return self.set_state(games, states.trees, states.positions, states.t)
 
     # ---- stepping -----------------------------------------------------------------------
     def step(self, actions: np.ndarray) -> StepResult:

@@ -1,0 +1,202 @@
+"""sPoA at sampled states: exact state restore, sampling, the states CLI (resume, bad flags),
+agreement with the initial-state evaluation, descriptors and the critical test."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from agents.inference.baselines import make_baseline
+from evaluation.state_features import descriptors, n_planes, state_planes
+from evaluation.state_poa import state_spoa
+from evaluation.state_sampling import sample_states
+from evaluation.states import main as states_main
+from evaluation.store import load_evaluation, run_evaluation
+from wildfire import BatchedWildfire, GameStates, load_scenario
+
+from helpers import const, fake_run
+
+torch.set_num_threads(1)
+CFG = load_scenario("scenario1")
+
+
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory):
+    root = tmp_path_factory.mktemp("pair")
+    mg = fake_run(root / "mg", load_scenario("scenario1", setting="mg"), seed=0)
+    mm = fake_run(root / "mmdp", load_scenario("scenario1", setting="mmdp"), seed=1, kind="shared")
+    return mg, mm
+
+
+def test_stepping_from_a_restored_state_equals_stepping_the_original():
+    sim = BatchedWildfire(CFG, batch_size=6, seed=4)
+    rng = np.random.default_rng(0)
+    for _ in range(7):
+        sim.step(rng.integers(0, 5, (6, CFG.n_agents)))
+    snap = sim.snapshot()
+    copy = BatchedWildfire(CFG, batch_size=6, seed=99)
+    copy.restore(None, snap)
+    copy.rng.bit_generator.state = sim.rng.bit_generator.state
+    np.testing.assert_array_equal(copy.obs, sim.obs)
+    assert (copy.live == sim.live).all()
+    for _ in range(30):
+        a = rng.integers(0, 5, (6, CFG.n_agents))
+        r1, r2 = sim.step(a), copy.step(a)
+        np.testing.assert_array_equal(r1.rewards, r2.rewards)
+        np.testing.assert_array_equal(r1.social_reward, r2.social_reward)
+        np.testing.assert_array_equal(sim.trees, copy.trees)
+        np.testing.assert_array_equal(sim.pos, copy.pos)
+        np.testing.assert_array_equal(sim.t, copy.t)
+    # a snapshot is a copy, and restoring one state into several games broadcasts it
+    assert snap.t.tolist() == [7] * 6 and not np.shares_memory(snap.trees, sim.trees)
+    copy.restore([1, 3], snap.take([0]))
+    np.testing.assert_array_equal(copy.trees[1], snap.trees[0])
+    np.testing.assert_array_equal(copy.trees[3], snap.trees[0])
+
+
+def test_game_states_check_shapes_and_hash_exactly():
+    s = BatchedWildfire(CFG, batch_size=3, seed=1).snapshot()
+    assert len(s) == 3 and s.sha256() == GameStates(**s.arrays()).sha256()
+    moved = s.take([0, 1, 2])
+    moved.positions[0, 0, 0] += 1
+    assert moved.sha256() != s.sha256()
+    with pytest.raises(ValueError, match="positions"):
+        GameStates(s.trees, s.positions[:2], s.t)
+
+
+def test_values_from_initial_states_equal_the_initial_state_evaluation(tmp_path):
+    """Full-state starts that are initial states give the same numbers as fire-center starts:
+    the same units, random streams and games, so the returns are equal, not only close."""
+    policy = make_baseline("random", CFG)
+    centers = [(7, 7), (2, 11), (12, 3)]
+    sim = BatchedWildfire(CFG, batch_size=3)
+    sim.reset(fire_centers=np.asarray(centers))
+    kw = {"episodes": 6, "seed": 5, "batch_size": 4}
+    a = run_evaluation(policy, CFG, tmp_path / "centers", centers=centers, **kw)
+    b = run_evaluation(policy, CFG, tmp_path / "states", centers=centers, starts=sim.snapshot(), **kw)
+    ea, eb = load_evaluation(a), load_evaluation(b)
+    np.testing.assert_array_equal(ea.returns, eb.returns)
+    np.testing.assert_array_equal(ea.length, eb.length)
+    assert (a / "values.csv").read_bytes() == (b / "values.csv").read_bytes()
+    assert eb.meta["start"] == "states" and "start" not in ea.meta
+
+
+def test_length_counts_steps_played_from_a_mid_episode_state(tmp_path):
+    policy = make_baseline("still", CFG)
+    trees = np.ones((1, 15, 15), np.uint8)  # all on fire: no fire of 225 trees dies out in 3 steps
+    start = GameStates(trees, np.array([[[0, 0], [1, 1]]]), np.array([CFG.horizon - 3]))
+    sim = BatchedWildfire(CFG, batch_size=1)
+    sim.restore(None, start)
+    out = run_evaluation(policy, CFG, tmp_path / "e", 4, centers=[(7, 7)], starts=sim.snapshot())
+    ev = load_evaluation(out)
+    assert (ev.length == 3).all() and not ev.terminated.any()
+
+
+def test_sampled_states_are_live_at_their_steps_and_reproducible():
+    pol = {"mmdp": make_baseline("random", CFG), "mg": make_baseline("still", CFG)}
+    a, notes = sample_states(pol, CFG, 30, [0, 4, 9], seed=2, batch_size=8)
+    b, _ = sample_states(pol, CFG, 30, [0, 4, 9], seed=2, batch_size=8)
+    assert len(a) == 30 and not notes
+    assert a.states.sha256() == b.states.sha256()
+    assert sorted(set(a.states.t.tolist())) == [0, 4, 9]
+    assert ((a.states.trees == 1).any(axis=(1, 2))).all()  # fire still burns in every state
+    s0 = set(CFG.initial_fire_centers())
+    assert all(tuple(c) in s0 for c in a.origin.tolist())
+    first = a.states.t == 0  # a step-0 state is the initial fire of its episode
+    c = a.origin[first]
+    assert (a.states.trees[first, c[:, 1], c[:, 0]] == 1).all()
+    assert (np.bincount(a.source, minlength=2) == 15).all()
+
+
+def test_descriptors_and_planes_of_a_hand_made_state():
+    trees = np.zeros((1, 15, 15), np.uint8)
+    trees[0, 5, 6] = 1  # burning at (x 6, y 5); region 0 spans x 10..12, y 4..6
+    trees[0, 12, 11] = 2  # a burnt tree inside region 1
+    pos = np.array([[[6, 9], [11, 12]]], np.int32)
+    st = GameStates(trees, pos, np.array([12]))
+    d = descriptors(CFG, st).iloc[0]
+    assert (d.t, d.healthy, d.burning, d.burnt, d.boundary) == (12, 223, 1, 1, 1)
+    assert d.fire_dist_region0 == 4 and d.fire_dist_region1 == 4 + 6  # to (10, 5) and to (10, 11)
+    assert d.lost_region0 == 0 and d.lost_region1 == 1
+    assert d.agent0_fire_dist == 4 and d.agent1_fire_dist == 5 + 7
+    p = state_planes(CFG, st)
+    assert p.shape == (1, n_planes(CFG), 15, 15)
+    assert p[0, 1, 5, 6] == 1 and p[0, 2, 12, 11] == 1 and p[0, 3, 9, 6] == 1 and p[0, 4, 12, 11] == 1
+    assert p[0, 5].sum() == 9 and p[0, 5, 5, 11] == 1  # region 0's mask
+    assert np.allclose(p[0, -1], 12 / CFG.horizon)
+
+
+def test_state_spoa_flags_a_state_far_above_the_reference():
+    """Zero-variance returns: every bootstrap replicate equals the estimate, so a state above the
+    reference ePoA has p = 0 and one at or below it p = 1."""
+    mg, mm = const([-20.0, -10.0, -10.0]), const([-10.0, -10.0, -20.0])
+    ref_mg, ref_mm = const([-12.0, -10.0]), const([-10.0, -10.0])  # ePoA = (1.2 + 1) / 2
+    table, summary = state_spoa(mg, mm, ref_mg, ref_mm, n_boot=50)
+    np.testing.assert_allclose(table.spoa, [2.0, 1.0, 0.5])
+    np.testing.assert_allclose(table.ci_low, table.spoa)
+    assert summary["epoa"] == pytest.approx(1.1)
+    assert table.critical.tolist() == [True, False, False]
+    assert table.p_critical.tolist() == [0.0, 1.0, 1.0]
+    t2, s2 = state_spoa(mg, mm, ref_rows=np.array([False, True, True]), n_boot=50)
+    assert s2["epoa"] == pytest.approx(0.75) and t2.critical.tolist() == [True, True, False]
+    with pytest.raises(ValueError, match="reference"):
+        state_spoa(mg, mm, n_boot=10)
+
+
+def _files(out):
+    arrays = {}
+    for f in ("states.npz", "mg/episodes.npz", "mmdp/episodes.npz"):
+        with np.load(out / f) as z:
+            arrays |= {f"{f}:{k}": z[k] for k in z.files}
+    return (out / "spoa_states.csv").read_bytes(), arrays
+
+
+def test_states_cli_resumes_to_identical_files(pair, tmp_path):
+    mg, mm = pair
+    args = ["--mg", str(mg), "--mmdp", str(mm), "--states", "12", "--episodes", "5", "--steps", "0,3",
+            "--batch-size", "10", "--bootstrap", "50", "--quiet"]  # fmt: skip
+    assert states_main([*args, "--out", str(tmp_path / "a")]) == 0
+    assert states_main([*args, "--out", str(tmp_path / "b")], stop_after_units=2) == 1
+    assert (tmp_path / "b" / "mg" / "parts").is_dir() and not (tmp_path / "b" / "spoa_states.csv").exists()
+    assert states_main([*args, "--out", str(tmp_path / "b")]) == 0
+    csv_a, arr_a = _files(tmp_path / "a")
+    csv_b, arr_b = _files(tmp_path / "b")
+    assert csv_a == csv_b and arr_a.keys() == arr_b.keys()
+    for k in arr_a:
+        np.testing.assert_array_equal(arr_a[k], arr_b[k])
+    table = pd.read_csv(tmp_path / "a" / "spoa_states.csv")
+    assert list(table.columns[:8]) == ["id", "t", "source", "v_mg", "v_mmdp", "spoa", "ci_low", "ci_high"]
+    assert len(table) == 12 and set(table.t) == {0, 3} and set(table.source) == {"mg", "mmdp"}
+    assert (table.ci_low <= table.spoa + 1e-9).all() and (table.spoa <= table.ci_high + 1e-9).all()
+    # other settings in the same folder are refused
+    assert states_main([*args[:-1], "--seed", "1", "--quiet", "--out", str(tmp_path / "a")]) == 2
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (["--states", "0"], "--states = 0"),
+        (["--episodes", "-1"], "--episodes = -1"),
+        (["--steps", "0,0"], "--steps = '0,0'"),
+        (["--steps", "0,100"], "--steps = '0,100'"),
+        (["--steps", "5"], "no step 0"),
+        (["--sources", "mg,nobody"], "--sources"),
+        (["--level", "1.5"], "--level"),
+        (["--reference", "initial"], "--reference initial"),
+        (["swap"], "an MG run is needed"),
+    ],
+)
+def test_states_cli_refuses_bad_flags_before_work(pair, tmp_path, capsys, change, message):
+    mg, mm = pair
+    base = {"--mg": str(mg), "--mmdp": str(mm), "--states": "4", "--episodes": "2", "--steps": "0,2"}
+    if change == ["swap"]:
+        base["--mg"], base["--mmdp"] = str(mm), str(mg)
+    else:
+        base[change[0]] = change[1]
+    out = tmp_path / "out"
+    argv = [v for kv in base.items() for v in kv] + ["--out", str(out)]
+    assert states_main(argv) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
