@@ -1,0 +1,226 @@
+"""``python -m evaluation.predictor fit|predict``: a learned sPoA warning, from a game state to
+V_MG, V_MMDP and sPoA without Monte Carlo.
+
+``fit --states DIR [DIR ...] --out MODEL``: trains the CNN of ``predictor_model`` (CPU, one thread,
+fixed seed) on the states of ``evaluation.states`` folders and, with ``--initial-mg/--initial-mmdp``,
+initial-state evaluations. A fixed-seed share of the initial fires (``--test-fraction``) is held out
+with every state reached from them (``predictor_metrics.group_split``); on their sampled states
+``metrics.json`` reports, against the Monte Carlo answer, sPoA's MAE, Spearman correlation and the
+recall and precision of critical states (predicted sPoA above ePoA), for the predictor and two
+baselines: a descriptor-only ridge model, and (V_MMDP only) the MMDP run's own SB3 critic.
+``heldout.csv`` lists every held-out state with all predictions.
+
+``predict --model MODEL --states FILE.npz --out FILE.csv``: sPoA, V_MG and V_MMDP of the states
+of a ``states.npz`` (``trees``, ``positions``, ``t``). In Python: ``predict_spoa(MODEL, states)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from agents.help_format import DefaultsHelpFormatter
+from agents.kernels.threads import limit_threads
+from wildfire import GameConfig, GameStates
+from wildfire.files import atomic_write_text, check_writable
+
+from .hoeffding import return_range
+from .predictor_data import (
+    DescriptorLinear, StateData, critic_values, initial_data, load_states_folder, usable,
+)  # fmt: skip
+from .predictor_metrics import group_split, mae, scores, spearman
+from .predictor_model import build_net, load_predictor, save_predictor
+from .spoa import json_safe
+from .state_features import state_planes
+from .store import game_key, load_evaluation
+
+ARCH = {"c1": 16, "c2": 32, "hidden": 64}
+
+
+def train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_fraction: float = 0.15):
+    """Fit the network on ``data`` with early stopping on a held-back share of its initial fires;
+    returns the network (best validation epoch) and a log."""
+    torch.manual_seed(seed)
+    x = torch.from_numpy(state_planes(cfg, data.states))
+    y = torch.from_numpy(data.targets(cfg))
+    val = group_split(data.origin, val_fraction, seed + 1) if len(np.unique(data.origin, axis=0)) > 2 else None
+    tr = np.flatnonzero(~val) if val is not None else np.arange(len(data))
+    va = np.flatnonzero(val) if val is not None else tr
+    scale = y[tr].var(dim=0) + 1e-6  # each target's loss in units of its variance
+    net = build_net(cfg, ARCH)
+    opt = torch.optim.Adam(net.parameters(), lr=2e-3, weight_decay=1e-4)
+    gen = torch.Generator().manual_seed(seed)
+    best, best_state, log, patience = float("inf"), None, [], 0
+    for epoch in range(epochs):
+        net.train()
+        perm = torch.from_numpy(tr)[torch.randperm(len(tr), generator=gen)]
+        for b0 in range(0, len(perm), 64):
+            idx = perm[b0 : b0 + 64]
+            loss = (((net(x[idx]) - y[idx]) ** 2) / scale).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+        net.eval()
+        with torch.no_grad():
+            v = float((((net(x[va]) - y[va]) ** 2) / scale).mean())
+        log.append(v)
+        if v < best - 1e-6:
+            best, best_state, patience = v, {k: t.clone() for k, t in net.state_dict().items()}, 0
+        else:
+            patience += 1
+            if patience >= 40:
+                break
+    net.load_state_dict(best_state)
+    return net.eval(), {"epochs_run": len(log), "best_epoch": int(np.argmin(log)) + 1, "val_loss": best}
+
+
+def fit(args: argparse.Namespace) -> int:
+    folders = [load_states_folder(f) for f in args.states]
+    cfg, info = folders[0][1], folders[0][2]
+    for _, c, _ in folders[1:]:
+        if game_key(c.to_dict()) != game_key(cfg.to_dict()):
+            raise ValueError("--states: the folders hold states of different games")
+    sampled = StateData.concat([f[0] for f in folders])
+    epoa = float(info["summary"]["epoa"])
+    parts = [sampled]
+    if args.initial_mg:
+        parts.append(initial_data(cfg, load_evaluation(args.initial_mg), load_evaluation(args.initial_mmdp)))
+    data = StateData.concat(parts)
+    ok = usable(data)
+    dropped = int((~ok).sum())
+    data = data.take(ok)
+    held = group_split(data.origin[data.sampled], args.test_fraction, args.seed)
+    held_fires = {tuple(c) for c in data.origin[data.sampled][held].tolist()}
+    test = np.array([tuple(c) in held_fires for c in data.origin.tolist()]) & data.sampled
+    train = ~np.array([tuple(c) in held_fires for c in data.origin.tolist()])
+    tr, te = data.take(train), data.take(test)
+    net, log = train_net(cfg, tr, args.seed, args.epochs)
+    config = {
+        "arch": ARCH,
+        "epoa": epoa,
+        "seed": args.seed,
+        "test_fraction": args.test_fraction,
+        "train_rows": int(len(tr)),
+        "test_rows": int(len(te)),
+        "held_out_fires": sorted([list(c) for c in held_fires]),
+        "dropped_non_finite": dropped,
+        "sources": [str(f) for f in args.states],
+        "initial": [args.initial_mg, args.initial_mmdp] if args.initial_mg else None,
+        "training": log,
+    }
+    out = Path(args.out)
+    save_predictor(out, net, cfg, config)
+    model = load_predictor(out)  # what is reported is what was saved
+    pred = model.predict(te.states)
+    lin = DescriptorLinear(cfg).fit(tr.states, tr.targets(cfg)).predict(te.states)
+    r = return_range(cfg)
+    lin_spoa, lin_vmm = np.exp(lin[:, 2]), lin[:, 1] * r
+    metrics = {
+        "heldout_states": int(len(te)),
+        "heldout_fires": len(held_fires),
+        "train_states": int(len(tr)),
+        "epoa": epoa,
+        "spoa": {
+            "predictor": scores(pred["spoa"], te.spoa, te.critical, epoa),
+            "descriptor_linear": scores(lin_spoa, te.spoa, te.critical, epoa),
+        },
+        "v_mmdp": {
+            "predictor": {"mae": mae(pred["v_mmdp"], te.v_mmdp), "spearman": spearman(pred["v_mmdp"], te.v_mmdp)},
+            "descriptor_linear": {"mae": mae(lin_vmm, te.v_mmdp), "spearman": spearman(lin_vmm, te.v_mmdp)},
+        },
+        "v_mg": {"predictor": {"mae": mae(pred["v_mg"], te.v_mg), "spearman": spearman(pred["v_mg"], te.v_mg)}},
+    }
+    rows = {
+        "t": te.states.t, "origin_x": te.origin[:, 0], "origin_y": te.origin[:, 1],
+        "v_mg": te.v_mg, "v_mmdp": te.v_mmdp, "spoa": te.spoa, "critical": te.critical,
+        "pred_v_mg": pred["v_mg"], "pred_v_mmdp": pred["v_mmdp"], "pred_spoa": pred["spoa"],
+        "linear_spoa": lin_spoa, "linear_v_mmdp": lin_vmm,
+    }  # fmt: skip
+    critic = args.critic or info["settings"]["mmdp"].get("path")
+    if critic and (Path(critic) / "model.zip").exists() and not args.no_critic:
+        cv = critic_values(critic, cfg, te.states)
+        metrics["v_mmdp"]["mmdp_critic"] = {"mae": mae(cv, te.v_mmdp), "spearman": spearman(cv, te.v_mmdp)}
+        rows["critic_v_mmdp"] = cv
+    else:
+        metrics["v_mmdp"]["mmdp_critic"] = None
+    atomic_write_text(out / "heldout.csv", pd.DataFrame(rows).to_csv(index=False, float_format="%.6f"))
+    atomic_write_text(out / "metrics.json", json.dumps(json_safe(metrics), indent=2, allow_nan=False))
+    p, b = metrics["spoa"]["predictor"], metrics["spoa"]["descriptor_linear"]
+    print(
+        f"held out {len(te)} states of {len(held_fires)} initial fires: sPoA MAE {p['mae']:.4f} "
+        f"(linear {b['mae']:.4f}), Spearman {p['spearman']:.3f} (linear {b['spearman']:.3f}), critical "
+        f"recall {p['recall']:.2f} precision {p['precision']:.2f} (linear {b['recall']:.2f} / "
+        f"{b['precision']:.2f}) -> {out}"
+    )
+    return 0
+
+
+def predict(args: argparse.Namespace) -> int:
+    model = load_predictor(args.model)
+    with np.load(args.states) as z:
+        states = GameStates(z["trees"], z["positions"], z["t"])
+    if states.trees.shape[1] != model.cfg.n or states.positions.shape[1] != model.cfg.n_agents:
+        raise ValueError(f"--states {args.states}: states of another game than the predictor's")
+    p = model.predict(states)
+    table = pd.DataFrame({"id": np.arange(len(states)), "t": states.t, **p})
+    table["critical"] = table.spoa > model.epoa
+    atomic_write_text(args.out, table.to_csv(index=False, float_format="%.6f"))
+    print(f"predicted {len(states)} states -> {args.out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="python -m evaluation.predictor", description=__doc__.split("\n\n")[0],
+        formatter_class=DefaultsHelpFormatter,
+    )  # fmt: skip
+    sub = ap.add_subparsers(dest="command", required=True)
+    f = sub.add_parser("fit", help="train on states evaluations, report held-out accuracy",
+                       formatter_class=DefaultsHelpFormatter)  # fmt: skip
+    f.add_argument("--states", nargs="+", required=True, help="evaluation.states output folders")
+    f.add_argument("--initial-mg", help="initial-state evaluation folder of the MG run (with --initial-mmdp)")
+    f.add_argument("--initial-mmdp", help="initial-state evaluation folder of the MMDP run")
+    f.add_argument("--critic", help="MMDP run folder with model.zip (default: the states' MMDP run)")
+    f.add_argument("--no-critic", action="store_true", help="skip the critic baseline")
+    f.add_argument("--test-fraction", type=float, default=0.2, help="share of initial fires held out")
+    f.add_argument("--epochs", type=int, default=300, help="most training epochs (early stopping)")
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--out", required=True, help="predictor folder")
+    p = sub.add_parser("predict", help="predict sPoA of states", formatter_class=DefaultsHelpFormatter)
+    p.add_argument("--model", required=True, help="predictor folder (fit --out)")
+    p.add_argument("--states", required=True, help="a states.npz (trees, positions, t)")
+    p.add_argument("--out", required=True, help="CSV to write")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    limit_threads(1)
+    try:
+        if args.command == "fit":
+            if bool(args.initial_mg) != bool(args.initial_mmdp):
+                raise ValueError("--initial-mg and --initial-mmdp go together: give both or neither")
+            if not 0 < args.test_fraction < 1:
+                raise ValueError(f"--test-fraction = {args.test_fraction} is invalid: in (0, 1)")
+            if args.epochs < 1:
+                raise ValueError(f"--epochs = {args.epochs} is invalid: an integer >= 1")
+            check_writable(args.out, "--out")
+            return fit(args)
+        if not Path(args.states).exists():
+            raise FileNotFoundError(f"--states {args.states}: no such file")
+        check_writable(Path(args.out).parent, "--out")
+        return predict(args)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

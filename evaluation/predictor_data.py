@@ -1,0 +1,148 @@
+"""The predictor's data and baselines: states with their Monte Carlo answers (from
+``evaluation.states`` folders and initial-state evaluations), a descriptor-only linear model, and
+the MMDP run's own critic as an estimate of V_MMDP.
+
+Targets are in the network's units (``predictor_model``): ``V / R`` (R the return range) and
+``log sPoA``. States with an infinite or undefined sPoA (V_MMDP = 0) are left out, and counted.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from wildfire import BatchedWildfire, GameConfig, GameStates, config_from_dict
+
+from .hoeffding import return_range
+from .state_features import descriptor_names, descriptors
+from .state_sampling import from_arrays
+from .store import EvalData, game_key
+
+
+@dataclass
+class StateData:
+    """K states, their initial fires and their Monte Carlo values."""
+
+    states: GameStates
+    origin: np.ndarray  # (K, 2) initial fire (x, y): the group of the held-out split
+    v_mg: np.ndarray
+    v_mmdp: np.ndarray
+    spoa: np.ndarray
+    critical: np.ndarray  # bool, the Monte Carlo critical flag (False for initial-state rows)
+    sampled: np.ndarray  # bool, True for rows of a states evaluation, False for initial states
+
+    def __len__(self) -> int:
+        return len(self.states)
+
+    def take(self, rows: np.ndarray) -> StateData:
+        r = np.flatnonzero(rows) if np.asarray(rows).dtype == bool else np.asarray(rows)
+        return StateData(
+            self.states.take(r), self.origin[r], self.v_mg[r], self.v_mmdp[r], self.spoa[r],
+            self.critical[r], self.sampled[r],
+        )  # fmt: skip
+
+    @staticmethod
+    def concat(parts: list[StateData]) -> StateData:
+        return StateData(
+            GameStates.concat([p.states for p in parts]),
+            *(np.concatenate([getattr(p, f) for p in parts]) for f in
+              ("origin", "v_mg", "v_mmdp", "spoa", "critical", "sampled")),
+        )  # fmt: skip
+
+    def targets(self, cfg: GameConfig) -> np.ndarray:
+        """(K, 3) float32: V_MG / R, V_MMDP / R, log sPoA."""
+        r = return_range(cfg)
+        return np.stack([self.v_mg / r, self.v_mmdp / r, np.log(self.spoa)], axis=1).astype(np.float32)
+
+
+def usable(d: StateData) -> np.ndarray:
+    """Rows with a finite, positive sPoA (V_MMDP != 0)."""
+    return np.isfinite(d.spoa) & (d.spoa > 0) & (d.v_mmdp != 0)
+
+
+def load_states_folder(folder: str | Path) -> tuple[StateData, GameConfig, dict]:
+    """A finished ``evaluation.states`` folder: its states, values, game and summary."""
+    folder = Path(folder)
+    for f in ("states.npz", "spoa_states.csv", "spoa_states.json"):
+        if not (folder / f).exists():
+            raise FileNotFoundError(f"{folder} is no finished states evaluation: it has no {f}")
+    with np.load(folder / "states.npz") as z:
+        sampled = from_arrays(z)
+    table = pd.read_csv(folder / "spoa_states.csv")
+    info = json.loads((folder / "spoa_states.json").read_text())
+    if len(table) != len(sampled):
+        raise ValueError(f"{folder}: {len(table)} rows in spoa_states.csv for {len(sampled)} states")
+    cfg = config_from_dict(info["settings"]["game"])
+    data = StateData(
+        sampled.states, sampled.origin, table.v_mg.to_numpy(float), table.v_mmdp.to_numpy(float),
+        table.spoa.to_numpy(float), table.critical.to_numpy(bool), np.ones(len(table), bool),
+    )  # fmt: skip
+    return data, cfg, info
+
+
+def initial_states(cfg: GameConfig, centers: np.ndarray) -> GameStates:
+    """The initial states (fire at each center, agents at their starts, step 0)."""
+    sim = BatchedWildfire(cfg, batch_size=len(centers))
+    sim.reset(fire_centers=np.asarray(centers))
+    return sim.snapshot()
+
+
+def initial_data(cfg: GameConfig, mg: EvalData, mm: EvalData) -> StateData:
+    """Rows for the initial states of an MG and an MMDP evaluation of this game (sPoA, eq. 13)."""
+    from .poa import spoa_values
+
+    if game_key(mg.meta["game"]) != game_key(cfg.to_dict()):
+        raise ValueError(f"{mg.folder} evaluates another game than the states")
+    if not np.array_equal(mg.centers, mm.centers):
+        raise ValueError(f"{mg.folder} and {mm.folder} were evaluated on different states")
+    v_mg, v_mm = mg.returns.mean(axis=1), mm.returns.mean(axis=1)
+    k = len(mg.centers)
+    return StateData(
+        initial_states(cfg, mg.centers), mg.centers.astype(np.int64), v_mg, v_mm,
+        spoa_values(v_mg, v_mm, "nonpositive"), np.zeros(k, bool), np.zeros(k, bool),
+    )  # fmt: skip
+
+
+class DescriptorLinear:
+    """Ridge regression of the targets on standardised descriptors (``state_features``)."""
+
+    def __init__(self, cfg: GameConfig, ridge: float = 1e-3) -> None:
+        self.cfg, self.ridge = cfg, ridge
+
+    def _x(self, states: GameStates) -> np.ndarray:
+        return descriptors(self.cfg, states)[descriptor_names(self.cfg)].to_numpy(np.float64)
+
+    def fit(self, states: GameStates, y: np.ndarray) -> DescriptorLinear:
+        x = self._x(states)
+        self.mu, self.sd = x.mean(axis=0), x.std(axis=0) + 1e-9
+        a = np.hstack([(x - self.mu) / self.sd, np.ones((len(x), 1))])
+        reg = self.ridge * len(x) * np.eye(a.shape[1])
+        reg[-1, -1] = 0.0  # no penalty on the intercept
+        self.w = np.linalg.solve(a.T @ a + reg, a.T @ np.asarray(y, np.float64))
+        return self
+
+    def predict(self, states: GameStates) -> np.ndarray:
+        """(K, 3) predictions in target units."""
+        x = (self._x(states) - self.mu) / self.sd
+        return np.hstack([x, np.ones((len(x), 1))]) @ self.w
+
+
+def critic_values(run: str | Path, cfg: GameConfig, states: GameStates) -> np.ndarray:
+    """V_MMDP as the MMDP run's own SB3 critic sees it: the mean over agents of V(o_i) (every
+    agent's reward is the social reward in the MMDP, so each V(o_i) estimates the social value)."""
+    import torch
+    from stable_baselines3 import PPO
+
+    zip_path = Path(run) / "model.zip"
+    if not zip_path.exists():
+        raise FileNotFoundError(f"{run} has no model.zip: the critic baseline needs the MMDP run's SB3 model")
+    model = PPO.load(zip_path, device="cpu")
+    sim = BatchedWildfire(cfg, batch_size=len(states))
+    obs = sim.restore(None, states).reshape(-1, cfg.obs_size).copy()
+    with torch.no_grad():
+        v = model.policy.predict_values(torch.from_numpy(obs)).numpy().reshape(len(states), cfg.n_agents)
+    return v.mean(axis=1).astype(np.float64)

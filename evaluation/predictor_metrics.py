@@ -1,0 +1,70 @@
+"""How well predicted sPoA matches the Monte Carlo answer, and the held-out split by initial fire.
+
+- ``mae``: mean absolute error. ``spearman``: Spearman's rank correlation, the Pearson correlation
+  of average ranks (ties share their mean rank); NaN when either side is constant.
+- Critical states: the Monte Carlo flag (``state_poa``: significantly above ePoA, BH) is the truth;
+  a prediction calls a state critical when its predicted sPoA exceeds ePoA. ``recall`` = found /
+  truly critical, ``precision`` = truly critical / called critical (NaN with nothing to divide by).
+- ``group_split``: a fixed-seed share of the distinct initial fires is held out with every state
+  reached from them, so no held-out fire is ever seen in training.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+
+def mae(pred: np.ndarray, truth: np.ndarray) -> float:
+    """Mean absolute error."""
+    return float(np.mean(np.abs(np.asarray(pred, float) - np.asarray(truth, float))))
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    """Spearman's rank correlation (average ranks for ties); NaN if either side is constant."""
+    ra = pd.Series(np.asarray(a, float)).rank(method="average").to_numpy()
+    rb = pd.Series(np.asarray(b, float)).rank(method="average").to_numpy()
+    if len(ra) < 2 or ra.std() == 0 or rb.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def critical_scores(pred_spoa: np.ndarray, critical: np.ndarray, epoa: float) -> dict[str, float]:
+    """Recall and precision of ``pred_spoa > epoa`` against the Monte Carlo flags ``critical``."""
+    called = np.asarray(pred_spoa, float) > epoa
+    truth = np.asarray(critical, bool)
+    tp = int((called & truth).sum())
+    recall = tp / truth.sum() if truth.sum() else math.nan
+    precision = tp / called.sum() if called.sum() else math.nan
+    return {
+        "recall": float(recall),
+        "precision": float(precision),
+        "n_critical": int(truth.sum()),
+        "n_called": int(called.sum()),
+    }
+
+
+def scores(pred_spoa: np.ndarray, truth_spoa: np.ndarray, critical: np.ndarray, epoa: float) -> dict:
+    """MAE, Spearman, recall and precision of a sPoA prediction."""
+    return {
+        "mae": mae(pred_spoa, truth_spoa),
+        "spearman": spearman(pred_spoa, truth_spoa),
+        **critical_scores(pred_spoa, critical, epoa),
+    }
+
+
+def group_split(groups: np.ndarray, test_fraction: float, seed: int) -> np.ndarray:
+    """Bool mask of held-out rows: ``ceil(test_fraction * G)`` of the G distinct ``groups`` rows
+    (e.g. initial fires ``(x, y)``), drawn with ``seed``, and every row of them."""
+    if not 0 < test_fraction < 1:
+        raise ValueError(f"test_fraction = {test_fraction!r} is invalid: in (0, 1)")
+    g = np.asarray(groups)
+    keys = g if g.ndim == 1 else np.ascontiguousarray(g).view([("", g.dtype)] * g.shape[1]).ravel()
+    uniq = np.unique(keys)
+    if len(uniq) < 2:
+        raise ValueError(f"{len(uniq)} distinct initial fire(s): a held-out split needs at least 2")
+    k = min(len(uniq) - 1, math.ceil(test_fraction * len(uniq)))
+    held = np.random.default_rng(seed).permutation(len(uniq))[:k]
+    return np.isin(keys, uniq[held])

@@ -1,0 +1,108 @@
+"""The sPoA predictor's network and its files: a small CNN from state planes to V_MG, V_MMDP and
+sPoA, saved as ``predictor.safetensors`` + ``predictor.json`` (weights and config, no pickle).
+
+Outputs (three heads of one trunk): ``V_MG / R`` and ``V_MMDP / R`` with ``R`` the game's return
+range (``hoeffding.return_range``), and ``log sPoA``; the predicted sPoA is the exponential of the
+last head (not the ratio of the two values, which explodes where V_MMDP is near 0).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from wildfire import GameConfig, GameStates, config_from_dict
+from wildfire.files import atomic_write, atomic_write_text
+
+from .hoeffding import return_range
+from .state_features import n_planes, state_planes
+
+PREDICTOR_FORMAT = "wildfire-spoa/spoa-predictor-v1"
+WEIGHTS, CONFIG = "predictor.safetensors", "predictor.json"
+
+
+class SpoaNet(nn.Module):
+    """Conv 3x3 (C -> c1), conv 3x3 (c1 -> c2), a stride-2 conv, then a hidden layer and 3 heads."""
+
+    def __init__(self, planes: int, side: int, c1: int = 16, c2: int = 32, hidden: int = 64) -> None:
+        super().__init__()
+        self.trunk = nn.Sequential(
+            nn.Conv2d(planes, c1, 3, padding=1), nn.ReLU(),
+            nn.Conv2d(c1, c2, 3, padding=1), nn.ReLU(),
+            nn.Conv2d(c2, c2, 3, stride=2, padding=1), nn.ReLU(),
+            nn.Flatten(),
+        )  # fmt: skip
+        reduced = (side + 1) // 2
+        self.head = nn.Sequential(nn.Linear(c2 * reduced * reduced, hidden), nn.ReLU(), nn.Linear(hidden, 3))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.trunk(x))
+
+
+class SpoaPredictor:
+    """A fitted predictor: ``predict(states)`` gives V_MG, V_MMDP and sPoA per state."""
+
+    def __init__(self, net: SpoaNet, cfg: GameConfig, config: dict) -> None:
+        self.net, self.cfg, self.config = net.eval(), cfg, config
+
+    @property
+    def epoa(self) -> float:
+        """The ePoA the predictor's critical calls are made against."""
+        return float(self.config["epoa"])
+
+    def raw(self, planes: np.ndarray, batch: int = 4096) -> np.ndarray:
+        """(K, 3) network outputs for (K, C, n, n) planes."""
+        outs = []
+        with torch.inference_mode():
+            for b0 in range(0, len(planes), batch):
+                outs.append(self.net(torch.from_numpy(planes[b0 : b0 + batch])).numpy())
+        return np.concatenate(outs) if outs else np.zeros((0, 3), np.float32)
+
+    def predict(self, states: GameStates) -> dict[str, np.ndarray]:
+        """``{"v_mg", "v_mmdp", "spoa"}`` arrays of shape (K,) for K states of this game."""
+        out = self.raw(state_planes(self.cfg, states)).astype(np.float64)
+        r = return_range(self.cfg)
+        return {"v_mg": out[:, 0] * r, "v_mmdp": out[:, 1] * r, "spoa": np.exp(out[:, 2])}
+
+
+def save_predictor(folder: Path, net: SpoaNet, cfg: GameConfig, config: dict) -> Path:
+    """Write the weights (safetensors) and ``predictor.json`` atomically."""
+    from safetensors.torch import save_file
+
+    folder.mkdir(parents=True, exist_ok=True)
+    tensors = {k: v.detach().contiguous() for k, v in net.state_dict().items()}
+    atomic_write(folder / WEIGHTS, lambda tmp: save_file(tensors, str(tmp)), suffix=".safetensors")
+    full = {"format": PREDICTOR_FORMAT, "game": cfg.to_dict(), **config}
+    atomic_write_text(folder / CONFIG, json.dumps(full, indent=2, allow_nan=False))
+    return folder
+
+
+def build_net(cfg: GameConfig, arch: dict) -> SpoaNet:
+    """The network of ``arch`` (``c1``, ``c2``, ``hidden``) for this game's planes."""
+    return SpoaNet(n_planes(cfg), cfg.n, int(arch["c1"]), int(arch["c2"]), int(arch["hidden"]))
+
+
+def load_predictor(folder: str | Path) -> SpoaPredictor:
+    """A predictor from ``save_predictor``'s files (safetensors: tensors only, nothing unpickled)."""
+    from safetensors.torch import load_file
+
+    folder = Path(folder)
+    for f in (CONFIG, WEIGHTS):
+        if not (folder / f).exists():
+            raise FileNotFoundError(f"{folder} is not a predictor folder: it has no {f}")
+    config = json.loads((folder / CONFIG).read_text())
+    if config.get("format") != PREDICTOR_FORMAT:
+        raise ValueError(f"{folder / CONFIG}: format = {config.get('format')!r}, expected {PREDICTOR_FORMAT!r}")
+    cfg = config_from_dict(config["game"])
+    net = build_net(cfg, config["arch"])
+    net.load_state_dict(load_file(str(folder / WEIGHTS)))
+    return SpoaPredictor(net, cfg, config)
+
+
+def predict_spoa(folder: str | Path, states: GameStates) -> np.ndarray:
+    """Predicted sPoA of each state, with the predictor saved in ``folder``."""
+    return load_predictor(folder).predict(states)["spoa"]
