@@ -32,7 +32,12 @@ from wildfire.files import atomic_write_text, check_writable
 
 from .hoeffding import return_range
 from .predictor_data import (
-    DescriptorLinear, StateData, critic_values, initial_data, load_states_folder, usable,
+    DescriptorLinear,
+    StateData,
+    critic_values,
+    initial_data,
+    load_states_folder,
+    usable,
 )  # fmt: skip
 from .predictor_metrics import group_split, mae, scores, spearman
 from .predictor_model import build_net, load_predictor, save_predictor
@@ -49,7 +54,9 @@ def train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_frac
     torch.manual_seed(seed)
     x = torch.from_numpy(state_planes(cfg, data.states))
     y = torch.from_numpy(data.targets(cfg))
-    val = group_split(data.origin, val_fraction, seed + 1) if len(np.unique(data.origin, axis=0)) > 2 else None
+    val = (
+        group_split(data.origin, val_fraction, seed + 1) if len(np.unique(data.origin, axis=0)) > 2 else None
+    )
     tr = np.flatnonzero(~val) if val is not None else np.arange(len(data))
     va = np.flatnonzero(val) if val is not None else tr
     scale = y[tr].var(dim=0) + 1e-6  # each target's loss in units of its variance
@@ -57,7 +64,7 @@ def train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_frac
     opt = torch.optim.Adam(net.parameters(), lr=2e-3, weight_decay=1e-4)
     gen = torch.Generator().manual_seed(seed)
     best, best_state, log, patience = float("inf"), None, [], 0
-    for epoch in range(epochs):
+    for _ in range(epochs):
         net.train()
         perm = torch.from_numpy(tr)[torch.randperm(len(tr), generator=gen)]
         for b0 in range(0, len(perm), 64):
@@ -131,10 +138,15 @@ def fit(args: argparse.Namespace) -> int:
             "descriptor_linear": scores(lin_spoa, te.spoa, te.critical, epoa),
         },
         "v_mmdp": {
-            "predictor": {"mae": mae(pred["v_mmdp"], te.v_mmdp), "spearman": spearman(pred["v_mmdp"], te.v_mmdp)},
+            "predictor": {
+                "mae": mae(pred["v_mmdp"], te.v_mmdp),
+                "spearman": spearman(pred["v_mmdp"], te.v_mmdp),
+            },
             "descriptor_linear": {"mae": mae(lin_vmm, te.v_mmdp), "spearman": spearman(lin_vmm, te.v_mmdp)},
         },
-        "v_mg": {"predictor": {"mae": mae(pred["v_mg"], te.v_mg), "spearman": spearman(pred["v_mg"], te.v_mg)}},
+        "v_mg": {
+            "predictor": {"mae": mae(pred["v_mg"], te.v_mg), "spearman": spearman(pred["v_mg"], te.v_mg)}
+        },
     }
     rows = {
         "t": te.states.t, "origin_x": te.origin[:, 0], "origin_y": te.origin[:, 1],

@@ -96,7 +96,9 @@ def load_predictor(folder: str | Path) -> SpoaPredictor:
             raise FileNotFoundError(f"{folder} is not a predictor folder: it has no {f}")
     config = json.loads((folder / CONFIG).read_text())
     if config.get("format") != PREDICTOR_FORMAT:
-        raise ValueError(f"{folder / CONFIG}: format = {config.get('format')!r}, expected {PREDICTOR_FORMAT!r}")
+        raise ValueError(
+            f"{folder / CONFIG}: format = {config.get('format')!r}, expected {PREDICTOR_FORMAT!r}"
+        )
     cfg = config_from_dict(config["game"])
     net = build_net(cfg, config["arch"])
     net.load_state_dict(load_file(str(folder / WEIGHTS)))

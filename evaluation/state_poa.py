@@ -7,7 +7,8 @@ state is ``critical`` when sPoA(s) - ePoA > 0 is significant: one-sided bootstra
 ``fdr`` over the states. ePoA is the mean of sPoA over d0, taken from a *reference*: either the
 initial-state evaluations of the same pair (``ref_mg``, ``ref_mmdp``: (S0, M0) returns,
 bootstrapped independently) or the rows ``ref_rows`` of the states themselves (states at step 0
-drawn from d0; bootstrapped jointly with the rest).
+drawn from d0; bootstrapped jointly with the rest). Without a reference only the CIs are given
+(ePoA and ``p_critical`` NaN, nothing critical).
 """
 
 from __future__ import annotations
@@ -40,13 +41,16 @@ def state_spoa(
     fdr: float = FDR,
 ) -> tuple[pd.DataFrame, dict]:
     """Per-state table (``STATE_POA_COLUMNS``) from returns (K, M) of both teams, and a summary
-    (``epoa``, its CI, the reference used). Give ``ref_mg`` and ``ref_mmdp``, or ``ref_rows``."""
+    (``epoa``, its CI, the reference used). Give ``ref_mg`` and ``ref_mmdp``, or ``ref_rows``, or
+    neither (no critical test)."""
     mg, mm = np.asarray(mg, dtype=np.float64), np.asarray(mmdp, dtype=np.float64)
     if mg.ndim != 2 or mg.shape[0] != mm.shape[0] or mm.ndim != 2:
         raise ValueError(f"returns of shapes {mg.shape} and {mm.shape}: (K, M) each, same K")
     external = ref_mg is not None and ref_mmdp is not None
-    if external == (ref_rows is not None):
+    if external and ref_rows is not None:
         raise ValueError("the ePoA reference: give ref_mg and ref_mmdp, or ref_rows, not both")
+    if (ref_mg is None) != (ref_mmdp is None):
+        raise ValueError("the ePoA reference: ref_mg and ref_mmdp go together")
     if not 0 < level < 1:
         raise ValueError(f"level = {level!r} is invalid: in (0, 1)")
     if n_boot < 1:
@@ -70,17 +74,19 @@ def state_spoa(
         reference = (
             f"initial-state evaluations ({rmg.shape[0]} states x {rmg.shape[1]}/{rmm.shape[1]} episodes)"
         )
-    else:
+    elif ref_rows is not None:
         epoa = float(np.mean(sp[ref_rows]))
         b_ep = b_sp[:, ref_rows].mean(axis=1)
         reference = f"the {int(ref_rows.sum())} sampled states at step 0 (drawn from d0)"
+    else:
+        epoa, b_ep, reference = float("nan"), np.full(n_boot, np.nan), "none"
     a = (1 - level) / 2
     with np.errstate(invalid="ignore"):
         lo, hi = np.quantile(b_sp, [a, 1 - a], axis=0)
         ep_lo, ep_hi = np.quantile(b_ep, [a, 1 - a])
         b_d = b_sp - b_ep[:, None]
         d_lo = np.quantile(b_d, a, axis=0)
-        p_crit = np.mean(~(b_d > 0), axis=0)
+        p_crit = np.mean(~(b_d > 0), axis=0) if np.isfinite(epoa) else np.full(len(sp), np.nan)
     table = pd.DataFrame(
         {
             "v_mg": v_mg,

@@ -142,7 +142,9 @@ def test_state_spoa_flags_a_state_far_above_the_reference():
     t2, s2 = state_spoa(mg, mm, ref_rows=np.array([False, True, True]), n_boot=50)
     assert s2["epoa"] == pytest.approx(0.75) and t2.critical.tolist() == [True, True, False]
     with pytest.raises(ValueError, match="reference"):
-        state_spoa(mg, mm, n_boot=10)
+        state_spoa(mg, mm, ref_mg, ref_mm, ref_rows=np.array([True, False, False]), n_boot=10)
+    t3, s3 = state_spoa(mg, mm, n_boot=10)  # no reference: CIs only
+    assert np.isnan(s3["epoa"]) and not t3.critical.any() and t3.p_critical.isna().all()
 
 
 def _files(out):

@@ -36,6 +36,9 @@ SUBCOMMANDS = {
     "spoa": ("evaluation.spoa", "sPoA/ePoA/dPoA of an MG and an MMDP evaluation (python -m evaluation.spoa)"),
     "report": ("evaluation.report", "the report over a runs/ folder (python -m evaluation.report)"),
     "nashgap": ("evaluation.nashgap", "Nash gap of an MG run, best responses (python -m evaluation.nashgap)"),
+    "states": ("evaluation.states", "sPoA at states sampled mid-fire (python -m evaluation.states)"),
+    "timeline": ("evaluation.timeline", "sPoA along one episode: timeline.png and .gif (python -m evaluation.timeline)"),
+    "predictor": ("evaluation.predictor", "learned sPoA predictor: fit | predict (python -m evaluation.predictor)"),
     "curves": (
         "evaluation.learning_curves",
         "Fig. 4 learning curves from TensorBoard logs (python -m evaluation.learning_curves)",
