@@ -1,0 +1,168 @@
+"""The sPoA predictor: metrics on hand-made inputs, the held-out split, learning a known signal,
+fit/predict round trip without pickle, and the critic baseline on a tiny trained MMDP run."""
+
+from __future__ import annotations
+
+import json
+import math
+import pickle
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from agents.inference.baselines import make_baseline
+from evaluation.predictor import main as predictor_main
+from evaluation.predictor import train_net
+from evaluation.predictor_data import DescriptorLinear, StateData, critic_values
+from evaluation.predictor_metrics import critical_scores, group_split, mae, spearman
+from evaluation.predictor_model import predict_spoa
+from evaluation.state_sampling import sample_states
+from evaluation.states import main as states_main
+from wildfire import BatchedWildfire, GameStates, load_scenario, parallel_env
+
+from helpers import fake_run, train_cli
+
+torch.set_num_threads(1)
+CFG = load_scenario("scenario1")
+
+
+def test_metrics_on_hand_made_inputs():
+    assert mae([1, 2, 3], [1, 1, 5]) == pytest.approx(1.0)
+    assert spearman([1, 2, 3, 4], [10, 20, 30, 40]) == pytest.approx(1.0)
+    assert spearman([1, 2, 3, 4], [4, 3, 2, 1]) == pytest.approx(-1.0)
+    # ranks (1, 2, 3, 4) against (1, 3, 2, 4): 1 - 6 * sum(d^2) / (n (n^2 - 1)) = 1 - 6 * 2 / 60
+    assert spearman([1, 2, 3, 4], [1, 3, 2, 4]) == pytest.approx(0.8)
+    # ties share the mean rank: (1, 2.5, 2.5, 4) against (1, 2, 3, 4)
+    r = np.array([1, 2.5, 2.5, 4])
+    expect = np.corrcoef(r, [1, 2, 3, 4])[0, 1]
+    assert spearman([0, 5, 5, 9], [1, 2, 3, 4]) == pytest.approx(expect)
+    assert math.isnan(spearman([1, 1, 1], [1, 2, 3]))
+    s = critical_scores([1.5, 0.9, 1.3, 1.25], [True, True, False, False], epoa=1.2)
+    assert s == {"recall": 0.5, "precision": pytest.approx(1 / 3), "n_critical": 2, "n_called": 3}
+    assert math.isnan(critical_scores([1.0], [False], 2.0)["precision"])
+
+
+def test_group_split_holds_out_whole_initial_fires():
+    rng = np.random.default_rng(0)
+    groups = rng.integers(0, 6, size=(200, 2))
+    held = group_split(groups, 0.25, seed=3)
+    train_fires = {tuple(g) for g in groups[~held].tolist()}
+    test_fires = {tuple(g) for g in groups[held].tolist()}
+    assert train_fires and test_fires and not train_fires & test_fires
+    assert len(test_fires) == math.ceil(0.25 * len(train_fires | test_fires))
+    assert (group_split(groups, 0.25, seed=3) == held).all()
+    assert not (group_split(groups, 0.25, seed=4) == held).all()
+    with pytest.raises(ValueError, match="test_fraction"):
+        group_split(groups, 1.0, 0)
+
+
+def _synthetic(n_states: int) -> StateData:
+    """Random-play states whose 'values' are a known function of the fire: the predictor must
+    recover the ordering of sPoA = 1 + burning / 50 on fires it never saw."""
+    pol = {"mg": make_baseline("random", CFG), "mmdp": make_baseline("still", CFG)}
+    s, _ = sample_states(pol, CFG, n_states, [0, 6, 12, 20], seed=1, batch_size=64)
+    burning = (s.states.trees == 1).sum(axis=(1, 2)).astype(float)
+    v_mm = -0.5 * burning - 1.0
+    spoa = 1.0 + burning / 50.0
+    k = len(s)
+    return StateData(s.states, s.origin, v_mm * spoa, v_mm, spoa, spoa > 1.4, np.ones(k, bool))
+
+
+def test_the_network_learns_a_known_signal_on_held_out_fires():
+    data = _synthetic(240)
+    held = group_split(data.origin, 0.25, seed=0)
+    tr, te = data.take(~held), data.take(held)
+    net, log = train_net(CFG, tr, seed=0, epochs=60)
+    from evaluation.predictor_model import SpoaPredictor
+
+    pred = SpoaPredictor(net, CFG, {"epoa": 1.4}).predict(te.states)
+    # a Spearman of 0.9 on ~60 states is far above chance (its null std is 1/sqrt(n - 1) ~ 0.13)
+    assert spearman(pred["spoa"], te.spoa) > 0.9
+    lin = DescriptorLinear(CFG).fit(tr.states, tr.targets(CFG)).predict(te.states)
+    assert spearman(np.exp(lin[:, 2]), te.spoa) > 0.9  # burning is a descriptor: linear finds it too
+    assert log["best_epoch"] <= log["epochs_run"]
+
+
+@pytest.fixture(scope="module")
+def states_folder(tmp_path_factory):
+    root = tmp_path_factory.mktemp("pred")
+    mg = fake_run(root / "mg", load_scenario("scenario1", setting="mg"), seed=0)
+    mm = fake_run(root / "mmdp", load_scenario("scenario1", setting="mmdp"), seed=1, kind="shared")
+    out = root / "states"
+    argv = ["--mg", str(mg), "--mmdp", str(mm), "--states", "60", "--episodes", "4", "--steps", "0,4,8",
+            "--bootstrap", "50", "--quiet", "--out", str(out)]  # fmt: skip
+    assert states_main(argv) == 0
+    return out
+
+
+def test_fit_predict_round_trip_without_pickle(states_folder, tmp_path, monkeypatch):
+    model = tmp_path / "model"
+    assert predictor_main(["fit", "--states", str(states_folder), "--epochs", "3", "--out", str(model)]) == 0
+    conf = json.loads((model / "predictor.json").read_text())
+    metrics = json.loads((model / "metrics.json").read_text())
+    assert set(metrics["spoa"]) == {"predictor", "descriptor_linear"}
+    assert metrics["v_mmdp"]["mmdp_critic"] is None  # a fake run has no SB3 model
+    # the held-out rows are exactly the states of the held-out fires, none of them trained on
+    with np.load(states_folder / "states.npz") as z:
+        origin = z["origin"]
+    held = {tuple(c) for c in conf["held_out_fires"]}
+    n_held = sum(tuple(c) in held for c in origin.tolist())
+    assert n_held == conf["test_rows"] == metrics["heldout_states"] > 0
+    assert conf["train_rows"] == len(origin) - n_held - conf["dropped_non_finite"]
+    heldout = pd.read_csv(model / "heldout.csv")
+    assert {tuple(c) for c in heldout[["origin_x", "origin_y"]].to_numpy().tolist()} <= held
+
+    def refuse(*a, **k):
+        raise AssertionError("the predictor's files must load without unpickling")
+
+    monkeypatch.setattr(pickle, "load", refuse)
+    monkeypatch.setattr(pickle, "loads", refuse)
+    monkeypatch.setattr(torch, "load", refuse)
+    with np.load(states_folder / "states.npz") as z:
+        states = GameStates(z["trees"], z["positions"], z["t"])
+    direct = predict_spoa(model, states)
+    assert direct.shape == (len(states),) and np.isfinite(direct).all() and (direct > 0).all()
+    out = tmp_path / "pred.csv"
+    assert predictor_main(["predict", "--model", str(model), "--states", str(states_folder / "states.npz"),
+                           "--out", str(out)]) == 0  # fmt: skip
+    np.testing.assert_allclose(pd.read_csv(out).spoa, direct, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["fit", "--states", "nowhere", "--out", "OUT"], "no finished states evaluation"),
+        (["fit", "--states", "S", "--initial-mg", "x", "--out", "OUT"], "--initial-mg and --initial-mmdp"),
+        (["fit", "--states", "S", "--test-fraction", "0", "--out", "OUT"], "--test-fraction = 0.0"),
+        (["predict", "--model", "nowhere", "--states", "S/states.npz", "--out", "OUT/p.csv"], "predictor folder"),
+    ],
+)
+def test_predictor_cli_refuses_bad_input(states_folder, tmp_path, capsys, argv, message):
+    argv = [a.replace("OUT", str(tmp_path / "o")).replace("S", str(states_folder)) if a in ("OUT", "S")
+            or a.startswith(("OUT/", "S/")) else a for a in argv]  # fmt: skip
+    assert predictor_main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_critic_baseline_reads_the_sb3_value_of_each_agents_observation(tmp_path):
+    train_cli(tmp_path, "--setting", "mmdp", "-n", "256")
+    run = tmp_path / "scenario1" / "mmdp" / "seed0"
+    cfg = load_scenario("scenario1", setting="mmdp")
+    sim = BatchedWildfire(cfg, batch_size=3, seed=2)
+    for _ in range(5):
+        sim.step(np.random.default_rng(1).integers(0, 5, (3, 2)))
+    states = sim.snapshot()
+    mine = critic_values(run, cfg, states)
+    from agents.learners.algos import algo_class
+
+    model = algo_class("ppo").load(run / "model.zip", device="cpu")
+    env = parallel_env(cfg, setting="mmdp")  # an independent route to the observations
+    for k in range(3):
+        st = states.take([k])
+        obs, _ = env.reset(options={"state": {"trees": st.trees[0], "positions": st.positions[0], "t": int(st.t[0])}})
+        o = torch.from_numpy(np.stack([obs[a] for a in env.possible_agents]))
+        with torch.no_grad():
+            v = model.policy.predict_values(o).numpy().ravel()
+        assert mine[k] == pytest.approx(float(v.mean()), rel=1e-5, abs=1e-6)
