@@ -136,7 +136,10 @@ def test_fit_predict_round_trip_without_pickle(states_folder, tmp_path, monkeypa
         (["fit", "--states", "nowhere", "--out", "OUT"], "no finished states evaluation"),
         (["fit", "--states", "S", "--initial-mg", "x", "--out", "OUT"], "--initial-mg and --initial-mmdp"),
         (["fit", "--states", "S", "--test-fraction", "0", "--out", "OUT"], "--test-fraction = 0.0"),
-        (["predict", "--model", "nowhere", "--states", "S/states.npz", "--out", "OUT/p.csv"], "predictor folder"),
+        (
+            ["predict", "--model", "nowhere", "--states", "S/states.npz", "--out", "OUT/p.csv"],
+            "predictor folder",
+        ),
     ],
 )
 def test_predictor_cli_refuses_bad_input(states_folder, tmp_path, capsys, argv, message):
@@ -161,7 +164,9 @@ def test_critic_baseline_reads_the_sb3_value_of_each_agents_observation(tmp_path
     env = parallel_env(cfg, setting="mmdp")  # an independent route to the observations
     for k in range(3):
         st = states.take([k])
-        obs, _ = env.reset(options={"state": {"trees": st.trees[0], "positions": st.positions[0], "t": int(st.t[0])}})
+        obs, _ = env.reset(
+            options={"state": {"trees": st.trees[0], "positions": st.positions[0], "t": int(st.t[0])}}
+        )
         o = torch.from_numpy(np.stack([obs[a] for a in env.possible_agents]))
         with torch.no_grad():
             v = model.policy.predict_values(o).numpy().ravel()
