@@ -39,6 +39,7 @@ from .optimality import beaten_summary, collect_references, optimality_table, pe
 from .pairing import PAIRING_RULE, W_FREE, find_evaluations, mmdp_partner, side
 from .poa import FDR, TABLE3_COLUMNS, compute_poa, walled_grid_cells
 from .spoa import check_pair, write_spoa
+from .states_section import states_section
 from .store import combine_evaluations, game_key, load_evaluation
 from .table3_format import both_conventions_line, fmt, table3_latex, table3_markdown
 from .trust import OPTIMA, TRUST_COLUMNS, beaten_lines, read_nashgap
@@ -167,6 +168,8 @@ def build_report(
         remove_behaviour_files(so)  # an earlier report's metrics may be of other states or runs
         if behaviour_episodes > 0 and plots:
             text += behaviour_section(mg, mm, res.table, so, behaviour_episodes, seed)
+        sd = runs / sc / "states"  # sPoA mid-fire, when evaluation.states wrote there
+        text += states_section(sd, so, sd / "timeline", sd / "predictor")
         text.append("")
     if not rows:
         raise ValueError(

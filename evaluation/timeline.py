@@ -75,10 +75,16 @@ def timeline_figure(table: pd.DataFrame, epoa: float, horizon: int, ax=None, cur
     return ax.figure, line
 
 
+def _figure_pixels(fig) -> np.ndarray:
+    fig.canvas.draw()
+    return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+
+
 def write_figures(
     out: Path, cfg: GameConfig, episode: GameStates, table: pd.DataFrame, epoa: float, fps: int
 ) -> None:
-    """``timeline.png`` and ``timeline.gif`` (frames of ``wildfire.render`` above the timeline)."""
+    """``timeline.png`` and ``timeline.gif``: each GIF frame is the game (``wildfire.render``) above
+    the timeline, drawn once, with a cursor column at the frame's step."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -88,21 +94,29 @@ def write_figures(
     fig.tight_layout()
     atomic_write(out / "timeline.png", lambda tmp: fig.savefig(tmp, dpi=130, format="png"), suffix=".png")
     plt.close(fig)
-    fig = plt.figure(figsize=(5.0, 7.0), dpi=80)
-    top = fig.add_axes((0.05, 0.35, 0.9, 0.6))
-    bottom = fig.add_axes((0.14, 0.07, 0.72, 0.22))
-    top.set_axis_off()
-    image = top.imshow(render_frame(cfg, episode.trees[0], episode.positions[0]))
-    title = top.set_title("", fontsize=9)
-    _, cursor = timeline_figure(table, epoa, cfg.horizon, ax=bottom, cursor=0)
+    fig, line = timeline_figure(table, epoa, cfg.horizon)
+    fig.set_dpi(70)
+    fig.tight_layout()
+    line.set_visible(False)
+    strip = _figure_pixels(fig)
+    ax = fig.axes[0]
+    h = strip.shape[0]
+    (_, y_top), (_, y_bottom) = ax.transAxes.transform([(0, 1), (0, 0)])
+    rows = slice(int(h - y_top), int(h - y_bottom))  # the axes' rows (display y points up)
+    cols = np.rint(ax.transData.transform(np.c_[episode.t, np.zeros(len(episode))])[:, 0]).astype(int)
+    plt.close(fig)
     frames = []
     for k in range(len(episode)):
-        image.set_data(render_frame(cfg, episode.trees[k], episode.positions[k]))
-        cursor.set_xdata([k, k])
-        title.set_text(f"step {int(episode.t[k])}, burning {int((episode.trees[k] == 1).sum())}")
-        fig.canvas.draw()
-        frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
-    plt.close(fig)
+        game = render_frame(cfg, episode.trees[k], episode.positions[k])
+        width = max(game.shape[1], strip.shape[1])
+        top = np.full((game.shape[0], width, 3), 255, np.uint8)
+        left = (width - game.shape[1]) // 2
+        top[:, left : left + game.shape[1]] = game
+        bottom = np.full((h, width, 3), 255, np.uint8)
+        bottom[:, : strip.shape[1]] = strip
+        c = int(np.clip(cols[k], 0, strip.shape[1] - 2))
+        bottom[rows, c : c + 2] = (40, 40, 40)
+        frames.append(np.concatenate([top, bottom]))
     save_gif(frames, out / "timeline.gif", fps=fps)
 
 

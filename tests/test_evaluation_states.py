@@ -202,3 +202,71 @@ def test_states_cli_refuses_bad_flags_before_work(pair, tmp_path, capsys, change
     assert states_main(argv) == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_timeline_writes_the_episode_its_sposa_and_figures(pair, tmp_path):
+    import imageio.v3 as iio
+
+    from evaluation.timeline import main as timeline_main
+
+    mg, mm = pair
+    out = tmp_path / "tl"
+    argv = ["--mg", str(mg), "--mmdp", str(mm), "--team", "mmdp", "--fire", "7", "7", "--every", "20",
+            "--episodes", "4", "--bootstrap", "20", "--quiet", "--out", str(out)]  # fmt: skip
+    assert timeline_main(argv) == 0
+    with np.load(out / "episode.npz") as z:
+        t = z["t"]
+    assert t.tolist() == list(range(len(t)))  # every step of the episode, from 0
+    table = pd.read_csv(out / "timeline.csv")
+    assert (table.t % 20 == 0).all() and table.t.iloc[0] == 0 and (table.t < CFG.horizon).all()
+    assert (table.ci_low <= table.spoa + 1e-9).all() and (table.burning > 0).all()
+    assert iio.improps(out / "timeline.png").shape[-1] in (3, 4)
+    assert iio.imread(out / "timeline.gif").shape[0] == len(t)  # one frame per step
+    # a rerun resumes the finished evaluations and writes the same numbers
+    before = (out / "timeline.csv").read_bytes()
+    assert timeline_main(argv) == 0 and (out / "timeline.csv").read_bytes() == before
+
+
+@pytest.mark.parametrize(
+    "change, message", [(["--fire", "0", "0"], "--fire"), (["--every", "0"], "--every = 0")]
+)
+def test_timeline_refuses_bad_flags_before_work(pair, tmp_path, capsys, change, message):
+    from evaluation.timeline import main as timeline_main
+
+    mg, mm = pair
+    base = {"--mg": str(mg), "--mmdp": str(mm), "--fire": ["7", "7"], "--every": "5", "--episodes": "2"}
+    base[change[0]] = change[1:] if len(change) > 2 else change[1]
+    argv = []
+    for k, v in base.items():
+        argv += [k, *(v if isinstance(v, list) else [v])]
+    assert timeline_main([*argv, "--out", str(tmp_path / "o")]) == 2
+    assert message in capsys.readouterr().err and not (tmp_path / "o").exists()
+
+
+def test_report_shows_the_mid_fire_section(tmp_path):
+    from evaluation.evaluate import main as evaluate_main
+    from evaluation.predictor import main as predictor_main
+    from evaluation.report import main as report_main
+
+    runs = tmp_path / "runs"
+    for setting in ("mg", "mmdp"):
+        run = runs / "scenario1" / setting / "seed0"
+        fake_run(run, load_scenario("scenario1", setting=setting), seed=len(setting),
+                 kind="separate" if setting == "mg" else "shared")  # fmt: skip
+        assert (
+            evaluate_main(["--policy", str(run), "--episodes", "6", "--states", "7,7;10,8;3,3", "--quiet"])
+            == 0
+        )
+    sd = runs / "scenario1" / "states"
+    mg, mm = runs / "scenario1" / "mg" / "seed0", runs / "scenario1" / "mmdp" / "seed0"
+    argv = ["--mg", str(mg), "--mmdp", str(mm), "--states", "40", "--episodes", "4", "--steps", "0,4",
+            "--bootstrap", "50", "--quiet", "--out", str(sd)]  # fmt: skip
+    assert states_main(argv) == 0
+    assert "initial-state evaluations" in (sd / "spoa_states.json").read_text()  # <run>/eval found
+    assert predictor_main(["fit", "--states", str(sd), "--epochs", "2", "--out", str(sd / "predictor")]) == 0
+    assert report_main(["--runs", str(runs), "--bootstrap", "50", "--no-references"]) == 0
+    md = (runs / "report" / "report.md").read_text()
+    assert "### sPoA mid-fire" in md and "| CNN predictor |" in md and "| descriptor linear |" in md
+    steps = pd.read_csv(runs / "report" / "scenario1" / "spoa_by_step.csv")
+    assert steps.t.tolist() == [0, 4] and steps.states.sum() <= 40
+    assert (runs / "report" / "scenario1" / "spoa_vs_fire.png").stat().st_size > 0
