@@ -50,6 +50,8 @@ def shrink(cmd: str, k: int) -> list[str] | None:
         argv = [sys.executable, "-m", "wildfire_spoa", *argv[1:]]
         if argv[3:4] == ["run"] and "--help" not in argv:
             return [*argv, *TINY_JOB, "--runs", f"main{k}"]
+        if argv[3:4] == ["timeline"]:
+            return [*argv, "--episodes", "2", "--every", "50", "--bootstrap", "20"]
         return argv
     if argv[:2] != ["python", "-m"]:
         raise AssertionError(f"README command {cmd!r}: this test does not know how to run it")
@@ -63,6 +65,10 @@ def shrink(cmd: str, k: int) -> list[str] | None:
         return [*argv, "--behaviour-episodes", "2"]
     if module == "evaluation.nashgap":
         return [*argv, "--timesteps", "128", "--episodes", "2"]
+    if module == "evaluation.states":
+        return [*argv, "--states", "12", "--episodes", "2", "--bootstrap", "20"]
+    if module == "evaluation.predictor":
+        return [*argv, "--epochs", "2"] if argv[3] == "fit" else argv
     if module in ("evaluation.spoa", "evaluation.learning_curves"):
         return argv
     raise AssertionError(f"README command {cmd!r}: this test does not know how to shrink {module}")
