@@ -236,11 +236,15 @@ def main(argv: list[str] | None = None, stop_after_units: int | None = None) -> 
             if i == n or i % max(1, n // 10) == 0:
                 say(f"  unit {i}/{n}", flush=True)
 
-        run_evaluation(
-            policies[team], cfg, out / team, args.episodes, seed=args.seed, policy_info=info,
-            batch_size=args.batch_size, centers=origin, progress=progress, workers=args.workers,
-            stop_after_units=stop_after_units, starts=sampled.states,
-        )  # fmt: skip
+        try:
+            run_evaluation(
+                policies[team], cfg, out / team, args.episodes, seed=args.seed, policy_info=info,
+                batch_size=args.batch_size, centers=origin, progress=progress, workers=args.workers,
+                stop_after_units=stop_after_units, starts=sampled.states,
+            )  # fmt: skip
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
         try:
             evs[team] = load_evaluation(out / team)
         except ValueError:

@@ -270,3 +270,12 @@ def test_report_shows_the_mid_fire_section(tmp_path):
     steps = pd.read_csv(runs / "report" / "scenario1" / "spoa_by_step.csv")
     assert steps.t.tolist() == [0, 4] and steps.states.sum() <= 40
     assert (runs / "report" / "scenario1" / "spoa_vs_fire.png").stat().st_size > 0
+
+
+def test_the_new_commands_are_subcommands_of_wildfire_spoa(capsys):
+    from wildfire_spoa.cli import main as job_main
+
+    for sub, flag in (("states", "--steps"), ("timeline", "--every"), ("predictor", "fit")):
+        with pytest.raises(SystemExit) as e:
+            job_main([sub, "--help"])
+        assert e.value.code == 0 and flag in capsys.readouterr().out
