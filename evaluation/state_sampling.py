@@ -19,7 +19,7 @@ from wildfire import BatchedWildfire, GameConfig, GameStates
 
 STREAM_TAG = 0x57A7E5
 SOURCES = ("mg", "mmdp")
-MAX_BATCHES = 200  # per team: stop even when late steps are rarely reached with fire left
+MAX_BATCHES = 50  # per team: stop even when late steps are rarely reached with fire left
 
 
 @dataclass
