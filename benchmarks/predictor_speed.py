@@ -79,7 +79,9 @@ def main(argv: list[str] | None = None) -> None:
         teams = [(make_baseline("random", cfg), cfg)] * 2
         team_note = "random baseline"
     model = (
-        load_predictor(args.model) if args.model else SpoaPredictor(build_net(cfg, ARCH), cfg, {"epoa": 1.0})
+        load_predictor(args.model)
+        if args.model
+        else SpoaPredictor([build_net(cfg, ARCH) for _ in range(3)], cfg, {"epoa": 1.0})
     )
     rand = make_baseline("random", cfg)
     sampled, _ = sample_states({"mg": rand, "mmdp": rand}, cfg, args.states, [0, 5, 10, 20, 30], seed=0)

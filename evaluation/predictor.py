@@ -1,8 +1,8 @@
 """``python -m evaluation.predictor fit|predict``: a learned sPoA warning, from a game state to
 V_MG, V_MMDP and sPoA without Monte Carlo.
 
-``fit --states DIR [DIR ...] --out MODEL``: trains the CNN of ``predictor_model`` (CPU, one thread,
-fixed seed) on the states of ``evaluation.states`` folders and, with ``--initial-mg/--initial-mmdp``,
+``fit --states DIR [DIR ...] --out MODEL``: trains the CNNs of ``predictor_model`` (CPU, one thread,
+fixed seeds, ``--ensemble`` members; the log-sPoA loss weighted by each state's Monte Carlo noise) on the states of ``evaluation.states`` folders and, with ``--initial-mg/--initial-mmdp``,
 initial-state evaluations. A fixed-seed share of the initial fires (``--test-fraction``) is held out
 with every state reached from them (``predictor_metrics.group_split``); on their sampled states
 ``metrics.json`` reports, against the Monte Carlo answer, sPoA's MAE, Spearman correlation and the
@@ -48,18 +48,31 @@ from .store import game_key, load_evaluation
 ARCH = {"c1": 16, "c2": 32, "hidden": 64}
 
 
+def spoa_weights(data: StateData) -> np.ndarray:
+    """Per-state weights of the log-sPoA loss, ``1 / (se^2 + median se^2)`` (mean 1): the Monte
+    Carlo noise of a ratio of small values (a fire nearly out) must not dominate the fit."""
+    if data.se_log_spoa is None:
+        return np.ones(len(data))
+    v = np.asarray(data.se_log_spoa, float) ** 2
+    ok = np.isfinite(v)
+    if not ok.any():
+        return np.ones(len(v))
+    w = np.where(ok, 1.0 / (np.where(ok, v, 0.0) + np.median(v[ok]) + 1e-12), 0.0)
+    return w / w.mean()
+
+
 def train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_fraction: float = 0.15):
-    """Fit the network on ``data`` with early stopping on a held-back share of its initial fires;
-    returns the network (best validation epoch) and a log."""
+    """Fit the network on ``data`` with early stopping on a held-back share of its initial fires
+    (the same share for every ``seed``); returns the network (best validation epoch) and a log."""
     torch.manual_seed(seed)
     x = torch.from_numpy(state_planes(cfg, data.states))
     y = torch.from_numpy(data.targets(cfg))
-    val = (
-        group_split(data.origin, val_fraction, seed + 1) if len(np.unique(data.origin, axis=0)) > 2 else None
-    )
+    val = group_split(data.origin, val_fraction, 1) if len(np.unique(data.origin, axis=0)) > 2 else None
     tr = np.flatnonzero(~val) if val is not None else np.arange(len(data))
     va = np.flatnonzero(val) if val is not None else tr
     scale = y[tr].var(dim=0) + 1e-6  # each target's loss in units of its variance
+    w = torch.ones(len(data), 3)
+    w[:, 2] = torch.from_numpy(spoa_weights(data)).float()
     net = build_net(cfg, ARCH)
     opt = torch.optim.Adam(net.parameters(), lr=2e-3, weight_decay=1e-4)
     gen = torch.Generator().manual_seed(seed)
@@ -69,13 +82,13 @@ def train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_frac
         perm = torch.from_numpy(tr)[torch.randperm(len(tr), generator=gen)]
         for b0 in range(0, len(perm), 64):
             idx = perm[b0 : b0 + 64]
-            loss = (((net(x[idx]) - y[idx]) ** 2) / scale).mean()
+            loss = (w[idx] * (net(x[idx]) - y[idx]) ** 2 / scale).mean()
             opt.zero_grad()
             loss.backward()
             opt.step()
         net.eval()
         with torch.no_grad():
-            v = float((((net(x[va]) - y[va]) ** 2) / scale).mean())
+            v = float((w[va] * (net(x[va]) - y[va]) ** 2 / scale).mean())
         log.append(v)
         if v < best - 1e-6:
             best, best_state, patience = v, {k: t.clone() for k, t in net.state_dict().items()}, 0
@@ -107,7 +120,8 @@ def fit(args: argparse.Namespace) -> int:
     test = np.array([tuple(c) in held_fires for c in data.origin.tolist()]) & data.sampled
     train = ~np.array([tuple(c) in held_fires for c in data.origin.tolist()])
     tr, te = data.take(train), data.take(test)
-    net, log = train_net(cfg, tr, args.seed, args.epochs)
+    members = [train_net(cfg, tr, args.seed + 1000 * k, args.epochs) for k in range(args.ensemble)]
+    nets, log = [m[0] for m in members], [m[1] for m in members]
     config = {
         "arch": ARCH,
         "epoa": epoa,
@@ -122,7 +136,7 @@ def fit(args: argparse.Namespace) -> int:
         "training": log,
     }
     out = Path(args.out)
-    save_predictor(out, net, cfg, config)
+    save_predictor(out, nets, cfg, config)
     model = load_predictor(out)  # what is reported is what was saved
     pred = model.predict(te.states)
     lin = DescriptorLinear(cfg).fit(tr.states, tr.targets(cfg)).predict(te.states)
@@ -202,6 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--no-critic", action="store_true", help="skip the critic baseline")
     f.add_argument("--test-fraction", type=float, default=0.2, help="share of initial fires held out")
     f.add_argument("--epochs", type=int, default=300, help="most training epochs (early stopping)")
+    f.add_argument("--ensemble", type=int, default=3, help="networks trained with other seeds, averaged")
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--out", required=True, help="predictor folder")
     p = sub.add_parser("predict", help="predict sPoA of states", formatter_class=DefaultsHelpFormatter)
@@ -221,8 +236,9 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError("--initial-mg and --initial-mmdp go together: give both or neither")
             if not 0 < args.test_fraction < 1:
                 raise ValueError(f"--test-fraction = {args.test_fraction} is invalid: in (0, 1)")
-            if args.epochs < 1:
-                raise ValueError(f"--epochs = {args.epochs} is invalid: an integer >= 1")
+            for flag in ("epochs", "ensemble"):
+                if getattr(args, flag) < 1:
+                    raise ValueError(f"--{flag} = {getattr(args, flag)} is invalid: an integer >= 1")
             check_writable(args.out, "--out")
             return fit(args)
         if not Path(args.states).exists():

@@ -34,29 +34,45 @@ class StateData:
     spoa: np.ndarray
     critical: np.ndarray  # bool, the Monte Carlo critical flag (False for initial-state rows)
     sampled: np.ndarray  # bool, True for rows of a states evaluation, False for initial states
+    se_log_spoa: np.ndarray | None = None  # (K,) Monte Carlo standard error of log sPoA (delta method)
 
     def __len__(self) -> int:
         return len(self.states)
 
     def take(self, rows: np.ndarray) -> StateData:
         r = np.flatnonzero(rows) if np.asarray(rows).dtype == bool else np.asarray(rows)
+        se = None if self.se_log_spoa is None else self.se_log_spoa[r]
         return StateData(
             self.states.take(r), self.origin[r], self.v_mg[r], self.v_mmdp[r], self.spoa[r],
-            self.critical[r], self.sampled[r],
+            self.critical[r], self.sampled[r], se,
         )  # fmt: skip
 
     @staticmethod
     def concat(parts: list[StateData]) -> StateData:
+        se = (
+            None
+            if any(p.se_log_spoa is None for p in parts)
+            else np.concatenate([p.se_log_spoa for p in parts])
+        )
         return StateData(
             GameStates.concat([p.states for p in parts]),
             *(np.concatenate([getattr(p, f) for p in parts]) for f in
               ("origin", "v_mg", "v_mmdp", "spoa", "critical", "sampled")),
+            se,
         )  # fmt: skip
 
     def targets(self, cfg: GameConfig) -> np.ndarray:
         """(K, 3) float32: V_MG / R, V_MMDP / R, log sPoA."""
         r = return_range(cfg)
         return np.stack([self.v_mg / r, self.v_mmdp / r, np.log(self.spoa)], axis=1).astype(np.float32)
+
+
+def se_log_ratio(v_mg: np.ndarray, v_mmdp: np.ndarray, se_mg: np.ndarray, se_mmdp: np.ndarray) -> np.ndarray:
+    """Standard error of ``log(V_MG / V_MMDP)`` by the delta method (independent estimates):
+    ``sqrt((se_mg / V_MG)^2 + (se_mmdp / V_MMDP)^2)``; inf where a value is 0."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        se = np.sqrt((se_mg / v_mg) ** 2 + (se_mmdp / v_mmdp) ** 2)
+    return np.where(np.isfinite(se), se, np.inf)
 
 
 def usable(d: StateData) -> np.ndarray:
@@ -80,6 +96,8 @@ def load_states_folder(folder: str | Path) -> tuple[StateData, GameConfig, dict]
     data = StateData(
         sampled.states, sampled.origin, table.v_mg.to_numpy(float), table.v_mmdp.to_numpy(float),
         table.spoa.to_numpy(float), table.critical.to_numpy(bool), np.ones(len(table), bool),
+        se_log_ratio(table.v_mg.to_numpy(float), table.v_mmdp.to_numpy(float), table.se_mg.to_numpy(float),
+                     table.se_mmdp.to_numpy(float)),
     )  # fmt: skip
     return data, cfg, info
 
@@ -100,10 +118,13 @@ def initial_data(cfg: GameConfig, mg: EvalData, mm: EvalData) -> StateData:
     if not np.array_equal(mg.centers, mm.centers):
         raise ValueError(f"{mg.folder} and {mm.folder} were evaluated on different states")
     v_mg, v_mm = mg.returns.mean(axis=1), mm.returns.mean(axis=1)
+    se_mg = mg.returns.std(axis=1, ddof=1) / np.sqrt(mg.returns.shape[1])
+    se_mm = mm.returns.std(axis=1, ddof=1) / np.sqrt(mm.returns.shape[1])
     k = len(mg.centers)
     return StateData(
         initial_states(cfg, mg.centers), mg.centers.astype(np.int64), v_mg, v_mm,
         spoa_values(v_mg, v_mm, "nonpositive"), np.zeros(k, bool), np.zeros(k, bool),
+        se_log_ratio(v_mg, v_mm, se_mg, se_mm),
     )  # fmt: skip
 
 

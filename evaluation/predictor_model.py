@@ -1,5 +1,6 @@
-"""The sPoA predictor's network and its files: a small CNN from state planes to V_MG, V_MMDP and
-sPoA, saved as ``predictor.safetensors`` + ``predictor.json`` (weights and config, no pickle).
+"""The sPoA predictor's network and its files: a small CNN (an ensemble of a few, averaged) from
+state planes to V_MG, V_MMDP and sPoA, saved as ``predictor.safetensors`` (member k's tensors
+under ``<k>.``) + ``predictor.json`` (weights and config, no pickle).
 
 Outputs (three heads of one trunk): ``V_MG / R`` and ``V_MMDP / R`` with ``R`` the game's return
 range (``hoeffding.return_range``), and ``log sPoA``; the predicted sPoA is the exponential of the
@@ -44,10 +45,11 @@ class SpoaNet(nn.Module):
 
 
 class SpoaPredictor:
-    """A fitted predictor: ``predict(states)`` gives V_MG, V_MMDP and sPoA per state."""
+    """A fitted predictor: ``predict(states)`` gives V_MG, V_MMDP and sPoA per state (the mean of
+    its members' outputs)."""
 
-    def __init__(self, net: SpoaNet, cfg: GameConfig, config: dict) -> None:
-        self.net, self.cfg, self.config = net.eval(), cfg, config
+    def __init__(self, nets: list[SpoaNet], cfg: GameConfig, config: dict) -> None:
+        self.nets, self.cfg, self.config = [n.eval() for n in nets], cfg, config
 
     @property
     def epoa(self) -> float:
@@ -59,7 +61,8 @@ class SpoaPredictor:
         outs = []
         with torch.inference_mode():
             for b0 in range(0, len(planes), batch):
-                outs.append(self.net(torch.from_numpy(planes[b0 : b0 + batch])).numpy())
+                x = torch.from_numpy(planes[b0 : b0 + batch])
+                outs.append(torch.stack([n(x) for n in self.nets]).mean(dim=0).numpy())
         return np.concatenate(outs) if outs else np.zeros((0, 3), np.float32)
 
     def predict(self, states: GameStates) -> dict[str, np.ndarray]:
@@ -69,14 +72,18 @@ class SpoaPredictor:
         return {"v_mg": out[:, 0] * r, "v_mmdp": out[:, 1] * r, "spoa": np.exp(out[:, 2])}
 
 
-def save_predictor(folder: Path, net: SpoaNet, cfg: GameConfig, config: dict) -> Path:
-    """Write the weights (safetensors) and ``predictor.json`` atomically."""
+def save_predictor(folder: Path, nets: list[SpoaNet], cfg: GameConfig, config: dict) -> Path:
+    """Write the members' weights (safetensors) and ``predictor.json`` atomically."""
     from safetensors.torch import save_file
 
     folder.mkdir(parents=True, exist_ok=True)
-    tensors = {k: v.detach().contiguous() for k, v in net.state_dict().items()}
+    tensors = {
+        f"{k}.{name}": v.detach().contiguous()
+        for k, n in enumerate(nets)
+        for name, v in n.state_dict().items()
+    }
     atomic_write(folder / WEIGHTS, lambda tmp: save_file(tensors, str(tmp)), suffix=".safetensors")
-    full = {"format": PREDICTOR_FORMAT, "game": cfg.to_dict(), **config}
+    full = {"format": PREDICTOR_FORMAT, "game": cfg.to_dict(), **config, "ensemble": len(nets)}
     atomic_write_text(folder / CONFIG, json.dumps(full, indent=2, allow_nan=False))
     return folder
 
@@ -100,9 +107,15 @@ def load_predictor(folder: str | Path) -> SpoaPredictor:
             f"{folder / CONFIG}: format = {config.get('format')!r}, expected {PREDICTOR_FORMAT!r}"
         )
     cfg = config_from_dict(config["game"])
-    net = build_net(cfg, config["arch"])
-    net.load_state_dict(load_file(str(folder / WEIGHTS)))
-    return SpoaPredictor(net, cfg, config)
+    tensors = load_file(str(folder / WEIGHTS))
+    nets = []
+    for k in range(int(config["ensemble"])):
+        net = build_net(cfg, config["arch"])
+        net.load_state_dict(
+            {name[len(f"{k}.") :]: v for name, v in tensors.items() if name.startswith(f"{k}.")}
+        )
+        nets.append(net)
+    return SpoaPredictor(nets, cfg, config)
 
 
 def predict_spoa(folder: str | Path, states: GameStates) -> np.ndarray:

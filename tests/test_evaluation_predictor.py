@@ -77,7 +77,7 @@ def test_the_network_learns_a_known_signal_on_held_out_fires():
     net, log = train_net(CFG, tr, seed=0, epochs=60)
     from evaluation.predictor_model import SpoaPredictor
 
-    pred = SpoaPredictor(net, CFG, {"epoa": 1.4}).predict(te.states)
+    pred = SpoaPredictor([net], CFG, {"epoa": 1.4}).predict(te.states)
     # a Spearman of 0.9 on ~60 states is far above chance (its null std is 1/sqrt(n - 1) ~ 0.13)
     assert spearman(pred["spoa"], te.spoa) > 0.9
     lin = DescriptorLinear(CFG).fit(tr.states, tr.targets(CFG)).predict(te.states)
@@ -99,7 +99,12 @@ def states_folder(tmp_path_factory):
 
 def test_fit_predict_round_trip_without_pickle(states_folder, tmp_path, monkeypatch):
     model = tmp_path / "model"
-    assert predictor_main(["fit", "--states", str(states_folder), "--epochs", "3", "--out", str(model)]) == 0
+    assert (
+        predictor_main(
+            ["fit", "--states", str(states_folder), "--epochs", "3", "--ensemble", "2", "--out", str(model)]
+        )
+        == 0
+    )
     conf = json.loads((model / "predictor.json").read_text())
     metrics = json.loads((model / "metrics.json").read_text())
     assert set(metrics["spoa"]) == {"predictor", "descriptor_linear"}
@@ -171,3 +176,19 @@ def test_critic_baseline_reads_the_sb3_value_of_each_agents_observation(tmp_path
         with torch.no_grad():
             v = model.policy.predict_values(o).numpy().ravel()
         assert mine[k] == pytest.approx(float(v.mean()), rel=1e-5, abs=1e-6)
+
+
+def test_noise_weights_of_the_spoa_loss():
+    from evaluation.predictor import spoa_weights
+    from evaluation.predictor_data import se_log_ratio
+
+    se = se_log_ratio(np.array([-10.0, -4.0, -1.0]), np.array([-5.0, -2.0, 0.0]), np.array([1.0, 0.4, 0.1]),
+                      np.array([0.5, 0.2, 0.1]))  # fmt: skip
+    np.testing.assert_allclose(se[:2], [math.sqrt(0.02), math.sqrt(0.02)])
+    assert se[2] == np.inf  # V_MMDP = 0: no finite log sPoA
+    d = _synthetic(14)
+    d.se_log_spoa = np.r_[np.full(len(d) - 2, 0.1), 0.3, np.inf]
+    w = spoa_weights(d)
+    assert w.mean() == pytest.approx(1.0) and w[-1] == 0.0
+    # 1 / (se^2 + median se^2): a state three times as noisy weighs (0.01 + 0.01) / (0.09 + 0.01)
+    assert w[-2] / w[0] == pytest.approx(0.02 / 0.10)
