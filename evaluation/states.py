@@ -11,10 +11,10 @@ the scenario's ePoA (``evaluation.state_poa``; ``--reference``).
 Writes into ``--out``: ``states.json`` (settings), ``states.npz`` (``trees`` uint8 (K, n, n),
 ``positions`` int32 (K, N, 2), ``t`` int32 (K,), ``origin`` int16 (K, 2) the episode's initial fire,
 ``source`` int8 (K,) 0 mg / 1 mmdp, ``episode`` int32 (K,)), ``mg/`` and ``mmdp/`` (evaluation
-folders, ``evaluation.store``), ``spoa_states.csv`` (``id, t, source, v_mg,
-v_mmdp, spoa, ci_low, ci_high`` (``HEAD_COLUMNS``), the initial fire, standard errors, ``p_critical``, ``critical``,
-then the descriptors of ``state_features.descriptors``) and ``spoa_states.json`` (ePoA reference,
-summary). Rerun the same command to resume a killed run.
+folders, ``evaluation.store``), ``spoa_states.csv`` (``HEAD_COLUMNS``: ``id, t, source, v_mg,
+v_mmdp, spoa, ci_low, ci_high``; then the initial fire, standard errors, ``p_critical``,
+``critical``, and the descriptors of ``state_features.descriptors``) and ``spoa_states.json``
+(ePoA, its reference, the summary). Rerun the same command to resume a killed run.
 """
 
 from __future__ import annotations
@@ -141,18 +141,15 @@ def states_table(cfg: GameConfig, sampled: SampledStates, mg: EvalData, mm: Eval
         table, summary = state_spoa(mg.returns, mm.returns, ref[0].returns, ref[1].returns, **kw)
     else:
         table, summary = state_spoa(mg.returns, mm.returns, ref_rows=sampled.states.t == 0, **kw)
-    head = {
-        "id": np.arange(len(sampled)),
-        "t": sampled.states.t.astype(int),
-        "source": [SOURCES[s] for s in sampled.source],
-    }
-    for k, v in head.items():
-        table.insert(list(head).index(k), k, v)
-    table.insert(8, "origin_x", sampled.origin[:, 0])
-    table.insert(9, "origin_y", sampled.origin[:, 1])
-    table.insert(10, "episode", sampled.episode)
+    table["id"] = np.arange(len(sampled))
+    table["t"] = sampled.states.t.astype(int)
+    table["source"] = [SOURCES[s] for s in sampled.source]
+    table["origin_x"], table["origin_y"] = sampled.origin[:, 0], sampled.origin[:, 1]
+    table["episode"] = sampled.episode
+    rest = ["origin_x", "origin_y", "episode", *[c for c in table.columns if c not in HEAD_COLUMNS
+            and c not in ("origin_x", "origin_y", "episode")]]  # fmt: skip
     desc = descriptors(cfg, sampled.states).drop(columns=["t"])
-    return table.join(desc), summary
+    return table[HEAD_COLUMNS + rest].join(desc), summary
 
 
 def build_parser() -> argparse.ArgumentParser:
