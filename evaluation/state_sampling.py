@@ -1,9 +1,11 @@
 """States visited mid-fire: episodes from d0 played by a team, their exact states kept at chosen steps.
 
 Each source team (``mg``, ``mmdp``) plays batches of episodes from fire centers drawn from d0
-(uniform over S0) with sampled actions; at each chosen step t the states of the games whose fire
-still burns are kept (a finished game's value is 0 for every team), until every (team, step) cell
-holds its share of the requested states. Random streams come from
+(uniform over S0) with sampled actions; each episode is given one of the chosen steps still short
+of states (in turn), and its state at that step is kept if its fire still burns there (a finished
+game's value is 0 for every team), until every (team, step) cell holds its share of the requested
+states. One state per episode: states of one episode are strongly correlated, and many episodes
+reach many initial fires. Random streams come from
 ``SeedSequence([seed, STREAM_TAG, team index])``: the same arguments give the same states.
 """
 
@@ -85,14 +87,16 @@ def sample_states(
                 break
             centers = sim.sample_fire_centers(batch_size)
             sim.reset(fire_centers=centers)
+            short = [s for s in steps if have[s] < want[s]]
+            target = np.asarray(short)[np.arange(batch_size) % len(short)]
             with torch.inference_mode():
-                for t in range(steps[-1] + 1):
+                for t in range(max(short) + 1):
                     if t in got and have[t] < want[t]:
-                        live = np.flatnonzero(sim.live)[: want[t] - have[t]]
+                        live = np.flatnonzero(sim.live & (target == t))[: want[t] - have[t]]
                         if live.size:
                             got[t].append((sim.snapshot(live), centers[live], batch * batch_size + live))
                             have[t] += live.size
-                    if t == steps[-1] or not sim.live.any():
+                    if t == max(short) or not sim.live.any():
                         break
                     sim.step(policy.act(sim, pol_rng))
         for s in steps:

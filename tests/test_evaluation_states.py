@@ -108,6 +108,9 @@ def test_sampled_states_are_live_at_their_steps_and_reproducible():
     c = a.origin[first]
     assert (a.states.trees[first, c[:, 1], c[:, 0]] == 1).all()
     assert (np.bincount(a.source, minlength=2) == 15).all()
+    for team in (0, 1):  # one state per episode
+        ep = a.episode[a.source == team]
+        assert len(set(ep.tolist())) == len(ep)
 
 
 def test_descriptors_and_planes_of_a_hand_made_state():
