@@ -62,9 +62,10 @@ def spoa_vs_fire_figure(table: pd.DataFrame, epoa: float, path_stem: Path) -> li
     if np.isfinite(epoa):
         ax.axhline(epoa, color="k", ls="--", lw=0.8, label=f"ePoA {epoa:.2f}")
     ax.set_xlabel("burning trees")
-    ax.set_ylabel("sPoA (log scale)")
+    ax.set_ylabel("sPoA")
     if (fin.spoa > 0).all():
         ax.set_yscale("log")  # a ratio of small values: a long upper tail
+        ax.set_ylabel("sPoA (log scale)")
     fig.colorbar(sc, ax=ax, label="step")
     ax.legend(fontsize=7, frameon=False)
     fig.tight_layout()
