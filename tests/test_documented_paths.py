@@ -53,7 +53,9 @@ def test_paper_preset_trains_the_default_block(tmp_path):
     runs = tmp_path / "runs"
     tiny = ["--timesteps", "1024", "--episodes", "2", "--seeds", "0", "--behaviour-episodes", "0",
             "-params", "n_envs:4", "n_steps:32", "batch_size:64", "n_epochs:1"]  # fmt: skip
-    assert job_main(["run", "scenario1", "--preset", "paper", "--no-progress", "--runs", str(runs), *tiny]) == 0
+    assert (
+        job_main(["run", "scenario1", "--preset", "paper", "--no-progress", "--runs", str(runs), *tiny]) == 0
+    )
     conf = json.loads((runs / "scenario1" / "mg" / "seed0" / "config.json").read_text())
     assert conf["block"] == "default" and conf["hyperparams"]["n_envs"] == 4
     assert (runs / "report" / "table3.csv").exists()
@@ -85,7 +87,10 @@ def test_variants_get_their_own_run_folders(tmp_path):
     assert names == ["mmdp", "mmdp-supersuit"]
     sup = json.loads((tmp_path / "scenario1" / "mmdp-supersuit" / "seed0" / "config.json").read_text())
     assert sup["vec_env"] == "supersuit"
-    assert run_dir("r", "s", "mmdp", "shared", "ppo", 0, policy="TorusCnnPolicy").parent.name == "mmdp-TorusCnnPolicy"
+    assert (
+        run_dir("r", "s", "mmdp", "shared", "ppo", 0, policy="TorusCnnPolicy").parent.name
+        == "mmdp-TorusCnnPolicy"
+    )
 
 
 def test_main_job_refuses_less_than_a_rollout_and_repeated_scenarios(tmp_path, capsys):
@@ -184,7 +189,9 @@ def test_contradictions_are_refused(job, tmp_path, capsys):
     assert evaluate_main(["--policy", str(mg), "--policy", str(mm), "--combine", "worst", "--episodes", "2",
                           "--out", str(tmp_path / "c")]) == 2  # fmt: skip
     _one_line_error(capsys, "different settings")
-    assert spoa_main(["--mg", str(mm / "eval"), "--mmdp", str(mg / "eval"), "--out", str(tmp_path / "s")]) == 2
+    assert (
+        spoa_main(["--mg", str(mm / "eval"), "--mmdp", str(mg / "eval"), "--out", str(tmp_path / "s")]) == 2
+    )
     _one_line_error(capsys, "swap")
     assert report_main(["--runs", str(job), "--behaviour-episodes", "-1"]) == 2
     _one_line_error(capsys, "--behaviour-episodes = -1")
