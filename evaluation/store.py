@@ -12,6 +12,10 @@ Layout of an evaluation folder (every file written atomically, via a ``.part`` f
   the horizon, ``centers`` int16 (S, 2) fire centers (x, y); combined folders add ``source`` (S,).
 - ``values.csv``: one row per state, ``x, y, mean, std, n, se, burnt_mean, length_mean,
   terminated_frac`` (std with ddof=1, se = std / sqrt(n)); combined folders add ``source``.
+- ``replays.npz``: a few seeded episodes per state for the explorer page, recorded after the
+  Monte Carlo from a random stream of their own (the values do not depend on them): per step the
+  agents' cells, the social reward and the cells whose state changed (``evaluation.replays``).
+  A finished evaluation without it gets it recorded when its run is asked again.
 - ``parts/``: one ``unit_#####.npz`` per finished unit while the run is going; removed at the end.
 """
 
@@ -164,6 +168,7 @@ def run_evaluation(
                 "choose another --out or delete it"
             )
         if old.get("complete"):
+            _record_replays(policy, cfg, out)
             return out
         meta["started"] = old.get("started")
     else:
@@ -213,7 +218,15 @@ def run_evaluation(
                 arr[list(u.states), u.e0 : u.e1] = z[name].reshape(len(u.states), u.e1 - u.e0)
     _write_final(out, meta, np.asarray(centers), arrays)
     shutil.rmtree(parts, ignore_errors=True)
+    _record_replays(policy, cfg, out)
     return out
+
+
+def _record_replays(policy: object, cfg: GameConfig, out: Path) -> None:
+    """The replays of a finished evaluation, unless it has them (a pass of its own: ``evaluation.replays``)."""
+    from .replays import ensure_replays
+
+    ensure_replays(policy, cfg, out)
 
 
 _WORKER_JOB: tuple | None = None  # set in the parent before forking; read by the workers

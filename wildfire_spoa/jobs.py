@@ -129,7 +129,8 @@ class EvalJob:
         return self.train.folder / "eval"
 
     def state(self) -> str:
-        """``done``, ``resume`` or ``new``; ``JobError`` for an evaluation with other settings."""
+        """``done``, ``resume`` (also: finished, but without replays) or ``new``; ``JobError`` for an
+        evaluation with other settings."""
         meta = self.folder / "eval.json"
         if not meta.exists():
             return "new"
@@ -143,4 +144,8 @@ class EvalJob:
                 f"this job asks {self.episodes} and {self.seed}: pass --episodes {m.get('episodes')} to use it, "
                 "or --force"
             )
-        return "done" if m.get("complete") else "resume"
+        if not m.get("complete"):
+            return "resume"
+        from evaluation.replays import has_replays
+
+        return "done" if has_replays(self.folder, m) else "resume"  # resume: record the replays only
