@@ -18,6 +18,12 @@ from matplotlib.patches import Rectangle  # noqa: E402
 from wildfire import GameConfig  # noqa: E402
 from wildfire.render import team_colour_hex  # noqa: E402
 
+# colour ramps and marks of the heatmaps, shared with the explorer page (evaluation.explorer)
+SPOA_CMAP = "rocket_r"  # sPoA, sPoS, optimality and Nash gaps: sequential, luminance monotone
+VALUE_CMAP = "mako"  # V_MG, V_MMDP
+CRITICAL_MARK = "white"  # star with a black edge: sPoA above ePoA significantly
+BELOW_ONE_MARK = "cyan"  # ring: sPoA below 1 significantly (and X: MMDP beaten by a reference)
+
 
 def save_figure(fig: plt.Figure, path_stem: str | Path) -> list[Path]:
     """Save ``fig`` as ``<stem>.png`` and ``<stem>.pdf``; close it; return the paths."""
@@ -55,7 +61,7 @@ def heatmap(
     title: str,
     vmin: float | None = None,
     vmax: float | None = None,
-    cmap: str = "rocket_r",
+    cmap: str = SPOA_CMAP,
     label: str = "",
 ) -> None:
     """One forest heatmap: NaN cells blank, infinite cells hatched, regions and starts drawn."""
@@ -85,13 +91,14 @@ def spoa_figure(cfg: GameConfig, table: pd.DataFrame, path_stem: str | Path, tit
     fig, axes = plt.subplots(1, 3, figsize=(17, 5.2))
     heatmap(axes[0], cfg, sp, f"sPoA {title}".strip(), vmin=1.0, vmax=top, label="sPoA")
     for ax, g, name in ((axes[1], vmg, "V_MG"), (axes[2], vmm, "V_MMDP")):
-        heatmap(ax, cfg, g, name, vmin=float(vals.min()), vmax=float(vals.max()), cmap="mako", label="value")
+        lo, hi = float(vals.min()), float(vals.max())
+        heatmap(ax, cfg, g, name, vmin=lo, vmax=hi, cmap=VALUE_CMAP, label="value")
     below = table[table.below_one]
     for _, r in below.iterrows():
-        axes[0].plot(r.x + 0.5, r.y + 0.5, marker="o", mfc="none", mec="cyan", ms=10)
+        axes[0].plot(r.x + 0.5, r.y + 0.5, marker="o", mfc="none", mec=BELOW_ONE_MARK, ms=10)
     crit = table[table.critical]
     for _, r in crit.iterrows():
-        axes[0].plot(r.x + 0.5, r.y + 0.5, marker="*", color="white", mec="black", ms=9, ls="none")
+        axes[0].plot(r.x + 0.5, r.y + 0.5, marker="*", color=CRITICAL_MARK, mec="black", ms=9, ls="none")
     fig.suptitle(f"{cfg.name}: * critical (sPoA > ePoA significantly, FDR 5%), o sPoA < 1 significantly")
     return save_figure(fig, path_stem)
 
@@ -111,13 +118,13 @@ def trust_figure(
     fig, axes = plt.subplots(1, k, figsize=(5.7 * k, 5.2))
     heatmap(axes[0], cfg, sp, "sPoA (worst MG seed)", vmin=1.0, vmax=top, label="sPoA")
     for _, r in table[table.critical].iterrows():
-        axes[0].plot(r.x + 0.5, r.y + 0.5, marker="*", color="white", mec="black", ms=9, ls="none")
+        axes[0].plot(r.x + 0.5, r.y + 0.5, marker="*", color=CRITICAL_MARK, mec="black", ms=9, ls="none")
     heatmap(axes[1], cfg, ps, "sPoS (best MG seed)", vmin=1.0, vmax=top, label="sPoS")
     if k == 3:
         g = grid_of(cfg, gap.x, gap.y, gap.gap)
         heatmap(axes[2], cfg, g, "optimality gap max_r V_r - V_MMDP", label="value gap")
         for _, r in gap[gap.beaten].iterrows():
-            axes[2].plot(r.x + 0.5, r.y + 0.5, marker="X", mfc="cyan", mec="black", ms=9, ls="none")
+            axes[2].plot(r.x + 0.5, r.y + 0.5, marker="X", mfc=BELOW_ONE_MARK, mec="black", ms=9, ls="none")
     head = f"{title}: " if title else f"{cfg.name}: "
     fig.suptitle(head + "* critical (BH, FDR 5%), x MMDP beaten by a reference significantly")
     return save_figure(fig, path_stem)

@@ -162,7 +162,11 @@ def ensure_replays_from_meta(folder: str | Path) -> Path:
     cfg = config_from_dict(meta["game"])
     pol = meta["policy"]
     if pol.get("type") == "run":
-        spec = pol["path"]
+        spec = pol.get("path")
+        if not spec or not Path(spec).is_dir():
+            raise FileNotFoundError(
+                f"{folder}: its run folder {spec} is not there, so no replays can be recorded"
+            )
     elif pol.get("type") == "baseline":
         spec = pol["name"]
     else:

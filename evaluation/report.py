@@ -9,7 +9,8 @@ lowest seed only). Writes into ``<runs>/report/``: ``table3.csv``/``.md``/``.tex
 (sources and critical states), ``fig5_spoa.png/.pdf``, ``fig8_dpoa_vs_w.png/.pdf`` (when
 scenario1-w* runs exist), and per scenario ``<scenario>/`` with spoa.csv, table3.csv, spoa.json,
 heatmaps, merged evaluations (``mg_worst/``, ``mmdp_best/``) and, with ``--behaviour-episodes``,
-behaviour.csv, spider and visitation figures at the states of highest and lowest sPoA.
+behaviour.csv, spider and visitation figures at the states of highest and lowest sPoA; and
+``explorer.html``, the page where a click on a fire replays both teams (``evaluation.explorer``).
 
 Trust (issue 13): ``optimality.csv`` compares the MMDP side with every cooperative reference
 (``evaluation.optimality``; the greedy one is evaluated when missing unless ``--no-references``),
@@ -200,6 +201,10 @@ def build_report(
                 f"Fig. 8 (fig8_dpoa_vs_w): {len(w_rows)} altruism weights; pairing rule: {PAIRING_RULE}.",
                 "",
             ]
+    if plots:
+        from .explorer import report_explorer
+
+        fig8 += ["", *report_explorer(runs, out), ""]
     md = ["# sPoA report\n", table3_markdown(t3), *fig8, "", *text]
     atomic_write_text(out / "report.md", "\n".join(md))
     return out

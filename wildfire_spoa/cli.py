@@ -36,6 +36,7 @@ SUBCOMMANDS = {
     "spoa": ("evaluation.spoa", "sPoA/ePoA/dPoA of an MG and an MMDP evaluation (python -m evaluation.spoa)"),
     "report": ("evaluation.report", "the report over a runs/ folder (python -m evaluation.report)"),
     "nashgap": ("evaluation.nashgap", "Nash gap of an MG run, best responses (python -m evaluation.nashgap)"),
+    "explore": ("evaluation.explorer", "the report's explorer.html page (python -m evaluation.explorer)"),
     "curves": (
         "evaluation.learning_curves",
         "Fig. 4 learning curves from TensorBoard logs (python -m evaluation.learning_curves)",
