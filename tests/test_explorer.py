@@ -289,6 +289,15 @@ def test_explore_command_records_missing_replays(tmp_path, capsys):
         np.testing.assert_array_equal(load_replays(mg_eval).changes, z["changes"])
         np.testing.assert_array_equal(load_replays(mg_eval).pos, z["pos"])
     check_against_files(report, runs)
+    # a measured Nash gap of the MG run: a map of the per-state sum of the agents' gains
+    gains = pd.DataFrame({"x": [7, 7, 2], "y": [7, 7, 2], "agent": [0, 1, 0], "gain": [0.25, 0.5, -0.125]})
+    (mg_eval.parent / "nashgap").mkdir()
+    gains.to_csv(mg_eval.parent / "nashgap" / "nashgap.csv", index=False)
+    assert job_main(["explore", "--runs", str(runs)]) == 0
+    sc = page_data(page)["scenarios"][0]
+    (nash,) = [m for m in sc["maps"] if m["key"] == "nash"]
+    by_state = dict(zip(zip(sc["states"]["x"], sc["states"]["y"], strict=True), nash["values"], strict=True))
+    assert by_state == {(7, 7): 0.75, (8, 7): None, (2, 2): -0.125}
     # a moved runs folder: the page is still found from the report's relative tails
     moved = tmp_path / "moved"
     shutil.move(str(runs), moved)

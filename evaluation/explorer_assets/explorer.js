@@ -283,10 +283,7 @@
         }
         tbl.appendChild(tr);
       }
-      const note = el("p", { class: "help" });
-      note.textContent = "Sec. V.C behaviour metrics of this episode (in [0, 1]): BA boundary approach, d_agents " +
-        "distance to the other agents, d_SR distance to the own region, TOF / TOF_SR time over fire (in the region).";
-      div.append(h, cv, status, tbl, note);
+      div.append(h, cv, status, tbl);
       box.appendChild(div);
       $(side + "-length").textContent = d.ep.L;
       $(side + "-return").textContent = fmt(d.ep.ret);
