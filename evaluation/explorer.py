@@ -83,17 +83,18 @@ def _b64(a: np.ndarray, dtype) -> str:
 
 
 def find_folder(path: str, bases: list[Path]) -> Path:
-    """An evaluation folder named in a report file: as written, else the longest tail of it that
-    exists under one of ``bases`` (the runs or report folder moved, or another working directory)."""
+    """An evaluation folder named in a report file: the longest tail of ``path`` that is one under
+    ``bases`` (the runs folder first: it may have moved, or been named from another working
+    directory), else ``path`` as written."""
     p = Path(path)
-    if (p / "eval.json").exists():
-        return p
-    parts = p.parts
+    parts = p.parts[1:] if p.is_absolute() else p.parts
     for k in range(len(parts)):
         for base in bases:
             cand = base.joinpath(*parts[k:])
             if (cand / "eval.json").exists():
                 return cand
+    if (p / "eval.json").exists():
+        return p
     raise FileNotFoundError(
         f"evaluation folder {path} (named in the report) not found under {', '.join(map(str, bases))}"
     )
@@ -123,11 +124,14 @@ def encode_episode(rep: Replays, cfg: GameConfig, state: int, episode: int = 0) 
     }
 
 
-def _side_source(ev: EvalData, i: int, bases: list[Path]) -> Path:
-    """The evaluation folder that produced state ``i`` of a possibly merged evaluation."""
-    if ev.meta["policy"].get("type") == "combined":
-        src = ev.meta["sources"][int(ev.values.loc[i, "source"])]
-        return find_folder(src["folder"], bases)
+def _side_source(ev: EvalData, i: int, bases: list[Path], loaded: dict[str, EvalData]) -> Path:
+    """The evaluation folder that produced state ``i`` of a possibly merged evaluation (a merge of
+    merges too, e.g. the best of the best MMDP seed and the references); ``loaded`` caches folders."""
+    while ev.meta["policy"].get("type") == "combined":
+        name = ev.meta["sources"][int(ev.values.loc[i, "source"])]["folder"]
+        if name not in loaded:
+            loaded[name] = load_evaluation(find_folder(name, bases))
+        ev = loaded[name]
     return ev.folder
 
 
@@ -189,9 +193,11 @@ def scenario_data(
     evs = {side: load_evaluation(find_folder(info[side]["folder"], bases)) for side in SIDES}
     cfg = evs["mg"].config
     centers = table[["x", "y"]].to_numpy()
-    if not np.array_equal(centers, evs["mg"].centers):
-        raise ValueError(f"{so / 'spoa.csv'} and {evs['mg'].folder} list different states")
-    sources = {side: [_side_source(evs[side], i, bases) for i in range(len(table))] for side in SIDES}
+    for ev in evs.values():
+        if not np.array_equal(centers, ev.centers):
+            raise ValueError(f"{so / 'spoa.csv'} and {ev.folder} list different states")
+    loaded: dict[str, EvalData] = {}
+    sources = {side: [_side_source(evs[side], i, bases, loaded) for i in range(len(table))] for side in SIDES}
     replays = []
     for i, (x, y) in enumerate(centers):
         pair = {}

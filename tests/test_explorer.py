@@ -262,9 +262,9 @@ def count_on_fire_at_end(runs: Path, x: int, y: int) -> int:
 # ---- the explore command on a small report -------------------------------------------------
 def small_report(runs: Path) -> Path:
     states = "7,7;8,7;2,2"
-    for setting in ("mg", "mmdp"):
+    for setting, seed in (("mg", 0), ("mg", 1), ("mmdp", 0)):  # two MG seeds: a merged worst-of side
         cfg = load_scenario("scenario1", setting=setting)
-        run = fake_run(runs / "scenario1" / setting / "seed0", cfg, seed=len(setting))
+        run = fake_run(runs / "scenario1" / setting / f"seed{seed}", cfg, seed=10 * seed + len(setting))
         assert evaluate_main(["--policy", str(run), "--episodes", "4", "--states", states, "--quiet"]) == 0
     assert report_main(["--runs", str(runs), "--bootstrap", "20", "--no-references"]) == 0
     return runs / "report"
@@ -289,15 +289,28 @@ def test_explore_command_records_missing_replays(tmp_path, capsys):
         np.testing.assert_array_equal(load_replays(mg_eval).changes, z["changes"])
         np.testing.assert_array_equal(load_replays(mg_eval).pos, z["pos"])
     check_against_files(report, runs)
+    runs_shown = {p["mg"]["run"] for p in page_data(page)["scenarios"][0]["replays"]}
+    worst = load_evaluation(report / "scenario1" / "mg_worst")
+    assert runs_shown == {f"mg/seed{k}" for k in worst.values.source}  # each state from its own seed
     # a measured Nash gap of the MG run: a map of the per-state sum of the agents' gains
-    gains = pd.DataFrame({"x": [7, 7, 2], "y": [7, 7, 2], "agent": [0, 1, 0], "gain": [0.25, 0.5, -0.125]})
-    (mg_eval.parent / "nashgap").mkdir()
-    gains.to_csv(mg_eval.parent / "nashgap" / "nashgap.csv", index=False)
+    # of the MG run behind each state (seed 1's gains are twice seed 0's)
+    for k in (0, 1):
+        gains = pd.DataFrame(
+            {"x": [7, 7, 2], "y": [7, 7, 2], "agent": [0, 1, 0], "gain": [0.25, 0.5, -0.125]}
+        )
+        gains["gain"] *= 1 + k
+        (runs / "scenario1" / "mg" / f"seed{k}" / "nashgap").mkdir()
+        gains.to_csv(runs / "scenario1" / "mg" / f"seed{k}" / "nashgap" / "nashgap.csv", index=False)
     assert job_main(["explore", "--runs", str(runs)]) == 0
     sc = page_data(page)["scenarios"][0]
     (nash,) = [m for m in sc["maps"] if m["key"] == "nash"]
-    by_state = dict(zip(zip(sc["states"]["x"], sc["states"]["y"], strict=True), nash["values"], strict=True))
-    assert by_state == {(7, 7): 0.75, (8, 7): None, (2, 2): -0.125}
+    src = dict(
+        zip(zip(worst.centers[:, 0], worst.centers[:, 1], strict=True), worst.values.source, strict=True)
+    )
+    want = {(7, 7): 0.75 * (1 + src[7, 7]), (8, 7): None, (2, 2): -0.125 * (1 + src[2, 2])}
+    assert (
+        dict(zip(zip(sc["states"]["x"], sc["states"]["y"], strict=True), nash["values"], strict=True)) == want
+    )
     # a moved runs folder: the page is still found from the report's relative tails
     moved = tmp_path / "moved"
     shutil.move(str(runs), moved)
@@ -325,3 +338,25 @@ def test_main_job_records_replays_of_a_finished_evaluation(tmp_path):
     run_evaluations([job], workers=1, progress=False)
     assert job.state() == "done" and (job.folder / "episodes.npz").read_bytes() == values
     assert load_replays(job.folder).centers.shape == (169, 2)
+
+
+def test_explorer_follows_merges_of_merges(tmp_path):
+    """Optimum best-of-references over two MMDP seeds: each state's cooperative replay is that of
+    the seed or reference whose value the report used there."""
+    runs = tmp_path / "runs"
+    for setting, seed in (("mg", 0), ("mmdp", 0), ("mmdp", 1)):
+        cfg = load_scenario("scenario1", setting=setting)
+        run = fake_run(runs / "scenario1" / setting / f"seed{seed}", cfg, seed=10 * seed + len(setting))
+        assert (
+            evaluate_main(["--policy", str(run), "--episodes", "4", "--states", "7,7;8,7;2,2", "--quiet"])
+            == 0
+        )
+    assert report_main(["--runs", str(runs), "--bootstrap", "20", "--optimum", "best-of-references"]) == 0
+    report = runs / "report"
+    check_against_files(report, runs)
+    shown = [p["mmdp"]["run"] for p in page_data(report / EXPLORER_FILE)["scenarios"][0]["replays"]]
+    opt = load_evaluation(report / "scenario1" / "optimum_best")
+    best = load_evaluation(report / "scenario1" / "mmdp_best")
+    for i, run in enumerate(shown):
+        k = int(opt.values.source[i])  # 0: the best MMDP seed, 1: the greedy reference
+        assert run == ("baselines/greedy" if k == 1 else f"mmdp/seed{int(best.values.source[i])}")

@@ -7,8 +7,8 @@
   const PAL = DATA.palette;
   const SVGNS = "http://www.w3.org/2000/svg";
   const SIDES = [
-    ["mg", "MG agents (self-interested)"],
-    ["mmdp", "MMDP agents (cooperative)"],
+    ["mg", "MG (self-interested)"],
+    ["mmdp", "MMDP (cooperative)"],
   ];
   const METRICS = ["BA", "d_agents", "d_SR", "TOF", "TOF_SR"];
   const $ = (id) => document.getElementById(id);
