@@ -10,7 +10,9 @@ import numpy as np
 from .config import GameConfig
 from .files import atomic_write
 
-TREE_COLOURS = np.array([[34, 139, 34], [230, 60, 20], [60, 45, 40]], dtype=np.uint8)  # healthy, fire, burnt
+# healthy, fire, burnt: bluish green, yellow, near black (Okabe-Ito hues), told apart also with
+# red-green colour blindness (the simulated deuteranope and protanope views keep them distinct)
+TREE_COLOURS = np.array([[0, 158, 115], [255, 220, 50], [25, 20, 20]], dtype=np.uint8)
 WALL_COLOUR = np.array([128, 128, 128], dtype=np.uint8)
 # team colours (matplotlib's tab10 order), the one palette of every picture: frames, GIFs, figures
 TEAM_COLOURS_HEX = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2")
