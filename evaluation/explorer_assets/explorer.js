@@ -370,6 +370,11 @@
   }
 
   // ---- wiring --------------------------------------------------------------------------------------
+  ["healthy", "on fire", "burnt"].forEach((name, k) => {
+    const sw = el("span", { class: "swatch" });
+    sw.style.background = PAL.trees[k];
+    $("tree-legend").append(sw, document.createTextNode(` ${name} `));
+  });
   const scSel = $("scenario");
   DATA.scenarios.forEach((s, k) => {
     const o = el("option", { value: k });
