@@ -4,8 +4,8 @@ Modules: ``hoeffding`` (episode counts), ``montecarlo`` (Algorithm 1 in the batc
 ``store`` (evaluation folders on disk), ``policies`` (what ``--policy`` names), ``poa`` (sPoA,
 ePoA, dPoA, confidence intervals, FDR-controlled critical states, sPoS), ``optimality`` (the MMDP
 side against cooperative references), ``nashgap_stats`` (the Nash gap's statistics),
-``behaviour`` (Sec. V.C metrics), ``plots`` (figures), and the commands ``evaluate``, ``spoa``,
-``report``, ``nashgap``.
+``behaviour`` (Sec. V.C metrics), ``replays`` (seeded episodes kept for the explorer), ``plots``
+(figures), and the commands ``evaluate``, ``spoa``, ``report``, ``nashgap``, ``explorer``.
 """
 
 from .hoeffding import hoeffding_episodes, return_range
