@@ -46,6 +46,7 @@ SUBCOMMANDS = {
         "evaluation.predictor",
         "learned sPoA predictor: fit | predict (python -m evaluation.predictor)",
     ),
+    "explore": ("evaluation.explorer", "the report's explorer.html page (python -m evaluation.explorer)"),
     "curves": (
         "evaluation.learning_curves",
         "Fig. 4 learning curves from TensorBoard logs (python -m evaluation.learning_curves)",
