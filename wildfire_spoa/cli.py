@@ -29,7 +29,7 @@ from wildfire.files import check_writable  # noqa: E402
 
 from .backends import add_backend_args, check_backend_args, make_backend  # noqa: E402
 from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob  # noqa: E402
-from .phases import run_evaluations, run_report, run_training, say  # noqa: E402
+from .phases import guarded, run_evaluations, run_report, run_training, say  # noqa: E402
 
 SUBCOMMANDS = {
     "train": ("agents.train", "train learners (python -m agents.train)"),
@@ -309,7 +309,8 @@ def _run_phases(
     say(f"preset {args.preset}: {length} per run, {p['episodes']} episodes per fire, seeds {p['seeds']} "
         f"({p['pairing']} pairing); outputs under {runs}/")  # fmt: skip
     t0 = time.time()
-    try:
+
+    def work() -> int:
         run_training(train, backend, args.force, progress)
         if args.force:
             for e in evals:  # training --force removed the old evaluations with the run folders
@@ -318,15 +319,11 @@ def _run_phases(
         say("writing the report (first evaluating the greedy reference, if missing)")
         report = run_report(runs, backend, args.eval_workers, single=p["pairing"] == "single",
                             behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed, references=True)  # fmt: skip
-    except JobError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("\ninterrupted: run the same command again to resume where it stopped", file=sys.stderr)
-        return 130
-    summarise(report, list(dict.fromkeys(j.scenario for j in train)))
-    say(f"done in {(time.time() - t0) / 60:.1f} min")
-    return 0
+        summarise(report, list(dict.fromkeys(j.scenario for j in train)))
+        say(f"done in {(time.time() - t0) / 60:.1f} min")
+        return 0
+
+    return guarded(work)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -4,11 +4,13 @@ handed to a backend (``backends``: this machine's cores, or a Ray cluster)."""
 
 from __future__ import annotations
 
+import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from .backends import Backend, Work
-from .jobs import EvalJob, TrainJob
+from .jobs import EvalJob, JobError, TrainJob
 
 
 def say(msg: str) -> None:
@@ -17,6 +19,18 @@ def say(msg: str) -> None:
 
 
 # ---- training, side by side ---------------------------------------------------------------
+def guarded(work: Callable[[], int]) -> int:
+    """``work()``'s exit status; a ``JobError`` is printed (1), an interrupt says how to resume (130)."""
+    try:
+        return work()
+    except JobError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("\ninterrupted: run the same command again to resume where it stopped", file=sys.stderr)
+        return 130
+
+
 def run_training(jobs: list[TrainJob], backend: Backend, force: bool, progress: bool) -> None:
     """Run the training jobs that are not done on ``backend``, with progress bars."""
     from tqdm import tqdm

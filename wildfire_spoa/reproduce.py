@@ -21,7 +21,7 @@ from wildfire.provenance import provenance
 from .backends import Backend, add_backend_args, check_backend_args, make_backend
 from .campaign import Campaign, Experiment, load_campaign
 from .jobs import EvalJob, JobError, TrainJob
-from .phases import run_evaluations, run_report, run_training, say
+from .phases import guarded, run_evaluations, run_report, run_training, say
 
 LEDGER = "reproduce.jsonl"
 
@@ -175,7 +175,8 @@ def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend:
         print(f"error: {e}", file=sys.stderr)
         return 2
     t0 = time.time()
-    try:
+
+    def work() -> int:
         if not args.collect_only:
             for exp, a, p, train, evals in planned:
                 execute(exp, a, p, train, evals, backend)
@@ -188,13 +189,9 @@ def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend:
         except ValueError as e:
             raise JobError(f"no report yet: {e}") from None
         out = write_results(camp, runs, report, Path(args.results), args.preset, read_ledger(runs))
-    except JobError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("\ninterrupted: run the same command again to resume where it stopped", file=sys.stderr)
-        return 130
-    say(
-        f"results: {out / 'README.md'} (table3.csv, table3.md, figures/); done in {(time.time() - t0) / 60:.1f} min"
-    )
-    return 0
+        say(
+            f"results: {out / 'README.md'} (table3.csv, table3.md, figures/); done in {(time.time() - t0) / 60:.1f} min"
+        )
+        return 0
+
+    return guarded(work)
