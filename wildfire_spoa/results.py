@@ -246,10 +246,11 @@ def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: 
         out += ["## Behaviour states", "", "The paper's cells are read in the published environment's "
                 "coordinates (counted from the wall ring, as the authors' scripts configure it), so ours are "
                 "theirs minus (1, 1):", ""]  # fmt: skip
-        out += [f"- {eid}: {sc} paper ({p[0]}, {p[1]}) = ours ({q[0]}, {q[1]}): "
-                f"[spider](figures/{sc}/spider_chosen_{q[0]}_{q[1]}.png), "
-                f"[visitation](figures/{sc}/visitation_chosen_{q[0]}_{q[1]}.png), metrics in `{sc}/behaviour.csv`"
-                for eid, sc, p, q in states]  # fmt: skip
+        for eid, sc, p, q in states:
+            spider = f"figures/{sc}/spider_chosen_{q[0]}_{q[1]}.png"
+            what = (f"[spider]({spider}), [visitation](figures/{sc}/visitation_chosen_{q[0]}_{q[1]}.png), "
+                    f"metrics in `{sc}/behaviour.csv`" if spider in figs else "not run yet")  # fmt: skip
+            out.append(f"- {eid}: {sc} paper ({p[0]}, {p[1]}) = ours ({q[0]}, {q[1]}): {what}")
         out.append("")
     if notes.strip():
         out += ["## Where our numbers differ, and why", "", notes.strip(), ""]
