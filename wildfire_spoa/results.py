@@ -145,11 +145,19 @@ def comparison_markdown(cmp: pd.DataFrame, within: float) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _copy(src: Path, dst: Path) -> None:
+def _copy(src: Path, dst: Path, runs: Path | None = None) -> None:
+    """Copy a file; in a text file the runs folder's absolute path becomes ``runs`` (results/ names no
+    machine's folders)."""
+    if runs is not None and src.suffix in (".csv", ".json", ".md"):
+        text = src.read_text(encoding="utf-8").replace(str(runs.resolve()), "runs")
+        atomic_write_text(dst, text)
+        return
     atomic_write(dst, lambda tmp: shutil.copyfile(src, tmp), suffix=src.suffix)
 
 
-def copy_scenario_files(report: Path, dest: Path, scenarios: list[str]) -> dict[str, list[str]]:
+def copy_scenario_files(
+    report: Path, dest: Path, scenarios: list[str], runs: Path | None = None
+) -> dict[str, list[str]]:
     """The report's small per-scenario files and PNG figures into ``dest``; returns what was copied."""
     copied: dict[str, list[str]] = {}
     for sc in scenarios:
@@ -163,7 +171,7 @@ def copy_scenario_files(report: Path, dest: Path, scenarios: list[str]) -> dict[
         names = []
         for name in SCENARIO_FILES:
             if (src / name).exists():
-                _copy(src / name, dest / sc / name)
+                _copy(src / name, dest / sc / name, runs)
                 names.append(f"{sc}/{name}")
         for pattern in FIGURES:
             for f in sorted(src.glob(pattern)):
@@ -269,14 +277,15 @@ def write_results(
     ours = t3[t3.scenario.isin(list(camp.paper_table3))][
         TABLE3_COLUMNS + [c for c in t3.columns if c not in TABLE3_COLUMNS]
     ]
-    atomic_write_text(dest / "table3.csv", ours.to_csv(index=False, float_format="%.6f"))
+    text = ours.to_csv(index=False, float_format="%.6f")
+    atomic_write_text(dest / "table3.csv", text.replace(str(runs.resolve()), "runs"))
     cmp = comparison_table(camp, t3)
     table_md = comparison_markdown(cmp, camp.target_epoa_within)
     atomic_write_text(dest / "table3.md", table_md)
     exps, cpu_min = [], {}
     for exp in camp.experiments:
         recs = experiment_runs(exp, runs, seeds)
-        files = copy_scenario_files(report, dest, list(exp.scenarios))
+        files = copy_scenario_files(report, dest, list(exp.scenarios), runs)
         for r in recs:
             cpu_min[r["folder"]] = cpu_minutes(r, runs, ledger)
         exps.append({
