@@ -136,6 +136,8 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     assert not (runs / "scenario1-w0.4" / "mmdp").exists()  # MG only: it borrows scenario1's MMDP run
     ours = pd.read_csv(res / "table3.csv")
     report = pd.read_csv(runs / "report" / "table3.csv")
+    for col in ("mg_runs", "mmdp_runs"):  # results/ names the runs folder `runs`, not its absolute path
+        report[col] = report[col].str.replace(str(runs.resolve()), "runs")
     assert list(ours.scenario) == ["scenario1"]  # only the paper's Table 3 scenarios
     pd.testing.assert_frame_equal(
         ours.reset_index(drop=True), report[report.scenario == "scenario1"].reset_index(drop=True)
