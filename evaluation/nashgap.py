@@ -328,6 +328,7 @@ def main(argv: list[str] | None = None) -> int:
     from agents.kernels.threads import limit_threads
     from wildfire_spoa.backends import check_backend_args, make_backend
     from wildfire_spoa.jobs import JobError
+    from wildfire_spoa.phases import guarded
 
     args = build_parser().parse_args(argv)
     limit_threads(1)
@@ -338,26 +339,24 @@ def main(argv: list[str] | None = None) -> int:
     except (NashGapError, JobError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    try:
+
+    def work() -> int:
         backend.check_shared(p.out)
         res = run(p, backend)
-    except JobError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("\ninterrupted: run the same command again to resume where it stopped", file=sys.stderr)
-        return 130
+        for a in res["agents"]:
+            rel = "" if a["relative_gain"] is None else f" ({100 * a['relative_gain']:.1f}% of |V|)"
+            say(f"agent {a['agent']}: V {a['v_before']:.3f} -> {a['v_after']:.3f}, gain {a['gain']:.3f} "
+                f"[{a['ci_low']:.3f}, {a['ci_high']:.3f}]{rel}")  # fmt: skip
+        nc = res["nashconv"]
+        say(f"NashConv {nc['value']:.3f} [{nc['ci_low']:.3f}, {nc['ci_high']:.3f}]")
+        say(res["verdict"])
+        say(f"wrote {p.out / 'nashgap.csv'} and {p.out / 'nashgap.json'}")
+        return 0
+
+    try:
+        return guarded(work)
     finally:
         backend.close()
-    for a in res["agents"]:
-        rel = "" if a["relative_gain"] is None else f" ({100 * a['relative_gain']:.1f}% of |V|)"
-        say(f"agent {a['agent']}: V {a['v_before']:.3f} -> {a['v_after']:.3f}, gain {a['gain']:.3f} "
-            f"[{a['ci_low']:.3f}, {a['ci_high']:.3f}]{rel}")  # fmt: skip
-    nc = res["nashconv"]
-    say(f"NashConv {nc['value']:.3f} [{nc['ci_low']:.3f}, {nc['ci_high']:.3f}]")
-    say(res["verdict"])
-    say(f"wrote {p.out / 'nashgap.csv'} and {p.out / 'nashgap.json'}")
-    return 0
 
 
 if __name__ == "__main__":
