@@ -232,6 +232,7 @@ def run(args: argparse.Namespace) -> Path:
     from wildfire.provenance import provenance
 
     from .kernels.threads import limit_threads
+    from .learners.warm_start import applies
 
     limit_threads(args.threads)
     p = plan(args)
@@ -251,8 +252,11 @@ def run(args: argparse.Namespace) -> Path:
         ck = last_checkpoint(folder)
         trainer.resume(ck, device=args.device)
         print(f"resuming {folder} from {ck.name} ({trainer.agent_steps} agent-steps)", file=sys.stderr)
+    t0 = time.time()
+    if not args.resume and applies(hp.get("warm_start"), args.setting):
+        _warm_start(trainer, hp, folder, args.seed)
     callbacks = _callbacks(args, trainer, folder, cfg, int(hp["n_timesteps"]))
-    t0, episodes0 = time.time(), trainer.stats.n_episodes
+    episodes0 = trainer.stats.n_episodes
     trainer.learn(hp["n_timesteps"], callbacks)
     minutes = (time.time() - t0) / 60
     save_checkpoint(folder, trainer, {"final": True, "stats": trainer.stats.state_dict()})
@@ -276,6 +280,18 @@ def run(args: argparse.Namespace) -> Path:
         folder / "progress.json", {"agent_steps": int(trainer.agent_steps), "total": int(hp["n_timesteps"])}
     )
     return folder
+
+
+def _warm_start(trainer, hp: dict[str, Any], folder: Path, seed: int) -> None:
+    """Behaviour cloning before the first PPO step; its statistics go to ``warm_start.json``."""
+    from .learners.warm_start import warm_start
+
+    t = time.time()
+    lines = warm_start(trainer, hp["warm_start"], float(hp["gamma"]), float(hp.get("vf_coef", 0.5)), seed)
+    write_json(folder / "warm_start.json", {"rounds": lines, "minutes": round((time.time() - t) / 60, 3)})
+    last = lines[-1]
+    print(f"warm start ({hp['warm_start']['expert']}): {last['samples']} samples, accuracy {last['accuracy']:.3f}, "
+          f"clone's healthy fraction {last['healthy_fraction_64']:.3f} (64 games)", file=sys.stderr)  # fmt: skip
 
 
 def _callbacks(args, trainer, folder: Path, cfg, total: int) -> list:

@@ -29,7 +29,7 @@ from wildfire.files import check_writable  # noqa: E402
 
 from .backends import add_backend_args, check_backend_args, make_backend  # noqa: E402
 from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob  # noqa: E402
-from .phases import guarded, run_evaluations, run_report, run_training, say  # noqa: E402
+from .phases import guarded, run_evaluations, run_nashgaps, run_report, run_training, say  # noqa: E402
 
 SUBCOMMANDS = {
     "train": ("agents.train", "train learners (python -m agents.train)"),
@@ -118,6 +118,16 @@ def build_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
         "--behaviour-episodes", type=int, help="episodes for the behaviour metrics (none: the preset's)"
     )
     run.add_argument("--save-freq", type=int, help="checkpoint interval in agent-steps (none: the preset's)")
+    run.add_argument(
+        "--nashgap-timesteps",
+        type=int,
+        help="agent-steps of each best response of the MG runs' Nash gap (0: none; none: the preset's)",
+    )
+    run.add_argument(
+        "--nashgap-episodes",
+        type=int,
+        help="Monte Carlo episodes per fire of the Nash gap's evaluations (none: the preset's)",
+    )
     run.add_argument("--pairing", choices=PAIRINGS,
                      help="single: sPoA from the lowest seed's MG and MMDP runs (the paper's one pair); pooled: the "
                           "per-state worst MG and best MMDP over seeds (none: the preset's)")  # fmt: skip
@@ -160,7 +170,8 @@ def build_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
 def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict:
     """The preset with the flags applied, validated."""
     p = dict(presets[args.preset])
-    for key in ("timesteps", "episodes", "seeds", "behaviour_episodes", "save_freq", "block", "pairing"):
+    for key in ("timesteps", "episodes", "seeds", "behaviour_episodes", "save_freq", "block", "pairing",
+                "nashgap_timesteps", "nashgap_episodes"):  # fmt: skip
         v = getattr(args, key)
         if v is not None:
             p[key] = v
@@ -171,6 +182,14 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict
             continue
         if int(p[key]) < 1:
             raise JobError(f"--{key.replace('_', '-')} = {p[key]} is invalid: an integer >= 1")
+    p.setdefault("nashgap_timesteps", 0)
+    p.setdefault("nashgap_episodes", 2)
+    if int(p["nashgap_timesteps"]) < 0:
+        raise JobError(
+            f"--nashgap-timesteps = {p['nashgap_timesteps']} is invalid: an integer >= 0 (0: no Nash gap)"
+        )
+    if int(p["nashgap_episodes"]) < 2:
+        raise JobError(f"--nashgap-episodes = {p['nashgap_episodes']} is invalid: an integer >= 2")
     if int(p["behaviour_episodes"]) < 0:
         raise JobError(f"--behaviour-episodes = {p['behaviour_episodes']} is invalid: an integer >= 0")
     if any(s < 0 for s in p["seeds"]) or len(set(p["seeds"])) != len(p["seeds"]):
@@ -180,11 +199,25 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict
             raise JobError(f"--{key.replace('_', '-')} = {getattr(args, key)} is invalid: an integer >= 1")
     from agents.hyperparams import block_names
 
-    if p["block"] not in block_names():
-        raise JobError(f"--block = {p['block']!r} is invalid: one of {block_names()}")
+    p["block"] = setting_blocks(p["block"])
+    for setting, block in p["block"].items():
+        if block not in block_names():
+            which = "" if len(set(p["block"].values())) == 1 else f" (the {setting} runs')"
+            raise JobError(f"--block = {block!r}{which} is invalid: one of {block_names()}")
     check_backend_args(args)
     p["overrides"] = list(args.hyperparams)
     return p
+
+
+def setting_blocks(block: str | dict) -> dict[str, str]:
+    """The preset's ``block`` per setting: one name for both, or a mapping ``{mg: ..., mmdp: ...}``."""
+    if isinstance(block, str):
+        return {s: block for s in TRAIN_ORDER}
+    if not isinstance(block, dict) or sorted(block) != sorted(TRAIN_ORDER):
+        raise JobError(
+            f"block = {block!r} is invalid: a block name, or one per setting {{mg: ..., mmdp: ...}}"
+        )
+    return {s: str(block[s]) for s in TRAIN_ORDER}
 
 
 def plan_jobs(args: argparse.Namespace, p: dict) -> tuple[list[TrainJob], list[EvalJob]]:
@@ -206,7 +239,7 @@ def plan_jobs(args: argparse.Namespace, p: dict) -> tuple[list[TrainJob], list[E
         names[cfg.name] = sc
         for seed in p["seeds"]:
             for setting in (s for s in TRAIN_ORDER if s in args.settings):
-                tj = TrainJob(cfg.name, setting, seed, runs, agent_steps(p, cfg.n_agents), p["block"], int(p["save_freq"]),
+                tj = TrainJob(cfg.name, setting, seed, runs, agent_steps(p, cfg.n_agents), p["block"][setting], int(p["save_freq"]),
                               list(p.get("train_args", [])), p["overrides"], source=str(sc))  # fmt: skip
                 train.append(tj)
                 evals.append(EvalJob(tj, int(p["episodes"]), args.eval_seed))
@@ -316,6 +349,9 @@ def _run_phases(
             for e in evals:  # training --force removed the old evaluations with the run folders
                 assert e.state() == "new" or not e.folder.exists()
         run_evaluations(evals, args.eval_workers, progress, backend)
+        if int(p["nashgap_timesteps"]):
+            run_nashgaps(train, int(p["nashgap_timesteps"]), int(p["nashgap_episodes"]), args.eval_workers,
+                         args.eval_seed, backend)  # fmt: skip
         say("writing the report (first evaluating the greedy reference, if missing)")
         report = run_report(runs, backend, args.eval_workers, single=p["pairing"] == "single",
                             behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed, references=True)  # fmt: skip

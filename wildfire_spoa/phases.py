@@ -110,6 +110,37 @@ def run_evaluations(
             bar.close()
 
 
+def run_nashgaps(
+    jobs: list[TrainJob], timesteps: int, episodes: int, workers: int, seed: int, backend: Backend
+) -> None:
+    """The Nash gap of every MG run (``evaluation.nashgap``: a best response per agent of
+    ``timesteps`` agent-steps, ``episodes`` per fire) into ``<run>/nashgap``, where the report
+    reads it; a finished one is skipped, a partial one resumes."""
+    from evaluation import nashgap
+
+    for j in (j for j in jobs if j.setting == "mg"):
+        out = j.folder / "nashgap"
+        if (out / "nashgap.json").exists():
+            say(f"Nash gap {j.label}: done, skipped ({out})")
+            continue
+        args = nashgap.build_parser().parse_args(
+            ["--run", str(j.folder), "--timesteps", str(timesteps), "--episodes", str(episodes),
+             "--workers", str(workers), "--seed", str(seed)]
+        )  # fmt: skip
+        try:
+            plan = nashgap.plan(args)
+        except nashgap.NashGapError as e:
+            raise JobError(f"Nash gap {j.label}: {e}") from None
+        say(
+            f"Nash gap {j.label}: best responses of {timesteps} agent-steps, {episodes} episodes per fire -> {out}"
+        )
+        res = nashgap.run(plan, backend)
+        nc = res["nashconv"]
+        say(
+            f"Nash gap {j.label}: NashConv {nc['value']:.3f} [{nc['ci_low']:.3f}, {nc['ci_high']:.3f}]; {res['verdict']}"
+        )
+
+
 def write_report(runs: str, kwargs: dict) -> Path:
     """``evaluation.report.build_report`` over ``runs`` (the report's work, on whichever backend)."""
     from evaluation.report import build_report

@@ -11,7 +11,7 @@ from torch import nn
 
 DEFAULT_FILE = Path(__file__).parent / "ppo.yml"
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
-EXTRA_KEYS = ("n_timesteps", "n_envs", "policy")
+EXTRA_KEYS = ("n_timesteps", "n_envs", "policy", "warm_start")
 POLICIES = ("MlpPolicy", "OneHotMlpPolicy", "TorusCnnPolicy")
 HIDDEN_DTYPES = ("float32", "bfloat16")  # OneHotMlpPolicy's hidden_dtype (agents.bf16_layers)
 
@@ -156,6 +156,9 @@ def sb3_kwargs(hp: dict[str, Any], algo_cls: type, n_slots: int) -> dict[str, An
 
 def validate(hp: dict[str, Any]) -> None:
     """Check the values that would otherwise fail deep inside SB3."""
+    from ..learners.warm_start import check_warm_start
+
+    check_warm_start(hp.get("warm_start"))
     for k in ("n_timesteps", "n_envs", "n_steps"):
         v = hp.get(k)
         if not isinstance(v, int) or isinstance(v, bool) or v < 1:

@@ -29,6 +29,8 @@ default: &paper
   # RLlib's adaptive KL penalty (0.2, towards kl 0.01) has no SB3 equal (SB3's target_kl stops the
   # epochs instead): no KL term, the clip bounds the update; -params target_kl:... to approximate it
   target_kl: null
+  # behaviour cloning of a scripted expert before PPO (agents.learners.warm_start); null: off
+  warm_start: null
   policy_kwargs: &paper_net
     net_arch: [256, 256]  # Table 2: obs-256-256-actions, separate policy and value nets
     activation_fn: tanh  # Table 2
@@ -88,3 +90,27 @@ long:
     # hidden products in bfloat16 with float32 weights (agents.kernels.bf16_layers); faster on CPUs
     # with AVX512-BF16, float32 with a warning elsewhere; the first layers stay exact
     hidden_dtype: bfloat16
+
+# The main job's MMDP team in the `quick` preset: `long`'s levers, a warm start by behaviour
+# cloning of the greedy firefighter (valid for the optimum side: V* is at least the expert's
+# value), then PPO that fine-tunes the clone instead of unlearning it: the paper's large rollouts
+# (128 games x 100 steps), a small decaying rate, no entropy bonus and a tight target_kl.
+warm:
+  <<: *quick
+  n_envs: 128
+  n_steps: 100
+  batch_size: 6400  # 4 minibatches per epoch of the 25,600-slot rollout (2 agents)
+  learning_rate: lin_1e-4
+  ent_coef: 0.0
+  target_kl: 0.01
+  policy_kwargs:
+    <<: *paper_net
+    hidden_dtype: bfloat16
+  warm_start:
+    expert: greedy
+    settings: [mmdp]  # the MG side starts from scratch (a clone would bias the equilibrium found)
+    games: 1024  # games of expert play recorded (about 35,000 steps x 2 agents)
+    rounds: 1  # DAgger rounds after the first (1: plain behaviour cloning)
+    epochs: 40
+    batch_size: 1024
+    learning_rate: 1.0e-3

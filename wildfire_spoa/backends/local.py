@@ -1,5 +1,6 @@
 """The local backend (the default): training runs as child processes on this machine's cores,
-``parallel`` at a time; Monte Carlo units in forked processes; other work in this process."""
+``parallel`` at a time; Monte Carlo units in forked processes; pieces of work (``map``) ``parallel``
+at a time in spawned processes; the report in this process."""
 
 from __future__ import annotations
 
@@ -62,9 +63,22 @@ class LocalBackend(Backend):
     def map(
         self, works: Iterable[Work], poll: Callable[[], None] | None = None
     ) -> Iterator[tuple[Work, Any]]:
-        """One after another, in this process, errors raised as they are (as before there were backends)."""
-        for w in works:
-            yield w, w.fn(*w.args)
+        """With ``parallel`` 1, one after another in this process; else ``parallel`` at a time in
+        spawned processes (fresh interpreters: no forked thread pools), in the order given.
+        Errors are raised as they are."""
+        works = list(works)
+        if self.parallel == 1 or len(works) < 2:
+            for w in works:
+                yield w, w.fn(*w.args)
+            return
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(min(self.parallel, len(works)), mp_context=ctx) as pool:
+            futures = [pool.submit(w.fn, *w.args) for w in works]
+            for w, f in zip(works, futures, strict=True):
+                yield w, f.result()
 
     def unit_runner(self, workers: int) -> int:
         return int(workers)

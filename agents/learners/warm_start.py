@@ -1,0 +1,217 @@
+"""Warm start by behaviour cloning: before PPO, fit each learner's policy to a scripted expert's
+actions (cross-entropy) and its value net to the discounted returns of the recorded play.
+
+Hyperparameter ``warm_start`` (``agents/hyperparams/ppo.yml``): ``expert`` (a baseline of
+``agents.inference.baselines``), ``settings`` (the settings it applies to), ``games``, ``rounds``,
+``epochs``, ``batch_size``, ``learning_rate``. Round 0 records the expert's own play; each later
+round (DAgger) lets the clone play, sampled, and labels its states with the expert's actions, so
+the clone learns to recover from its own mistakes. Valid for the MMDP side (V* is at least any
+policy's value: starting near the expert only moves where the search begins); on the MG side it
+can bias which equilibrium is found. Hand-written because ``imitation`` pins SB3 ~2.2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from wildfire import BatchedWildfire, GameConfig
+
+from ..hyperparams import HyperparamError
+
+WARM_START_KEYS = {
+    "expert": str,
+    "settings": list,
+    "games": int,
+    "rounds": int,
+    "epochs": int,
+    "batch_size": int,
+    "learning_rate": float,
+}
+
+
+_KINDS = {str: "a string", list: "a list", int: "an integer", float: "a number"}
+
+
+class WarmStartError(HyperparamError):
+    """The ``warm_start`` hyperparameter is invalid; the message names the field."""
+
+
+def check_warm_start(spec: Any) -> None:
+    """Refuse a malformed ``warm_start`` (``None`` is off) before any work."""
+    from ..inference.baselines import BASELINES
+
+    if spec is None:
+        return
+    if not isinstance(spec, dict):
+        raise WarmStartError(
+            f"warm_start = {spec!r} is invalid: a mapping of {sorted(WARM_START_KEYS)} or null"
+        )
+    for k, v in spec.items():
+        if k not in WARM_START_KEYS:
+            raise WarmStartError(f"warm_start.{k} is unknown: the keys are {sorted(WARM_START_KEYS)}")
+        want = WARM_START_KEYS[k]
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) if want is float else isinstance(v, want)
+        if not ok or (want is int and isinstance(v, bool)):
+            raise WarmStartError(f"warm_start.{k} = {v!r} is invalid: {_KINDS[want]}")
+    missing = sorted(set(WARM_START_KEYS) - set(spec))
+    if missing:
+        raise WarmStartError(f"warm_start is missing {missing}")
+    if spec["expert"] not in BASELINES or spec["expert"] in ("still", "random"):
+        raise WarmStartError(f"warm_start.expert = {spec['expert']!r} is invalid: 'greedy'")
+    bad = [s for s in spec["settings"] if s not in ("mg", "mmdp")]
+    if bad:
+        raise WarmStartError(
+            f"warm_start.settings = {spec['settings']!r} is invalid: a list of 'mg' and 'mmdp'"
+        )
+    for k in ("games", "epochs", "batch_size"):
+        if spec[k] < 1:
+            raise WarmStartError(f"warm_start.{k} = {spec[k]!r} is invalid: an integer >= 1")
+    if spec["rounds"] < 1:
+        raise WarmStartError(
+            f"warm_start.rounds = {spec['rounds']!r} is invalid: an integer >= 1 (1: no DAgger)"
+        )
+    if spec["learning_rate"] <= 0:
+        raise WarmStartError(f"warm_start.learning_rate = {spec['learning_rate']!r} is invalid: a number > 0")
+
+
+def applies(spec: dict | None, setting: str) -> bool:
+    """Whether ``spec`` warm-starts a run of ``setting``."""
+    return bool(spec) and setting in spec["settings"]
+
+
+@dataclass
+class Demonstrations:
+    """Recorded states with the expert's actions and the discounted return-to-go of the play.
+    ``obs`` is the learner's input per slot (bits as uint8, the time feature apart)."""
+
+    bits: np.ndarray  # (S, K, D - 1) uint8
+    time: np.ndarray  # (S, K) float32
+    actions: np.ndarray  # (S, K) int64 per agent slot, or (S, 1, N): one slot's joint action
+    returns: np.ndarray  # (S, K) float32
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    @staticmethod
+    def concat(parts: list[Demonstrations]) -> Demonstrations:
+        return Demonstrations(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                                ("bits", "time", "actions", "returns")))  # fmt: skip
+
+
+def record(
+    config: GameConfig, expert, player, games: int, gamma: float, seed: int, central: bool = False
+) -> Demonstrations:
+    """``games`` games from d0 played by ``player`` (sampled actions), labelled with ``expert``'s
+    actions. Per agent slot: its observation and its reward of the setting; ``central``: one slot
+    per game, the global state, the joint action and the social reward."""
+    sim = BatchedWildfire(config, games, seed=seed, autoreset=False, dense_obs=True)
+    sim.reset()
+    rng = np.random.default_rng(seed + 1)
+    bits, times, acts, rews, live = [], [], [], [], []
+    for _ in range(config.horizon):
+        if not sim.live.any():
+            break
+        obs = sim.global_state()[:, None, :] if central else sim.obs
+        label = expert.act(sim, rng, deterministic=True)
+        move = label if player is expert else player.act(sim, rng)
+        bits.append(obs[..., :-1].astype(np.uint8))
+        times.append(obs[..., -1].astype(np.float32))
+        acts.append(label)
+        live.append(sim.live.copy())
+        r = sim.step(move)
+        rews.append((r.social_reward[:, None] if central else r.rewards).copy())  # sim buffers
+    rew = np.stack(rews)  # (T, B, K)
+    ret = np.zeros_like(rew, dtype=np.float32)
+    acc = np.zeros(rew.shape[1:], dtype=np.float32)
+    for t in range(len(rew) - 1, -1, -1):
+        acc = rew[t] + gamma * acc
+        ret[t] = acc
+    keep = np.stack(live).reshape(-1)  # (T * B,): the steps of games still running
+    a = np.stack(acts).reshape(len(keep), -1)  # (T * B, N): per agent slot, or the joint action
+    return Demonstrations(
+        np.stack(bits).reshape(len(keep), *bits[0].shape[1:])[keep],
+        np.stack(times).reshape(len(keep), -1)[keep],
+        (a[:, None, :] if central else a)[keep],
+        ret.reshape(len(keep), -1)[keep],
+    )
+
+
+def clone(policy, demos: Demonstrations, slots: list[int], spec: dict, vf_coef: float, seed: int) -> dict:
+    """Fit ``policy`` (an SB3 actor-critic) to the demonstrations' actions and returns of ``slots``
+    with its own optimizer class, fresh, for ``spec['epochs']`` passes; returns the last epoch's
+    accuracy (most likely action = expert's), cross-entropy and value loss."""
+    bits = demos.bits[:, slots].reshape(-1, demos.bits.shape[-1])
+    time = demos.time[:, slots].reshape(-1, 1)
+    acts = demos.actions[:, slots].reshape(len(bits), -1).squeeze(-1)
+    rets = demos.returns[:, slots].reshape(-1)
+    opt = torch.optim.Adam(policy.parameters(), lr=spec["learning_rate"], eps=1e-5)
+    gen = np.random.default_rng(seed)
+    policy.set_training_mode(True)
+    stats: dict[str, float] = {}
+    for _ in range(spec["epochs"]):
+        order = gen.permutation(len(bits))
+        ce_sum = v_sum = hit = 0.0
+        for lo in range(0, len(order), spec["batch_size"]):
+            idx = order[lo : lo + spec["batch_size"]]
+            obs = torch.from_numpy(np.concatenate([bits[idx].astype(np.float32), time[idx]], axis=1))
+            a = torch.from_numpy(acts[idx])
+            values, log_prob, _ = policy.evaluate_actions(obs, a)
+            ce = -log_prob.mean()
+            v_loss = torch.nn.functional.mse_loss(values.flatten(), torch.from_numpy(rets[idx]))
+            loss = ce + vf_coef * v_loss
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            with torch.no_grad():
+                dist = policy.get_distribution(obs)
+                mode = dist.mode().reshape(a.shape)
+                hit += float((mode == a).reshape(len(idx), -1).all(dim=1).sum())
+            ce_sum += float(ce.detach()) * len(idx)
+            v_sum += float(v_loss.detach()) * len(idx)
+        stats = {
+            "accuracy": hit / len(order),
+            "cross_entropy": ce_sum / len(order),
+            "value_loss": v_sum / len(order),
+        }
+    policy.set_training_mode(False)
+    return stats
+
+
+def warm_start(trainer, spec: dict, gamma: float, vf_coef: float, seed: int) -> list[dict]:
+    """Clone ``spec['expert']`` into every learner of ``trainer`` (shared: all agents' slots into
+    the one network; separate: agent i's into learner i; central: the joint action), with DAgger
+    rounds; returns one line of statistics per round (samples, accuracy, losses, the clone's
+    healthy fraction over 64 games)."""
+    from ..inference.baselines import make_baseline
+    from .callbacks import evaluate_healthy
+
+    cfg, n = trainer.config, trainer.config.n_agents
+    expert = make_baseline(spec["expert"], cfg)
+    central = trainer.sharing == "central"
+    groups = (
+        [list(range(n))] if trainer.sharing == "shared" else [[0]] if central else [[i] for i in range(n)]
+    )
+    parts: list[Demonstrations] = []
+    lines = []
+    for k in range(spec["rounds"]):
+        player = expert if k == 0 else trainer.joint_policy()
+        parts.append(record(cfg, expert, player, spec["games"], gamma, seed * 7919 + k, central))
+        demos = Demonstrations.concat(parts)
+        fits = [
+            clone(m.policy, demos, g, spec, vf_coef, seed + k)
+            for m, g in zip(trainer.models, groups, strict=True)
+        ]
+        line = {
+            "round": k,
+            "samples": len(demos),
+            **{f: float(np.mean([s[f] for s in fits])) for f in fits[0]},
+        }
+        line["healthy_fraction_64"] = evaluate_healthy(trainer.joint_policy(), cfg, 64, seed=4242 + k)[
+            "healthy_fraction"
+        ]
+        lines.append(line)
+    return lines
