@@ -95,9 +95,10 @@ def test_variants_get_their_own_run_folders(tmp_path):
 
 def test_main_job_refuses_less_than_a_rollout_and_repeated_scenarios(tmp_path, capsys):
     runs = tmp_path / "runs"
-    # the quick block's rollout is 64 games x 64 steps x 2 agents = 8192 agent-steps
+    # the quick preset's MMDP run (block warm, checked first) rolls out 128 games x 100 steps x 2
+    # agents = 25600 agent-steps
     assert job_main(["run", "scenario1", "--timesteps", "2048", "--runs", str(runs), "--no-progress"]) == 2
-    _one_line_error(capsys, "less than one rollout", "8192")
+    _one_line_error(capsys, "less than one rollout", "25600")
     assert job_main(["run", "scenario1", "scenario1", *TINY_JOB, "--runs", str(runs)]) == 2
     _one_line_error(capsys, "given twice")
     assert not list(runs.rglob("config.json"))  # nothing started

@@ -41,6 +41,11 @@ def test_every_promised_file_is_there(finished):
         assert (sc / f).stat().st_size > 0, f
     assert list(sc.glob("spider_high_*.png")) and list(sc.glob("spider_low_*.png"))
     assert list(sc.glob("visitation_high_*.png")) and list(sc.glob("visitation_low_*.png"))
+    # the MG run's Nash gap, where the report reads it, and in Table 3
+    nash = json.loads((finished / "scenario1" / "mg" / "seed0" / "nashgap" / "nashgap.json").read_text())
+    assert nash["budget"] == 256 and nash["episodes"] == 2 and len(nash["agents"]) == 2
+    t3 = pd.read_csv(rep / "table3.csv").iloc[0]
+    np.testing.assert_allclose(t3.nashconv, nash["nashconv"]["value"], atol=1e-6)  # the CSV keeps 6 decimals
     for setting, sharing in (("mg", "separate"), ("mmdp", "shared")):
         run = finished / "scenario1" / setting / "seed0"
         for f in ["policy.json", "policy.safetensors", "game.json", "config.json", "summary.json"]:
@@ -50,6 +55,9 @@ def test_every_promised_file_is_there(finished):
         conf = json.loads((run / "config.json").read_text())
         assert (conf["setting"], conf["sharing"]) == (setting, sharing)
         assert conf["hyperparams"]["n_timesteps"] == 1024
+        # the preset's block per setting: the MMDP team alone is warm-started from the greedy script
+        assert conf["block"] == {"mg": "quick", "mmdp": "warm"}[setting]
+        assert (run / "warm_start.json").exists() == (setting == "mmdp")
         assert json.loads((run / "summary.json").read_text())["agent_steps"] >= 1024
         cfg = load_scenario("scenario1", setting=setting)
         sim = BatchedWildfire(cfg, 8, seed=0)
@@ -85,6 +93,7 @@ def test_a_second_run_skips_what_is_done(finished, capsys):
     out = capsys.readouterr().out
     assert "training scenario1 mg seed0: done, skipped" in out
     assert "evaluation scenario1 mmdp seed0: done, skipped" in out
+    assert "Nash gap scenario1 mg seed0: done, skipped" in out
     assert before == {p: p.stat().st_mtime_ns for p in (finished / "scenario1").rglob("policy.safetensors")}
 
 
@@ -95,6 +104,8 @@ def test_a_second_run_skips_what_is_done(finished, capsys):
         (["run", "scenario1", "--timesteps", "0"], "--timesteps = 0 is invalid"),
         (["run", "scenario1", "--seeds", "1", "1"], "--seeds = [1, 1] is invalid"),
         (["run", "scenario1", "--block", "nope"], "--block = 'nope' is invalid"),
+        (["run", "scenario1", "--nashgap-timesteps", "-1"], "--nashgap-timesteps = -1 is invalid"),
+        (["run", "scenario1", "--nashgap-episodes", "1"], "--nashgap-episodes = 1 is invalid"),
     ],
 )
 def test_bad_input_fails_before_any_work(tmp_path, capsys, argv, message):
@@ -148,3 +159,23 @@ def test_sigkill_during_training_then_rerun_resumes(tmp_path):
     summary = json.loads((runs / "scenario1" / "mmdp" / "seed0" / "summary.json").read_text())
     assert summary["agent_steps"] >= 8192
     assert (runs / "report" / "table3.csv").exists()
+
+
+def test_a_preset_names_one_block_or_one_per_setting():
+    from wildfire_spoa.cli import setting_blocks
+    from wildfire_spoa.jobs import JobError
+
+    assert setting_blocks("long") == {"mg": "long", "mmdp": "long"}
+    assert setting_blocks({"mmdp": "warm", "mg": "long"}) == {"mmdp": "warm", "mg": "long"}
+    with pytest.raises(JobError, match=r"block = \{'mg': 'long'\} is invalid: a block name, or one per setting"):
+        setting_blocks({"mg": "long"})
+
+
+def test_a_bad_block_of_one_setting_is_named(tmp_path, capsys, monkeypatch):
+    from wildfire_spoa import cli
+
+    presets = cli.load_presets()
+    presets["tiny"] = {**presets["tiny"], "block": {"mg": "quick", "mmdp": "nope"}}
+    monkeypatch.setattr(cli, "load_presets", lambda: presets)
+    assert main(["run", "scenario1", *TINY, "--runs", str(tmp_path / "runs")]) == 2
+    assert "--block = 'nope' (the mmdp runs') is invalid" in capsys.readouterr().err

@@ -24,6 +24,7 @@ SPEC = {"expert": "greedy", "settings": ["mmdp"], "games": 16, "rounds": 1, "epo
         ({"games": 0}, "warm_start.games = 0 is invalid"),
         ({"expert": "random"}, "warm_start.expert = 'random' is invalid"),
         ({"settings": ["coop"]}, "warm_start.settings = ['coop'] is invalid"),
+        ({"settings": ["mg"]}, "warm_start.settings = ['mg'] is invalid: [mmdp] or []"),
         ({"epochs": 2.5}, "warm_start.epochs = 2.5 is invalid: an integer"),
         ({"learning_rate": -1.0}, "warm_start.learning_rate = -1.0 is invalid"),
         ({"colour": "red"}, "warm_start.colour is unknown"),
@@ -86,13 +87,12 @@ def test_cloning_fits_the_expert_on_its_own_play():
 
 
 def test_separate_learners_are_each_cloned_on_their_own_agent():
+    """The function serves every reduction (the hyperparameter allows the MMDP side only)."""
     cfg = load_scenario("scenario1", setting="mg")
     hp = resolve("scenario1", "mg", "quick", ["policy_kwargs.net_arch:[32]", "n_envs:4"])
     tr = make_trainer(cfg, hp, "separate", "ppo", 0, "cpu", None, 0)
     before = [p.detach().clone() for m in tr.models for p in m.policy.action_net.parameters()]
-    lines = warm_start(
-        tr, {**SPEC, "settings": ["mg"], "games": 4, "epochs": 2, "rounds": 2}, cfg.gamma, 1.0, 0
-    )
+    lines = warm_start(tr, {**SPEC, "games": 4, "epochs": 2, "rounds": 2}, cfg.gamma, 1.0, 0)
     assert [line["round"] for line in lines] == [0, 1]
     assert lines[1]["samples"] > lines[0]["samples"]  # DAgger: round 1 adds the clone's own play
     after = [p for m in tr.models for p in m.policy.action_net.parameters()]

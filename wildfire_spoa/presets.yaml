@@ -1,5 +1,6 @@
 # Presets of the main job (`wildfire-spoa run`). Every value can be overridden by a flag.
-#   block:       the block of agents/hyperparams/ppo.yml the learners use (agents.train --block)
+#   block:       the block of agents/hyperparams/ppo.yml the learners use (agents.train --block), or
+#                one per setting ({mg: ..., mmdp: ...}); --block sets both
 #   timesteps:   agent-steps of training per run (agents.train -n), or
 #   game_steps:  game-steps per run, times the scenario's agents (RLlib's count, as the paper's 20M)
 #   pairing:     single (sPoA from the lowest seed's pair, the paper's protocol) or pooled (per-state
@@ -9,16 +10,21 @@
 #   behaviour_episodes: episodes per policy for the behaviour metrics at the states of highest and
 #                lowest sPoA
 #   save_freq:   checkpoint interval in agent-steps (a killed run loses at most this much)
+#   nashgap_timesteps: agent-steps of each best response of the MG runs' Nash gap (evaluation.nashgap),
+#                run before the report; 0 or absent: none
+#   nashgap_episodes: Monte Carlo episodes per fire of the Nash gap's evaluations
 #   train_args:  extra flags passed to agents.train as they are
 quick:
-  description: about 30 minutes on a 2-core machine (MG and MMDP trained side by side)
-  block: quick
-  timesteps: 3500000
+  description: about 30 minutes on a 2-core machine (MG and MMDP side by side; the MMDP team warm-started from the greedy firefighter; the MG side's Nash gap)
+  block: {mg: long, mmdp: warm}
+  timesteps: 5500000
   episodes: 200
   seeds: [0]
   pairing: pooled
   behaviour_episodes: 100
-  save_freq: 200000
+  save_freq: 500000
+  nashgap_timesteps: 500000
+  nashgap_episodes: 100
   train_args: []
 long:
   description: about 105 minutes on a 2-core machine (MG and MMDP side by side, bfloat16 hidden products, target_kl)
@@ -42,11 +48,14 @@ paper:
   train_args: []
 tiny:
   description: a smoke test of every phase in a minute or two (the agents learn nothing; for tests)
-  block: quick
+  block: {mg: quick, mmdp: warm}
   timesteps: 1024
   episodes: 4
   seeds: [0]
   pairing: pooled
   behaviour_episodes: 4
   save_freq: 512
-  train_args: ["--n-envs", "4", "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]
+  nashgap_timesteps: 256
+  nashgap_episodes: 2
+  train_args: ["--n-envs", "4", "-params", "n_steps:32", "batch_size:64", "n_epochs:1",
+               "warm_start:{expert: greedy, settings: [mmdp], games: 2, rounds: 1, epochs: 1, batch_size: 64, learning_rate: 0.001}"]

@@ -3,7 +3,7 @@ actions (cross-entropy) and its value net to the discounted returns of the recor
 
 Hyperparameter ``warm_start`` (``agents/hyperparams/ppo.yml``): ``expert`` (a baseline of
 ``agents.inference.baselines``), ``settings`` (the settings it applies to), ``games``, ``rounds``,
-``epochs``, ``batch_size``, ``learning_rate``. Round 0 records the expert's own play; each later
+``epochs``, ``batch_size``, ``learning_rate``; ``settings`` is ``[mmdp]`` or ``[]``. Round 0 records the expert's own play; each later
 round (DAgger) lets the clone play, sampled, and labels its states with the expert's actions, so
 the clone learns to recover from its own mistakes. Valid for the MMDP side (V* is at least any
 policy's value: starting near the expert only moves where the search begins); on the MG side it
@@ -62,10 +62,10 @@ def check_warm_start(spec: Any) -> None:
         raise WarmStartError(f"warm_start is missing {missing}")
     if spec["expert"] not in BASELINES or spec["expert"] in ("still", "random"):
         raise WarmStartError(f"warm_start.expert = {spec['expert']!r} is invalid: 'greedy'")
-    bad = [s for s in spec["settings"] if s not in ("mg", "mmdp")]
-    if bad:
+    if any(s != "mmdp" for s in spec["settings"]):
         raise WarmStartError(
-            f"warm_start.settings = {spec['settings']!r} is invalid: a list of 'mg' and 'mmdp'"
+            f"warm_start.settings = {spec['settings']!r} is invalid: [mmdp] or []; a clone on the MG side "
+            "could select the equilibrium found, and what it does there is unmeasured"
         )
     for k in ("games", "epochs", "batch_size"):
         if spec[k] < 1:
@@ -152,7 +152,8 @@ def clone(policy, demos: Demonstrations, slots: list[int], spec: dict, vf_coef: 
     gen = np.random.default_rng(seed)
     policy.set_training_mode(True)
     stats: dict[str, float] = {}
-    for _ in range(spec["epochs"]):
+    for epoch in range(spec["epochs"]):
+        last = epoch == spec["epochs"] - 1
         order = gen.permutation(len(bits))
         ce_sum = v_sum = hit = 0.0
         for lo in range(0, len(order), spec["batch_size"]):
@@ -166,10 +167,11 @@ def clone(policy, demos: Demonstrations, slots: list[int], spec: dict, vf_coef: 
             opt.zero_grad()
             loss.backward()
             opt.step()
-            with torch.no_grad():
-                dist = policy.get_distribution(obs)
-                mode = dist.mode().reshape(a.shape)
-                hit += float((mode == a).reshape(len(idx), -1).all(dim=1).sum())
+            if last:  # the accuracy of the last epoch only: it costs a forward pass
+                with torch.no_grad():
+                    dist = policy.get_distribution(obs)
+                    mode = dist.mode().reshape(a.shape)
+                    hit += float((mode == a).reshape(len(idx), -1).all(dim=1).sum())
             ce_sum += float(ce.detach()) * len(idx)
             v_sum += float(v_loss.detach()) * len(idx)
         stats = {

@@ -21,6 +21,14 @@ def say(msg: str) -> None:
     _say(msg)
 
 
+def _limited(threads: int, fn: Callable[..., Any], args: tuple) -> Any:
+    """``fn(*args)`` with ``threads`` torch/BLAS threads (a spawned process starts with all cores)."""
+    from agents.kernels.threads import limit_threads
+
+    limit_threads(threads)
+    return fn(*args)
+
+
 class LocalBackend(Backend):
     """Child processes of this machine, no cluster."""
 
@@ -76,7 +84,7 @@ class LocalBackend(Backend):
 
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(min(self.parallel, len(works)), mp_context=ctx) as pool:
-            futures = [pool.submit(w.fn, *w.args) for w in works]
+            futures = [pool.submit(_limited, w.threads, w.fn, w.args) for w in works]
             for w, f in zip(works, futures, strict=True):
                 yield w, f.result()
 
