@@ -299,7 +299,7 @@ def summarise(report: Path, scenarios: list[str]) -> None:
                     "longer (--preset long) or add seeds (--seeds 0 1 2); see optimality.csv")  # fmt: skip
         if pd.notna(r.get("nashconv", float("nan"))):
             say(f"  Nash gap: NashConv {r.nashconv:.3f} (CI high {r.nashconv_ci_high:.3f}), "
-                f"largest gain {r.nash_gap_max_agent}")  # fmt: skip
+                f"largest gain by agent {r.nash_gap_max_agent}")  # fmt: skip
         say(f"  heatmaps: {report / sc} (spoa_heatmap, trust_heatmap); learning curves: "
             f"{report / sc / 'fig4_learning_curves.png'}")  # fmt: skip
     say(f"report: {report / 'report.md'} (Table 3: table3.csv, .md, .tex)")
