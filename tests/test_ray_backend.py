@@ -27,7 +27,7 @@ ray = pytest.importorskip("ray")
 
 from agents.run_folder import last_checkpoint  # noqa: E402
 from wildfire_spoa.backends.child import child_env  # noqa: E402
-from wildfire_spoa.cli import load_presets  # noqa: E402
+from wildfire_spoa.cli import load_presets, setting_blocks  # noqa: E402
 from wildfire_spoa.jobs import TrainJob  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -95,7 +95,8 @@ def local_resume(ref: Path, tmp: Path, setting: str, checkpoint: str) -> bytes:
               "agent1.zip"):  # fmt: skip
         (dst / f).unlink(missing_ok=True)
     tiny = load_presets()["tiny"]
-    tj = TrainJob("scenario1", setting, 0, Path("runs"), STEPS, tiny["block"], SAVE, list(tiny["train_args"]))
+    block = setting_blocks(tiny["block"])[setting]
+    tj = TrainJob("scenario1", setting, 0, Path("runs"), STEPS, block, SAVE, list(tiny["train_args"]))
     res = subprocess.run([sys.executable, "-m", "agents.train", *tj.command("resume")], cwd=tmp, env=env(),
                          capture_output=True, text=True, timeout=300)  # fmt: skip
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
