@@ -283,13 +283,10 @@ def run(args: argparse.Namespace) -> Path:
 
 
 def _warm_start(trainer, hp: dict[str, Any], folder: Path, seed: int) -> None:
-    """Behaviour cloning before the first PPO step; its statistics go to ``warm_start.json``."""
-    from .learners.warm_start import warm_start
+    """Behaviour cloning before the first PPO step (statistics in ``warm_start.json``), and a line."""
+    from .learners.warm_start import warm_start_run
 
-    t = time.time()
-    lines = warm_start(trainer, hp["warm_start"], float(hp["gamma"]), float(hp.get("vf_coef", 0.5)), seed)
-    write_json(folder / "warm_start.json", {"rounds": lines, "minutes": round((time.time() - t) / 60, 3)})
-    last = lines[-1]
+    last = warm_start_run(trainer, hp, folder, seed)[-1]
     print(f"warm start ({hp['warm_start']['expert']}): {last['samples']} samples, accuracy {last['accuracy']:.3f}, "
           f"clone's healthy fraction {last['healthy_fraction_64']:.3f} (64 games)", file=sys.stderr)  # fmt: skip
 

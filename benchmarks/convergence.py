@@ -47,7 +47,7 @@ def child(spec: dict) -> None:
     from agents.hyperparams import resolve, validate
     from agents.kernels.threads import limit_threads
     from agents.learners import make_trainer
-    from agents.learners.warm_start import applies, warm_start
+    from agents.learners.warm_start import applies, warm_start_run
     from agents.run_folder import write_json
     from wildfire import load_scenario
 
@@ -70,8 +70,7 @@ def child(spec: dict) -> None:
         )
 
     if applies(hp.get("warm_start"), spec["setting"]):
-        ws = warm_start(trainer, hp["warm_start"], float(hp["gamma"]), float(hp["vf_coef"]), spec["seed"])
-        write_json(out / "warm_start.json", {"rounds": ws, "minutes": (time.time() - t0) / 60})
+        warm_start_run(trainer, hp, out, spec["seed"])
         snapshot("clone")
     for m in trainer.models:
         # schedules (lin_...) follow the clock: a run whose length is the last mark, as a preset's
@@ -89,25 +88,17 @@ def child(spec: dict) -> None:
     trainer.learn(hp["n_timesteps"], [Marks()])
 
 
-def measure(folder: Path, scenario: str, episodes: int, seed: int) -> dict:
-    """Healthy fraction of the policy exported in ``folder`` (train_quality's protocol)."""
-    import numpy as np
-
+def measure(policy: str | Path, scenario: str, episodes: int, seed: int) -> dict:
+    """Healthy fraction of a baseline (by name) or of the policy exported in a folder
+    (train_quality's protocol)."""
+    from agents.inference.baselines import make_baseline
     from agents.inference.policy_format import load_policy
-    from benchmarks.train_quality import healthy_fractions
+    from benchmarks.train_quality import healthy_fractions, mean_se
     from wildfire import load_scenario
 
-    policy = folder if isinstance(folder, str) else load_policy(folder)
     cfg = load_scenario(scenario, setting="mmdp")
-    if isinstance(policy, str):
-        from agents.inference.baselines import make_baseline
-
-        policy = make_baseline(policy, cfg)
-    h = healthy_fractions(policy, cfg, episodes, seed)
-    return {
-        "healthy_fraction": round(float(h.mean()), 4),
-        "se": round(float(h.std(ddof=1) / np.sqrt(h.size)), 4),
-    }
+    pol = make_baseline(policy, cfg) if isinstance(policy, str) else load_policy(policy)
+    return mean_se(healthy_fractions(pol, cfg, episodes, seed))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -143,7 +134,8 @@ def main(argv: list[str] | None = None) -> int:
             block, overrides = VARIANTS[name]
             spec = {"out": str(out / name), "minutes": a.minutes, "scenario": a.scenario, "setting": a.setting,
                     "block": block, "overrides": overrides, "seed": a.seed}  # fmt: skip
-            log = open(out / f"{name}.log", "w") if out.mkdir(parents=True, exist_ok=True) is None else None
+            out.mkdir(parents=True, exist_ok=True)
+            log = open(out / f"{name}.log", "w")  # noqa: SIM115 (the child's, closed with it)
             running.append(subprocess.Popen([sys.executable, __file__, "--child", json.dumps(spec)],
                                             stdout=log, stderr=subprocess.STDOUT))  # fmt: skip
         time.sleep(5)

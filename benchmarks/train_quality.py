@@ -50,6 +50,14 @@ def healthy_fractions(
     return (sim.trees == 0).sum(axis=(1, 2)) / cfg.n**2
 
 
+def mean_se(h: np.ndarray) -> dict[str, float]:
+    """``healthy_fraction`` (mean) and ``se`` (std / sqrt(n)) of final healthy fractions."""
+    return {
+        "healthy_fraction": round(float(h.mean()), 4),
+        "se": round(float(h.std(ddof=1) / np.sqrt(h.size)), 4),
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--runs", default="runs")
@@ -80,8 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         if argmax and not summary:
             continue  # baselines: argmax of still / random / greedy says nothing new
         h = healthy_fractions(pol, cfg, a.episodes, a.seed, deterministic=argmax)
-        line = {"policy": name, "healthy_fraction": round(float(h.mean()), 4),
-                "se": round(float(h.std(ddof=1) / np.sqrt(h.size)), 4), "episodes": int(h.size),
+        line = {"policy": name, **mean_se(h), "episodes": int(h.size),
                 "actions": "argmax" if argmax else "sampled"}  # fmt: skip
         if name == "random":
             random_mean = float(h.mean())
