@@ -2,10 +2,12 @@
 V_MG, V_MMDP and sPoA without Monte Carlo.
 
 ``fit --states DIR [DIR ...] --out MODEL``: trains the CNNs of ``predictor_model`` (CPU, one thread,
-fixed seeds, ``--ensemble`` members; the log-sPoA loss weighted by each state's Monte Carlo noise) on the states of ``evaluation.states`` folders and, with ``--initial-mg/--initial-mmdp``,
-initial-state evaluations. A fixed-seed share of the initial fires (``--test-fraction``) is held out
-with every state reached from them (``predictor_metrics.group_split``); on their sampled states
-``metrics.json`` reports, against the Monte Carlo answer, sPoA's MAE, Spearman correlation and the
+fixed seeds, ``--ensemble`` members; the log-sPoA loss weighted by each state's Monte Carlo noise)
+on the states of ``evaluation.states`` folders, of ``--train-states`` folders (training only: many
+states with few episodes each) and, with ``--initial-mg/--initial-mmdp``, initial-state
+evaluations. A fixed-seed share of the initial fires of the ``--states`` folders
+(``--test-fraction``) is held out with every state reached from them in any folder
+(``predictor_metrics.group_split``); on their ``--states`` rows ``metrics.json`` reports, against the Monte Carlo answer, sPoA's MAE, Spearman correlation and the
 recall and precision of critical states (predicted sPoA above ePoA), for the predictor and two
 baselines: a descriptor-only ridge model, and (V_MMDP only) the MMDP run's own SB3 critic.
 ``heldout.csv`` lists every held-out state with all predictions.
@@ -102,22 +104,22 @@ def train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_frac
 
 def fit(args: argparse.Namespace) -> int:
     folders = [load_states_folder(f) for f in args.states]
+    folders += [load_states_folder(f, scored=False) for f in args.train_states]
     cfg, info = folders[0][1], folders[0][2]
     for _, c, _ in folders[1:]:
         if game_key(c.to_dict()) != game_key(cfg.to_dict()):
-            raise ValueError("--states: the folders hold states of different games")
-    sampled = StateData.concat([f[0] for f in folders])
+            raise ValueError("--states/--train-states: the folders hold states of different games")
     epoa = float(info["summary"]["epoa"])
-    parts = [sampled]
+    parts = [f[0] for f in folders]
     if args.initial_mg:
         parts.append(initial_data(cfg, load_evaluation(args.initial_mg), load_evaluation(args.initial_mmdp)))
     data = StateData.concat(parts)
     ok = usable(data)
     dropped = int((~ok).sum())
     data = data.take(ok)
-    held = group_split(data.origin[data.sampled], args.test_fraction, args.seed)
-    held_fires = {tuple(c) for c in data.origin[data.sampled][held].tolist()}
-    test = np.array([tuple(c) in held_fires for c in data.origin.tolist()]) & data.sampled
+    held = group_split(data.origin[data.scored], args.test_fraction, args.seed)
+    held_fires = {tuple(c) for c in data.origin[data.scored][held].tolist()}
+    test = np.array([tuple(c) in held_fires for c in data.origin.tolist()]) & data.scored
     train = ~np.array([tuple(c) in held_fires for c in data.origin.tolist()])
     tr, te = data.take(train), data.take(test)
     members = [train_net(cfg, tr, args.seed + 1000 * k, args.epochs) for k in range(args.ensemble)]
@@ -132,6 +134,7 @@ def fit(args: argparse.Namespace) -> int:
         "held_out_fires": sorted([list(c) for c in held_fires]),
         "dropped_non_finite": dropped,
         "sources": [str(f) for f in args.states],
+        "train_only_sources": [str(f) for f in args.train_states],
         "initial": [args.initial_mg, args.initial_mmdp] if args.initial_mg else None,
         "training": log,
     }
@@ -210,6 +213,8 @@ def build_parser() -> argparse.ArgumentParser:
     f = sub.add_parser("fit", help="train on states evaluations, report held-out accuracy",
                        formatter_class=DefaultsHelpFormatter)  # fmt: skip
     f.add_argument("--states", nargs="+", required=True, help="evaluation.states output folders")
+    f.add_argument("--train-states", nargs="*", default=[],
+                   help="evaluation.states folders for training only (few episodes), never scored")  # fmt: skip
     f.add_argument("--initial-mg", help="initial-state evaluation folder of the MG run (with --initial-mmdp)")
     f.add_argument("--initial-mmdp", help="initial-state evaluation folder of the MMDP run")
     f.add_argument("--critic", help="MMDP run folder with model.zip (default: the states' MMDP run)")

@@ -33,7 +33,7 @@ class StateData:
     v_mmdp: np.ndarray
     spoa: np.ndarray
     critical: np.ndarray  # bool, the Monte Carlo critical flag (False for initial-state rows)
-    sampled: np.ndarray  # bool, True for rows of a states evaluation, False for initial states
+    scored: np.ndarray  # bool: rows the held-out metrics may score (the scored states folders)
     se_log_spoa: np.ndarray | None = None  # (K,) Monte Carlo standard error of log sPoA (delta method)
 
     def __len__(self) -> int:
@@ -44,7 +44,7 @@ class StateData:
         se = None if self.se_log_spoa is None else self.se_log_spoa[r]
         return StateData(
             self.states.take(r), self.origin[r], self.v_mg[r], self.v_mmdp[r], self.spoa[r],
-            self.critical[r], self.sampled[r], se,
+            self.critical[r], self.scored[r], se,
         )  # fmt: skip
 
     @staticmethod
@@ -57,7 +57,7 @@ class StateData:
         return StateData(
             GameStates.concat([p.states for p in parts]),
             *(np.concatenate([getattr(p, f) for p in parts]) for f in
-              ("origin", "v_mg", "v_mmdp", "spoa", "critical", "sampled")),
+              ("origin", "v_mg", "v_mmdp", "spoa", "critical", "scored")),
             se,
         )  # fmt: skip
 
@@ -80,8 +80,9 @@ def usable(d: StateData) -> np.ndarray:
     return np.isfinite(d.spoa) & (d.spoa > 0) & (d.v_mmdp != 0)
 
 
-def load_states_folder(folder: str | Path) -> tuple[StateData, GameConfig, dict]:
-    """A finished ``evaluation.states`` folder: its states, values, game and summary."""
+def load_states_folder(folder: str | Path, scored: bool = True) -> tuple[StateData, GameConfig, dict]:
+    """A finished ``evaluation.states`` folder: its states, values, game and summary (``scored``:
+    its held-out rows are scored, False for a training-only folder)."""
     folder = Path(folder)
     for f in ("states.npz", "spoa_states.csv", "spoa_states.json"):
         if not (folder / f).exists():
@@ -95,7 +96,7 @@ def load_states_folder(folder: str | Path) -> tuple[StateData, GameConfig, dict]
     cfg = config_from_dict(info["settings"]["game"])
     data = StateData(
         sampled.states, sampled.origin, table.v_mg.to_numpy(float), table.v_mmdp.to_numpy(float),
-        table.spoa.to_numpy(float), table.critical.to_numpy(bool), np.ones(len(table), bool),
+        table.spoa.to_numpy(float), table.critical.to_numpy(bool), np.full(len(table), scored),
         se_log_ratio(table.v_mg.to_numpy(float), table.v_mmdp.to_numpy(float), table.se_mg.to_numpy(float),
                      table.se_mmdp.to_numpy(float)),
     )  # fmt: skip

@@ -85,16 +85,48 @@ def test_the_network_learns_a_known_signal_on_held_out_fires():
     assert log["best_epoch"] <= log["epochs_run"]
 
 
+def _states(mg, mm, out, n: int, seed: int):
+    argv = ["--mg", str(mg), "--mmdp", str(mm), "--states", str(n), "--episodes", "4", "--steps", "0,4,8",
+            "--bootstrap", "50", "--seed", str(seed), "--quiet", "--out", str(out)]  # fmt: skip
+    assert states_main(argv) == 0
+    return out
+
+
 @pytest.fixture(scope="module")
-def states_folder(tmp_path_factory):
+def pair(tmp_path_factory):
     root = tmp_path_factory.mktemp("pred")
     mg = fake_run(root / "mg", load_scenario("scenario1", setting="mg"), seed=0)
     mm = fake_run(root / "mmdp", load_scenario("scenario1", setting="mmdp"), seed=1, kind="shared")
-    out = root / "states"
-    argv = ["--mg", str(mg), "--mmdp", str(mm), "--states", "60", "--episodes", "4", "--steps", "0,4,8",
-            "--bootstrap", "50", "--quiet", "--out", str(out)]  # fmt: skip
-    assert states_main(argv) == 0
-    return out
+    return root, mg, mm
+
+
+@pytest.fixture(scope="module")
+def states_folder(pair):
+    root, mg, mm = pair
+    return _states(mg, mm, root / "states", 60, 0)
+
+
+def test_training_only_states_are_trained_on_but_never_scored(pair, states_folder, tmp_path):
+    root, mg, mm = pair
+    extra = _states(mg, mm, root / "extra", 40, 7)
+    model = tmp_path / "model"
+    argv = ["fit", "--states", str(states_folder), "--train-states", str(extra), "--epochs", "2", "--ensemble", "1",
+            "--no-critic", "--out", str(model)]  # fmt: skip
+    assert predictor_main(argv) == 0
+    conf = json.loads((model / "predictor.json").read_text())
+    metrics = json.loads((model / "metrics.json").read_text())
+    held = {tuple(c) for c in conf["held_out_fires"]}
+    origins = {}
+    for name, folder in (("scored", states_folder), ("extra", extra)):
+        with np.load(folder / "states.npz") as z:
+            origins[name] = [tuple(c) in held for c in z["origin"].tolist()]
+    # held-out fires are drawn from the scored folder; their states in either folder are not trained on
+    assert held and sum(origins["scored"]) == conf["test_rows"] == metrics["heldout_states"]
+    assert sum(origins["extra"]) > 0  # the training-only folder reaches some held-out fires too
+    n_train = sum(not h for h in origins["scored"]) + sum(not h for h in origins["extra"])
+    assert conf["train_rows"] == n_train - conf["dropped_non_finite"]
+    assert conf["train_only_sources"] == [str(extra)]
+    assert len(pd.read_csv(model / "heldout.csv")) == conf["test_rows"]
 
 
 def test_fit_predict_round_trip_without_pickle(states_folder, tmp_path, monkeypatch):
