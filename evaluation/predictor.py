@@ -102,6 +102,30 @@ def train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_frac
     return net.eval(), {"epochs_run": len(log), "best_epoch": int(np.argmin(log)) + 1, "val_loss": best}
 
 
+def _train_member(job: tuple) -> tuple[dict, dict]:
+    limit_threads(1)
+    net, log = train_net(*job)
+    return net.state_dict(), log
+
+
+def train_members(cfg: GameConfig, data: StateData, seeds: list[int], epochs: int, workers: int = 1) -> list:
+    """``[(net, log)]``, one ``train_net`` per seed; with ``workers > 1`` in forked processes
+    (one thread each, so the weights are those of the serial run)."""
+    if workers <= 1 or len(seeds) == 1:
+        return [train_net(cfg, data, s, epochs) for s in seeds]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=min(workers, len(seeds)), mp_context=mp.get_context("fork")) as ex:
+        done = list(ex.map(_train_member, [(cfg, data, s, epochs) for s in seeds]))
+    out = []
+    for state, log in done:
+        net = build_net(cfg, ARCH)
+        net.load_state_dict(state)
+        out.append((net.eval(), log))
+    return out
+
+
 def fit(args: argparse.Namespace) -> int:
     folders = [load_states_folder(f) for f in args.states]
     folders += [load_states_folder(f, scored=False) for f in args.train_states]
@@ -122,7 +146,8 @@ def fit(args: argparse.Namespace) -> int:
     test = np.array([tuple(c) in held_fires for c in data.origin.tolist()]) & data.scored
     train = ~np.array([tuple(c) in held_fires for c in data.origin.tolist()])
     tr, te = data.take(train), data.take(test)
-    members = [train_net(cfg, tr, args.seed + 1000 * k, args.epochs) for k in range(args.ensemble)]
+    seeds = [args.seed + 1000 * k for k in range(args.ensemble)]
+    members = train_members(cfg, tr, seeds, args.epochs, args.workers)
     nets, log = [m[0] for m in members], [m[1] for m in members]
     config = {
         "arch": ARCH,
@@ -222,6 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--test-fraction", type=float, default=0.2, help="share of initial fires held out")
     f.add_argument("--epochs", type=int, default=300, help="most training epochs (early stopping)")
     f.add_argument("--ensemble", type=int, default=3, help="networks trained with other seeds, averaged")
+    f.add_argument("--workers", type=int, default=1, help="processes training ensemble members")
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--out", required=True, help="predictor folder")
     p = sub.add_parser("predict", help="predict sPoA of states", formatter_class=DefaultsHelpFormatter)
@@ -241,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError("--initial-mg and --initial-mmdp go together: give both or neither")
             if not 0 < args.test_fraction < 1:
                 raise ValueError(f"--test-fraction = {args.test_fraction} is invalid: in (0, 1)")
-            for flag in ("epochs", "ensemble"):
+            for flag in ("epochs", "ensemble", "workers"):
                 if getattr(args, flag) < 1:
                     raise ValueError(f"--{flag} = {getattr(args, flag)} is invalid: an integer >= 1")
             check_writable(args.out, "--out")

@@ -210,6 +210,18 @@ def test_critic_baseline_reads_the_sb3_value_of_each_agents_observation(tmp_path
         assert mine[k] == pytest.approx(float(v.mean()), rel=1e-5, abs=1e-6)
 
 
+def test_ensemble_members_trained_in_processes_equal_the_serial_ones():
+    from evaluation.predictor import train_members
+
+    data = _synthetic(80)
+    serial = train_members(CFG, data, [0, 1000], epochs=3, workers=1)
+    forked = train_members(CFG, data, [0, 1000], epochs=3, workers=2)
+    for (a, la), (b, lb) in zip(serial, forked, strict=True):
+        assert la == lb
+        for (k, x), y in zip(a.state_dict().items(), b.state_dict().values(), strict=True):
+            assert torch.equal(x, y), k
+
+
 def test_noise_weights_of_the_spoa_loss():
     from evaluation.predictor import spoa_weights
     from evaluation.predictor_data import se_log_ratio
