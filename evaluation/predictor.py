@@ -7,9 +7,10 @@ on the states of ``evaluation.states`` folders, of ``--train-states`` folders (t
 states with few episodes each) and, with ``--initial-mg/--initial-mmdp``, initial-state
 evaluations. A fixed-seed share of the initial fires of the ``--states`` folders
 (``--test-fraction``) is held out with every state reached from them in any folder
-(``predictor_metrics.group_split``); on their ``--states`` rows ``metrics.json`` reports, against the Monte Carlo answer, sPoA's MAE, Spearman correlation and the
-recall and precision of critical states (predicted sPoA above ePoA), for the predictor and two
-baselines: a descriptor-only ridge model, and (V_MMDP only) the MMDP run's own SB3 critic.
+(``predictor_metrics.group_split``); on their ``--states`` rows ``metrics.json`` reports, against
+the Monte Carlo answer, sPoA's MAE, Spearman correlation and the recall and precision of critical
+states (predicted sPoA above ePoA), for the predictor and two baselines: a descriptor-only ridge
+model, and (V_MMDP only) the MMDP run's own SB3 critic. ``--workers`` trains members in parallel.
 ``heldout.csv`` lists every held-out state with all predictions.
 
 ``predict --model MODEL --states FILE.npz --out FILE.csv``: sPoA, V_MG and V_MMDP of the states
