@@ -144,9 +144,8 @@ def fit(args: argparse.Namespace) -> int:
     data = data.take(ok)
     held = group_split(data.origin[data.scored], args.test_fraction, args.seed)
     held_fires = {tuple(c) for c in data.origin[data.scored][held].tolist()}
-    test = np.array([tuple(c) in held_fires for c in data.origin.tolist()]) & data.scored
-    train = ~np.array([tuple(c) in held_fires for c in data.origin.tolist()])
-    tr, te = data.take(train), data.take(test)
+    in_held = np.array([tuple(c) in held_fires for c in data.origin.tolist()])
+    tr, te = data.take(~in_held), data.take(in_held & data.scored)
     seeds = [args.seed + 1000 * k for k in range(args.ensemble)]
     members = train_members(cfg, tr, seeds, args.epochs, args.workers)
     nets, log = [m[0] for m in members], [m[1] for m in members]

@@ -17,12 +17,16 @@ from pathlib import Path
 
 import pytest
 
+from wildfire_spoa.cli import load_presets
+
 README = Path(__file__).resolve().parents[1] / "README.md"
 TINY_TRAIN = ["-n", "1024", "--n-envs", "4", "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]
-TINY_WARM_START = "warm_start:{expert: greedy, settings: [mmdp], games: 2, rounds: 1, epochs: 1, batch_size: 64, learning_rate: 0.001}"
+TINY = load_presets()["tiny"]  # its Nash-gap and clone budgets, on the main job's own blocks
+TINY_WARM_START = next(a for a in TINY["train_args"] if a.startswith("warm_start:"))
 TINY_JOB = ["--timesteps", "1024", "--episodes", "2", "--behaviour-episodes", "2", "--save-freq", "512",
-            "--nashgap-timesteps", "256", "--nashgap-episodes", "2", "--no-progress",
-            "-params", "n_envs:4", "n_steps:32", "batch_size:64", "n_epochs:1", TINY_WARM_START]  # fmt: skip
+            "--nashgap-timesteps", str(TINY["nashgap_timesteps"]), "--nashgap-episodes", str(TINY["nashgap_episodes"]),
+            "--no-progress", "-params", "n_envs:4", "n_steps:32", "batch_size:64", "n_epochs:1",
+            TINY_WARM_START]  # fmt: skip
 # the campaign cut to one scenario per experiment that the README names (the shipped one is days long)
 TINY_CAMPAIGN = """experiments:
   - {id: table3, title: Table 3, scenarios: [scenario1]}
