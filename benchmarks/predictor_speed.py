@@ -2,7 +2,8 @@
 baselines measured in the same run.
 
 Prints one JSON object per line: the predictor's seconds for K states (planes built and the CNN
-run, best of ``--repeats``), the descriptor-only linear model's seconds on the same states, the
+run, best of ``--repeats``), the networks alone with subnormal floats flushed (as the predictor
+runs them) and computed (torch's default: fitted weights are often subnormal), the descriptor-only linear model's seconds on the same states, the
 seconds of a Monte Carlo sPoA of *one* state (``--episodes`` episodes of each team, what the
 predictor replaces), and the ratios. States come from random play at several steps. The network
 is ``--model``'s (a ``python -m evaluation.predictor fit`` folder) or, without it, one of the same
@@ -38,6 +39,7 @@ from evaluation.montecarlo import Unit, evaluate_unit  # noqa: E402
 from evaluation.predictor import ARCH  # noqa: E402
 from evaluation.predictor_data import DescriptorLinear  # noqa: E402
 from evaluation.predictor_model import SpoaPredictor, build_net, load_predictor  # noqa: E402
+from evaluation.state_features import state_planes  # noqa: E402
 from evaluation.state_sampling import sample_states  # noqa: E402
 from evaluation.states import load_pair  # noqa: E402
 from wildfire import load_scenario  # noqa: E402
@@ -96,6 +98,18 @@ def main(argv: list[str] | None = None) -> None:
     t_pred = best_of(lambda: model.predict(states), args.repeats)
     emit({"what": "predictor, K states", "states": len(states), "seconds": round(t_pred, 4),
           "weights": "fitted" if args.model else "fresh"})  # fmt: skip
+    planes = state_planes(cfg, states)
+
+    def nets_unflushed() -> None:  # the networks alone, subnormal weights computed (torch default)
+        with torch.inference_mode():
+            x = torch.from_numpy(planes)
+            torch.stack([n(x) for n in model.nets]).mean(dim=0)
+
+    t_raw = best_of(lambda: model.raw(planes), args.repeats)
+    t_unflushed = best_of(nets_unflushed, args.repeats)
+    emit({"what": "networks only, subnormals flushed (predictor) / computed (torch default)",
+          "states": len(states), "seconds_flushed": round(t_raw, 4), "seconds_default": round(t_unflushed, 4),
+          "ratio_default_over_flushed": round(t_unflushed / t_raw, 1)})  # fmt: skip
     lin = DescriptorLinear(cfg).fit(states, np.zeros((len(states), 3)))
     t_lin = best_of(lambda: lin.predict(states), args.repeats)
     emit({"what": "descriptor linear model, K states", "states": len(states), "seconds": round(t_lin, 4)})

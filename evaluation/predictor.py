@@ -43,7 +43,7 @@ from .predictor_data import (
     usable,
 )  # fmt: skip
 from .predictor_metrics import group_split, mae, scores, spearman
-from .predictor_model import build_net, load_predictor, save_predictor
+from .predictor_model import build_net, flush_denormals, load_predictor, save_predictor
 from .spoa import json_safe
 from .state_features import state_planes
 from .store import game_key, load_evaluation
@@ -67,6 +67,11 @@ def spoa_weights(data: StateData) -> np.ndarray:
 def train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_fraction: float = 0.15):
     """Fit the network on ``data`` with early stopping on a held-back share of its initial fires
     (the same share for every ``seed``); returns the network (best validation epoch) and a log."""
+    with flush_denormals():
+        return _train_net(cfg, data, seed, epochs, val_fraction)
+
+
+def _train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_fraction: float):
     torch.manual_seed(seed)
     x = torch.from_numpy(state_planes(cfg, data.states))
     y = torch.from_numpy(data.targets(cfg))

@@ -10,6 +10,8 @@ last head (not the ratio of the two values, which explodes where V_MMDP is near 
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +26,18 @@ from .state_features import n_planes, state_planes
 
 PREDICTOR_FORMAT = "wildfire-spoa/spoa-predictor-v1"
 WEIGHTS, CONFIG = "predictor.safetensors", "predictor.json"
+
+
+@contextmanager
+def flush_denormals() -> Iterator[None]:
+    """Subnormal floats read and written as zero inside the block (torch's default is restored
+    after): training leaves many weights (and Adam moments) subnormal, and CPU arithmetic on them
+    is many times slower (``benchmarks/predictor_fit_speed.py``, ``predictor_speed.py``)."""
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
 
 
 class SpoaNet(nn.Module):
@@ -59,7 +73,7 @@ class SpoaPredictor:
     def raw(self, planes: np.ndarray, batch: int = 4096) -> np.ndarray:
         """(K, 3) network outputs for (K, C, n, n) planes."""
         outs = []
-        with torch.inference_mode():
+        with torch.inference_mode(), flush_denormals():
             for b0 in range(0, len(planes), batch):
                 x = torch.from_numpy(planes[b0 : b0 + batch])
                 outs.append(torch.stack([n(x) for n in self.nets]).mean(dim=0).numpy())

@@ -17,7 +17,7 @@ from evaluation.predictor import main as predictor_main
 from evaluation.predictor import train_net
 from evaluation.predictor_data import DescriptorLinear, StateData, critic_values
 from evaluation.predictor_metrics import critical_scores, group_split, mae, spearman
-from evaluation.predictor_model import predict_spoa
+from evaluation.predictor_model import flush_denormals, predict_spoa
 from evaluation.state_sampling import sample_states
 from evaluation.states import main as states_main
 from wildfire import BatchedWildfire, GameStates, load_scenario, parallel_env
@@ -56,6 +56,13 @@ def test_group_split_holds_out_whole_initial_fires():
     assert not (group_split(groups, 0.25, seed=4) == held).all()
     with pytest.raises(ValueError, match="test_fraction"):
         group_split(groups, 1.0, 0)
+
+
+def test_training_reads_subnormal_floats_as_zero_and_restores_the_default():
+    tiny = torch.tensor([1e-40])  # below float32's smallest normal (1.2e-38)
+    with flush_denormals():
+        assert (tiny * 1.0).item() == 0.0
+    assert (tiny * 1.0).item() > 0.0
 
 
 def _synthetic(n_states: int) -> StateData:

@@ -1,0 +1,69 @@
+"""Training speed of the sPoA predictor on one core: ``train_net`` (subnormal floats flushed to
+zero) against the same training with torch's default (subnormals computed), measured in the
+same run on the same states, seed and epochs.
+
+As training goes on, tiny weights and Adam moments become subnormal floats, and CPU arithmetic on
+them is many times slower, so the unflushed epochs slow down as they go. Prints one JSON object
+per line (seconds of each, the ratio, the final validation losses of both, which should agree)
+and appends them as one record to ``benchmarks/results.jsonl`` (``--no-record``: not).
+
+Usage: ``python benchmarks/predictor_fit_speed.py --states DIR [DIR ...] [--epochs 8]
+[--no-record]``, the ``DIR`` being ``python -m evaluation.states`` output folders of one game.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from agents.kernels.threads import limit_threads  # noqa: E402
+from benchmarks.results import add_record_options, record_lines  # noqa: E402
+from evaluation.predictor import _train_net, train_net  # noqa: E402
+from evaluation.predictor_data import StateData, load_states_folder, usable  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--states", nargs="+", required=True, help="evaluation.states output folders")
+    ap.add_argument("--epochs", type=int, default=8, help="training epochs of each variant")
+    ap.add_argument("--seed", type=int, default=0)
+    add_record_options(ap, "predictor_fit_speed")
+    args = ap.parse_args(argv)
+    if args.epochs < 1:
+        ap.error(f"--epochs = {args.epochs} is invalid: an integer >= 1")
+    limit_threads(1)
+    loaded = [load_states_folder(f, scored=False) for f in args.states]
+    cfg = loaded[0][1]
+    data = StateData.concat([d for d, _, _ in loaded])
+    data = data.take(usable(data))
+    lines = []
+
+    def emit(line: dict) -> None:
+        print(json.dumps(line), flush=True)
+        lines.append(line)
+
+    train_net(cfg, data.take(slice(0, 256)), args.seed, 1, 0.15)  # first-call set-up, untimed
+    variants = (("subnormals flushed (train_net)", train_net), ("torch default", _train_net))
+    seconds = {}
+    for name, fn in variants:
+        t0 = time.perf_counter()
+        _, log = fn(cfg, data, args.seed, args.epochs, 0.15)
+        seconds[name] = time.perf_counter() - t0
+        emit({"what": name, "states": len(data), "epochs": log["epochs_run"],
+              "seconds": round(seconds[name], 1), "best_val_loss": round(log["val_loss"], 5)})  # fmt: skip
+    emit({"ratio_default_over_flushed": round(seconds["torch default"] / seconds[variants[0][0]], 2)})
+    record_lines(args, lines)
+
+
+if __name__ == "__main__":
+    main()
