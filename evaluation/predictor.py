@@ -48,7 +48,10 @@ from .spoa import json_safe
 from .state_features import state_planes
 from .store import game_key, load_evaluation
 
-ARCH = {"c1": 16, "c2": 32, "hidden": 64}
+ARCH = {"c1": 16, "c2": 32, "hidden": 64, "dropout": 0.5}
+# AdamW (weight decay decoupled from the gradient) and the dropout above: without them the network
+# memorises its training fires, and scores worse on fires it never saw
+LR, WEIGHT_DECAY, PATIENCE = 2e-3, 0.05, 25
 
 
 def spoa_weights(data: StateData) -> np.ndarray:
@@ -82,7 +85,7 @@ def _train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_fra
     w = torch.ones(len(data), 3)
     w[:, 2] = torch.from_numpy(spoa_weights(data)).float()
     net = build_net(cfg, ARCH)
-    opt = torch.optim.Adam(net.parameters(), lr=2e-3, weight_decay=1e-4)
+    opt = torch.optim.AdamW(net.parameters(), lr=LR, weight_decay=WEIGHT_DECAY)
     gen = torch.Generator().manual_seed(seed)
     best, best_state, log, patience = float("inf"), None, [], 0
     for _ in range(epochs):
@@ -102,7 +105,7 @@ def _train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_fra
             best, best_state, patience = v, {k: t.clone() for k, t in net.state_dict().items()}, 0
         else:
             patience += 1
-            if patience >= 40:
+            if patience >= PATIENCE:
                 break
     net.load_state_dict(best_state)
     return net.eval(), {"epochs_run": len(log), "best_epoch": int(np.argmin(log)) + 1, "val_loss": best}

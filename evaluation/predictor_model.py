@@ -41,15 +41,18 @@ def flush_denormals() -> Iterator[None]:
 
 
 class SpoaNet(nn.Module):
-    """Conv 3x3 (C -> c1), conv 3x3 (c1 -> c2), a stride-2 conv, then a hidden layer and 3 heads."""
+    """Conv 3x3 (C -> c1), conv 3x3 (c1 -> c2), a stride-2 conv, dropout (training only), then a
+    hidden layer and 3 heads."""
 
-    def __init__(self, planes: int, side: int, c1: int = 16, c2: int = 32, hidden: int = 64) -> None:
+    def __init__(
+        self, planes: int, side: int, c1: int = 16, c2: int = 32, hidden: int = 64, dropout: float = 0.0
+    ) -> None:
         super().__init__()
         self.trunk = nn.Sequential(
             nn.Conv2d(planes, c1, 3, padding=1), nn.ReLU(),
             nn.Conv2d(c1, c2, 3, padding=1), nn.ReLU(),
             nn.Conv2d(c2, c2, 3, stride=2, padding=1), nn.ReLU(),
-            nn.Flatten(),
+            nn.Flatten(), nn.Dropout(dropout),
         )  # fmt: skip
         reduced = (side + 1) // 2
         self.head = nn.Sequential(nn.Linear(c2 * reduced * reduced, hidden), nn.ReLU(), nn.Linear(hidden, 3))
@@ -103,8 +106,11 @@ def save_predictor(folder: Path, nets: list[SpoaNet], cfg: GameConfig, config: d
 
 
 def build_net(cfg: GameConfig, arch: dict) -> SpoaNet:
-    """The network of ``arch`` (``c1``, ``c2``, ``hidden``) for this game's planes."""
-    return SpoaNet(n_planes(cfg), cfg.n, int(arch["c1"]), int(arch["c2"]), int(arch["hidden"]))
+    """The network of ``arch`` (``c1``, ``c2``, ``hidden``, ``dropout``: 0 when absent) for this
+    game's planes."""
+    return SpoaNet(
+        n_planes(cfg), cfg.n, int(arch["c1"]), int(arch["c2"]), int(arch["hidden"]), float(arch.get("dropout", 0.0))
+    )
 
 
 def load_predictor(folder: str | Path) -> SpoaPredictor:
