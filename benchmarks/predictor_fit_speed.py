@@ -2,9 +2,10 @@
 zero) against the same training with torch's default (subnormals computed), measured in the
 same run on the same states, seed and epochs.
 
-As training goes on, tiny weights and Adam moments become subnormal floats, and CPU arithmetic on
-them is many times slower, so the unflushed epochs slow down as they go. Prints one JSON object
-per line (seconds of each, the ratio, the final validation losses of both, which should agree)
+Where training makes weights or Adam moments subnormal (it did with the weight decay as an L2
+term of Adam, the predictor's recipe before AdamW), CPU arithmetic on them is many times slower and
+unflushed epochs slow down as they go; where it does not, the two take the same time. Prints one
+JSON object per line (seconds of each, the ratio, the final validation losses of both, which should agree)
 and appends them as one record to ``benchmarks/results.jsonl`` (``--no-record``: not).
 
 Usage: ``python benchmarks/predictor_fit_speed.py --states DIR [DIR ...] [--epochs 8]
@@ -23,6 +24,8 @@ import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -52,7 +55,7 @@ def main(argv: list[str] | None = None) -> None:
         print(json.dumps(line), flush=True)
         lines.append(line)
 
-    train_net(cfg, data.take(slice(0, 256)), args.seed, 1, 0.15)  # first-call set-up, untimed
+    train_net(cfg, data.take(np.arange(min(256, len(data)))), args.seed, 1, 0.15)  # first-call set-up, untimed
     variants = (("subnormals flushed (train_net)", train_net), ("torch default", _train_net))
     seconds = {}
     for name, fn in variants:
