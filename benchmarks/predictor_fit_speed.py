@@ -5,8 +5,8 @@ same run on the same states, seed and epochs.
 Where training makes weights or Adam moments subnormal (it did with the weight decay as an L2
 term of Adam, the predictor's recipe before AdamW), CPU arithmetic on them is many times slower and
 unflushed epochs slow down as they go; where it does not, the two take the same time. Prints one
-JSON object per line (seconds of each, the ratio, the final validation losses of both, which should agree)
-and appends them as one record to ``benchmarks/results.jsonl`` (``--no-record``: not).
+JSON object per line (seconds of each, the ratio, the best validation losses of both, which
+should agree) and appends them as one record to ``benchmarks/results.jsonl`` (``--no-record``: not).
 
 Usage: ``python benchmarks/predictor_fit_speed.py --states DIR [DIR ...] [--epochs 8]
 [--no-record]``, the ``DIR`` being ``python -m evaluation.states`` output folders of one game.
@@ -55,12 +55,12 @@ def main(argv: list[str] | None = None) -> None:
         print(json.dumps(line), flush=True)
         lines.append(line)
 
-    train_net(cfg, data.take(np.arange(min(256, len(data)))), args.seed, 1, 0.15)  # first-call set-up, untimed
+    train_net(cfg, data.take(np.arange(min(256, len(data)))), args.seed, 1)  # first-call set-up, untimed
     variants = (("subnormals flushed (train_net)", train_net), ("torch default", _train_net))
     seconds = {}
     for name, fn in variants:
         t0 = time.perf_counter()
-        _, log = fn(cfg, data, args.seed, args.epochs, 0.15)
+        _, log = fn(cfg, data, args.seed, args.epochs)
         seconds[name] = time.perf_counter() - t0
         emit({"what": name, "states": len(data), "epochs": log["epochs_run"],
               "seconds": round(seconds[name], 1), "best_val_loss": round(log["val_loss"], 5)})  # fmt: skip

@@ -3,12 +3,13 @@ baselines measured in the same run.
 
 Prints one JSON object per line: the predictor's seconds for K states (planes built and the CNN
 run, best of ``--repeats``), the networks alone with subnormal floats flushed (as the predictor
-runs them) and computed (torch's default: fitted weights are often subnormal), the descriptor-only linear model's seconds on the same states, the
-seconds of a Monte Carlo sPoA of *one* state (``--episodes`` episodes of each team, what the
-predictor replaces), and the ratios. States come from random play at several steps. The network
-is ``--model``'s (a ``python -m evaluation.predictor fit`` folder) or, without it, one of the same
-architecture with fresh weights (the speed does not depend on the weights); the teams are
-``--mg`` / ``--mmdp`` run folders or, without them, the random baseline. The lines are appended as
+runs them) and computed (torch's default: fitted weights can be subnormal), the descriptor-only
+linear model's seconds on the same states, the seconds of a Monte Carlo sPoA of *one* state
+(``--episodes`` episodes of each team, what the predictor replaces), and the ratios. States come
+from random play at several steps. The network is ``--model``'s (a ``python -m evaluation.predictor
+fit`` folder) or, without it, one of the same architecture with fresh weights (no subnormal ones:
+fitted weights are what shows the flushing's effect); the teams are ``--mg`` / ``--mmdp`` run
+folders or, without them, the random baseline. The lines are appended as
 one record to ``benchmarks/results.jsonl`` (``--no-record``: not).
 
 Usage: ``python benchmarks/predictor_speed.py [--states 1000] [--episodes 200] [--model DIR]
@@ -100,13 +101,8 @@ def main(argv: list[str] | None = None) -> None:
           "weights": "fitted" if args.model else "fresh"})  # fmt: skip
     planes = state_planes(cfg, states)
 
-    def nets_unflushed() -> None:  # the networks alone, subnormal weights computed (torch default)
-        with torch.inference_mode():
-            x = torch.from_numpy(planes)
-            torch.stack([n(x) for n in model.nets]).mean(dim=0)
-
     t_raw = best_of(lambda: model.raw(planes), args.repeats)
-    t_unflushed = best_of(nets_unflushed, args.repeats)
+    t_unflushed = best_of(lambda: model._raw(planes, 4096), args.repeats)  # subnormals computed
     emit({"what": "networks only, subnormals flushed (predictor) / computed (torch default)",
           "states": len(states), "seconds_flushed": round(t_raw, 4), "seconds_default": round(t_unflushed, 4),
           "ratio_default_over_flushed": round(t_unflushed / t_raw, 1)})  # fmt: skip

@@ -52,6 +52,7 @@ ARCH = {"c1": 16, "c2": 32, "hidden": 64, "dropout": 0.5}
 # AdamW (weight decay decoupled from the gradient) and the dropout above: without them the network
 # memorises its training fires, and scores worse on fires it never saw
 LR, WEIGHT_DECAY, PATIENCE = 2e-3, 0.05, 25
+VAL_FRACTION = 0.15  # share of the training fires held back for early stopping
 
 
 def spoa_weights(data: StateData) -> np.ndarray:
@@ -67,14 +68,14 @@ def spoa_weights(data: StateData) -> np.ndarray:
     return w / w.mean()
 
 
-def train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_fraction: float = 0.15):
+def train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_fraction: float = VAL_FRACTION):
     """Fit the network on ``data`` with early stopping on a held-back share of its initial fires
     (the same share for every ``seed``); returns the network (best validation epoch) and a log."""
     with flush_denormals():
         return _train_net(cfg, data, seed, epochs, val_fraction)
 
 
-def _train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_fraction: float):
+def _train_net(cfg: GameConfig, data: StateData, seed: int, epochs: int, val_fraction: float = VAL_FRACTION):
     torch.manual_seed(seed)
     x = torch.from_numpy(state_planes(cfg, data.states))
     y = torch.from_numpy(data.targets(cfg))

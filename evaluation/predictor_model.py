@@ -31,8 +31,8 @@ WEIGHTS, CONFIG = "predictor.safetensors", "predictor.json"
 @contextmanager
 def flush_denormals() -> Iterator[None]:
     """Subnormal floats read and written as zero inside the block (torch's default is restored
-    after): training leaves many weights (and Adam moments) subnormal, and CPU arithmetic on them
-    is many times slower (``benchmarks/predictor_fit_speed.py``, ``predictor_speed.py``)."""
+    after): training can leave many weights (and Adam moments) subnormal, and CPU arithmetic on
+    them is many times slower (``benchmarks/predictor_fit_speed.py``, ``predictor_speed.py``)."""
     torch.set_flush_denormal(True)
     try:
         yield
@@ -75,8 +75,12 @@ class SpoaPredictor:
 
     def raw(self, planes: np.ndarray, batch: int = 4096) -> np.ndarray:
         """(K, 3) network outputs for (K, C, n, n) planes."""
+        with flush_denormals():
+            return self._raw(planes, batch)
+
+    def _raw(self, planes: np.ndarray, batch: int) -> np.ndarray:
         outs = []
-        with torch.inference_mode(), flush_denormals():
+        with torch.inference_mode():
             for b0 in range(0, len(planes), batch):
                 x = torch.from_numpy(planes[b0 : b0 + batch])
                 outs.append(torch.stack([n(x) for n in self.nets]).mean(dim=0).numpy())
