@@ -5,12 +5,17 @@ Table 3), ``table3.md`` (the paper's values beside ours in both conventions), ``
 (every experiment's runs with commit, machine and minutes), per scenario ``<scenario>/`` the sPoA
 table, behaviour metrics, optimality and Nash-gap files, ``figures/`` the PNGs, and ``README.md``
 tying them together (with the hand-written ``notes.md``, kept, when there is one).
+
+``results/`` outlives the run folders: a scenario collected earlier (perhaps on another machine,
+whose ``runs/`` is gone) keeps its rows, files and run records until a newer collection of the same
+scenario or run replaces them, so a campaign can advance one scenario per machine.
 """
 
 from __future__ import annotations
 
 import json
 import shutil
+import tempfile
 from datetime import datetime
 from pathlib import Path
 
@@ -27,6 +32,7 @@ NOTES = "notes.md"  # hand-written: where and why our numbers differ; kept acros
 SCENARIO_FILES = ("spoa.csv", "table3.csv", "behaviour.csv", "optimality.csv", "spoa.json")
 FIGURES = ("spoa_heatmap.png", "trust_heatmap.png", "fig4_learning_curves.png", "fig7_wind.png",
            "spider_*.png", "visitation_*.png")  # fmt: skip
+FIG5 = "fig5_spoa.png"
 SESSION_GAP_S = 600  # TensorBoard events further apart than this belong to different sessions
 
 
@@ -179,9 +185,61 @@ def copy_scenario_files(
                 names.append(f"figures/{sc}/{f.name}")
         copied[sc] = names
     for f in sorted(report.glob("fig*.png")):
+        if f.name == FIG5:
+            continue  # rebuilt from every kept scenario by fig5_from_results
         _copy(f, dest / "figures" / f.name)
         copied.setdefault("", []).append(f"figures/{f.name}")
     return copied
+
+
+def merge_table3(new: pd.DataFrame, old_csv: Path) -> pd.DataFrame:
+    """``new``'s rows, then the rows of ``old_csv`` (an earlier collection) for scenarios ``new`` lacks."""
+    if not old_csv.exists():
+        return new
+    old = pd.read_csv(old_csv)
+    kept = old[~old.scenario.isin(set(new.scenario))]
+    return pd.concat([new, kept], ignore_index=True) if len(kept) else new
+
+
+def merge_records(new: list[dict], old: list[dict]) -> list[dict]:
+    """Each run's record from this collection, or the earlier collection's one where this machine
+    has no trace of the run and the earlier one had trained or evaluated it."""
+    before = {r["folder"]: r for r in old}
+    out = []
+    for r in new:
+        o = before.get(r["folder"])
+        absent = not (r["trained"] or r["evaluated"])
+        out.append(o if absent and o is not None and (o["trained"] or o["evaluated"]) else r)
+    return out
+
+
+def merge_ledger(new: list[dict], old: list[dict]) -> list[dict]:
+    """The earlier collections' ledger entries, then this machine's ones not among them."""
+    seen = {json.dumps(e, sort_keys=True) for e in old}
+    return [*old, *(e for e in new if json.dumps(e, sort_keys=True) not in seen)]
+
+
+def kept_files(dest: Path, scenarios: list[str]) -> list[str]:
+    """The files ``dest`` holds for these scenarios (this collection's and earlier ones')."""
+    names = [f"{sc}/{n}" for sc in scenarios for n in SCENARIO_FILES if (dest / sc / n).exists()]
+    names += [f"figures/{sc}/{f.name}" for sc in scenarios for f in sorted((dest / "figures" / sc).glob("*.png"))]
+    names += [f"figures/{f.name}" for f in sorted((dest / "figures").glob("fig*.png"))]
+    return names
+
+
+def fig5_from_results(dest: Path, scenarios: list[str]) -> Path | None:
+    """Fig. 5, one sPoA panel per Table 3 scenario whose ``spoa.csv`` ``dest`` keeps; None if none."""
+    from evaluation.plots import spoa_panels
+    from wildfire import load_scenario
+
+    items = [(load_scenario(sc), pd.read_csv(dest / sc / "spoa.csv")) for sc in scenarios
+             if (dest / sc / "spoa.csv").exists()]  # fmt: skip
+    if not items:
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        spoa_panels(items, Path(tmp) / "fig5")
+        _copy(Path(tmp) / "fig5.png", dest / "figures" / FIG5)
+    return dest / "figures" / FIG5
 
 
 def cpu_minutes(rec: dict, runs: Path, ledger: list[dict]) -> float:
@@ -204,7 +262,8 @@ def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: 
     out = [
         "# The paper, reproduced with wildfire-spoa",
         "",
-        "Made by `wildfire-spoa reproduce` (this folder is rewritten by it; `notes.md` is written by hand).",
+        "Made by `wildfire-spoa reproduce` (this folder is rewritten by it; a scenario collected earlier, "
+        "perhaps on another machine, is kept until it is collected again; `notes.md` is written by hand).",
         f"Every run uses the `{preset}` preset unless a row says otherwise; sPoA is taken from one MG/MMDP pair "
         "(seed 0), the paper's protocol. Re-run or continue the whole campaign with",
         "",
@@ -268,29 +327,39 @@ def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: 
 def write_results(
     camp: Campaign, runs: Path, report: Path, dest: Path, preset: str, ledger: list[dict]
 ) -> Path:
-    """Write ``dest`` (results/) from the report and the run folders; returns ``dest``."""
+    """Write ``dest`` (results/) from the report and the run folders, keeping what an earlier
+    collection put there for scenarios and runs this machine lacks; returns ``dest``."""
     from .cli import load_presets
 
     seeds = list(load_presets()[preset]["seeds"])
     t3 = pd.read_csv(report / "table3.csv")
     dest.mkdir(parents=True, exist_ok=True)
+    before = _json(dest / "campaign.json")
+    old_exps = {e["id"]: e for e in before.get("experiments", [])}
+    ledger = merge_ledger(ledger, [le for e in old_exps.values() for le in e.get("ledger", [])])
     ours = t3[t3.scenario.isin(list(camp.paper_table3))][
         TABLE3_COLUMNS + [c for c in t3.columns if c not in TABLE3_COLUMNS]
     ]
+    ours = merge_table3(ours, dest / "table3.csv")
+    order = {sc: k for k, sc in enumerate(camp.paper_table3)}
+    ours = ours.sort_values("scenario", key=lambda c: c.map(order), kind="stable").reset_index(drop=True)
     text = ours.to_csv(index=False, float_format="%.6f")
     atomic_write_text(dest / "table3.csv", text.replace(str(runs.resolve()), "runs"))
-    cmp = comparison_table(camp, t3)
+    cmp = comparison_table(camp, ours)
     table_md = comparison_markdown(cmp, camp.target_epoa_within)
     atomic_write_text(dest / "table3.md", table_md)
+    for exp in camp.experiments:
+        copy_scenario_files(report, dest, list(exp.scenarios), runs)
+    fig5_from_results(dest, list(camp.paper_table3))
     exps, cpu_min = [], {}
     for exp in camp.experiments:
-        recs = experiment_runs(exp, runs, seeds)
-        files = copy_scenario_files(report, dest, list(exp.scenarios), runs)
+        old_recs = old_exps.get(exp.id, {}).get("runs", [])
+        recs = merge_records(experiment_runs(exp, runs, seeds), old_recs)
         for r in recs:
             cpu_min[r["folder"]] = cpu_minutes(r, runs, ledger)
         exps.append({
             "id": exp.id, "title": exp.title, "status": status(recs), "runs": recs,
-            "files": sorted({f for v in files.values() for f in v}),
+            "files": kept_files(dest, list(exp.scenarios)),
             "cpu_hours": sum(cpu_minutes(r, runs, ledger) for r in recs) / 60,
             "behaviour_states_paper": {k: [list(c) for c in v] for k, v in exp.paper_states.items()},
             "behaviour_states_forest": {k: [list(c) for c in v] for k, v in exp.behaviour_states.items()},

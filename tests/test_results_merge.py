@@ -1,0 +1,88 @@
+"""results/ outlives the run folders: a later collection on another machine keeps earlier scenarios."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+
+from evaluation.poa import TABLE3_COLUMNS
+from wildfire_spoa.campaign import parse_campaign
+from wildfire_spoa.results import merge_ledger, merge_records, write_results
+
+PAPER = {
+    "scenario1": {"epoa": 1.22, "dpoa_mean": 0.10, "dpoa_std": 0.16, "dpoa_max": 0.85},
+    "scenario2": {"epoa": 1.18, "dpoa_mean": 0.085, "dpoa_std": 0.15, "dpoa_max": 0.99},
+}
+CAMP = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1", "scenario2"]}],
+                       "paper": {"table3": PAPER}})  # fmt: skip
+
+
+def _report(root: Path, scenario: str, epoa: float) -> Path:
+    """A report folder with one scenario's Table 3 row, sPoA table and heatmap."""
+    rep = root / "report"
+    row = {c: 0.0 for c in TABLE3_COLUMNS} | {"scenario": scenario, "epoa": epoa, "epoa_ci_low": epoa - 0.01,
+                                              "epoa_ci_high": epoa + 0.01, "sign": "nonpositive",
+                                              "mg_runs": str((root / "runs" / scenario / "mg" / "seed0").resolve()),
+                                              "mmdp_runs": "x"}  # fmt: skip
+    (rep / scenario).mkdir(parents=True)
+    pd.DataFrame([row]).to_csv(rep / "table3.csv", index=False)
+    pd.DataFrame({"x": [0, 1, 2], "y": [0, 1, 2], "spoa": [1.0, 1.5, 2.0]}).to_csv(rep / scenario / "spoa.csv", index=False)
+    (rep / scenario / "spoa_heatmap.png").write_bytes(b"png of " + scenario.encode())
+    return rep
+
+
+def _trained_run(runs: Path, scenario: str, setting: str) -> None:
+    run = runs / scenario / setting / "seed0"
+    (run / "eval").mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps({"hyperparams": {"n_timesteps": 1000}, "block": "long"}))
+    (run / "summary.json").write_text("{}")
+    (run / "eval" / "eval.json").write_text(json.dumps({"complete": True, "episodes": 10}))
+
+
+def test_a_later_collection_elsewhere_keeps_earlier_scenarios(tmp_path):
+    dest = tmp_path / "results"
+    a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
+    for setting in ("mg", "mmdp"):
+        _trained_run(a / "runs", "scenario1", setting)
+    first = [{"experiment": "table3", "minutes": 5.0, "evaluated": [], "eval_workers": 2}]
+    write_results(CAMP, a / "runs", _report(a, "scenario1", 1.30), dest, "tiny", first)
+    (dest / "notes.md").write_text("hand-written\n")
+
+    # another machine: only scenario 2's runs exist there
+    (b / "runs").mkdir(parents=True)
+    second = [{"experiment": "table3", "minutes": 7.0, "evaluated": [], "eval_workers": 2}]
+    write_results(CAMP, b / "runs", _report(b, "scenario2", 1.20), dest, "tiny", second)
+    t3 = pd.read_csv(dest / "table3.csv")
+    assert list(t3.scenario) == ["scenario1", "scenario2"] and list(t3.epoa) == [1.30, 1.20]
+    assert "runs/scenario2/mg/seed0" in set(t3.mg_runs) and str(b) not in (dest / "table3.csv").read_text()
+    assert (dest / "scenario1" / "spoa.csv").exists()
+    assert (dest / "figures" / "scenario1" / "spoa_heatmap.png").read_bytes() == b"png of scenario1"
+    assert (dest / "figures" / "fig5_spoa.png").read_bytes()[:4] == b"\x89PNG"  # both panels, rebuilt
+    meta = json.loads((dest / "campaign.json").read_text())
+    (exp,) = meta["experiments"]
+    by_folder = {r["folder"]: r for r in exp["runs"]}
+    assert by_folder["scenario1/mg/seed0"]["trained"] and by_folder["scenario1/mmdp/seed0"]["evaluated"]
+    assert not by_folder["scenario2/mg/seed0"]["trained"] and exp["status"] == "partial"
+    assert [le["minutes"] for le in exp["ledger"]] == [5.0, 7.0]
+    assert {"scenario1/spoa.csv", "scenario2/spoa.csv", "figures/fig5_spoa.png"} <= set(exp["files"])
+    md = (dest / "table3.md").read_text()
+    assert "1.220 / 1.300" in md and "1.180 / 1.200" in md and "not run yet" not in md
+    assert "hand-written" in (dest / "README.md").read_text()
+
+    # a newer collection of scenario 1 replaces its row; scenario 2's is kept
+    (c / "runs").mkdir(parents=True)
+    write_results(CAMP, c / "runs", _report(c, "scenario1", 1.25), dest, "tiny", [])
+    assert list(pd.read_csv(dest / "table3.csv").epoa) == [1.25, 1.20]
+
+
+def test_record_and_ledger_merging_rules():
+    old = [{"folder": "s/mg/seed0", "trained": True, "evaluated": True, "commit": "old"},
+           {"folder": "s/mmdp/seed0", "trained": False, "evaluated": False, "commit": None}]  # fmt: skip
+    new = [{"folder": "s/mg/seed0", "trained": False, "evaluated": False, "commit": None},
+           {"folder": "s/mmdp/seed0", "trained": True, "evaluated": False, "commit": "new"},
+           {"folder": "t/mg/seed0", "trained": False, "evaluated": False, "commit": None}]  # fmt: skip
+    got = merge_records(new, old)
+    assert [r["commit"] for r in got] == ["old", "new", None]  # kept only where this machine has nothing
+    assert merge_ledger([{"a": 1}, {"b": 2}], [{"a": 1}]) == [{"a": 1}, {"b": 2}]
