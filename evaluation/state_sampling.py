@@ -5,12 +5,15 @@ Each source team (``mg``, ``mmdp``) plays batches of episodes from fire centers 
 of states (in turn), and its state at that step is kept if its fire still burns there (a finished
 game's value is 0 for every team), until every (team, step) cell holds its share of the requested
 states. One state per episode: states of one episode are strongly correlated, and many episodes
-reach many initial fires. Random streams come from
+reach many initial fires. A team draws batches until its cells are full, or until ``STALL_EPISODES`` episodes
+in a row add no state to a short cell (their steps are out of reach: every fire is out by then), or
+after ``MAX_EPISODES_PER_STATE`` episodes per requested state. Random streams come from
 ``SeedSequence([seed, STREAM_TAG, team index])``: the same arguments give the same states.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -21,7 +24,8 @@ from wildfire import BatchedWildfire, GameConfig, GameStates
 
 STREAM_TAG = 0x57A7E5
 SOURCES = ("mg", "mmdp")
-MAX_BATCHES = 50  # per team: stop even when late steps are rarely reached with fire left
+STALL_EPISODES = 2000  # in a row without a new state: the short cells' steps are out of reach
+MAX_EPISODES_PER_STATE = 100  # per team: bounds the cost of cells reached live by under about 1%
 
 
 @dataclass
@@ -82,9 +86,12 @@ def sample_states(
         sim_rng, pol_rng = (np.random.default_rng(x) for x in ss.spawn(2))
         sim = BatchedWildfire(cfg, batch_size=batch_size, seed=0, autoreset=False)
         sim.rng = sim_rng
-        for batch in range(MAX_BATCHES):
-            if all(have[s] >= want[s] for s in steps):
+        max_batches = math.ceil(MAX_EPISODES_PER_STATE * sum(want.values()) / batch_size)
+        stalled = 0  # episodes since the last new state
+        for batch in range(max_batches):
+            if all(have[s] >= want[s] for s in steps) or stalled >= STALL_EPISODES:
                 break
+            before = sum(have.values())
             centers = sim.sample_fire_centers(batch_size)
             sim.reset(fire_centers=centers)
             short = [s for s in steps if have[s] < want[s]]
@@ -99,10 +106,11 @@ def sample_states(
                     if t == max(short) or not sim.live.any():
                         break
                     sim.step(policy.act(sim, pol_rng))
+            stalled = stalled + batch_size if sum(have.values()) == before else 0
         for s in steps:
             if have[s] < want[s]:
                 notes.append(
-                    f"{name} team, step {s}: {have[s]} of {want[s]} states (fire out before step {s})"
+                    f"{name} team, step {s}: {have[s]} of {want[s]} states (few fires still burn at step {s})"
                 )
             for snap, c, ep in got[s]:
                 parts.append((snap, c, np.full(len(snap), SOURCES.index(name)), ep))

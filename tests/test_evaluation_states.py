@@ -113,6 +113,19 @@ def test_sampled_states_are_live_at_their_steps_and_reproducible():
         assert len(set(ep.tolist())) == len(ep)
 
 
+def test_sampling_fills_rarely_reached_steps_and_stops_at_unreachable_ones():
+    # no spread, each burning tree out with probability 0.5 a step: a 9-tree fire still burns at
+    # step t with probability 1 - (1 - 0.5**t)**9, 3.5% at step 8 and about 1e-11 at step 40
+    cfg = CFG.replace(alpha=0.0, beta=0.5, delta_beta=0.4)
+    pol = {"mmdp": make_baseline("random", cfg), "mg": make_baseline("still", cfg)}
+    a, notes = sample_states(pol, cfg, 80, [0, 8], seed=1, batch_size=8)  # about 570 episodes a team
+    assert len(a) == 80 and not notes
+    assert (np.bincount(a.states.t[a.source == 0], minlength=9)[[0, 8]] == 20).all()
+    b, notes = sample_states(pol, cfg, 8, [0, 40], seed=1, batch_size=8)
+    assert sorted(b.states.t.tolist()) == [0, 0, 0, 0]  # step 40 was never reached with fire left
+    assert len(notes) == 2 and all("0 of 2 states" in n and "step 40" in n for n in notes)
+
+
 def test_descriptors_and_planes_of_a_hand_made_state():
     trees = np.zeros((1, 15, 15), np.uint8)
     trees[0, 5, 6] = 1  # burning at (x 6, y 5); region 0 spans x 10..12, y 4..6
