@@ -10,8 +10,10 @@ evaluations. A fixed-seed share of the initial fires of the ``--states`` folders
 (``predictor_metrics.group_split``); on their ``--states`` rows ``metrics.json`` reports, against
 the Monte Carlo answer, sPoA's MAE, Spearman correlation and the recall and precision of critical
 states (predicted sPoA above ePoA), for the predictor and two baselines: a descriptor-only ridge
-model, and (V_MMDP only) the MMDP run's own SB3 critic. ``--workers`` trains members in parallel.
-``heldout.csv`` lists every held-out state with all predictions.
+model, and (V_MMDP only) the MMDP run's own SB3 critic. ``--folds K`` cross-validates by fire
+instead: each fire is held out once, the metrics pool the K folds' held-out predictions (with each
+fold's scores beside them), and the saved predictor is a last fit on every fire. ``--workers``
+trains members in parallel. ``heldout.csv`` lists every held-out state with all predictions.
 
 ``predict --model MODEL --states FILE.npz --out FILE.csv``: sPoA, V_MG and V_MMDP of the states
 of a ``states.npz`` (``trees``, ``positions``, ``t``). In Python: ``predict_spoa(MODEL, states)``.
@@ -42,8 +44,8 @@ from .predictor_data import (
     load_states_folder,
     usable,
 )  # fmt: skip
-from .predictor_metrics import group_split, mae, scores, spearman
-from .predictor_model import build_net, flush_denormals, load_predictor, save_predictor
+from .predictor_metrics import group_folds, group_split, mae, scores, spearman
+from .predictor_model import SpoaPredictor, build_net, flush_denormals, load_predictor, save_predictor
 from .spoa import json_safe
 from .state_features import state_planes
 from .store import game_key, load_evaluation
@@ -136,87 +138,117 @@ def train_members(cfg: GameConfig, data: StateData, seeds: list[int], epochs: in
     return out
 
 
-def fit(args: argparse.Namespace) -> int:
+def fit_data(args: argparse.Namespace) -> tuple[GameConfig, dict, StateData, int]:
+    """The game, the scored folder's settings, every usable row of the fit's sources, and how many
+    rows were dropped as non-finite."""
     folders = [load_states_folder(f) for f in args.states]
     folders += [load_states_folder(f, scored=False) for f in args.train_states]
     cfg, info = folders[0][1], folders[0][2]
     for _, c, _ in folders[1:]:
         if game_key(c.to_dict()) != game_key(cfg.to_dict()):
             raise ValueError("--states/--train-states: the folders hold states of different games")
-    epoa = float(info["summary"]["epoa"])
     parts = [f[0] for f in folders]
     if args.initial_mg:
         parts.append(initial_data(cfg, load_evaluation(args.initial_mg), load_evaluation(args.initial_mmdp)))
     data = StateData.concat(parts)
     ok = usable(data)
-    dropped = int((~ok).sum())
-    data = data.take(ok)
-    held = group_split(data.origin[data.scored], args.test_fraction, args.seed)
-    held_fires = {tuple(c) for c in data.origin[data.scored][held].tolist()}
-    in_held = np.array([tuple(c) in held_fires for c in data.origin.tolist()])
-    tr, te = data.take(~in_held), data.take(in_held & data.scored)
-    seeds = [args.seed + 1000 * k for k in range(args.ensemble)]
-    members = train_members(cfg, tr, seeds, args.epochs, args.workers)
-    nets, log = [m[0] for m in members], [m[1] for m in members]
-    config = {
-        "arch": ARCH,
-        "epoa": epoa,
-        "seed": args.seed,
-        "test_fraction": args.test_fraction,
-        "train_rows": int(len(tr)),
-        "test_rows": int(len(te)),
-        "held_out_fires": sorted([list(c) for c in held_fires]),
-        "dropped_non_finite": dropped,
-        "sources": [str(f) for f in args.states],
-        "train_only_sources": [str(f) for f in args.train_states],
-        "initial": [args.initial_mg, args.initial_mmdp] if args.initial_mg else None,
-        "training": log,
-    }
-    out = Path(args.out)
-    save_predictor(out, nets, cfg, config)
-    model = load_predictor(out)  # what is reported is what was saved
-    pred = model.predict(te.states)
-    lin = DescriptorLinear(cfg).fit(tr.states, tr.targets(cfg)).predict(te.states)
-    r = return_range(cfg)
-    lin_spoa, lin_vmm = np.exp(lin[:, 2]), lin[:, 1] * r
-    metrics = {
-        "heldout_states": int(len(te)),
-        "heldout_fires": len(held_fires),
-        "train_states": int(len(tr)),
-        "epoa": epoa,
-        "spoa": {
-            "predictor": scores(pred["spoa"], te.spoa, te.critical, epoa),
-            "descriptor_linear": scores(lin_spoa, te.spoa, te.critical, epoa),
-        },
-        "v_mmdp": {
-            "predictor": {
-                "mae": mae(pred["v_mmdp"], te.v_mmdp),
-                "spearman": spearman(pred["v_mmdp"], te.v_mmdp),
-            },
-            "descriptor_linear": {"mae": mae(lin_vmm, te.v_mmdp), "spearman": spearman(lin_vmm, te.v_mmdp)},
-        },
-        "v_mg": {
-            "predictor": {"mae": mae(pred["v_mg"], te.v_mg), "spearman": spearman(pred["v_mg"], te.v_mg)}
-        },
-    }
-    rows = {
-        "t": te.states.t, "origin_x": te.origin[:, 0], "origin_y": te.origin[:, 1],
+    return cfg, info, data.take(ok), int((~ok).sum())
+
+
+def heldout_splits(data: StateData, folds: int | None, test_fraction: float, seed: int) -> list:
+    """``[(train rows, scored held-out rows)]``: one split holding out ``test_fraction`` of the
+    scored rows' initial fires, or ``folds`` splits holding out each fire once. A held-out fire's
+    states are never trained on, in whatever folder they lie."""
+    fires = data.origin[data.scored]
+    if folds:
+        fold = group_folds(fires, folds, seed)
+    else:
+        fold = np.where(group_split(fires, test_fraction, seed), 0, -1)
+    fold_of = {tuple(c): int(f) for c, f in zip(fires.tolist(), fold.tolist(), strict=True)}
+    row = np.array([fold_of.get(tuple(c), -1) for c in data.origin.tolist()])
+    return [(row != k, (row == k) & data.scored) for k in range(folds or 1)]
+
+
+def heldout_rows(te: StateData, pred: dict, lin: np.ndarray, cfg: GameConfig, fold: int) -> pd.DataFrame:
+    """``heldout.csv``'s rows of one split: the Monte Carlo answer and every prediction."""
+    return pd.DataFrame({
+        "fold": fold, "t": te.states.t, "origin_x": te.origin[:, 0], "origin_y": te.origin[:, 1],
         "v_mg": te.v_mg, "v_mmdp": te.v_mmdp, "spoa": te.spoa, "critical": te.critical,
         "pred_v_mg": pred["v_mg"], "pred_v_mmdp": pred["v_mmdp"], "pred_spoa": pred["spoa"],
-        "linear_spoa": lin_spoa, "linear_v_mmdp": lin_vmm,
+        "linear_spoa": np.exp(lin[:, 2]), "linear_v_mmdp": lin[:, 1] * return_range(cfg),
+    })  # fmt: skip
+
+
+def heldout_metrics(rows: pd.DataFrame, epoa: float) -> dict:
+    """``metrics.json``'s accuracy of the predictor and the baselines on held-out rows."""
+    def mc(col: str, truth: str) -> dict:
+        return {"mae": mae(rows[col], rows[truth]), "spearman": spearman(rows[col], rows[truth])}
+
+    out = {
+        "spoa": {
+            "predictor": scores(rows.pred_spoa, rows.spoa, rows.critical, epoa),
+            "descriptor_linear": scores(rows.linear_spoa, rows.spoa, rows.critical, epoa),
+        },
+        "v_mmdp": {"predictor": mc("pred_v_mmdp", "v_mmdp"), "descriptor_linear": mc("linear_v_mmdp", "v_mmdp")},
+        "v_mg": {"predictor": mc("pred_v_mg", "v_mg")},
+    }
+    out["v_mmdp"]["mmdp_critic"] = mc("critic_v_mmdp", "v_mmdp") if "critic_v_mmdp" in rows else None
+    return out
+
+
+def fit(args: argparse.Namespace) -> int:
+    cfg, info, data, dropped = fit_data(args)
+    epoa = float(info["summary"]["epoa"])
+    splits = heldout_splits(data, args.folds, args.test_fraction, args.seed)
+    seeds = [args.seed + 1000 * k for k in range(args.ensemble)]
+    out = Path(args.out)
+    config = {
+        "arch": ARCH, "epoa": epoa, "seed": args.seed, "folds": args.folds,
+        "test_fraction": None if args.folds else args.test_fraction, "dropped_non_finite": dropped,
+        "sources": [str(f) for f in args.states], "train_only_sources": [str(f) for f in args.train_states],
+        "initial": [args.initial_mg, args.initial_mmdp] if args.initial_mg else None,
     }  # fmt: skip
+    parts, tests, fold_fires = [], [], []
+    for k, (trm, tem) in enumerate(splits):
+        tr, te = data.take(trm), data.take(tem)
+        members = train_members(cfg, tr, seeds, args.epochs, args.workers)
+        nets = [m[0] for m in members]
+        fold_fires.append(sorted({tuple(c) for c in te.origin.tolist()}))
+        if args.folds:
+            model = SpoaPredictor(nets, cfg, {"epoa": epoa})
+            print(f"fold {k + 1}/{args.folds}: {len(te)} held-out states of {len(fold_fires[-1])} fires", flush=True)
+        else:  # what is reported is what was saved
+            config |= {"train_rows": int(len(tr)), "test_rows": int(len(te)), "training": [m[1] for m in members]}
+            save_predictor(out, nets, cfg, {**config, "held_out_fires": [list(c) for c in fold_fires[0]]})
+            model = load_predictor(out)
+        lin = DescriptorLinear(cfg).fit(tr.states, tr.targets(cfg)).predict(te.states)
+        parts.append(heldout_rows(te, model.predict(te.states), lin, cfg, k))
+        tests.append(te)
+    if args.folds:  # the saved predictor learns from every fire; its accuracy is the folds' estimate
+        members = train_members(cfg, data, seeds, args.epochs, args.workers)
+        config |= {"train_rows": int(len(data)), "test_rows": int(sum(len(t) for t in tests)),
+                   "training": [m[1] for m in members], "fold_fires": [[list(c) for c in f] for f in fold_fires],
+                   "held_out_fires": sorted(list(c) for f in fold_fires for c in f)}  # fmt: skip
+        save_predictor(out, [m[0] for m in members], cfg, config)
+    rows = pd.concat(parts, ignore_index=True)
     critic = args.critic or info["settings"]["mmdp"].get("path")
     if critic and (Path(critic) / "model.zip").exists() and not args.no_critic:
-        cv = critic_values(critic, cfg, te.states)
-        metrics["v_mmdp"]["mmdp_critic"] = {"mae": mae(cv, te.v_mmdp), "spearman": spearman(cv, te.v_mmdp)}
-        rows["critic_v_mmdp"] = cv
-    else:
-        metrics["v_mmdp"]["mmdp_critic"] = None
-    atomic_write_text(out / "heldout.csv", pd.DataFrame(rows).to_csv(index=False, float_format="%.6f"))
+        rows["critic_v_mmdp"] = critic_values(critic, cfg, StateData.concat(tests).states)
+    n_fires = sum(len(f) for f in fold_fires)
+    metrics = {"heldout_states": int(len(rows)), "heldout_fires": n_fires, "train_states": config["train_rows"],
+               "epoa": epoa, "folds": args.folds, **heldout_metrics(rows, epoa)}  # fmt: skip
+    if args.folds:
+        per = [scores(r.pred_spoa, r.spoa, r.critical, epoa) | {"fold": k, "fires": len(fold_fires[k])}
+               for k, r in rows.groupby("fold")]  # fmt: skip
+        rho = np.array([f["spearman"] for f in per])
+        metrics |= {"per_fold": per, "spearman_fold_mean": float(np.nanmean(rho)),
+                    "spearman_fold_sd": float(np.nanstd(rho, ddof=1))}  # fmt: skip
+    atomic_write_text(out / "heldout.csv", rows.to_csv(index=False, float_format="%.6f"))
     atomic_write_text(out / "metrics.json", json.dumps(json_safe(metrics), indent=2, allow_nan=False))
     p, b = metrics["spoa"]["predictor"], metrics["spoa"]["descriptor_linear"]
+    how = f"{args.folds}-fold cross-validated by fire" if args.folds else "held out"
     print(
-        f"held out {len(te)} states of {len(held_fires)} initial fires: sPoA MAE {p['mae']:.4f} "
+        f"{how}: {len(rows)} states of {n_fires} initial fires: sPoA MAE {p['mae']:.4f} "
         f"(linear {b['mae']:.4f}), Spearman {p['spearman']:.3f} (linear {b['spearman']:.3f}), critical "
         f"recall {p['recall']:.2f} precision {p['precision']:.2f} (linear {b['recall']:.2f} / "
         f"{b['precision']:.2f}) -> {out}"
@@ -254,6 +286,8 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--critic", help="MMDP run folder with model.zip (default: the states' MMDP run)")
     f.add_argument("--no-critic", action="store_true", help="skip the critic baseline")
     f.add_argument("--test-fraction", type=float, default=0.2, help="share of initial fires held out")
+    f.add_argument("--folds", type=int, default=None,
+                   help="k: cross-validate by fire instead (each fire held out once; k + 1 fits, the last on all)")  # fmt: skip
     f.add_argument("--epochs", type=int, default=300, help="most training epochs (early stopping)")
     f.add_argument("--ensemble", type=int, default=3, help="networks trained with other seeds, averaged")
     f.add_argument("--workers", type=int, default=1, help="processes training ensemble members")
@@ -279,6 +313,8 @@ def main(argv: list[str] | None = None) -> int:
             for flag in ("epochs", "ensemble", "workers"):
                 if getattr(args, flag) < 1:
                     raise ValueError(f"--{flag} = {getattr(args, flag)} is invalid: an integer >= 1")
+            if args.folds is not None and args.folds < 2:
+                raise ValueError(f"--folds = {args.folds} is invalid: an integer >= 2")
             check_writable(args.out, "--out")
             return fit(args)
         if not Path(args.states).exists():

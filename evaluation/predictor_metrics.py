@@ -6,7 +6,8 @@
   a prediction calls a state critical when its predicted sPoA exceeds ePoA. ``recall`` = found /
   truly critical, ``precision`` = truly critical / called critical (NaN with nothing to divide by).
 - ``group_split``: a fixed-seed share of the distinct initial fires is held out with every state
-  reached from them, so no held-out fire is ever seen in training.
+  reached from them, so no held-out fire is ever seen in training. ``group_folds``: every fire is
+  held out once, in one of k folds (cross-validation by fire), so that a score is not one draw.
 """
 
 from __future__ import annotations
@@ -68,3 +69,16 @@ def group_split(groups: np.ndarray, test_fraction: float, seed: int) -> np.ndarr
     k = min(len(uniq) - 1, math.ceil(test_fraction * len(uniq)))
     held = np.random.default_rng(seed).permutation(len(uniq))[:k]
     return np.isin(keys, uniq[held])
+
+
+def group_folds(groups: np.ndarray, k: int, seed: int) -> np.ndarray:
+    """Fold index (0..k-1) of each row: the distinct ``groups`` in a ``seed`` permutation, dealt to
+    the folds in turn (fold sizes differ by at most one group)."""
+    g = np.asarray(groups)
+    keys = g if g.ndim == 1 else np.ascontiguousarray(g).view([("", g.dtype)] * g.shape[1]).ravel()
+    uniq, inverse = np.unique(keys, return_inverse=True)
+    if not 2 <= k <= len(uniq):
+        raise ValueError(f"folds = {k} is invalid: from 2 to the {len(uniq)} distinct initial fires")
+    fold_of = np.empty(len(uniq), np.int64)
+    fold_of[np.random.default_rng(seed).permutation(len(uniq))] = np.arange(len(uniq)) % k
+    return fold_of[inverse.ravel()]

@@ -16,7 +16,7 @@ from agents.inference.baselines import make_baseline
 from evaluation.predictor import main as predictor_main
 from evaluation.predictor import train_net
 from evaluation.predictor_data import DescriptorLinear, StateData, critic_values
-from evaluation.predictor_metrics import critical_scores, group_split, mae, spearman
+from evaluation.predictor_metrics import critical_scores, group_folds, group_split, mae, spearman
 from evaluation.predictor_model import flush_denormals, predict_spoa
 from evaluation.state_sampling import sample_states
 from evaluation.states import main as states_main
@@ -56,6 +56,20 @@ def test_group_split_holds_out_whole_initial_fires():
     assert not (group_split(groups, 0.25, seed=4) == held).all()
     with pytest.raises(ValueError, match="test_fraction"):
         group_split(groups, 1.0, 0)
+
+
+def test_group_folds_hold_out_every_fire_once():
+    rng = np.random.default_rng(0)
+    groups = rng.integers(0, 6, size=(300, 2))  # up to 36 distinct fires
+    fold = group_folds(groups, 5, seed=2)
+    fires_of = [{tuple(g) for g in groups[fold == k].tolist()} for k in range(5)]
+    n_fires = len({tuple(g) for g in groups.tolist()})
+    assert sum(len(f) for f in fires_of) == n_fires  # disjoint, and every fire in one fold
+    assert max(map(len, fires_of)) - min(map(len, fires_of)) <= 1
+    assert (group_folds(groups, 5, seed=2) == fold).all() and not (group_folds(groups, 5, seed=3) == fold).all()
+    for k in (1, n_fires + 1):
+        with pytest.raises(ValueError, match=f"folds = {k}"):
+            group_folds(groups, k, 0)
 
 
 def test_training_reads_subnormal_floats_as_zero_and_restores_the_default():
@@ -136,6 +150,33 @@ def test_training_only_states_are_trained_on_but_never_scored(pair, states_folde
     assert len(pd.read_csv(model / "heldout.csv")) == conf["test_rows"]
 
 
+def test_cross_validation_scores_every_scored_state_once(states_folder, tmp_path):
+    model = tmp_path / "model"
+    argv = ["fit", "--states", str(states_folder), "--folds", "3", "--epochs", "2", "--ensemble", "1",
+            "--no-critic", "--out", str(model)]  # fmt: skip
+    assert predictor_main(argv) == 0
+    conf = json.loads((model / "predictor.json").read_text())
+    metrics = json.loads((model / "metrics.json").read_text())
+    rows = pd.read_csv(model / "heldout.csv")
+    with np.load(states_folder / "states.npz") as z:
+        n_scored = len(z["t"])
+    assert len(rows) == metrics["heldout_states"] == conf["test_rows"] == n_scored - conf["dropped_non_finite"]
+    assert conf["train_rows"] == len(rows)  # the saved predictor learned from every fire
+    fires = [{tuple(c) for c in f} for f in conf["fold_fires"]]
+    assert len(fires) == 3 and sum(map(len, fires)) == len(set().union(*fires)) == metrics["heldout_fires"]
+    for k, f in enumerate(fires):  # each fold's rows are the states of its fires
+        assert set(zip(rows.origin_x[rows.fold == k], rows.origin_y[rows.fold == k], strict=True)) == f
+    assert [f["fold"] for f in metrics["per_fold"]] == [0, 1, 2]
+    pooled = spearman(rows.pred_spoa, rows.spoa)
+    assert metrics["spoa"]["predictor"]["spearman"] == pytest.approx(pooled, abs=1e-5)
+    with np.load(states_folder / "states.npz") as z:
+        states = GameStates(z["trees"], z["positions"], z["t"])
+    assert np.isfinite(predict_spoa(model, states)).all()
+    from evaluation.states_section import predictor_lines
+
+    assert "cross-validated by fire in 3 folds" in predictor_lines(metrics)[0]
+
+
 def test_fit_predict_round_trip_without_pickle(states_folder, tmp_path, monkeypatch):
     model = tmp_path / "model"
     assert (
@@ -180,6 +221,8 @@ def test_fit_predict_round_trip_without_pickle(states_folder, tmp_path, monkeypa
         (["fit", "--states", "nowhere", "--out", "OUT"], "no finished states evaluation"),
         (["fit", "--states", "S", "--initial-mg", "x", "--out", "OUT"], "--initial-mg and --initial-mmdp"),
         (["fit", "--states", "S", "--test-fraction", "0", "--out", "OUT"], "--test-fraction = 0.0"),
+        (["fit", "--states", "S", "--folds", "1", "--out", "OUT"], "--folds = 1"),
+        (["fit", "--states", "S", "--folds", "999", "--out", "OUT"], "folds = 999 is invalid"),
         (
             ["predict", "--model", "nowhere", "--states", "S/states.npz", "--out", "OUT/p.csv"],
             "predictor folder",
