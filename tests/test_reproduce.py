@@ -36,6 +36,10 @@ def test_shipped_campaign_loads_and_converts_the_papers_coordinates():
     assert camp.by_id("fig8").settings == ("mg",)
     # --only fig8 brings in what it needs (scenario1's MMDP run, in table3)
     assert [e.id for e in camp.select(["fig8"])] == ["table3", "fig8"]
+    # --scenarios narrows the chosen experiments to a share of their runs
+    share = camp.narrow(camp.select(["table3", "fig9_10", "fig4"]), ["scenario3"])
+    assert [(e.id, e.scenarios) for e in share] == [("table3", ("scenario3",)), ("fig9_10", ("scenario3",))]
+    assert share[1].behaviour_states == fig.behaviour_states
 
 
 @pytest.mark.parametrize(
@@ -115,6 +119,8 @@ def test_reproduce_refuses_bad_input_before_any_work(tmp_path):
     assert r.returncode == 2 and "table3.seeds" in r.stderr
     r = _reproduce(tmp_path, "--jobs", "0")
     assert r.returncode == 2 and "--jobs" in r.stderr
+    r = _reproduce(tmp_path, "--only", "table3", "--scenarios", "windy1")
+    assert r.returncode == 2 and "--scenarios windy1" in r.stderr and "scenario5" in r.stderr
     assert not (tmp_path / "runs").exists() and not (tmp_path / "results").exists()
 
 

@@ -3,7 +3,7 @@ a set of main-job runs (scenarios, seeds, settings) plus what the report compute
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 
@@ -69,6 +69,20 @@ class Campaign:
                 want.add(e.id)
                 todo += list(e.needs)
         return [e for e in self.experiments if e.id in want]
+
+    @staticmethod
+    def narrow(chosen: list[Experiment], scenarios: list[str] | None) -> list[Experiment]:
+        """``chosen`` with only the runs of ``scenarios`` (all when None); experiments left with no
+        scenario are dropped. What a kept run needs of another scenario must be done already."""
+        if not scenarios:
+            return chosen
+        known = [sc for e in chosen for sc in e.scenarios]
+        for sc in scenarios:
+            if sc not in known:
+                raise JobError(f"--scenarios {sc} is invalid: a scenario of the chosen experiments "
+                               f"({', '.join(dict.fromkeys(known))})")  # fmt: skip
+        out = [replace(e, scenarios=tuple(sc for sc in e.scenarios if sc in scenarios)) for e in chosen]
+        return [e for e in out if e.scenarios]
 
 
 def _fail(where: str, value, allowed: str) -> None:

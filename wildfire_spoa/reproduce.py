@@ -35,6 +35,8 @@ def add_parser(sub: argparse._SubParsersAction, presets: dict[str, dict]) -> Non
     ap.add_argument(
         "--only", nargs="+", metavar="ID", help="run only these experiments (and those they need)"
     )
+    ap.add_argument("--scenarios", nargs="+", metavar="NAME",
+                    help="run only these scenarios of the experiments (a share of the campaign for this machine)")  # fmt: skip
     ap.add_argument("--campaign", help="a campaign file instead of the shipped wildfire_spoa/campaign.yaml")
     ap.add_argument("--runs", default="runs", help="folder for runs, evaluations, the report and the ledger")
     ap.add_argument(
@@ -75,7 +77,7 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
             raise JobError(f"--{key.replace('_', '-')} = {getattr(args, key)} is invalid: an integer >= 1")
     check_backend_args(args)
     camp = load_campaign(args.campaign)
-    chosen = camp.select(args.only)
+    chosen = camp.narrow(camp.select(args.only), args.scenarios)
     for flag, folder in (("--runs", args.runs), ("--results", args.results)):
         try:
             check_writable(folder, flag)
