@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from evaluation.poa import TABLE3_COLUMNS
 from wildfire_spoa.campaign import parse_campaign
@@ -38,7 +39,8 @@ def _trained_run(runs: Path, scenario: str, setting: str) -> None:
     (run / "eval").mkdir(parents=True)
     (run / "config.json").write_text(json.dumps({"hyperparams": {"n_timesteps": 1000}, "block": "long"}))
     (run / "summary.json").write_text("{}")
-    (run / "eval" / "eval.json").write_text(json.dumps({"complete": True, "episodes": 10}))
+    (run / "eval" / "eval.json").write_text(json.dumps({"complete": True, "episodes": 10, "started":
+                                                        "2026-01-01T00:00:00", "finished": "2026-01-01T00:10:00"}))
 
 
 def test_a_later_collection_elsewhere_keeps_earlier_scenarios(tmp_path):
@@ -46,7 +48,8 @@ def test_a_later_collection_elsewhere_keeps_earlier_scenarios(tmp_path):
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     for setting in ("mg", "mmdp"):
         _trained_run(a / "runs", "scenario1", setting)
-    first = [{"experiment": "table3", "minutes": 5.0, "evaluated": [], "eval_workers": 2}]
+    mg_eval = str(a / "runs" / "scenario1" / "mg" / "seed0" / "eval")  # evaluated by 5 workers for 10 min
+    first = [{"experiment": "table3", "minutes": 5.0, "evaluated": [mg_eval], "eval_workers": 5}]
     write_results(CAMP, a / "runs", _report(a, "scenario1", 1.30), dest, "tiny", first)
     (dest / "notes.md").write_text("hand-written\n")
 
@@ -66,6 +69,7 @@ def test_a_later_collection_elsewhere_keeps_earlier_scenarios(tmp_path):
     assert by_folder["scenario1/mg/seed0"]["trained"] and by_folder["scenario1/mmdp/seed0"]["evaluated"]
     assert not by_folder["scenario2/mg/seed0"]["trained"] and exp["status"] == "partial"
     assert [le["minutes"] for le in exp["ledger"]] == [5.0, 7.0]
+    assert by_folder["scenario1/mg/seed0"]["cpu_minutes"] == pytest.approx(50.0)
     assert {"scenario1/spoa.csv", "scenario2/spoa.csv", "figures/fig5_spoa.png"} <= set(exp["files"])
     md = (dest / "table3.md").read_text()
     assert "1.220 / 1.300" in md and "1.180 / 1.200" in md and "not run yet" not in md
@@ -75,6 +79,9 @@ def test_a_later_collection_elsewhere_keeps_earlier_scenarios(tmp_path):
     (c / "runs").mkdir(parents=True)
     write_results(CAMP, c / "runs", _report(c, "scenario1", 1.25), dest, "tiny", [])
     assert list(pd.read_csv(dest / "table3.csv").epoa) == [1.25, 1.20]
+    (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
+    # scenario 1's runs are not on this machine either: their record, minutes included, is kept
+    assert {r["folder"]: r for r in exp["runs"]}["scenario1/mg/seed0"]["cpu_minutes"] == pytest.approx(50.0)
 
 
 def test_record_and_ledger_merging_rules():

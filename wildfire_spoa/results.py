@@ -355,12 +355,13 @@ def write_results(
     for exp in camp.experiments:
         old_recs = old_exps.get(exp.id, {}).get("runs", [])
         recs = merge_records(experiment_runs(exp, runs, seeds), old_recs)
-        for r in recs:
-            cpu_min[r["folder"]] = cpu_minutes(r, runs, ledger)
+        for r in recs:  # a kept record keeps the CPU-minutes its own machine's ledger gave it
+            r.setdefault("cpu_minutes", cpu_minutes(r, runs, ledger))
+            cpu_min[r["folder"]] = r["cpu_minutes"]
         exps.append({
             "id": exp.id, "title": exp.title, "status": status(recs), "runs": recs,
             "files": kept_files(dest, list(exp.scenarios)),
-            "cpu_hours": sum(cpu_minutes(r, runs, ledger) for r in recs) / 60,
+            "cpu_hours": sum(r["cpu_minutes"] for r in recs) / 60,
             "behaviour_states_paper": {k: [list(c) for c in v] for k, v in exp.paper_states.items()},
             "behaviour_states_forest": {k: [list(c) for c in v] for k, v in exp.behaviour_states.items()},
             "ledger": [le for le in ledger if le.get("experiment") == exp.id],
