@@ -176,3 +176,32 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     assert len((runs / "reproduce.jsonl").read_text().splitlines()) == 2
     assert (res / "table3.csv").read_bytes() == before
     assert "Scenario 1 differs because the runs are tiny." in (res / "README.md").read_text()
+
+
+def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(tmp_path):
+    from wildfire_spoa.cli import build_parser, load_presets
+    from wildfire_spoa.reproduce import plan, skipped_runs
+
+    camp = load_campaign()
+    done = {"scenario1/mg/seed0", "scenario1/mmdp/seed0", "scenario2/mg/seed0"}
+    only = lambda *ids: [(e, [0, 1, 2] if e.id == "fig4" else [0]) for e in camp.select(list(ids))]  # noqa: E731
+    # Table 3: scenario 1's pair is done elsewhere; scenario 2 has a run to do, so its whole pair is needed
+    assert skipped_runs(only("table3"), done) == {"scenario1/mg/seed0", "scenario1/mmdp/seed0"}
+    # Fig. 4 plots every seed's curve, Fig. 8 pairs with scenario 1's MMDP run: both need them here
+    assert skipped_runs(only("fig4"), done) == set()
+    assert skipped_runs(only("fig8"), done) == {"scenario1/mg/seed0"}  # table3's; fig8 borrows only the MMDP
+
+    results = tmp_path / "results"
+    results.mkdir()
+    runs = [{"folder": f, "trained": True, "evaluated": True} for f in sorted(done)]
+    (results / "campaign.json").write_text(json.dumps({"experiments": [{"id": "table3", "runs": runs}]}))
+    presets = load_presets()
+    mini = tmp_path / "camp.yaml"
+    mini.write_text(json.dumps({**_camp(), "experiments": [{"id": "table3", "title": "T", "scenarios": ["scenario1", "scenario2"]}]}))
+    argv = ["reproduce", "--preset", "tiny", "--campaign", str(mini), "--runs", str(tmp_path / "runs"), "--results", str(results)]
+    for extra, want in (([], ["scenario2/mmdp/seed0", "scenario2/mg/seed0"]),
+                        (["--retrain-collected"], ["scenario1/mmdp/seed0", "scenario1/mg/seed0", "scenario2/mmdp/seed0", "scenario2/mg/seed0"])):  # fmt: skip
+        _, planned = plan(build_parser(presets).parse_args(argv + extra), presets)
+        ((_, _, _, train, evals),) = planned
+        assert [f"{j.scenario}/{j.setting}/seed{j.seed}" for j in train] == want
+        assert len(evals) == len(want)

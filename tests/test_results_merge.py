@@ -20,8 +20,9 @@ CAMP = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "sce
                        "paper": {"table3": PAPER}})  # fmt: skip
 
 
-def _report(root: Path, scenario: str, epoa: float) -> Path:
-    """A report folder with one scenario's Table 3 row, sPoA table and heatmap."""
+def _report(root: Path, scenario: str, epoa: float, seed: int = 0) -> Path:
+    """A report folder with one scenario's Table 3 row, sPoA table and heatmap, made from the pair
+    of ``seed``."""
     rep = root / "report"
     row = {c: 0.0 for c in TABLE3_COLUMNS} | {"scenario": scenario, "epoa": epoa, "epoa_ci_low": epoa - 0.01,
                                               "epoa_ci_high": epoa + 0.01, "sign": "nonpositive",
@@ -31,6 +32,9 @@ def _report(root: Path, scenario: str, epoa: float) -> Path:
     pd.DataFrame([row]).to_csv(rep / "table3.csv", index=False)
     pd.DataFrame({"x": [0, 1, 2], "y": [0, 1, 2], "spoa": [1.0, 1.5, 2.0]}).to_csv(rep / scenario / "spoa.csv", index=False)
     (rep / scenario / "spoa_heatmap.png").write_bytes(b"png of " + scenario.encode())
+    pair = {k: {"folder": str((root / "runs" / scenario / k / f"seed{seed}" / "eval").resolve()), "sources": None}
+            for k in ("mg", "mmdp")}  # fmt: skip
+    (rep / scenario / "spoa.json").write_text(json.dumps({"summary": {}, **pair}))
     return rep
 
 
@@ -80,6 +84,7 @@ def test_a_later_collection_elsewhere_keeps_earlier_scenarios(tmp_path):
     write_results(CAMP, c / "runs", _report(c, "scenario1", 1.25), dest, "tiny", [])
     assert list(pd.read_csv(dest / "table3.csv").epoa) == [1.25, 1.20]
     (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
+    assert json.loads((dest / "scenario1" / "spoa.json").read_text())["mg"]["folder"] == "runs/scenario1/mg/seed0/eval"
     # scenario 1's runs are not on this machine either: their record, minutes included, is kept
     assert {r["folder"]: r for r in exp["runs"]}["scenario1/mg/seed0"]["cpu_minutes"] == pytest.approx(50.0)
 
@@ -93,3 +98,21 @@ def test_record_and_ledger_merging_rules():
     got = merge_records(new, old)
     assert [r["commit"] for r in got] == ["old", "new", None]  # kept only where this machine has nothing
     assert merge_ledger([{"a": 1}, {"b": 2}], [{"a": 1}]) == [{"a": 1}, {"b": 2}]
+
+
+def test_a_collection_of_other_seeds_does_not_replace_the_pair_it_lacks(tmp_path):
+    dest = tmp_path / "results"
+    a, b = tmp_path / "a", tmp_path / "b"
+    (a / "runs").mkdir(parents=True)
+    write_results(CAMP, a / "runs", _report(a, "scenario1", 1.30, seed=0), dest, "tiny", [])
+    # a machine with only seed 1's pair (say Fig. 4's seeds) reports scenario 1 from that pair
+    (b / "runs").mkdir(parents=True)
+    write_results(CAMP, b / "runs", _report(b, "scenario1", 1.10, seed=1), dest, "tiny", [])
+    assert list(pd.read_csv(dest / "table3.csv").epoa) == [1.30]
+    assert json.loads((dest / "scenario1" / "spoa.json").read_text())["mg"]["folder"].endswith("seed0/eval")
+    # where seed 0's pair is on the machine too, its report's choice of pair is taken
+    for k in ("mg", "mmdp"):
+        (b / "runs" / "scenario1" / k / "seed0" / "eval").mkdir(parents=True)
+    (b / "report").rename(b / "old-report")
+    write_results(CAMP, b / "runs", _report(b, "scenario1", 1.10, seed=1), dest, "tiny", [])
+    assert list(pd.read_csv(dest / "table3.csv").epoa) == [1.10]

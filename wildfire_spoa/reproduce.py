@@ -47,6 +47,8 @@ def add_parser(sub: argparse._SubParsersAction, presets: dict[str, dict]) -> Non
     ap.add_argument("--jobs", type=int, default=2, help="training runs side by side, one per core")
     ap.add_argument("--eval-workers", type=int, default=2, help="processes per Monte Carlo evaluation")
     ap.add_argument("--eval-seed", type=int, default=0, help="seed of the Monte Carlo evaluations")
+    ap.add_argument("--retrain-collected", action="store_true",
+                    help="train again the runs that results/ records as done on another machine")  # fmt: skip
     ap.add_argument("--collect-only", action="store_true",
                     help="train and evaluate nothing: rebuild the report and results/ from what is done")  # fmt: skip
     ap.add_argument("--no-progress", action="store_true", help="no progress bars (log lines instead)")
@@ -89,7 +91,50 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
         p = resolve_settings(a, presets)
         train, evals = ([], []) if args.collect_only else plan_jobs(a, p)
         planned.append((exp, a, p, train, evals))
-    return camp, planned
+    collected = set() if args.retrain_collected else collected_runs(Path(args.results))
+    skip = skipped_runs([(exp, p["seeds"]) for exp, _, p, _, _ in planned], collected)
+    if skip:
+        say(f"{len(skip)} runs that {args.results}/ records as done elsewhere are skipped (--retrain-collected "
+            f"trains them here): {', '.join(sorted(skip))}")  # fmt: skip
+    return camp, [(exp, a, p, [j for j in train if run_folder(j) not in skip],
+                   [e for e in evals if run_folder(e.train) not in skip]) for exp, a, p, train, evals in planned]  # fmt: skip
+
+
+def run_folder(job: TrainJob) -> str:
+    """A training job's folder under the runs folder, as ``results/campaign.json`` names runs."""
+    return f"{job.scenario}/{job.setting}/seed{job.seed}"
+
+
+def collected_runs(results: Path) -> set[str]:
+    """The runs ``results/campaign.json`` records as trained and evaluated, on whatever machine."""
+    try:
+        meta = json.loads((results / "campaign.json").read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return set()
+    return {r["folder"] for e in meta.get("experiments", []) for r in e.get("runs", [])
+            if r.get("trained") and r.get("evaluated")}  # fmt: skip
+
+
+def report_units(exp: Experiment, seeds: list[int]) -> list[set[str]]:
+    """The runs each scenario of ``exp`` is reported from: its own, and for an MG-only Fig. 8
+    variant the MMDP runs of the game without w that it borrows (``evaluation.pairing``)."""
+    from evaluation.pairing import W_RE
+
+    units = []
+    for sc in exp.scenarios:
+        unit = {f"{sc}/{st}/seed{s}" for st in exp.settings for s in seeds}
+        if "mmdp" not in exp.settings and (m := W_RE.match(sc)):
+            unit |= {f"{m.group('base')}/mmdp/seed{s}" for s in seeds}
+        units.append(unit)
+    return units
+
+
+def skipped_runs(chosen: list[tuple[Experiment, list[int]]], collected: set[str]) -> set[str]:
+    """Collected runs that no scenario still to report needs: a scenario with a run to do needs
+    all its runs on this machine (Fig. 4's curves plot every seed; Fig. 8 pairs with the MMDP run)."""
+    units = [u for exp, seeds in chosen for u in report_units(exp, list(seeds))]
+    needed = set().union(*(u for u in units if not u <= collected))
+    return {f for u in units for f in u if f in collected and f not in needed}
 
 
 def _ledger(runs: Path, entry: dict) -> None:

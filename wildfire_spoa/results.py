@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 import tempfile
 from datetime import datetime
 from pathlib import Path
@@ -219,6 +220,37 @@ def merge_ledger(new: list[dict], old: list[dict]) -> list[dict]:
     return [*old, *(e for e in new if json.dumps(e, sort_keys=True) not in seen)]
 
 
+def _pair(spoa_json: Path, runs: Path | None) -> tuple[list, list] | None:
+    """The MG and MMDP evaluations a scenario's ``spoa.json`` was made from (folder and pooled
+    sources), with ``runs``'s absolute path written ``runs``; None without the file."""
+    d = _json(spoa_json)
+    if not d:
+        return None
+
+    def side(key: str) -> list:
+        s = d.get(key) or {}
+        names = [s.get("folder"), *(s.get("sources") or [])]
+        return [n.replace(str(runs.resolve()), "runs") if runs is not None and n else n for n in names]
+
+    return side("mg"), side("mmdp")
+
+
+def kept_scenarios(report: Path, dest: Path, runs: Path, scenarios: list[str]) -> list[str]:
+    """Scenarios whose earlier collection stays although this report has them: it paired other
+    runs (say seeds 1 and 2 of Fig. 4, without seed 0's pair) while the pair the kept files were
+    made from is not on this machine. A collection replaces a scenario only with its own pair, or
+    where it holds the earlier pair too."""
+    keep = []
+    for sc in dict.fromkeys(scenarios):
+        old, new = _pair(dest / sc / "spoa.json", None), _pair(report / sc / "spoa.json", runs)
+        if old is None or new is None or old == new:
+            continue
+        folders = [f for side in old for f in (side[1:] or side[:1]) if f]
+        if not all((runs / Path(f).relative_to("runs")).is_dir() for f in folders if f.startswith("runs/")):
+            keep.append(sc)
+    return keep
+
+
 def kept_files(dest: Path, scenarios: list[str]) -> list[str]:
     """The files ``dest`` holds for these scenarios (this collection's and earlier ones')."""
     names = [f"{sc}/{n}" for sc in scenarios for n in SCENARIO_FILES if (dest / sc / n).exists()]
@@ -340,7 +372,11 @@ def write_results(
     ours = t3[t3.scenario.isin(list(camp.paper_table3))][
         TABLE3_COLUMNS + [c for c in t3.columns if c not in TABLE3_COLUMNS]
     ]
-    ours = merge_table3(ours, dest / "table3.csv")
+    keep = kept_scenarios(report, dest, runs, [sc for e in camp.experiments for sc in e.scenarios])
+    for sc in keep:
+        print(f"results/: {sc} kept from its earlier collection: this machine lacks the pair it was made "
+              "from, and its report pairs other runs", file=sys.stderr)  # fmt: skip
+    ours = merge_table3(ours[~ours.scenario.isin(keep)], dest / "table3.csv")
     order = {sc: k for k, sc in enumerate(camp.paper_table3)}
     ours = ours.sort_values("scenario", key=lambda c: c.map(order), kind="stable").reset_index(drop=True)
     text = ours.to_csv(index=False, float_format="%.6f")
@@ -349,7 +385,7 @@ def write_results(
     table_md = comparison_markdown(cmp, camp.target_epoa_within)
     atomic_write_text(dest / "table3.md", table_md)
     for exp in camp.experiments:
-        copy_scenario_files(report, dest, list(exp.scenarios), runs)
+        copy_scenario_files(report, dest, [sc for sc in exp.scenarios if sc not in keep], runs)
     fig5_from_results(dest, list(camp.paper_table3))
     exps, cpu_min = [], {}
     for exp in camp.experiments:
