@@ -79,6 +79,13 @@ def test_a_later_collection_elsewhere_keeps_earlier_scenarios(tmp_path):
     assert "1.220 / 1.300" in md and "1.180 / 1.200" in md and "not run yet" not in md
     assert "hand-written" in (dest / "README.md").read_text()
 
+    # a machine that has finished nothing rebuilds the README and tables from what results/ keeps
+    before = (dest / "table3.csv").read_text()
+    (dest / "notes.md").write_text("edited by hand\n")
+    write_results(CAMP, b / "runs", None, dest, "tiny", [])
+    assert (dest / "table3.csv").read_text() == before and "edited by hand" in (dest / "README.md").read_text()
+    assert json.loads((dest / "campaign.json").read_text())["experiments"][0]["runs"][0]["trained"]
+
     # a newer collection of scenario 1 replaces its row; scenario 2's is kept
     (c / "runs").mkdir(parents=True)
     write_results(CAMP, c / "runs", _report(c, "scenario1", 1.25), dest, "tiny", [])

@@ -234,7 +234,10 @@ def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend:
                                 behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed, references=True,
                                 behaviour_states=behaviour_states(camp))  # fmt: skip
         except ValueError as e:
-            raise JobError(f"no report yet: {e}") from None
+            if not (Path(args.results) / "campaign.json").exists():
+                raise JobError(f"no report yet: {e}") from None
+            say(f"no scenario finished on this machine: {args.results}/ rebuilt from what it keeps")
+            report = None
         out = write_results(camp, runs, report, Path(args.results), args.preset, read_ledger(runs))
         say(
             f"results: {out / 'README.md'} (table3.csv, table3.md, figures/); done in {(time.time() - t0) / 60:.1f} min"

@@ -199,6 +199,8 @@ def merge_table3(new: pd.DataFrame, old_csv: Path) -> pd.DataFrame:
         return new
     old = pd.read_csv(old_csv)
     kept = old[~old.scenario.isin(set(new.scenario))]
+    if new.empty:
+        return kept.reset_index(drop=True)
     return pd.concat([new, kept], ignore_index=True) if len(kept) else new
 
 
@@ -357,14 +359,16 @@ def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: 
 
 
 def write_results(
-    camp: Campaign, runs: Path, report: Path, dest: Path, preset: str, ledger: list[dict]
+    camp: Campaign, runs: Path, report: Path | None, dest: Path, preset: str, ledger: list[dict]
 ) -> Path:
     """Write ``dest`` (results/) from the report and the run folders, keeping what an earlier
-    collection put there for scenarios and runs this machine lacks; returns ``dest``."""
+    collection put there for scenarios and runs this machine lacks (all of it with no report: a
+    machine that has finished no scenario rebuilds the README and tables from ``dest``); returns
+    ``dest``."""
     from .cli import load_presets
 
     seeds = list(load_presets()[preset]["seeds"])
-    t3 = pd.read_csv(report / "table3.csv")
+    t3 = pd.read_csv(report / "table3.csv") if report is not None else pd.DataFrame(columns=TABLE3_COLUMNS)
     dest.mkdir(parents=True, exist_ok=True)
     before = _json(dest / "campaign.json")
     old_exps = {e["id"]: e for e in before.get("experiments", [])}
@@ -372,8 +376,9 @@ def write_results(
     ours = t3[t3.scenario.isin(list(camp.paper_table3))][
         TABLE3_COLUMNS + [c for c in t3.columns if c not in TABLE3_COLUMNS]
     ]
-    keep = kept_scenarios(report, dest, runs, [sc for e in camp.experiments for sc in e.scenarios])
-    for sc in keep:
+    scenarios = [sc for e in camp.experiments for sc in e.scenarios]
+    keep = kept_scenarios(report, dest, runs, scenarios) if report is not None else scenarios
+    for sc in keep if report is not None else []:
         print(f"results/: {sc} kept from its earlier collection: this machine lacks the pair it was made "
               "from, and its report pairs other runs", file=sys.stderr)  # fmt: skip
     ours = merge_table3(ours[~ours.scenario.isin(keep)], dest / "table3.csv")
@@ -384,7 +389,7 @@ def write_results(
     cmp = comparison_table(camp, ours)
     table_md = comparison_markdown(cmp, camp.target_epoa_within)
     atomic_write_text(dest / "table3.md", table_md)
-    for exp in camp.experiments:
+    for exp in camp.experiments if report is not None else []:
         copy_scenario_files(report, dest, [sc for sc in exp.scenarios if sc not in keep], runs)
     fig5_from_results(dest, list(camp.paper_table3))
     exps, cpu_min = [], {}
