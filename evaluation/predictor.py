@@ -193,6 +193,9 @@ def heldout_metrics(rows: pd.DataFrame, epoa: float) -> dict:
         "v_mg": {"predictor": mc("pred_v_mg", "v_mg")},
     }
     out["v_mmdp"]["mmdp_critic"] = mc("critic_v_mmdp", "v_mmdp") if "critic_v_mmdp" in rows else None
+    # by the step the state was taken at: how well the ordering holds as a fire grows
+    out["spoa_by_step"] = [{"t": int(t), "states": int(len(g)), "spearman": spearman(g.pred_spoa, g.spoa),
+                            "mae": mae(g.pred_spoa, g.spoa)} for t, g in rows.groupby("t")]  # fmt: skip
     return out
 
 

@@ -98,6 +98,10 @@ def predictor_lines(metrics: dict) -> list[str]:
         cells = [fmt(s[k]) if s else "-" for k in ("mae", "spearman", "recall", "precision")]
         cells += [fmt(v[k]) if v else "-" for k in ("mae", "spearman")]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    steps = metrics.get("spoa_by_step") or []
+    if steps:
+        by = ", ".join(f"{r['t']}: {fmt(r['spearman'])} ({r['states']})" for r in steps)
+        lines += ["", f"- CNN predictor's Spearman by step of the state (held-out states): {by}"]
     return [*lines, ""]
 
 

@@ -169,12 +169,17 @@ def test_cross_validation_scores_every_scored_state_once(states_folder, tmp_path
     assert [f["fold"] for f in metrics["per_fold"]] == [0, 1, 2]
     pooled = spearman(rows.pred_spoa, rows.spoa)
     assert metrics["spoa"]["predictor"]["spearman"] == pytest.approx(pooled, abs=1e-5)
+    by = {r["t"]: r for r in metrics["spoa_by_step"]}
+    assert sorted(by) == [0, 4, 8] and sum(r["states"] for r in by.values()) == len(rows)
+    late = rows[rows.t == 8]
+    assert by[8]["spearman"] == pytest.approx(spearman(late.pred_spoa, late.spoa), abs=1e-4)
     with np.load(states_folder / "states.npz") as z:
         states = GameStates(z["trees"], z["positions"], z["t"])
     assert np.isfinite(predict_spoa(model, states)).all()
     from evaluation.states_section import predictor_lines
 
-    assert "cross-validated by fire in 3 folds" in predictor_lines(metrics)[0]
+    lines = predictor_lines(metrics)
+    assert "cross-validated by fire in 3 folds" in lines[0] and any("by step" in x and "8: " in x for x in lines)
 
 
 def test_fit_predict_round_trip_without_pickle(states_folder, tmp_path, monkeypatch):
