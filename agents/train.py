@@ -231,6 +231,7 @@ def run(args: argparse.Namespace) -> Path:
 
     from wildfire.provenance import provenance
 
+    from .kernels.bf16_layers import effective_hidden_dtype
     from .kernels.threads import limit_threads
     from .learners.warm_start import applies
 
@@ -243,6 +244,8 @@ def run(args: argparse.Namespace) -> Path:
         "scenario": cfg.name, "scenario_source": str(args.scenario), "setting": args.setting, "sharing": sharing,
         "algo": args.algo, "vec_env": args.vec_env, "seed": args.seed, "device": args.device, "threads": args.threads,
         "block": args.block, "hyperparams": hp,
+        # the arithmetic this CPU gave the run (a bfloat16 request stays float32 without native products)
+        "hidden_dtype": effective_hidden_dtype((hp.get("policy_kwargs") or {}).get("hidden_dtype")),
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__, "numpy": np.__version__},
         "provenance": provenance(),
     }  # fmt: skip

@@ -110,6 +110,13 @@ def test_supported_cpu_gets_bfloat16_layers(monkeypatch):
         assert type(net[0]) is OneHotLinear and type(net[2]) is Bf16Linear
 
 
+@pytest.mark.parametrize("native", [False, True])
+def test_the_run_records_the_dtype_this_cpu_gives_it(monkeypatch, native):
+    monkeypatch.setattr(bf16, "bf16_supported", lambda: native)
+    assert bf16.effective_hidden_dtype("bfloat16") == ("bfloat16" if native else "float32")
+    assert bf16.effective_hidden_dtype("float32") == bf16.effective_hidden_dtype(None) == "float32"
+
+
 @pytest.mark.parametrize(("avx512_bf16", "amx"), [(False, False), (True, False), (False, True), (True, True)])
 def test_probe_reads_both_private_torch_checks(monkeypatch, avx512_bf16, amx):
     monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: avx512_bf16, raising=False)

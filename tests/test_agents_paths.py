@@ -45,6 +45,7 @@ def check_run(run, algo: str, agent_steps: int) -> None:
     assert summary["agent_steps"] == agent_steps
     conf = json.loads((run / "config.json").read_text())
     assert conf["algo"] == algo and conf["hyperparams"]["n_timesteps"] == agent_steps
+    assert conf["hidden_dtype"] in ("float32", "bfloat16")
     if algo == "recurrent_ppo":  # the weights-only format holds no recurrent policy: not exported
         assert not (run / "policy.json").exists() and "eval_64_games" not in summary
         return

@@ -47,6 +47,12 @@ class Bf16Linear(nn.Linear):
         return out + self.bias if self.bias is not None else out
 
 
+def effective_hidden_dtype(requested: str | None) -> str:
+    """The hidden layers' dtype a run gets on this CPU: ``bfloat16`` only where it was asked for
+    and the CPU has native products (``bf16_layers`` keeps float32 elsewhere)."""
+    return "bfloat16" if requested == "bfloat16" and bf16_supported() else "float32"
+
+
 def bf16_layers(seq: nn.Sequential) -> nn.Sequential:
     """Replace every plain dense layer of ``seq`` (``nn.Linear`` or ``BlasLinear``, not other
     subclasses such as the one-hot first layer) by a ``Bf16Linear`` sharing its parameters; a
