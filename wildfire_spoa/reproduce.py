@@ -93,6 +93,7 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
         planned.append((exp, a, p, train, evals))
     collected = set() if args.retrain_collected else collected_runs(Path(args.results))
     skip = skipped_runs([(exp, p["seeds"]) for exp, _, p, _, _ in planned], collected)
+    skip -= {run_folder(j) for _, _, _, train, _ in planned for j in train if j.state() == "done"}  # here too
     if skip:
         say(f"{len(skip)} runs that {args.results}/ records as done elsewhere are skipped (--retrain-collected "
             f"trains them here): {', '.join(sorted(skip))}")  # fmt: skip
