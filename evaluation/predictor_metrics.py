@@ -56,13 +56,18 @@ def scores(pred_spoa: np.ndarray, truth_spoa: np.ndarray, critical: np.ndarray, 
     }
 
 
+def _group_keys(groups: np.ndarray) -> np.ndarray:
+    """One comparable key per row: the row itself, or its columns (e.g. a fire's x, y) as one record."""
+    g = np.asarray(groups)
+    return g if g.ndim == 1 else np.ascontiguousarray(g).view([("", g.dtype)] * g.shape[1]).ravel()
+
+
 def group_split(groups: np.ndarray, test_fraction: float, seed: int) -> np.ndarray:
     """Bool mask of held-out rows: ``ceil(test_fraction * G)`` of the G distinct ``groups`` rows
     (e.g. initial fires ``(x, y)``), drawn with ``seed``, and every row of them."""
     if not 0 < test_fraction < 1:
         raise ValueError(f"test_fraction = {test_fraction!r} is invalid: in (0, 1)")
-    g = np.asarray(groups)
-    keys = g if g.ndim == 1 else np.ascontiguousarray(g).view([("", g.dtype)] * g.shape[1]).ravel()
+    keys = _group_keys(groups)
     uniq = np.unique(keys)
     if len(uniq) < 2:
         raise ValueError(f"{len(uniq)} distinct initial fire(s): a held-out split needs at least 2")
@@ -74,9 +79,7 @@ def group_split(groups: np.ndarray, test_fraction: float, seed: int) -> np.ndarr
 def group_folds(groups: np.ndarray, k: int, seed: int) -> np.ndarray:
     """Fold index (0..k-1) of each row: the distinct ``groups`` in a ``seed`` permutation, dealt to
     the folds in turn (fold sizes differ by at most one group)."""
-    g = np.asarray(groups)
-    keys = g if g.ndim == 1 else np.ascontiguousarray(g).view([("", g.dtype)] * g.shape[1]).ravel()
-    uniq, inverse = np.unique(keys, return_inverse=True)
+    uniq, inverse = np.unique(_group_keys(groups), return_inverse=True)
     if not 2 <= k <= len(uniq):
         raise ValueError(f"folds = {k} is invalid: from 2 to the {len(uniq)} distinct initial fires")
     fold_of = np.empty(len(uniq), np.int64)

@@ -75,9 +75,9 @@ def spoa_vs_fire_figure(table: pd.DataFrame, epoa: float, path_stem: Path) -> li
 def predictor_lines(metrics: dict) -> list[str]:
     """The held-out accuracy as a markdown table (predictor against the baselines)."""
     sp, vm = metrics["spoa"], metrics["v_mmdp"]
-    k = metrics.get("folds")
-    how = (f"cross-validated by fire in {k} folds (Spearman per fold {fmt(metrics['spearman_fold_mean'])} "
-           f"± {fmt(metrics['spearman_fold_sd'])})" if k else "held out")  # fmt: skip
+    folds = metrics.get("folds")
+    how = (f"cross-validated by fire in {folds} folds (Spearman per fold {fmt(metrics['spearman_fold_mean'])} "
+           f"± {fmt(metrics['spearman_fold_sd'])})" if folds else "held out")  # fmt: skip
     lines = [
         f"- learned predictor, {how}: {metrics['heldout_states']} states of {metrics['heldout_fires']} "
         f"initial fires never seen in training ({metrics['train_states']} training states); critical = "

@@ -103,7 +103,7 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
 
 def run_folder(job: TrainJob) -> str:
     """A training job's folder under the runs folder, as ``results/campaign.json`` names runs."""
-    return f"{job.scenario}/{job.setting}/seed{job.seed}"
+    return job.folder.relative_to(job.runs).as_posix()
 
 
 def collected_runs(results: Path) -> set[str]:

@@ -162,11 +162,8 @@ def _copy(src: Path, dst: Path, runs: Path | None = None) -> None:
     atomic_write(dst, lambda tmp: shutil.copyfile(src, tmp), suffix=src.suffix)
 
 
-def copy_scenario_files(
-    report: Path, dest: Path, scenarios: list[str], runs: Path | None = None
-) -> dict[str, list[str]]:
-    """The report's small per-scenario files and PNG figures into ``dest``; returns what was copied."""
-    copied: dict[str, list[str]] = {}
+def copy_scenario_files(report: Path, dest: Path, scenarios: list[str], runs: Path | None = None) -> None:
+    """The report's small per-scenario files and PNG figures into ``dest`` (``kept_files`` lists them)."""
     for sc in scenarios:
         src = report / sc
         if not src.is_dir():
@@ -175,22 +172,15 @@ def copy_scenario_files(
             f for f in [*(dest / sc).glob("*"), *(dest / "figures" / sc).glob("*.png")] if f.is_file()
         ]:
             stale.unlink()  # an earlier collection's files of other states or runs
-        names = []
         for name in SCENARIO_FILES:
             if (src / name).exists():
                 _copy(src / name, dest / sc / name, runs)
-                names.append(f"{sc}/{name}")
         for pattern in FIGURES:
             for f in sorted(src.glob(pattern)):
                 _copy(f, dest / "figures" / sc / f.name)
-                names.append(f"figures/{sc}/{f.name}")
-        copied[sc] = names
     for f in sorted(report.glob("fig*.png")):
-        if f.name == FIG5:
-            continue  # rebuilt from every kept scenario by fig5_from_results
-        _copy(f, dest / "figures" / f.name)
-        copied.setdefault("", []).append(f"figures/{f.name}")
-    return copied
+        if f.name != FIG5:  # Fig. 5 is rebuilt from every kept scenario by fig5_from_results
+            _copy(f, dest / "figures" / f.name)
 
 
 def merge_table3(new: pd.DataFrame, old_csv: Path) -> pd.DataFrame:
@@ -243,7 +233,7 @@ def kept_scenarios(report: Path, dest: Path, runs: Path, scenarios: list[str]) -
     made from is not on this machine. A collection replaces a scenario only with its own pair, or
     where it holds the earlier pair too."""
     keep = []
-    for sc in dict.fromkeys(scenarios):
+    for sc in scenarios:
         old, new = _pair(dest / sc / "spoa.json", None), _pair(report / sc / "spoa.json", runs)
         if old is None or new is None or old == new:
             continue
@@ -376,11 +366,14 @@ def write_results(
     ours = t3[t3.scenario.isin(list(camp.paper_table3))][
         TABLE3_COLUMNS + [c for c in t3.columns if c not in TABLE3_COLUMNS]
     ]
-    scenarios = [sc for e in camp.experiments for sc in e.scenarios]
-    keep = kept_scenarios(report, dest, runs, scenarios) if report is not None else scenarios
-    for sc in keep if report is not None else []:
-        print(f"results/: {sc} kept from its earlier collection: this machine lacks the pair it was made "
-              "from, and its report pairs other runs", file=sys.stderr)  # fmt: skip
+    scenarios = list(dict.fromkeys(sc for e in camp.experiments for sc in e.scenarios))
+    if report is None:  # nothing collected here: every scenario stays as kept
+        keep = scenarios
+    else:
+        keep = kept_scenarios(report, dest, runs, scenarios)
+        for sc in keep:
+            print(f"results/: {sc} kept from its earlier collection: this machine lacks the pair it was made "
+                  "from, and its report pairs other runs", file=sys.stderr)  # fmt: skip
     ours = merge_table3(ours[~ours.scenario.isin(keep)], dest / "table3.csv")
     order = {sc: k for k, sc in enumerate(camp.paper_table3)}
     ours = ours.sort_values("scenario", key=lambda c: c.map(order), kind="stable").reset_index(drop=True)
@@ -389,8 +382,8 @@ def write_results(
     cmp = comparison_table(camp, ours)
     table_md = comparison_markdown(cmp, camp.target_epoa_within)
     atomic_write_text(dest / "table3.md", table_md)
-    for exp in camp.experiments if report is not None else []:
-        copy_scenario_files(report, dest, [sc for sc in exp.scenarios if sc not in keep], runs)
+    if report is not None:
+        copy_scenario_files(report, dest, [sc for sc in scenarios if sc not in keep], runs)
     fig5_from_results(dest, list(camp.paper_table3))
     exps, cpu_min = [], {}
     for exp in camp.experiments:
