@@ -56,10 +56,17 @@ def read_curves(root: Path, scenario: str, settings=SETTINGS, points: int = 200)
                                           "step": d.step.to_numpy() * scale, "value": d.value.to_numpy()}))  # fmt: skip
     if not rows:
         raise FileNotFoundError(f"no TensorBoard logs under {root / scenario}/<setting>/seed*/tb")
-    out = pd.concat(rows)
-    grid = np.linspace(0, out.step.max(), points)
+    return on_grid(pd.concat(rows), points)
+
+
+def on_grid(curves: pd.DataFrame, points: int = 200) -> pd.DataFrame:
+    """``curves`` (setting, seed, metric, step, value) interpolated onto one step grid shared by
+    every seed, each curve up to its own last step, so that seeds average point by point (also
+    seeds read on different machines, as ``results/`` merges them)."""
+    grid = np.linspace(0, curves.step.max(), points)
     res = []
-    for (s, seed, m), d in out.groupby(["setting", "seed", "metric"]):
+    for (s, seed, m), d in curves.groupby(["setting", "seed", "metric"]):
+        d = d.sort_values("step")
         g = grid[grid <= d.step.max()]
         res.append(
             pd.DataFrame(

@@ -40,6 +40,11 @@ def test_shipped_campaign_loads_and_converts_the_papers_coordinates():
     share = camp.narrow(camp.select(["table3", "fig9_10", "fig4"]), ["scenario3"])
     assert [(e.id, e.scenarios) for e in share] == [("table3", ("scenario3",)), ("fig9_10", ("scenario3",))]
     assert share[1].behaviour_states == fig.behaviour_states
+    # --seeds narrows to a share of the seeds (the preset's where an experiment names none)
+    share = camp.narrow(camp.select(["table3", "fig4"]), ["scenario1"], [1], (0,))
+    assert [(e.id, e.scenarios, e.seeds) for e in share] == [("fig4", ("scenario1",), (1,))]
+    with pytest.raises(JobError, match=r"--seeds 5 is invalid: a seed of the chosen experiments \(\[0, 1, 2\]\)"):
+        camp.narrow(camp.select(["fig4"]), None, [5], (0,))
 
 
 @pytest.mark.parametrize(
@@ -190,6 +195,13 @@ def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(t
     # Fig. 4 plots every seed's curve, Fig. 8 pairs with scenario 1's MMDP run: both need them here
     assert skipped_runs(only("fig4"), done) == set()
     assert skipped_runs(only("fig8"), done) == {"scenario1/mg/seed0"}  # table3's; fig8 borrows only the MMDP
+    # where results/ keeps seed 0's learning curves, Fig. 4 needs only the seeds still to train
+    seed0 = {"scenario1/mg/seed0", "scenario1/mmdp/seed0"}
+    assert skipped_runs(only("fig4"), done, seed0) == seed0
+    assert skipped_runs(only("fig4"), done, {"scenario1/mg/seed0"}) == set()  # one curve is not enough
+    # a share of one seed still counts Fig. 4 as plotted over seeds
+    assert skipped_runs([(camp.by_id("fig4"), [0])], done, set(), {"fig4"}) == set()
+    assert skipped_runs([(camp.by_id("fig4"), [0])], done, set()) == seed0
 
     results = tmp_path / "results"
     results.mkdir()

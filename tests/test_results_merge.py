@@ -5,12 +5,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from evaluation.poa import TABLE3_COLUMNS
 from wildfire_spoa.campaign import parse_campaign
-from wildfire_spoa.results import merge_ledger, merge_records, write_results
+from wildfire_spoa.results import kept_curves, merge_ledger, merge_records, write_results
 
 PAPER = {
     "scenario1": {"epoa": 1.22, "dpoa_mean": 0.10, "dpoa_std": 0.16, "dpoa_max": 0.85},
@@ -123,3 +124,46 @@ def test_a_collection_of_other_seeds_does_not_replace_the_pair_it_lacks(tmp_path
     (b / "report").rename(b / "old-report")
     write_results(CAMP, b / "runs", _report(b, "scenario1", 1.10, seed=1), dest, "tiny", [])
     assert list(pd.read_csv(dest / "table3.csv").epoa) == [1.10]
+
+
+def _curves(rep: Path, scenario: str, seeds: dict[int, float], last_step: int = 1000) -> None:
+    """The report's learning curves of ``scenario``: per seed a straight line to ``seeds[seed]``."""
+    steps = np.linspace(0, last_step, 11)
+    rows = [pd.DataFrame({"setting": st, "seed": f"seed{sd}", "metric": "healthy_fraction", "step": steps,
+                          "value": end * steps / last_step}) for sd, end in seeds.items() for st in ("mg", "mmdp")]  # fmt: skip
+    pd.concat(rows).to_csv(rep / scenario / "fig4_learning_curves.csv", index=False)
+
+
+def test_learning_curves_of_seeds_collected_on_different_machines_share_one_figure(tmp_path):
+    dest = tmp_path / "results"
+    a, b = tmp_path / "a", tmp_path / "b"
+    (a / "runs").mkdir(parents=True)
+    rep = _report(a, "scenario1", 1.30, seed=0)
+    _curves(rep, "scenario1", {0: 0.5})
+    write_results(CAMP, a / "runs", rep, dest, "tiny", [])
+    assert kept_curves(dest) == {"scenario1/mg/seed0", "scenario1/mmdp/seed0"}
+    # another machine trains seeds 1 and 2 (run to half the steps) and again a seed-0 pair of its own
+    (b / "runs").mkdir(parents=True)
+    rep = _report(b, "scenario1", 1.10, seed=1)
+    _curves(rep, "scenario1", {1: 0.7, 2: 0.9}, last_step=500)
+    write_results(CAMP, b / "runs", rep, dest, "tiny", [])
+    got = pd.read_csv(dest / "scenario1" / "learning_curves.csv")
+    assert kept_curves(dest) == {f"scenario1/{st}/seed{k}" for st in ("mg", "mmdp") for k in (0, 1, 2)}
+    end = got.sort_values("step").groupby(["setting", "seed"]).last()
+    assert end.loc[("mg", "seed0")].step == 1000 and end.loc[("mg", "seed0")].value == pytest.approx(0.5)
+    assert end.loc[("mg", "seed2")].step <= 500 and end.loc[("mg", "seed2")].value == pytest.approx(0.9, abs=0.01)
+    # one grid: every seed's points lie on seed 0's steps, so seeds average point by point
+    assert set(got.step[got.seed == "seed1"]) <= set(got.step[got.seed == "seed0"])
+    assert (dest / "figures" / "scenario1" / "fig4_learning_curves.png").read_bytes()[:4] == b"\x89PNG"
+    (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
+    assert {"scenario1/learning_curves.csv", "figures/scenario1/fig4_learning_curves.png"} <= set(exp["files"])
+    # a later collection of seed 2 replaces that seed's curve only
+    before = got.sort_values("step").groupby(["seed"]).last()
+    c = tmp_path / "c"
+    (c / "runs").mkdir(parents=True)
+    rep = _report(c, "scenario1", 1.10, seed=2)
+    _curves(rep, "scenario1", {2: 0.2}, last_step=1000)
+    write_results(CAMP, c / "runs", rep, dest, "tiny", [])
+    end = pd.read_csv(dest / "scenario1" / "learning_curves.csv").sort_values("step").groupby(["seed"]).last()
+    assert list(end.value) == pytest.approx([0.5, 0.7, 0.2], abs=0.01)  # seed 1 ends a grid step short of 500
+    assert end.value.iloc[1] == before.value.iloc[1]  # a kept curve is not moved by merging

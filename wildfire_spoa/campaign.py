@@ -71,18 +71,32 @@ class Campaign:
         return [e for e in self.experiments if e.id in want]
 
     @staticmethod
-    def narrow(chosen: list[Experiment], scenarios: list[str] | None) -> list[Experiment]:
-        """``chosen`` with only the runs of ``scenarios`` (all when None); experiments left with no
-        scenario are dropped. What a kept run needs of another scenario must be done already."""
-        if not scenarios:
-            return chosen
-        known = [sc for e in chosen for sc in e.scenarios]
-        for sc in scenarios:
-            if sc not in known:
-                raise JobError(f"--scenarios {sc} is invalid: a scenario of the chosen experiments "
-                               f"({', '.join(dict.fromkeys(known))})")  # fmt: skip
-        out = [replace(e, scenarios=tuple(sc for sc in e.scenarios if sc in scenarios)) for e in chosen]
-        return [e for e in out if e.scenarios]
+    def narrow(
+        chosen: list[Experiment],
+        scenarios: list[str] | None,
+        seeds: list[int] | None = None,
+        default_seeds: tuple[int, ...] = (),
+    ) -> list[Experiment]:
+        """``chosen`` with only the runs of ``scenarios`` and of ``seeds`` among each experiment's
+        seeds (``default_seeds``, the preset's, where it names none); all when None. Experiments
+        left with no run are dropped. What a kept run needs of another run must be done already."""
+        out = list(chosen)
+        if scenarios:
+            known = [sc for e in out for sc in e.scenarios]
+            for sc in scenarios:
+                if sc not in known:
+                    raise JobError(f"--scenarios {sc} is invalid: a scenario of the chosen experiments "
+                                   f"({', '.join(dict.fromkeys(known))})")  # fmt: skip
+            out = [replace(e, scenarios=tuple(sc for sc in e.scenarios if sc in scenarios)) for e in out]
+            out = [e for e in out if e.scenarios]
+        if seeds:
+            known = sorted({s for e in out for s in (e.seeds or default_seeds)})
+            for s in seeds:
+                if s not in known:
+                    raise JobError(f"--seeds {s} is invalid: a seed of the chosen experiments ({known})")
+            out = [replace(e, seeds=tuple(s for s in (e.seeds or default_seeds) if s in seeds)) for e in out]
+            out = [e for e in out if e.seeds]
+        return out
 
 
 def _fail(where: str, value, allowed: str) -> None:

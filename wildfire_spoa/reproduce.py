@@ -37,6 +37,8 @@ def add_parser(sub: argparse._SubParsersAction, presets: dict[str, dict]) -> Non
     )
     ap.add_argument("--scenarios", nargs="+", metavar="NAME",
                     help="run only these scenarios of the experiments (a share of the campaign for this machine)")  # fmt: skip
+    ap.add_argument("--seeds", nargs="+", type=int, metavar="K",
+                    help="run only these training seeds of the experiments (another share: say Fig. 4's seed 1)")  # fmt: skip
     ap.add_argument("--campaign", help="a campaign file instead of the shipped wildfire_spoa/campaign.yaml")
     ap.add_argument("--runs", default="runs", help="folder for runs, evaluations, the report and the ledger")
     ap.add_argument(
@@ -73,13 +75,15 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
     """Every experiment's jobs, checked before any work: ``(campaign, [(experiment, run args,
     settings, train jobs, eval jobs)])``."""
     from .cli import plan_jobs, resolve_settings
+    from .results import kept_curves
 
     for key in ("jobs", "eval_workers"):
         if getattr(args, key) < 1:
             raise JobError(f"--{key.replace('_', '-')} = {getattr(args, key)} is invalid: an integer >= 1")
     check_backend_args(args)
     camp = load_campaign(args.campaign)
-    chosen = camp.narrow(camp.select(args.only), args.scenarios)
+    preset_seeds = tuple(presets[args.preset]["seeds"])
+    chosen = camp.narrow(camp.select(args.only), args.scenarios, args.seeds, preset_seeds)
     for flag, folder in (("--runs", args.runs), ("--results", args.results)):
         try:
             check_writable(folder, flag)
@@ -92,7 +96,9 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
         train, evals = ([], []) if args.collect_only else plan_jobs(a, p)
         planned.append((exp, a, p, train, evals))
     collected = set() if args.retrain_collected else collected_runs(Path(args.results))
-    skip = skipped_runs([(exp, p["seeds"]) for exp, _, p, _, _ in planned], collected)
+    over_seeds = {e.id for e in camp.experiments if len(e.seeds or preset_seeds) > 1}
+    skip = skipped_runs([(exp, p["seeds"]) for exp, _, p, _, _ in planned], collected,
+                        kept_curves(Path(args.results)), over_seeds)  # fmt: skip
     skip -= {run_folder(j) for _, _, _, train, _ in planned for j in train if j.state() == "done"}  # here too
     if skip:
         say(f"{len(skip)} runs that {args.results}/ records as done elsewhere are skipped (--retrain-collected "
@@ -117,25 +123,37 @@ def collected_runs(results: Path) -> set[str]:
 
 
 def report_units(exp: Experiment, seeds: list[int]) -> list[set[str]]:
-    """The runs each scenario of ``exp`` is reported from: its own, and for an MG-only Fig. 8
-    variant the MMDP runs of the game without w that it borrows (``evaluation.pairing``)."""
+    """The runs each scenario and seed of ``exp`` is reported from: its MG/MMDP pair, and for an
+    MG-only Fig. 8 variant the MMDP run of the game without w that it borrows (``evaluation.pairing``)."""
     from evaluation.pairing import W_RE
 
     units = []
     for sc in exp.scenarios:
-        unit = {f"{sc}/{st}/seed{s}" for st in exp.settings for s in seeds}
-        if "mmdp" not in exp.settings and (m := W_RE.match(sc)):
-            unit |= {f"{m.group('base')}/mmdp/seed{s}" for s in seeds}
-        units.append(unit)
+        for s in seeds:
+            unit = {f"{sc}/{st}/seed{s}" for st in exp.settings}
+            if "mmdp" not in exp.settings and (m := W_RE.match(sc)):
+                unit.add(f"{m.group('base')}/mmdp/seed{s}")
+            units.append(unit)
     return units
 
 
-def skipped_runs(chosen: list[tuple[Experiment, list[int]]], collected: set[str]) -> set[str]:
-    """Collected runs that no scenario still to report needs: a scenario with a run to do needs
-    all its runs on this machine (Fig. 4's curves plot every seed; Fig. 8 pairs with the MMDP run)."""
-    units = [u for exp, seeds in chosen for u in report_units(exp, list(seeds))]
-    needed = set().union(*(u for u in units if not u <= collected))
-    return {f for u in units for f in u if f in collected and f not in needed}
+def skipped_runs(
+    chosen: list[tuple[Experiment, list[int]]],
+    collected: set[str],
+    curves: set[str] = frozenset(),
+    over_seeds: set[str] | None = None,
+) -> set[str]:
+    """Collected runs that nothing still to report needs. A pair with a run to do needs its other
+    run here too (sPoA pairs evaluations made on one machine; Fig. 8 pairs with the MMDP run), and
+    an experiment plotted over several seeds (Fig. 4; ``over_seeds``, its ids, by default those
+    given several seeds here) needs each run whose learning curve is not among ``curves``, the
+    runs whose curve results/ keeps."""
+    if over_seeds is None:
+        over_seeds = {exp.id for exp, seeds in chosen if len(seeds) > 1}
+    units = [(u, exp.id in over_seeds) for exp, seeds in chosen for u in report_units(exp, list(seeds))]
+    done = lambda f, over: f in collected and (not over or f in curves)  # noqa: E731
+    needed = set().union(*(u for u, over in units if not all(done(f, over) for f in u)))
+    return {f for u, _ in units for f in u if f in collected and f not in needed}
 
 
 def _ledger(runs: Path, entry: dict) -> None:

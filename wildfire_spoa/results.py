@@ -3,12 +3,14 @@
 Small files only: ``table3.csv`` (the report's Table 3 columns, one row per scenario of the paper's
 Table 3), ``table3.md`` (the paper's values beside ours in both conventions), ``campaign.json``
 (every experiment's runs with commit, machine and minutes), per scenario ``<scenario>/`` the sPoA
-table, behaviour metrics, optimality and Nash-gap files, ``figures/`` the PNGs, and ``README.md``
+table, behaviour metrics, optimality and Nash-gap files and every run's learning curve,
+``figures/`` the PNGs, and ``README.md``
 tying them together (with the hand-written ``notes.md``, kept, when there is one).
 
 ``results/`` outlives the run folders: a scenario collected earlier (perhaps on another machine,
 whose ``runs/`` is gone) keeps its rows, files and run records until a newer collection of the same
-scenario or run replaces them, so a campaign can advance one scenario per machine.
+scenario or run replaces them, so a campaign can advance one scenario per machine. Learning curves
+are merged run by run, so Fig. 4's seeds can be trained on different machines.
 """
 
 from __future__ import annotations
@@ -31,9 +33,9 @@ from .jobs import TRAIN_ORDER
 
 NOTES = "notes.md"  # hand-written: where and why our numbers differ; kept across regenerations
 SCENARIO_FILES = ("spoa.csv", "table3.csv", "behaviour.csv", "optimality.csv", "spoa.json")
-FIGURES = ("spoa_heatmap.png", "trust_heatmap.png", "fig4_learning_curves.png", "fig7_wind.png",
-           "spider_*.png", "visitation_*.png")  # fmt: skip
+FIGURES = ("spoa_heatmap.png", "trust_heatmap.png", "fig7_wind.png", "spider_*.png", "visitation_*.png")
 FIG5 = "fig5_spoa.png"
+CURVES = "learning_curves.csv"  # per scenario: every run's learning curve, merged across collections
 SESSION_GAP_S = 600  # TensorBoard events further apart than this belong to different sessions
 
 
@@ -245,8 +247,10 @@ def kept_scenarios(report: Path, dest: Path, runs: Path, scenarios: list[str]) -
 
 def kept_files(dest: Path, scenarios: list[str]) -> list[str]:
     """The files ``dest`` holds for these scenarios (this collection's and earlier ones')."""
-    names = [f"{sc}/{n}" for sc in scenarios for n in SCENARIO_FILES if (dest / sc / n).exists()]
-    names += [f"figures/{sc}/{f.name}" for sc in scenarios for f in sorted((dest / "figures" / sc).glob("*.png"))]
+    names = [f"{sc}/{n}" for sc in scenarios for n in (*SCENARIO_FILES, CURVES) if (dest / sc / n).exists()]
+    names += [
+        f"figures/{sc}/{f.name}" for sc in scenarios for f in sorted((dest / "figures" / sc).glob("*.png"))
+    ]
     names += [f"figures/{f.name}" for f in sorted((dest / "figures").glob("fig*.png"))]
     return names
 
@@ -264,6 +268,47 @@ def fig5_from_results(dest: Path, scenarios: list[str]) -> Path | None:
         spoa_panels(items, Path(tmp) / "fig5")
         _copy(Path(tmp) / "fig5.png", dest / "figures" / FIG5)
     return dest / "figures" / FIG5
+
+
+def merge_curves(new: pd.DataFrame | None, old: pd.DataFrame | None) -> pd.DataFrame | None:
+    """``new``'s learning curves, then ``old``'s (an earlier collection) for the runs (setting and
+    seed) ``new`` lacks, on one step grid; None if neither has any."""
+    from evaluation.learning_curves import on_grid
+
+    parts = [d for d in (new, old) if d is not None and len(d)]
+    if not parts:
+        return None
+    if len(parts) == 2:
+        have = set(zip(new.setting, new.seed, strict=True))
+        parts[1] = old[[k not in have for k in zip(old.setting, old.seed, strict=True)]]
+    return on_grid(pd.concat(parts, ignore_index=True))
+
+
+def curves_into_results(
+    report: Path | None, dest: Path, scenarios: list[str], old: dict[str, pd.DataFrame]
+) -> None:
+    """Per scenario ``<scenario>/learning_curves.csv`` (this report's runs merged with ``old``, the
+    curves kept before) and Fig. 4's plot of it, so seeds trained on different machines share one
+    figure."""
+    from evaluation.learning_curves import FIG4_STEM, plot
+
+    for sc in scenarios:
+        src = report / sc / f"{FIG4_STEM}.csv" if report is not None else None
+        new = pd.read_csv(src) if src is not None and src.exists() else None
+        curves = merge_curves(new, old.get(sc))
+        if curves is None:
+            continue
+        atomic_write_text(dest / sc / CURVES, curves.to_csv(index=False))
+        plot(curves, dest / "figures" / sc / f"{FIG4_STEM}.png")
+
+
+def kept_curves(dest: Path) -> set[str]:
+    """The runs (``<scenario>/<setting>/seed<k>``) whose learning curve ``dest`` keeps."""
+    out = set()
+    for f in dest.glob(f"*/{CURVES}"):
+        d = pd.read_csv(f, usecols=["setting", "seed"]).drop_duplicates()
+        out |= {f"{f.parent.name}/{st}/{sd}" for st, sd in zip(d.setting, d.seed, strict=True)}
+    return out
 
 
 def cpu_minutes(rec: dict, runs: Path, ledger: list[dict]) -> float:
@@ -382,8 +427,10 @@ def write_results(
     cmp = comparison_table(camp, ours)
     table_md = comparison_markdown(cmp, camp.target_epoa_within)
     atomic_write_text(dest / "table3.md", table_md)
+    old_curves = {sc: pd.read_csv(dest / sc / CURVES) for sc in scenarios if (dest / sc / CURVES).exists()}
     if report is not None:
         copy_scenario_files(report, dest, [sc for sc in scenarios if sc not in keep], runs)
+    curves_into_results(report, dest, scenarios, old_curves)
     fig5_from_results(dest, list(camp.paper_table3))
     exps, cpu_min = [], {}
     for exp in camp.experiments:
