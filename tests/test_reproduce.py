@@ -183,7 +183,7 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     assert "Scenario 1 differs because the runs are tiny." in (res / "README.md").read_text()
 
 
-def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(tmp_path):
+def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(tmp_path, capsys):
     from wildfire_spoa.cli import build_parser, load_presets
     from wildfire_spoa.reproduce import plan, skipped_runs
 
@@ -217,3 +217,7 @@ def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(t
         ((_, _, _, train, evals),) = planned
         assert [f"{j.scenario}/{j.setting}/seed{j.seed}" for j in train] == want
         assert len(evals) == len(want)
+    # --collect-only trains nothing, so it reports no run as skipped
+    capsys.readouterr()
+    plan(build_parser(presets).parse_args(argv + ["--collect-only"]), presets)
+    assert "skipped" not in capsys.readouterr().out

@@ -95,7 +95,7 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
         p = resolve_settings(a, presets)
         train, evals = ([], []) if args.collect_only else plan_jobs(a, p)
         planned.append((exp, a, p, train, evals))
-    collected = set() if args.retrain_collected else collected_runs(Path(args.results))
+    collected = set() if args.retrain_collected or args.collect_only else collected_runs(Path(args.results))
     over_seeds = {e.id for e in camp.experiments if len(e.seeds or preset_seeds) > 1}
     skip = skipped_runs([(exp, p["seeds"]) for exp, _, p, _, _ in planned], collected,
                         kept_curves(Path(args.results)), over_seeds)  # fmt: skip
