@@ -3,9 +3,9 @@
 Small files only: ``table3.csv`` (the report's Table 3 columns, one row per scenario of the paper's
 Table 3), ``table3.md`` (the paper's values beside ours in both conventions), ``campaign.json``
 (every experiment's runs with commit, machine and minutes), per scenario ``<scenario>/`` the sPoA
-table, behaviour metrics, optimality and Nash-gap files and every run's learning curve,
-``figures/`` the PNGs, and ``README.md``
-tying them together (with the hand-written ``notes.md``, kept, when there is one).
+table, behaviour metrics, optimality and every run's learning curve (the Nash gap is in
+``table3.csv``'s columns), ``figures/`` the PNGs, and ``README.md`` tying them together (with
+the hand-written ``notes.md``, kept, when there is one).
 
 ``results/`` outlives the run folders: a scenario collected earlier (perhaps on another machine,
 whose ``runs/`` is gone) keeps its rows, files and run records until a newer collection of the same
