@@ -275,13 +275,11 @@ def merge_curves(new: pd.DataFrame | None, old: pd.DataFrame | None) -> pd.DataF
     seed) ``new`` lacks, on one step grid; None if neither has any."""
     from evaluation.learning_curves import on_grid
 
-    parts = [d for d in (new, old) if d is not None and len(d)]
-    if not parts:
-        return None
-    if len(parts) == 2:
+    if new is not None and old is not None:
         have = set(zip(new.setting, new.seed, strict=True))
-        parts[1] = old[[k not in have for k in zip(old.setting, old.seed, strict=True)]]
-    return on_grid(pd.concat(parts, ignore_index=True))
+        old = old[[k not in have for k in zip(old.setting, old.seed, strict=True)]]
+    parts = [d for d in (new, old) if d is not None and len(d)]
+    return on_grid(pd.concat(parts, ignore_index=True)) if parts else None
 
 
 def curves_into_results(
