@@ -44,7 +44,7 @@ from .predictor_data import (
     load_states_folder,
     usable,
 )  # fmt: skip
-from .predictor_metrics import group_folds, group_split, mae, scores, spearman
+from .predictor_metrics import group_folds, group_split, mae, scores, spearman, spearman_ceiling
 from .predictor_model import SpoaPredictor, build_net, flush_denormals, load_predictor, save_predictor
 from .spoa import json_safe
 from .state_features import state_planes
@@ -174,13 +174,15 @@ def heldout_rows(te: StateData, pred: dict, lin: np.ndarray, cfg: GameConfig, fo
     return pd.DataFrame({
         "fold": fold, "t": te.states.t, "origin_x": te.origin[:, 0], "origin_y": te.origin[:, 1],
         "v_mg": te.v_mg, "v_mmdp": te.v_mmdp, "spoa": te.spoa, "critical": te.critical,
+        "se_log_spoa": np.nan if te.se_log_spoa is None else te.se_log_spoa,
         "pred_v_mg": pred["v_mg"], "pred_v_mmdp": pred["v_mmdp"], "pred_spoa": pred["spoa"],
         "linear_spoa": np.exp(lin[:, 2]), "linear_v_mmdp": lin[:, 1] * return_range(cfg),
     })  # fmt: skip
 
 
 def heldout_metrics(rows: pd.DataFrame, epoa: float) -> dict:
-    """``metrics.json``'s accuracy of the predictor and the baselines on held-out rows."""
+    """``metrics.json``'s accuracy of the predictor and the baselines on held-out rows, and the
+    Spearman ceiling that the Monte Carlo noise of their answers allows."""
     def mc(col: str, truth: str) -> dict:
         return {"mae": mae(rows[col], rows[truth]), "spearman": spearman(rows[col], rows[truth])}
 
@@ -192,11 +194,17 @@ def heldout_metrics(rows: pd.DataFrame, epoa: float) -> dict:
         "v_mmdp": {"predictor": mc("pred_v_mmdp", "v_mmdp"), "descriptor_linear": mc("linear_v_mmdp", "v_mmdp")},
         "v_mg": {"predictor": mc("pred_v_mg", "v_mg")},
     }
+    out["spoa_spearman_ceiling"] = _ceiling(rows)
     out["v_mmdp"]["mmdp_critic"] = mc("critic_v_mmdp", "v_mmdp") if "critic_v_mmdp" in rows else None
     # by the step the state was taken at: how well the ordering holds as a fire grows
     out["spoa_by_step"] = [{"t": int(t), "states": int(len(g)), "spearman": spearman(g.pred_spoa, g.spoa),
-                            "mae": mae(g.pred_spoa, g.spoa)} for t, g in rows.groupby("t")]  # fmt: skip
+                            "mae": mae(g.pred_spoa, g.spoa), "spearman_ceiling": _ceiling(g)}
+                           for t, g in rows.groupby("t")]  # fmt: skip
     return out
+
+
+def _ceiling(rows: pd.DataFrame) -> float:
+    return spearman_ceiling(np.log(rows.spoa.to_numpy(float)), rows.se_log_spoa.to_numpy(float))
 
 
 def fit(args: argparse.Namespace) -> int:

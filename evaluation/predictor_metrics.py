@@ -8,6 +8,8 @@
 - ``group_split``: a fixed-seed share of the distinct initial fires is held out with every state
   reached from them, so no held-out fire is ever seen in training. ``group_folds``: every fire is
   held out once, in one of k folds (cross-validation by fire), so that a score is not one draw.
+- ``spearman_ceiling``: the Spearman a predictor that knew every state's true sPoA would reach
+  against Monte Carlo answers this noisy: the most a score against them can show.
 """
 
 from __future__ import annotations
@@ -30,6 +32,26 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
     if len(ra) < 2 or ra.std() == 0 or rb.std() == 0:
         return float("nan")
     return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def spearman_ceiling(y: np.ndarray, se: np.ndarray, reps: int = 200, seed: int = 0) -> float:
+    """Expected Spearman of the true values against their Monte Carlo estimates ``y`` (e.g. log
+    sPoA) with standard errors ``se``, by a parametric bootstrap of the normal-noise model
+    ``y = T + se * z``: the true variance is ``tau^2 = max(0, var(y) - mean(se^2))``, a proxy truth
+    ``T' = mean(y) + (y - mean(y)) * tau / sd(y)`` has the ranks of ``y`` and variance ``tau^2``,
+    and the ceiling is the mean over ``reps`` draws of ``spearman(T', T' + se * z)``. Rows with a
+    non-finite ``se`` are left out; NaN with fewer than 3 rows or no true variance."""
+    y, se = np.asarray(y, float), np.asarray(se, float)
+    ok = np.isfinite(y) & np.isfinite(se)
+    y, se = y[ok], se[ok]
+    if len(y) < 3:
+        return float("nan")
+    tau2 = y.var() - float(np.mean(se**2))
+    if tau2 <= 0:
+        return float("nan")
+    truth = y.mean() + (y - y.mean()) * math.sqrt(tau2) / y.std()
+    rng = np.random.default_rng(seed)
+    return float(np.mean([spearman(truth, truth + se * rng.standard_normal(len(y))) for _ in range(reps)]))
 
 
 def critical_scores(pred_spoa: np.ndarray, critical: np.ndarray, epoa: float) -> dict[str, float]:

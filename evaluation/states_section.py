@@ -82,6 +82,8 @@ def predictor_lines(metrics: dict) -> list[str]:
         f"- learned predictor, {how}: {metrics['heldout_states']} states of {metrics['heldout_fires']} "
         f"initial fires never seen in training ({metrics['train_states']} training states); critical = "
         f"predicted sPoA above ePoA {fmt(metrics['epoa'])} against the Monte Carlo flags",
+        f"- Spearman ceiling {fmt(metrics.get('spoa_spearman_ceiling'))}: what a predictor "
+        "knowing every true sPoA would score against these Monte Carlo answers, given their noise",
         "",
         "| model | sPoA MAE | Spearman | critical recall | precision | V_MMDP MAE | V_MMDP Spearman |",
         "|---|---|---|---|---|---|---|",
@@ -100,8 +102,11 @@ def predictor_lines(metrics: dict) -> list[str]:
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     steps = metrics.get("spoa_by_step") or []
     if steps:
-        by = ", ".join(f"{r['t']}: {fmt(r['spearman'])} ({r['states']})" for r in steps)
-        lines += ["", f"- CNN predictor's Spearman by step of the state (held-out states): {by}"]
+        by = ", ".join(
+            f"{r['t']}: {fmt(r['spearman'])} / {fmt(r.get('spearman_ceiling'))} ({r['states']})"
+            for r in steps
+        )
+        lines += ["", f"- CNN predictor's Spearman / ceiling by step of the state (held-out states): {by}"]
     return [*lines, ""]
 
 

@@ -16,7 +16,14 @@ from agents.inference.baselines import make_baseline
 from evaluation.predictor import main as predictor_main
 from evaluation.predictor import train_net
 from evaluation.predictor_data import DescriptorLinear, StateData, critic_values
-from evaluation.predictor_metrics import critical_scores, group_folds, group_split, mae, spearman
+from evaluation.predictor_metrics import (
+    critical_scores,
+    group_folds,
+    group_split,
+    mae,
+    spearman,
+    spearman_ceiling,
+)
 from evaluation.predictor_model import flush_denormals, predict_spoa
 from evaluation.state_sampling import sample_states
 from evaluation.states import main as states_main
@@ -42,6 +49,44 @@ def test_metrics_on_hand_made_inputs():
     s = critical_scores([1.5, 0.9, 1.3, 1.25], [True, True, False, False], epoa=1.2)
     assert s == {"recall": 0.5, "precision": pytest.approx(1 / 3), "n_critical": 2, "n_called": 3}
     assert math.isnan(critical_scores([1.0], [False], 2.0)["precision"])
+
+
+def test_spearman_ceiling_is_what_the_truth_scores_against_noisy_answers():
+    # truth T, Monte Carlo answers y = T + se * z with known se: the ceiling, estimated from (y, se)
+    # alone, must match spearman(T, y). Tolerance: 3 * sqrt(2) * (1 - rho^2) / sqrt(n - 3), three SEs
+    # of the difference of two correlation estimates of n rows (Fisher's SE of r times 1 - rho^2)
+    rng = np.random.default_rng(0)
+    n = 2000
+    truth = 0.5 * rng.standard_normal(n)
+    se = rng.uniform(0.1, 0.6, n)
+    y = truth + se * rng.standard_normal(n)
+    real = spearman(truth, y)
+    assert spearman_ceiling(y, se) == pytest.approx(real, abs=3 * math.sqrt(2) * (1 - real**2) / math.sqrt(n - 3))
+    # rows without a standard error are left out; exact answers leave a ceiling of 1; pure noise: none
+    assert spearman_ceiling(np.append(y, 5.0), np.append(se, np.inf)) == spearman_ceiling(y, se)
+    assert spearman_ceiling(y, np.zeros(n)) == pytest.approx(1.0)
+    assert math.isnan(spearman_ceiling(se * rng.standard_normal(n), 2 * se))
+
+
+def test_heldout_metrics_report_the_ceiling_overall_and_by_step():
+    from evaluation.predictor import heldout_metrics
+
+    rng = np.random.default_rng(1)
+    n = 400
+    truth, se = 0.4 * rng.standard_normal(n), rng.uniform(0.05, 0.3, n)
+    log_spoa = truth + se * rng.standard_normal(n)
+    rows = pd.DataFrame({
+        "t": np.repeat([0, 10], n // 2), "spoa": np.exp(log_spoa), "se_log_spoa": se, "critical": False,
+        "pred_spoa": np.exp(truth), "linear_spoa": 1.0, "v_mg": -1.0, "v_mmdp": -1.0, "pred_v_mg": -1.0,
+        "pred_v_mmdp": -1.0, "linear_v_mmdp": -1.0,
+    })  # fmt: skip
+    m = heldout_metrics(rows, epoa=1.2)
+    assert m["spoa_spearman_ceiling"] == spearman_ceiling(log_spoa, se)
+    late = rows.t == 10
+    assert m["spoa_by_step"][1]["spearman_ceiling"] == spearman_ceiling(log_spoa[late], se[late])
+    # a predictor that knows the truth scores about the ceiling (tolerance as in the test above)
+    rho = m["spoa"]["predictor"]["spearman"]
+    assert rho == pytest.approx(m["spoa_spearman_ceiling"], abs=3 * math.sqrt(2) * (1 - rho**2) / math.sqrt(n - 3))
 
 
 def test_group_split_holds_out_whole_initial_fires():
@@ -173,12 +218,15 @@ def test_cross_validation_scores_every_scored_state_once(states_folder, tmp_path
     assert sorted(by) == [0, 4, 8] and sum(r["states"] for r in by.values()) == len(rows)
     late = rows[rows.t == 8]
     assert by[8]["spearman"] == pytest.approx(spearman(late.pred_spoa, late.spoa), abs=1e-4)
+    # heldout.csv keeps each answer's standard error, which the Spearman ceiling is computed from
+    assert np.isfinite(rows.se_log_spoa).all() and "spoa_spearman_ceiling" in metrics
     with np.load(states_folder / "states.npz") as z:
         states = GameStates(z["trees"], z["positions"], z["t"])
     assert np.isfinite(predict_spoa(model, states)).all()
     from evaluation.states_section import predictor_lines
 
     lines = predictor_lines(metrics)
+    assert any(x.startswith("- Spearman ceiling ") for x in lines)
     assert "cross-validated by fire in 3 folds" in lines[0] and any("by step" in x and "8: " in x for x in lines)
 
 
