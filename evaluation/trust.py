@@ -8,6 +8,7 @@ from pathlib import Path
 from statistics import NormalDist
 
 import numpy as np
+import pandas as pd
 
 from .table3_format import fmt
 
@@ -32,9 +33,7 @@ def read_nashgap(mg_runs: list[Path]) -> tuple[dict, list[str]]:
         if not f.exists():
             continue
         data = json.loads(f.read_text())
-        agents = data.get("agents", {k: v for k, v in data.items() if isinstance(v, dict) and "gain" in v})
-        if isinstance(agents, list):
-            agents = {str(a.get("agent", i)): a for i, a in enumerate(agents)}
+        agents = _agents(data)
         nc = data.get("nashconv", float("nan"))
         nc_hi = data.get("nashconv_ci_high", float("nan"))
         if isinstance(nc, dict):
@@ -64,6 +63,34 @@ def read_nashgap(mg_runs: list[Path]) -> tuple[dict, list[str]]:
             "equilibrium; train the MG agents longer (--preset long) before reading sPoA as a price of anarchy"
         )
     return cols, lines
+
+
+def _agents(data: dict) -> dict[str, dict]:
+    """A ``nashgap.json``'s per-agent records by agent name (a list under ``agents``, or mappings
+    with a ``gain`` at the top level)."""
+    agents = data.get("agents", {k: v for k, v in data.items() if isinstance(v, dict) and "gain" in v})
+    if isinstance(agents, list):
+        agents = {str(a.get("agent", i)): a for i, a in enumerate(agents)}
+    return agents
+
+
+NASHGAP_COLUMNS = ["run", "agent", "gain", "se", "ci_low", "ci_high", "relative_gain", "v_before", "v_after",
+                   "budget", "episodes"]  # fmt: skip
+
+
+def nashgap_table(mg_runs: list[Path]) -> pd.DataFrame | None:
+    """``nashgap.csv``: one row per measured MG run and agent (the best response's gain over S0,
+    its CI, the values before and after, the best response's budget and the episodes per fire);
+    None when no run was measured."""
+    rows = []
+    for run in mg_runs:
+        f = run / "nashgap" / "nashgap.json"
+        if f.exists():
+            data = json.loads(f.read_text())
+            for a, v in _agents(data).items():
+                rows.append({"run": str(run), "agent": a, **{k: v.get(k, np.nan) for k in NASHGAP_COLUMNS[2:9]},
+                             "budget": data.get("budget", np.nan), "episodes": data.get("episodes", np.nan)})  # fmt: skip
+    return pd.DataFrame(rows, columns=NASHGAP_COLUMNS) if rows else None
 
 
 def beaten_lines(n_beaten: int, beaten_by: str, n_states: int, refs: list[str], level: float) -> list[str]:
