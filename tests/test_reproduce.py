@@ -7,13 +7,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from evaluation.report import altruism_families
 from wildfire import load_scenario
 from wildfire_spoa.campaign import load_campaign, parse_campaign
-from wildfire_spoa.jobs import JobError
+from wildfire_spoa.jobs import JobError, TrainJob
+from wildfire_spoa.reproduce import nashgap_budget
 from wildfire_spoa.results import comparison_markdown, comparison_table, training_minutes
 
 PAPER = {"scenario1": {"epoa": 1.22, "dpoa_mean": 0.10, "dpoa_std": 0.16, "dpoa_max": 0.85}}
@@ -34,6 +36,10 @@ def test_shipped_campaign_loads_and_converts_the_papers_coordinates():
     assert fig.behaviour_states["scenario3"] == ((6, 3), (12, 7))
     assert fig.paper_states["scenario3"] == ((7, 4), (13, 8))
     assert camp.by_id("fig8").settings == ("mg",)
+    # Table 3's MG runs get a Nash gap: best responses of a fifth of each agent's budget
+    assert camp.by_id("table3").nashgap_share == 0.2 and camp.by_id("fig4").nashgap_share is None
+    job = TrainJob("scenario1", "mg", 0, Path("runs"), 38_000_000, "long", 500_000, [])
+    assert nashgap_budget(job, 0.2) == 3_800_000  # 0.2 * 38M agent-steps / 2 agents
     # --only fig8 brings in what it needs (scenario1's MMDP run, in table3)
     assert [e.id for e in camp.select(["fig8"])] == ["table3", "fig8"]
     # --scenarios narrows the chosen experiments to a share of their runs
@@ -59,6 +65,9 @@ def test_shipped_campaign_loads_and_converts_the_papers_coordinates():
         ({"behaviour_states": {"scenario1": [[1]]}}, "behaviour_states.scenario1"),
         ({"behaviour_states": {"scenario2": [[1, 1]]}}, "table3.behaviour_states"),
         ({"scenarios": ["nosuchscenario"]}, "table3.scenarios"),
+        ({"nashgap_share": 0}, "table3.nashgap_share"),
+        ({"nashgap_share": 1.5}, "table3.nashgap_share"),
+        ({"nashgap_share": True}, "table3.nashgap_share"),
     ],
 )
 def test_campaign_refuses_bad_fields_by_name(extra, field):
@@ -133,7 +142,7 @@ def test_reproduce_refuses_bad_input_before_any_work(tmp_path):
 def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     camp = {
         "experiments": [
-            {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"],
+            {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"], "nashgap_share": 0.5,
              "behaviour_states": {"scenario1": [[7, 7]]}, "paper_coordinates": "walled"},
             {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.4"], "settings": ["mg"], "needs": ["table3"]},
         ],
@@ -159,6 +168,11 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     )
     meta = json.loads((res / "campaign.json").read_text())
     assert [e["status"] for e in meta["experiments"]] == ["done", "done"]
+    # table3 asks for the MG run's Nash gap (fig8 does not): its per-agent gains are kept
+    gap = json.loads((runs / "scenario1" / "mg" / "seed0" / "nashgap" / "nashgap.json").read_text())
+    assert gap["budget"] == 256 and gap["episodes"] == 4  # 0.5 * 1024 agent-steps / 2 agents; tiny's episodes
+    assert not (runs / "scenario1-w0.4" / "mg" / "seed0" / "nashgap").exists()
+    assert len(pd.read_csv(res / "scenario1" / "nashgap.csv")) == 2 and np.isfinite(ours.nashconv.iloc[0])
     assert all(r["commit"] for e in meta["experiments"] for r in e["runs"])
     assert (res / "figures" / "fig8_dpoa_vs_w.png").exists() and (res / "figures" / "fig5_spoa.png").exists()
     assert "w=0.2: scenario1, w=0.4: scenario1-w0.4" in (runs / "report" / "report.md").read_text()

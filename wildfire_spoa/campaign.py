@@ -23,6 +23,7 @@ _EXPERIMENT_KEYS = {
     "behaviour_states",
     "paper_coordinates",
     "needs",
+    "nashgap_share",
 }
 TABLE3_KEYS = ("epoa", "dpoa_mean", "dpoa_std", "dpoa_max")
 
@@ -39,6 +40,7 @@ class Experiment:
     behaviour_states: dict[str, tuple[tuple[int, int], ...]] = field(default_factory=dict)
     paper_states: dict[str, tuple[tuple[int, int], ...]] = field(default_factory=dict)
     needs: tuple[str, ...] = ()
+    nashgap_share: float | None = None  # Nash gap of each MG run: best responses of this share of an agent's budget
 
 
 @dataclass(frozen=True)
@@ -165,10 +167,14 @@ def parse_campaign(data: dict, source: str = "campaign.yaml") -> Campaign:
         known = [e.id for e in exps]
         if not isinstance(needs, list) or not all(n in known for n in needs):
             _fail(f"{eid}.needs", needs, f"ids of earlier experiments: {known}")
+        share = raw.get("nashgap_share")
+        if share is not None and (isinstance(share, bool) or not isinstance(share, int | float) or not 0 < share <= 1):
+            _fail(f"{eid}.nashgap_share", share, "a number in (0, 1]: a share of each agent's training budget")
         exps.append(Experiment(
             eid, str(raw.get("title", eid)), tuple(scen), tuple(seeds) if seeds else None,
             tuple(s for s in TRAIN_ORDER if s in settings), states,
             {sc: tuple((int(x), int(y)) for x, y in c) for sc, c in paper_states.items()}, tuple(needs),
+            None if share is None else float(share),
         ))  # fmt: skip
     paper = data.get("paper", {}) or {}
     t3 = paper.get("table3", {}) or {}

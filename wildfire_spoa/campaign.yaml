@@ -6,12 +6,16 @@
 #   settings:  which settings to train (default: mg and mmdp); Fig. 8's MG runs borrow scenario1's
 #              MMDP run, whose reward does not read the altruism weight
 #   behaviour_states: behaviour metrics (Sec. V.C) at these initial fires, in the paper's coordinates
+#   nashgap_share: the Nash gap of each MG run (evaluation.nashgap), after its evaluation: a best
+#              response per agent trained for this share of the agent's own training budget, warm-
+#              started from its policy, and evaluated with the preset's episodes per fire
 #   paper_coordinates: walled (the published environment's, counting from the wall ring: ours plus
 #              (1, 1)), the frame of the authors' scripts and so, we take it, of the paper's figures
 experiments:
   - id: table3
     title: Table 3 and Fig. 5 (scenarios 1-5)
     scenarios: [scenario1, scenario2, scenario3, scenario4, scenario5]
+    nashgap_share: 0.2
   - id: fig9_10
     title: Fig. 9 and 10, behaviour metrics of scenario 3 at a low- and a high-sPoA fire
     scenarios: [scenario3]

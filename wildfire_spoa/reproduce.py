@@ -21,7 +21,7 @@ from wildfire.provenance import provenance
 from .backends import Backend, add_backend_args, check_backend_args, make_backend
 from .campaign import Campaign, Experiment, load_campaign
 from .jobs import EvalJob, JobError, TrainJob
-from .phases import guarded, run_evaluations, run_report, run_training, say
+from .phases import guarded, run_evaluations, run_nashgaps, run_report, run_training, say
 
 LEDGER = "reproduce.jsonl"
 
@@ -175,6 +175,14 @@ def read_ledger(runs: Path) -> list[dict]:
     return out
 
 
+def nashgap_budget(job: TrainJob, share: float) -> int:
+    """Agent-steps of each best response of ``job``'s Nash gap: ``share`` of one agent's budget
+    (the run's agent-steps over its agents)."""
+    from wildfire import load_scenario
+
+    return max(1, round(share * job.timesteps / load_scenario(job.scenario).n_agents))
+
+
 def execute(
     exp: Experiment,
     a: argparse.Namespace,
@@ -183,25 +191,29 @@ def execute(
     evals: list[EvalJob],
     backend: Backend,
 ) -> None:
-    """Train and evaluate one experiment's runs on ``backend`` (what is done is skipped), and log it
-    in the ledger."""
+    """Train and evaluate one experiment's runs on ``backend`` (what is done is skipped), measure
+    its MG runs' Nash gap when the experiment asks, and log it in the ledger."""
     todo_train = [j for j in train if j.state() != "done"]
     todo_eval = [e for e in evals if e.state() != "done"]
-    if not todo_train and not todo_eval:
+    gaps = [j for j in train if j.setting == "mg"] if exp.nashgap_share else []
+    todo_gap = [j for j in gaps if not (j.folder / "nashgap" / "nashgap.json").exists()]
+    if not todo_train and not todo_eval and not todo_gap:
         say(f"experiment {exp.id}: every run trained and evaluated, skipped")
         return
-    say(
-        f"experiment {exp.id} ({exp.title}): {len(todo_train)} training runs, {len(todo_eval)} evaluations to do"
-    )
+    say(f"experiment {exp.id} ({exp.title}): {len(todo_train)} training runs, {len(todo_eval)} evaluations, "
+        f"{len(todo_gap)} Nash gaps to do")  # fmt: skip
     t0 = time.time()
     run_training(train, backend, False, not a.no_progress)
     run_evaluations(evals, a.eval_workers, not a.no_progress, backend)
+    for j in todo_gap:
+        run_nashgaps([j], nashgap_budget(j, exp.nashgap_share), int(p["episodes"]), a.eval_workers, a.eval_seed,
+                     backend)  # fmt: skip
     _ledger(Path(a.runs), {
         "experiment": exp.id, "started": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(t0)),
         "finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "minutes": round((time.time() - t0) / 60, 2),
         "preset": a.preset, "jobs": a.jobs, "eval_workers": a.eval_workers, "backend": backend.name,
         "trained": [str(j.folder) for j in todo_train], "evaluated": [str(e.folder) for e in todo_eval],
-        **provenance(),
+        "nashgaps": [str(j.folder) for j in todo_gap], **provenance(),
     })  # fmt: skip
 
 
