@@ -16,8 +16,9 @@ Trust (issue 13): ``optimality.csv`` compares the MMDP side with every cooperati
 (``evaluation.optimality``; the greedy one is evaluated when missing unless ``--no-references``),
 Table 3 counts the states where it is beaten (``n_beaten``, ``beaten_by``), reads each MG run's
 ``nashgap/nashgap.json`` when there is one (``nashconv``, ``nashconv_ci_high``,
-``nash_gap_max_agent``; each agent's gain in ``nashgap.csv``), and ``trust_heatmap`` shows sPoA
-beside sPoS (best MG seed) and the optimality gap. ``--optimum best-of-references`` divides by the per-state best cooperative value.
+``nash_gap_max_agent``; each agent's gain in ``nashgap_agents.csv``), and ``trust_heatmap``
+shows sPoA beside sPoS (best MG seed) and the optimality gap. ``--optimum best-of-references``
+divides by the per-state best cooperative value.
 An MG scenario ``<base>-w<w>`` without MMDP runs borrows the MMDP evaluation of ``<base>`` (or of
 another ``<base>-w*``) when the games agree but for the altruism weight (``PAIRING_RULE``).
 """
@@ -92,7 +93,7 @@ def build_report(
             runs, mm_sc, mm, mm_ev[1:] if single else [], references, workers
         )
         opt = optimality_table(mm.centers, mm.returns, {k: v.returns for k, v in refs.items()}, level)
-        for stale in ("optimality.csv", "nashgap.csv", "trust_heatmap.png", "trust_heatmap.pdf"):
+        for stale in ("optimality.csv", "nashgap_agents.csv", "trust_heatmap.png", "trust_heatmap.pdf"):
             (so / stale).unlink(missing_ok=True)
         target, opt_note = mm, ""
         if optimum == "best-of-references" and not refs:
@@ -127,7 +128,7 @@ def build_report(
         row |= nash
         gaps = nashgap_table([p.parent for p in used_mg])
         if gaps is not None:
-            atomic_write_text(so / "nashgap.csv", gaps.to_csv(index=False, float_format="%.6f"))
+            atomic_write_text(so / "nashgap_agents.csv", gaps.to_csv(index=False, float_format="%.6f"))
         rows.append(row)
         panels.append((mg.config, res.table))
         crit = res.table[res.table.critical]

@@ -79,7 +79,7 @@ NASHGAP_COLUMNS = ["run", "agent", "gain", "se", "ci_low", "ci_high", "relative_
 
 
 def nashgap_table(mg_runs: list[Path]) -> pd.DataFrame | None:
-    """``nashgap.csv``: one row per measured MG run and agent (the best response's gain over S0,
+    """``nashgap_agents.csv``: one row per measured MG run and agent (the best response's gain over S0,
     its CI, the values before and after, the best response's budget and the episodes per fire);
     None when no run was measured."""
     rows = []

@@ -200,7 +200,7 @@ def test_nashgap_json_fills_table3_and_warns(tmp_path):
     t3 = pd.read_csv(rep / "table3.csv").iloc[0]
     assert np.isnan(t3.nashconv) and np.isnan(t3.nashconv_ci_high) and pd.isna(t3.nash_gap_max_agent)
     assert "exploitable" not in (rep / "report.md").read_text()
-    assert not (rep / "scenario1" / "nashgap.csv").exists()
+    assert not (rep / "scenario1" / "nashgap_agents.csv").exists()
     (mg.parent / "nashgap").mkdir()
     (mg.parent / "nashgap" / "nashgap.json").write_text(json.dumps({
         "uav_0": {"gain": 0.5, "ci_low": -0.1, "ci_high": 1.1, "relative_gain": 0.1},
@@ -212,12 +212,12 @@ def test_nashgap_json_fills_table3_and_warns(tmp_path):
     assert (t3.nashconv, t3.nashconv_ci_high, t3.nash_gap_max_agent) == (2.5, 4.0, "uav_1")
     md = (rep / "report.md").read_text()
     assert "the MG side is exploitable**: uav_1 gains 2.000 [0.500, 3.500]" in md
-    gaps = pd.read_csv(rep / "scenario1" / "nashgap.csv")  # each agent's gain, kept by results/
+    gaps = pd.read_csv(rep / "scenario1" / "nashgap_agents.csv")  # each agent's gain, kept by results/
     assert gaps.agent.tolist() == ["uav_0", "uav_1"] and gaps.gain.tolist() == [0.5, 2.0]
     assert gaps.ci_low.tolist() == [-0.1, 0.5] and gaps.run.tolist() == [str(mg.parent)] * 2
     shutil.rmtree(mg.parent / "nashgap")  # a later report without the measurement drops the file
     rep = build_report(runs, n_boot=20, plots=False, references=False)
-    assert not (rep / "scenario1" / "nashgap.csv").exists()
+    assert not (rep / "scenario1" / "nashgap_agents.csv").exists()
 
 
 # ---- 3. the main job says when the MMDP team is beaten -------------------------------------

@@ -172,7 +172,7 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     gap = json.loads((runs / "scenario1" / "mg" / "seed0" / "nashgap" / "nashgap.json").read_text())
     assert gap["budget"] == 256 and gap["episodes"] == 4  # 0.5 * 1024 agent-steps / 2 agents; tiny's episodes
     assert not (runs / "scenario1-w0.4" / "mg" / "seed0" / "nashgap").exists()
-    assert len(pd.read_csv(res / "scenario1" / "nashgap.csv")) == 2 and np.isfinite(ours.nashconv.iloc[0])
+    assert len(pd.read_csv(res / "scenario1" / "nashgap_agents.csv")) == 2 and np.isfinite(ours.nashconv.iloc[0])
     assert all(r["commit"] for e in meta["experiments"] for r in e["runs"])
     assert (res / "figures" / "fig8_dpoa_vs_w.png").exists() and (res / "figures" / "fig5_spoa.png").exists()
     assert "w=0.2: scenario1, w=0.4: scenario1-w0.4" in (runs / "report" / "report.md").read_text()

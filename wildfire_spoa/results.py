@@ -32,7 +32,7 @@ from .campaign import TABLE3_KEYS, Campaign, Experiment
 from .jobs import TRAIN_ORDER
 
 NOTES = "notes.md"  # hand-written: where and why our numbers differ; kept across regenerations
-SCENARIO_FILES = ("spoa.csv", "table3.csv", "behaviour.csv", "optimality.csv", "nashgap.csv", "spoa.json")
+SCENARIO_FILES = ("spoa.csv", "table3.csv", "behaviour.csv", "optimality.csv", "nashgap_agents.csv", "spoa.json")
 FIGURES = ("spoa_heatmap.png", "trust_heatmap.png", "fig7_wind.png", "spider_*.png", "visitation_*.png")
 FIG5 = "fig5_spoa.png"
 CURVES = "learning_curves.csv"  # per scenario: every run's learning curve, merged across collections
