@@ -313,7 +313,7 @@ def run(p: Plan, backend=None) -> dict[str, Any]:
     table, summary = gap_statistics(np.stack(before), np.stack(after), centers)
     result = {
         "format": NASHGAP_FORMAT, "run": str(p.run), "scenario": p.config.name, **summary,
-        "budget": p.timesteps, "agent_steps_trained": steps, "episodes": p.episodes,
+        "budget": p.timesteps, "agent_steps_trained": steps, "episodes": p.episodes, "workers": p.workers,
         "seeds": {"evaluation": p.seed, "best_response": [p.seed * 1000 + i for i in range(p.n_agents)]},
         "from_scratch": p.from_scratch, "hyperparams": p.hp, "gamma": p.config.gamma, "confidence": 0.95,
         "lower_bound_note": LOWER_BOUND_NOTE,

@@ -174,6 +174,8 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     assert not (runs / "scenario1-w0.4" / "mg" / "seed0" / "nashgap").exists()
     assert len(pd.read_csv(res / "scenario1" / "nashgap_agents.csv")) == 2 and np.isfinite(ours.nashconv.iloc[0])
     assert all(r["commit"] for e in meta["experiments"] for r in e["runs"])
+    t3_mg = next(r for r in meta["experiments"][0]["runs"] if r["setting"] == "mg")
+    assert t3_mg["nashgap_train_minutes"] > 0 and t3_mg["nashgap_workers"] == gap["workers"] > 0  # CPU-minutes count it
     assert (res / "figures" / "fig8_dpoa_vs_w.png").exists() and (res / "figures" / "fig5_spoa.png").exists()
     assert "w=0.2: scenario1, w=0.4: scenario1-w0.4" in (runs / "report" / "report.md").read_text()
     beh = pd.read_csv(res / "scenario1" / "behaviour.csv")

@@ -167,3 +167,36 @@ def test_learning_curves_of_seeds_collected_on_different_machines_share_one_figu
     end = pd.read_csv(dest / "scenario1" / "learning_curves.csv").sort_values("step").groupby(["seed"]).last()
     assert list(end.value) == pytest.approx([0.5, 0.7, 0.2], abs=0.01)  # seed 1 ends a grid step short of 500
     assert end.value.iloc[1] == before.value.iloc[1]  # a kept curve is not moved by merging
+
+
+def test_cpu_minutes_count_the_nash_gap(tmp_path):
+    """An MG run's Nash gap adds its best responses' minutes (one core each, from their TensorBoard
+    events) and its evaluations' minutes times the workers its nashgap.json names."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    from wildfire_spoa.cli import DEFAULT_EVAL_WORKERS
+
+    runs = tmp_path / "runs"
+    for setting in ("mg", "mmdp"):
+        _trained_run(runs, "scenario1", setting)
+    gap = runs / "scenario1" / "mg" / "seed0" / "nashgap"
+    for agent, (before, after) in enumerate([(6, 4), (3, 2)]):
+        writer = SummaryWriter(str(gap / f"agent{agent}" / "tb"))
+        for k, t in enumerate([0, 60, 120, 5000, 5060]):  # 3 minutes of training; the 4880 s pause is left out
+            writer.add_scalar("rollout/x", 1.0, k, walltime=1e9 + t)
+        writer.close()
+        for name, minutes in (("eval_before", before), ("eval_after", after)):
+            (gap / f"agent{agent}" / name).mkdir(parents=True)
+            (gap / f"agent{agent}" / name / "eval.json").write_text(json.dumps(
+                {"complete": True, "started": "2026-01-01T00:00:00", "finished": f"2026-01-01T00:{minutes:02d}:00"}))  # fmt: skip
+    (gap / "nashgap.json").write_text(json.dumps({"workers": 3}))
+    dest = tmp_path / "results"
+    write_results(CAMP, runs, _report(tmp_path, "scenario1", 1.30), dest, "tiny", [])
+    (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
+    by_folder = {r["folder"]: r for r in exp["runs"]}
+    mg, mmdp = by_folder["scenario1/mg/seed0"], by_folder["scenario1/mmdp/seed0"]
+    assert mg["nashgap_train_minutes"] == pytest.approx(6.0) and mg["nashgap_eval_minutes"] == pytest.approx(15.0)
+    # 10 evaluation minutes x the default workers, plus 6 best-response minutes and 15 x 3 worker-minutes
+    assert mg["cpu_minutes"] == pytest.approx(10 * DEFAULT_EVAL_WORKERS + 6 + 45)
+    assert mmdp["nashgap_train_minutes"] is None and mmdp["cpu_minutes"] == pytest.approx(10 * DEFAULT_EVAL_WORKERS)
+    assert "| Nash gap min |" in (dest / "README.md").read_text()

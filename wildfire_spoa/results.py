@@ -65,6 +65,17 @@ def evaluation_minutes(eval_meta: dict) -> float | None:
     return (b - a).total_seconds() / 60
 
 
+def nashgap_minutes(run: Path) -> tuple[float, float] | None:
+    """Wall minutes of an MG run's Nash gap (``<run>/nashgap``): its best responses' training summed
+    over agents (one core each) and its before/after evaluations summed; None when none was measured."""
+    gap = run / "nashgap"
+    if not (gap / "nashgap.json").exists():
+        return None
+    train = sum(training_minutes(f) or 0.0 for f in sorted(gap.glob("agent*")) if f.is_dir())
+    evals = sum(evaluation_minutes(_json(f)) or 0.0 for f in sorted(gap.glob("agent*/eval_*/eval.json")))
+    return train, evals
+
+
 def _json(path: Path) -> dict:
     try:
         return json.loads(path.read_text())
@@ -79,6 +90,7 @@ def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
     ev = _json(folder / "eval" / "eval.json")
     prov = conf.get("provenance", {})
     trained = (folder / "summary.json").exists()
+    gap = nashgap_minutes(folder)
     return {
         "scenario": scenario, "setting": setting, "seed": seed, "folder": str(folder.relative_to(runs)),
         "trained": trained, "evaluated": bool(ev.get("complete")),
@@ -87,6 +99,8 @@ def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
         "commit": prov.get("git_commit"), "machine": prov.get("machine"),
         "train_minutes": training_minutes(folder) if trained else None,
         "eval_minutes": evaluation_minutes(ev) if ev.get("complete") else None,
+        "nashgap_train_minutes": gap and gap[0], "nashgap_eval_minutes": gap and gap[1],
+        "nashgap_workers": _json(folder / "nashgap" / "nashgap.json").get("workers") if gap else None,
     }  # fmt: skip
 
 
@@ -311,17 +325,21 @@ def kept_curves(dest: Path) -> set[str]:
 
 def cpu_minutes(rec: dict, runs: Path, ledger: list[dict]) -> float:
     """A run's CPU-minutes: its training minutes (one core) plus its evaluation minutes times the
-    evaluation workers the ledger names for it (the main job's default when none does)."""
+    evaluation workers the ledger names for it (the main job's default when none does), plus its
+    Nash gap's: best-response minutes (one core each) and evaluation minutes times its workers."""
     from .cli import DEFAULT_EVAL_WORKERS
 
     folder = str(runs / rec["folder"] / "eval")
     workers = next((int(le.get("eval_workers", DEFAULT_EVAL_WORKERS)) for le in ledger
                     if folder in le.get("evaluated", [])), DEFAULT_EVAL_WORKERS)  # fmt: skip
-    return (rec["train_minutes"] or 0.0) + (rec["eval_minutes"] or 0.0) * workers
+    gap = (rec.get("nashgap_train_minutes") or 0.0) + (rec.get("nashgap_eval_minutes") or 0.0) * int(
+        rec.get("nashgap_workers") or DEFAULT_EVAL_WORKERS
+    )
+    return (rec["train_minutes"] or 0.0) + (rec["eval_minutes"] or 0.0) * workers + gap
 
 
 def _minutes(records: list[dict], key: str) -> float:
-    return float(sum(r[key] for r in records if r[key] is not None))
+    return float(sum(r[key] for r in records if r.get(key) is not None))
 
 
 def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: str, cpu_h: float) -> str:
@@ -339,13 +357,14 @@ def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: 
         "```",
         "",
         "or one experiment with `--only ID`; it skips what is done. Minutes are wall minutes on the machine "
-        "named, summed over the experiment's runs (training: one core per run; evaluation: its workers). "
+        "named, summed over the experiment's runs (training: one core per run; evaluation: its workers; "
+        "Nash gap: its best responses, one core each, and their evaluations). "
         f"CPU-hours so far, each run counted once: {cpu_h:.1f}.",
         "",
         "## Experiments",
         "",
-        "| id | experiment | status | runs done | commit | machine | training min | evaluation min | command |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| id | experiment | status | runs done | commit | machine | training min | evaluation min | Nash gap min | command |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for e in exps:
         recs = e["runs"]
@@ -357,6 +376,7 @@ def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: 
         out.append(
             f"| {e['id']} | {e['title']} | {e['status']} | {done}/{len(recs)} | {', '.join(c[:12] for c in commits)} | "
             f"{'; '.join(machines)} | {_minutes(recs, 'train_minutes'):.0f} | {_minutes(recs, 'eval_minutes'):.0f} | "
+            f"{_minutes(recs, 'nashgap_train_minutes') + _minutes(recs, 'nashgap_eval_minutes'):.0f} | "
             f"`wildfire-spoa reproduce --only {e['id']} --preset {preset}` |"
         )
     out += ["", "## Table 3", "", "Each cell: the paper's value / ours by eq. 18 over S0 (the primary convention) / "
