@@ -199,4 +199,5 @@ def test_cpu_minutes_count_the_nash_gap(tmp_path):
     # 10 evaluation minutes x the default workers, plus 6 best-response minutes and 15 x 3 worker-minutes
     assert mg["cpu_minutes"] == pytest.approx(10 * DEFAULT_EVAL_WORKERS + 6 + 45)
     assert mmdp["nashgap_train_minutes"] is None and mmdp["cpu_minutes"] == pytest.approx(10 * DEFAULT_EVAL_WORKERS)
-    assert "| Nash gap min |" in (dest / "README.md").read_text()
+    readme = (dest / "README.md").read_text()
+    assert "| Nash gap min |" in readme and "| 0 | 20 | 21 |" in readme  # training, evaluation (2 x 10), Nash gap (6 + 15)

@@ -342,6 +342,14 @@ def _minutes(records: list[dict], key: str) -> float:
     return float(sum(r[key] for r in records if r.get(key) is not None))
 
 
+def _gap_minutes(records: list[dict]) -> str:
+    """The README's Nash-gap minutes of an experiment: "—" where no run recorded any (none measured,
+    or records kept from before runs recorded them)."""
+    if all(r.get("nashgap_train_minutes") is None for r in records):
+        return "—"
+    return f"{_minutes(records, 'nashgap_train_minutes') + _minutes(records, 'nashgap_eval_minutes'):.0f}"
+
+
 def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: str, cpu_h: float) -> str:
     """``results/README.md``."""
     out = [
@@ -376,7 +384,7 @@ def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: 
         out.append(
             f"| {e['id']} | {e['title']} | {e['status']} | {done}/{len(recs)} | {', '.join(c[:12] for c in commits)} | "
             f"{'; '.join(machines)} | {_minutes(recs, 'train_minutes'):.0f} | {_minutes(recs, 'eval_minutes'):.0f} | "
-            f"{_minutes(recs, 'nashgap_train_minutes') + _minutes(recs, 'nashgap_eval_minutes'):.0f} | "
+            f"{_gap_minutes(recs)} | "
             f"`wildfire-spoa reproduce --only {e['id']} --preset {preset}` |"
         )
     out += ["", "## Table 3", "", "Each cell: the paper's value / ours by eq. 18 over S0 (the primary convention) / "
