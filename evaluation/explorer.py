@@ -29,6 +29,7 @@ from wildfire import GameConfig
 from wildfire.files import atomic_write_text
 from wildfire.render import TREE_COLOURS, WALL_COLOUR, team_colour_hex
 
+from . import nashgap
 from .replays import Replays, ensure_replays_from_meta, episode_summary, has_replays, load_replays
 from .store import EvalData, load_evaluation
 
@@ -159,7 +160,7 @@ def _nash_per_state(mg_source: list[Path], centers: np.ndarray) -> list[Any] | N
     for folder, (x, y) in zip(mg_source, centers, strict=True):
         run = folder.parent
         if run not in tables:
-            f = run / "nashgap" / "nashgap.csv"
+            f = nashgap.default_out(run) / nashgap.TABLE
             tables[run] = pd.read_csv(f).groupby(["x", "y"]).gain.sum() if f.exists() else None
         t = tables[run]
         if t is not None and (int(x), int(y)) in t.index:

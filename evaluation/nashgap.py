@@ -37,6 +37,12 @@ from wildfire.files import atomic_write_json, atomic_write_text, check_writable
 from .nashgap_stats import LOWER_BOUND_NOTE, gap_statistics
 
 NASHGAP_FORMAT = "wildfire-spoa/nashgap-v1"
+RESULT, TABLE = "nashgap.json", "nashgap.csv"  # in the Nash gap's folder: the summary and per-fire gains
+
+
+def default_out(run: Path) -> Path:
+    """An MG run's Nash-gap folder when ``--out`` is not given: where the report and the campaign read it."""
+    return Path(run) / "nashgap"
 SETTINGS_KEYS = (
     "format",
     "run",
@@ -204,7 +210,7 @@ def plan(args: argparse.Namespace) -> Plan:
         "timesteps": int(args.timesteps), "episodes": int(args.episodes), "seed": int(args.seed),
         "from_scratch": bool(args.from_scratch), "hyperparams": hp,
     }  # fmt: skip
-    out = Path(args.out) if args.out else Path(args.run) / "nashgap"
+    out = Path(args.out) if args.out else default_out(args.run)
     sp = out / "settings.json"
     if sp.exists():
         try:
@@ -318,8 +324,8 @@ def run(p: Plan, backend=None) -> dict[str, Any]:
         "from_scratch": p.from_scratch, "hyperparams": p.hp, "gamma": p.config.gamma, "confidence": 0.95,
         "lower_bound_note": LOWER_BOUND_NOTE,
     }  # fmt: skip
-    atomic_write_text(p.out / "nashgap.csv", table.to_csv(index=False, float_format="%.6f"))
-    atomic_write_json(p.out / "nashgap.json", result)
+    atomic_write_text(p.out / TABLE, table.to_csv(index=False, float_format="%.6f"))
+    atomic_write_json(p.out / RESULT, result)
     return result
 
 

@@ -119,8 +119,8 @@ def run_nashgaps(
     from evaluation import nashgap
 
     for j in (j for j in jobs if j.setting == "mg"):
-        out = j.folder / "nashgap"
-        if (out / "nashgap.json").exists():
+        out = nashgap.default_out(j.folder)
+        if (out / nashgap.RESULT).exists():
             say(f"Nash gap {j.label}: done, skipped ({out})")
             continue
         args = nashgap.build_parser().parse_args(

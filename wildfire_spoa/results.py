@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from evaluation import nashgap
 from evaluation.poa import TABLE3_COLUMNS
 from wildfire.files import atomic_write, atomic_write_json, atomic_write_text
 
@@ -65,15 +66,17 @@ def evaluation_minutes(eval_meta: dict) -> float | None:
     return (b - a).total_seconds() / 60
 
 
-def nashgap_minutes(run: Path) -> tuple[float, float] | None:
-    """Wall minutes of an MG run's Nash gap (``<run>/nashgap``): its best responses' training summed
-    over agents (one core each) and its before/after evaluations summed; None when none was measured."""
-    gap = run / "nashgap"
-    if not (gap / "nashgap.json").exists():
-        return None
+def nashgap_minutes(run: Path) -> dict[str, float | int | None]:
+    """A run record's Nash-gap fields: wall minutes of its best responses' training summed over
+    agents (one core each), of its before/after evaluations summed, and their workers; None each
+    when no Nash gap was measured."""
+    gap = nashgap.default_out(run)
+    meta = _json(gap / nashgap.RESULT)
+    if not meta:
+        return {"nashgap_train_minutes": None, "nashgap_eval_minutes": None, "nashgap_workers": None}
     train = sum(training_minutes(f) or 0.0 for f in sorted(gap.glob("agent*")) if f.is_dir())
     evals = sum(evaluation_minutes(_json(f)) or 0.0 for f in sorted(gap.glob("agent*/eval_*/eval.json")))
-    return train, evals
+    return {"nashgap_train_minutes": train, "nashgap_eval_minutes": evals, "nashgap_workers": meta.get("workers")}
 
 
 def _json(path: Path) -> dict:
@@ -90,7 +93,6 @@ def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
     ev = _json(folder / "eval" / "eval.json")
     prov = conf.get("provenance", {})
     trained = (folder / "summary.json").exists()
-    gap = nashgap_minutes(folder)
     return {
         "scenario": scenario, "setting": setting, "seed": seed, "folder": str(folder.relative_to(runs)),
         "trained": trained, "evaluated": bool(ev.get("complete")),
@@ -99,8 +101,7 @@ def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
         "commit": prov.get("git_commit"), "machine": prov.get("machine"),
         "train_minutes": training_minutes(folder) if trained else None,
         "eval_minutes": evaluation_minutes(ev) if ev.get("complete") else None,
-        "nashgap_train_minutes": gap and gap[0], "nashgap_eval_minutes": gap and gap[1],
-        "nashgap_workers": _json(folder / "nashgap" / "nashgap.json").get("workers") if gap else None,
+        **nashgap_minutes(folder),
     }  # fmt: skip
 
 
