@@ -38,11 +38,6 @@ from .nashgap_stats import LOWER_BOUND_NOTE, gap_statistics
 
 NASHGAP_FORMAT = "wildfire-spoa/nashgap-v1"
 RESULT, TABLE = "nashgap.json", "nashgap.csv"  # in the Nash gap's folder: the summary and per-fire gains
-
-
-def default_out(run: Path) -> Path:
-    """An MG run's Nash-gap folder when ``--out`` is not given: where the report and the campaign read it."""
-    return Path(run) / "nashgap"
 SETTINGS_KEYS = (
     "format",
     "run",
@@ -53,6 +48,11 @@ SETTINGS_KEYS = (
     "from_scratch",
     "hyperparams",
 )
+
+
+def default_out(run: Path) -> Path:
+    """An MG run's Nash-gap folder when ``--out`` is not given: where the report and the campaign read it."""
+    return Path(run) / "nashgap"
 
 
 class NashGapError(ValueError):
