@@ -55,6 +55,11 @@ def default_out(run: Path) -> Path:
     return Path(run) / "nashgap"
 
 
+def result_file(run: Path) -> Path:
+    """An MG run's Nash-gap summary at the default place; it exists once the Nash gap is measured."""
+    return default_out(run) / RESULT
+
+
 class NashGapError(ValueError):
     """An input of the Nash gap is invalid; the one-line message says which and why."""
 

@@ -10,7 +10,7 @@ from statistics import NormalDist
 import numpy as np
 import pandas as pd
 
-from .nashgap import RESULT, default_out
+from .nashgap import result_file
 from .table3_format import fmt
 
 OPTIMA = ("mmdp", "best-of-references")
@@ -30,7 +30,7 @@ def read_nashgap(mg_runs: list[Path]) -> tuple[dict, list[str]]:
     cols = {"nashconv": float("nan"), "nashconv_ci_high": float("nan"), "nash_gap_max_agent": ""}
     measured, best_gain, exploitable = [], -np.inf, []
     for run in mg_runs:
-        f = default_out(run) / RESULT
+        f = result_file(run)
         if not f.exists():
             continue
         data = json.loads(f.read_text())
@@ -85,7 +85,7 @@ def nashgap_table(mg_runs: list[Path]) -> pd.DataFrame | None:
     None when no run was measured."""
     rows = []
     for run in mg_runs:
-        f = default_out(run) / RESULT
+        f = result_file(run)
         if f.exists():
             data = json.loads(f.read_text())
             for a, v in _agents(data).items():

@@ -120,7 +120,7 @@ def run_nashgaps(
 
     for j in (j for j in jobs if j.setting == "mg"):
         out = nashgap.default_out(j.folder)
-        if (out / nashgap.RESULT).exists():
+        if nashgap.result_file(j.folder).exists():
             say(f"Nash gap {j.label}: done, skipped ({out})")
             continue
         args = nashgap.build_parser().parse_args(

@@ -197,7 +197,7 @@ def execute(
     todo_train = [j for j in train if j.state() != "done"]
     todo_eval = [e for e in evals if e.state() != "done"]
     gaps = [j for j in train if j.setting == "mg"] if exp.nashgap_share else []
-    todo_gap = [j for j in gaps if not (nashgap.default_out(j.folder) / nashgap.RESULT).exists()]
+    todo_gap = [j for j in gaps if not nashgap.result_file(j.folder).exists()]
     if not todo_train and not todo_eval and not todo_gap:
         say(f"experiment {exp.id}: every run trained and evaluated, skipped")
         return

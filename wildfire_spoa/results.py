@@ -71,7 +71,7 @@ def nashgap_minutes(run: Path) -> dict[str, float | int | None]:
     agents (one core each), of its before/after evaluations summed, and their workers; None each
     when no Nash gap was measured."""
     gap = nashgap.default_out(run)
-    meta = _json(gap / nashgap.RESULT)
+    meta = _json(nashgap.result_file(run))
     if not meta:
         return {"nashgap_train_minutes": None, "nashgap_eval_minutes": None, "nashgap_workers": None}
     train = sum(training_minutes(f) or 0.0 for f in sorted(gap.glob("agent*")) if f.is_dir())
