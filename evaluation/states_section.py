@@ -5,7 +5,8 @@ Read when present, under ``<runs>/<scenario>/states/``: ``spoa_states.csv`` + ``
 (``python -m evaluation.states --out <runs>/<scenario>/states``), ``timeline/timeline.png``
 (``wildfire-spoa timeline --out .../states/timeline``) and ``predictor/metrics.json``
 (``python -m evaluation.predictor fit --out .../states/predictor``). Writes ``spoa_by_step.csv``
-and ``spoa_vs_fire.png/.pdf`` into the scenario's report folder, and copies the timeline there.
+and ``spoa_vs_fire.png/.pdf`` into the scenario's report folder, and copies the timeline and the
+predictor's metrics (``predictor_metrics.json``) there.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from wildfire.files import atomic_write_text
 from .predictor_metrics import spearman
 from .table3_format import fmt as fmt_number
 
-STATES_FILES = ("spoa_by_step.csv", "spoa_vs_fire.png", "spoa_vs_fire.pdf", "timeline.png")
+STATES_FILES = ("spoa_by_step.csv", "spoa_vs_fire.png", "spoa_vs_fire.pdf", "timeline.png", "predictor_metrics.json")
 
 
 def fmt(v: float | None) -> str:
@@ -152,5 +153,6 @@ def states_section(states_dir: Path, out: Path, timeline_dir: Path | None = None
         lines += [f"- timeline (timeline.png): one {meta['team']} episode from fire {tuple(meta['fire'])}, "
                   f"sPoA every {meta['every']} steps", ""]  # fmt: skip
     if predictor_dir is not None and (predictor_dir / "metrics.json").exists():
+        shutil.copyfile(predictor_dir / "metrics.json", out / "predictor_metrics.json")
         lines += predictor_lines(json.loads((predictor_dir / "metrics.json").read_text()))
     return lines

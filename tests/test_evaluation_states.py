@@ -3,6 +3,8 @@ agreement with the initial-state evaluation, descriptors and the critical test."
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -286,6 +288,8 @@ def test_report_shows_the_mid_fire_section(tmp_path):
     steps = pd.read_csv(runs / "report" / "scenario1" / "spoa_by_step.csv")
     assert steps.t.tolist() == [0, 4] and steps.states.sum() <= 40
     assert (runs / "report" / "scenario1" / "spoa_vs_fire.png").stat().st_size > 0
+    kept = json.loads((runs / "report" / "scenario1" / "predictor_metrics.json").read_text())
+    assert kept == json.loads((sd / "predictor" / "metrics.json").read_text())
 
 
 def test_the_new_commands_are_subcommands_of_wildfire_spoa(capsys):

@@ -201,3 +201,26 @@ def test_cpu_minutes_count_the_nash_gap(tmp_path):
     assert mmdp["nashgap_train_minutes"] is None and mmdp["cpu_minutes"] == pytest.approx(10 * DEFAULT_EVAL_WORKERS)
     readme = (dest / "README.md").read_text()
     assert "| Nash gap min |" in readme and "| 0 | 20 | 21 |" in readme  # training, evaluation (2 x 10), Nash gap (6 + 15)
+
+
+def test_the_mid_fire_section_files_are_kept_and_replaced_with_their_scenario(tmp_path):
+    dest, a = tmp_path / "results", tmp_path / "a"
+    rep = _report(a, "scenario1", 1.30)
+    (rep / "scenario1" / "spoa_by_step.csv").write_text("t,states\n0,5\n")
+    (rep / "scenario1" / "predictor_metrics.json").write_text('{"heldout_states": 5}')
+    (rep / "scenario1" / "spoa_vs_fire.png").write_bytes(b"png mid-fire")
+    (rep / "scenario1" / "timeline.png").write_bytes(b"png timeline")
+    (rep / "scenario1" / "spoa_vs_fire.pdf").write_bytes(b"pdf")  # not a small kept file
+    write_results(CAMP, a / "runs", rep, dest, "tiny", [])
+    assert (dest / "scenario1" / "spoa_by_step.csv").read_text() == "t,states\n0,5\n"
+    assert json.loads((dest / "scenario1" / "predictor_metrics.json").read_text()) == {"heldout_states": 5}
+    assert (dest / "figures" / "scenario1" / "timeline.png").read_bytes() == b"png timeline"
+    assert "timeline" in (dest / "README.md").read_text()
+    assert not list(dest.rglob("*.pdf"))
+    # a later report of the scenario without the section removes the section's files
+    b = tmp_path / "b"
+    (b / "runs").mkdir(parents=True)
+    write_results(CAMP, b / "runs", _report(b, "scenario1", 1.25), dest, "tiny", [])
+    assert list(pd.read_csv(dest / "table3.csv").epoa) == [1.25]
+    assert not (dest / "scenario1" / "spoa_by_step.csv").exists()
+    assert not (dest / "figures" / "scenario1" / "spoa_vs_fire.png").exists()

@@ -33,8 +33,10 @@ from .campaign import TABLE3_KEYS, Campaign, Experiment
 from .jobs import TRAIN_ORDER
 
 NOTES = "notes.md"  # hand-written: where and why our numbers differ; kept across regenerations
-SCENARIO_FILES = ("spoa.csv", "table3.csv", "behaviour.csv", "optimality.csv", "nashgap_agents.csv", "spoa.json")
-FIGURES = ("spoa_heatmap.png", "trust_heatmap.png", "fig7_wind.png", "spider_*.png", "visitation_*.png")
+SCENARIO_FILES = ("spoa.csv", "table3.csv", "behaviour.csv", "optimality.csv", "nashgap_agents.csv", "spoa.json",
+                  "spoa_by_step.csv", "predictor_metrics.json")  # the last two: sPoA mid-fire, when measured
+FIGURES = ("spoa_heatmap.png", "trust_heatmap.png", "fig7_wind.png", "spider_*.png", "visitation_*.png",
+           "spoa_vs_fire.png", "timeline.png")
 FIG5 = "fig5_spoa.png"
 CURVES = "learning_curves.csv"  # per scenario: every run's learning curve, merged across collections
 SESSION_GAP_S = 600  # TensorBoard events further apart than this belong to different sessions
