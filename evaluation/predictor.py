@@ -12,7 +12,9 @@ the Monte Carlo answer, sPoA's MAE, Spearman correlation and the recall and prec
 states (predicted sPoA above ePoA), for the predictor and two baselines: a descriptor-only ridge
 model, and (V_MMDP only) the MMDP run's own SB3 critic. ``--folds K`` cross-validates by fire
 instead: each fire is held out once, the metrics pool the K folds' held-out predictions (with each
-fold's scores beside them), and the saved predictor is a last fit on every fire. ``--workers``
+fold's scores beside them), and the saved predictor is a last fit on every fire. A killed ``--folds``
+fit resumes: each finished fold's held-out rows are kept in ``MODEL/folds/`` under a key of the data
+and the settings, and a rerun with the same key skips that fold. ``--workers``
 trains members in parallel. ``heldout.csv`` lists every held-out state with all predictions.
 
 ``predict --model MODEL --states FILE.npz --out FILE.csv``: sPoA, V_MG and V_MMDP of the states
@@ -22,6 +24,7 @@ of a ``states.npz`` (``trees``, ``positions``, ``t``). In Python: ``predict_spoa
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import sys
 from pathlib import Path
@@ -207,6 +210,30 @@ def _ceiling(rows: pd.DataFrame) -> float:
     return spearman_ceiling(np.log(rows.spoa.to_numpy(float)), rows.se_log_spoa.to_numpy(float))
 
 
+def fold_key(cfg: GameConfig, data: StateData, settings: dict) -> str:
+    """SHA-256 of the fit's rows (states, targets, groups, scored flags) and its settings: a kept
+    fold is reused only by a fit of the same data and settings."""
+    h = hashlib.sha256(json.dumps(settings, sort_keys=True, default=str).encode())
+    for a in (data.states.trees, data.states.positions, data.states.t, data.targets(cfg), data.origin, data.scored):
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def kept_fold(out: Path, k: int, key: str) -> pd.DataFrame | None:
+    """Fold ``k``'s held-out rows from an earlier fit with this ``key``; None when there are none."""
+    meta, rows = out / "folds" / f"fold{k}.json", out / "folds" / f"fold{k}.csv"
+    if not (meta.exists() and rows.exists()) or json.loads(meta.read_text()).get("key") != key:
+        return None
+    return pd.read_csv(rows)
+
+
+def keep_fold(out: Path, k: int, key: str, rows: pd.DataFrame) -> None:
+    """Write fold ``k``'s held-out rows, then the key that marks them finished (both atomically)."""
+    (out / "folds").mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "folds" / f"fold{k}.csv", rows.to_csv(index=False))
+    atomic_write_text(out / "folds" / f"fold{k}.json", json.dumps({"key": key, "rows": int(len(rows))}))
+
+
 def fit(args: argparse.Namespace) -> int:
     cfg, info, data, dropped = fit_data(args)
     epoa = float(info["summary"]["epoa"])
@@ -220,8 +247,17 @@ def fit(args: argparse.Namespace) -> int:
         "initial": [args.initial_mg, args.initial_mmdp] if args.initial_mg else None,
     }  # fmt: skip
     parts, tests, fold_fires = [], [], []
+    key = fold_key(cfg, data, {"arch": ARCH, "seeds": seeds, "epochs": args.epochs, "folds": args.folds,
+                               "lr": LR, "weight_decay": WEIGHT_DECAY, "patience": PATIENCE, "epoa": epoa})  # fmt: skip
     for k, (trm, tem) in enumerate(splits):
         tr, te = data.take(trm), data.take(tem)
+        kept = kept_fold(out, k, key) if args.folds else None
+        if kept is not None:
+            parts.append(kept)
+            tests.append(te)
+            fold_fires.append(sorted({tuple(c) for c in te.origin.tolist()}))
+            print(f"fold {k + 1}/{args.folds}: kept from an earlier fit", flush=True)
+            continue
         members = train_members(cfg, tr, seeds, args.epochs, args.workers)
         nets = [m[0] for m in members]
         fold_fires.append(sorted({tuple(c) for c in te.origin.tolist()}))
@@ -235,6 +271,8 @@ def fit(args: argparse.Namespace) -> int:
         lin = DescriptorLinear(cfg).fit(tr.states, tr.targets(cfg)).predict(te.states)
         parts.append(heldout_rows(te, model.predict(te.states), lin, cfg, k))
         tests.append(te)
+        if args.folds:
+            keep_fold(out, k, key, parts[-1])
     if args.folds:  # the saved predictor learns from every fire; its accuracy is the folds' estimate
         members = train_members(cfg, data, seeds, args.epochs, args.workers)
         config |= {"train_rows": int(len(data)), "test_rows": int(sum(len(t) for t in tests)),

@@ -339,3 +339,26 @@ def test_noise_weights_of_the_spoa_loss():
     assert w.mean() == pytest.approx(1.0) and w[-1] == 0.0
     # 1 / (se^2 + median se^2): a state three times as noisy weighs (0.01 + 0.01) / (0.09 + 0.01)
     assert w[-2] / w[0] == pytest.approx(0.02 / 0.10)
+
+
+def test_a_killed_cross_validation_resumes_from_its_finished_folds(states_folder, tmp_path, monkeypatch):
+    import evaluation.predictor as predictor
+
+    model = tmp_path / "model"
+    argv = ["fit", "--states", str(states_folder), "--folds", "3", "--epochs", "2", "--ensemble", "1",
+            "--no-critic", "--out", str(model)]  # fmt: skip
+    assert predictor_main(argv) == 0
+    first = json.loads((model / "metrics.json").read_text())
+    calls = []
+    real = predictor.train_members
+    monkeypatch.setattr(predictor, "train_members", lambda *a, **k: calls.append(len(a[1])) or real(*a, **k))
+    (model / "folds" / "fold1.json").unlink()  # killed while fold 1 was training
+    assert predictor_main(argv) == 0
+    assert len(calls) == 2  # fold 1 again, then the last fit on every fire
+    again = json.loads((model / "metrics.json").read_text())
+    assert again["heldout_states"] == first["heldout_states"]
+    assert again["spoa"]["predictor"]["spearman"] == pytest.approx(first["spoa"]["predictor"]["spearman"], abs=1e-9)
+    # other settings (here: more epochs) retrain every fold
+    calls.clear()
+    assert predictor_main([*argv[:-2], "--epochs", "3", "--out", str(model)]) == 0
+    assert len(calls) == 4
