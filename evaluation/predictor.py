@@ -251,16 +251,15 @@ def fit(args: argparse.Namespace) -> int:
                                "lr": LR, "weight_decay": WEIGHT_DECAY, "patience": PATIENCE, "epoa": epoa})  # fmt: skip
     for k, (trm, tem) in enumerate(splits):
         tr, te = data.take(trm), data.take(tem)
+        tests.append(te)
+        fold_fires.append(sorted({tuple(c) for c in te.origin.tolist()}))
         kept = kept_fold(out, k, key) if args.folds else None
         if kept is not None:
             parts.append(kept)
-            tests.append(te)
-            fold_fires.append(sorted({tuple(c) for c in te.origin.tolist()}))
             print(f"fold {k + 1}/{args.folds}: kept from an earlier fit", flush=True)
             continue
         members = train_members(cfg, tr, seeds, args.epochs, args.workers)
         nets = [m[0] for m in members]
-        fold_fires.append(sorted({tuple(c) for c in te.origin.tolist()}))
         if args.folds:
             model = SpoaPredictor(nets, cfg, {"epoa": epoa})
             print(f"fold {k + 1}/{args.folds}: {len(te)} held-out states of {len(fold_fires[-1])} fires", flush=True)
@@ -270,7 +269,6 @@ def fit(args: argparse.Namespace) -> int:
             model = load_predictor(out)
         lin = DescriptorLinear(cfg).fit(tr.states, tr.targets(cfg)).predict(te.states)
         parts.append(heldout_rows(te, model.predict(te.states), lin, cfg, k))
-        tests.append(te)
         if args.folds:
             keep_fold(out, k, key, parts[-1])
     if args.folds:  # the saved predictor learns from every fire; its accuracy is the folds' estimate

@@ -153,6 +153,7 @@ def states_section(states_dir: Path, out: Path, timeline_dir: Path | None = None
         lines += [f"- timeline (timeline.png): one {meta['team']} episode from fire {tuple(meta['fire'])}, "
                   f"sPoA every {meta['every']} steps", ""]  # fmt: skip
     if predictor_dir is not None and (predictor_dir / "metrics.json").exists():
-        shutil.copyfile(predictor_dir / "metrics.json", out / "predictor_metrics.json")
-        lines += predictor_lines(json.loads((predictor_dir / "metrics.json").read_text()))
+        metrics = (predictor_dir / "metrics.json").read_text()
+        atomic_write_text(out / "predictor_metrics.json", metrics)
+        lines += predictor_lines(json.loads(metrics))
     return lines

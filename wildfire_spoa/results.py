@@ -27,16 +27,18 @@ import pandas as pd
 
 from evaluation import nashgap
 from evaluation.poa import TABLE3_COLUMNS
+from evaluation.states_section import STATES_FILES
 from wildfire.files import atomic_write, atomic_write_json, atomic_write_text
 
 from .campaign import TABLE3_KEYS, Campaign, Experiment
 from .jobs import TRAIN_ORDER
 
 NOTES = "notes.md"  # hand-written: where and why our numbers differ; kept across regenerations
+# a scenario's small report files and PNG figures, the mid-fire section's (when measured) among them
 SCENARIO_FILES = ("spoa.csv", "table3.csv", "behaviour.csv", "optimality.csv", "nashgap_agents.csv", "spoa.json",
-                  "spoa_by_step.csv", "predictor_metrics.json")  # the last two: sPoA mid-fire, when measured
+                  *(f for f in STATES_FILES if f.endswith((".csv", ".json"))))  # fmt: skip
 FIGURES = ("spoa_heatmap.png", "trust_heatmap.png", "fig7_wind.png", "spider_*.png", "visitation_*.png",
-           "spoa_vs_fire.png", "timeline.png")
+           *(f for f in STATES_FILES if f.endswith(".png")))  # fmt: skip
 FIG5 = "fig5_spoa.png"
 CURVES = "learning_curves.csv"  # per scenario: every run's learning curve, merged across collections
 SESSION_GAP_S = 600  # TensorBoard events further apart than this belong to different sessions
