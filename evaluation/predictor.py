@@ -15,7 +15,11 @@ instead: each fire is held out once, the metrics pool the K folds' held-out pred
 fold's scores beside them), and the saved predictor is a last fit on every fire. A killed ``--folds``
 fit resumes: each finished fold's held-out rows are kept in ``MODEL/folds/`` under a key of the data
 and the settings, and a rerun with the same key skips that fold. ``--workers``
-trains members in parallel. ``heldout.csv`` lists every held-out state with all predictions.
+trains members in parallel. ``--train-fire-fraction F`` trains on a fixed-seed share F of the
+training fires only (the held-out rows unchanged; the shares of smaller F nest in those of larger):
+fits at several F are the predictor's learning curve. ``heldout.csv`` lists every held-out state
+with all predictions; ``metrics.json``'s ``spoa_error_budget`` compares the predictor's log-sPoA
+error with the largest one that a Spearman of ``TARGET_SPEARMAN`` allows on these answers.
 
 ``predict --model MODEL --states FILE.npz --out FILE.csv``: sPoA, V_MG and V_MMDP of the states
 of a ``states.npz`` (``trees``, ``positions``, ``t``). In Python: ``predict_spoa(MODEL, states)``.
@@ -47,7 +51,7 @@ from .predictor_data import (
     load_states_folder,
     usable,
 )  # fmt: skip
-from .predictor_metrics import group_folds, group_split, mae, scores, spearman, spearman_ceiling
+from .predictor_metrics import error_budget, group_folds, group_split, mae, scores, spearman, spearman_ceiling
 from .predictor_model import SpoaPredictor, build_net, flush_denormals, load_predictor, save_predictor
 from .spoa import json_safe
 from .state_features import state_planes
@@ -58,6 +62,7 @@ ARCH = {"c1": 16, "c2": 32, "hidden": 64, "dropout": 0.5}
 # memorises its training fires, and scores worse on fires it never saw
 LR, WEIGHT_DECAY, PATIENCE = 2e-3, 0.05, 25
 VAL_FRACTION = 0.15  # share of the training fires held back for early stopping
+TARGET_SPEARMAN = 0.9  # the held-out ranking a live warning needs; metrics.json prices it as an error
 
 
 def spoa_weights(data: StateData) -> np.ndarray:
@@ -172,6 +177,17 @@ def heldout_splits(data: StateData, folds: int | None, test_fraction: float, see
     return [(row != k, (row == k) & data.scored) for k in range(folds or 1)]
 
 
+def thin_fires(data: StateData, rows: np.ndarray, fraction: float, seed: int) -> np.ndarray:
+    """``rows`` (a bool mask) kept for a fixed-seed share ``fraction`` of their initial fires only;
+    with one seed, the fires kept at a smaller share are among those kept at a larger one."""
+    if fraction >= 1:
+        return rows
+    idx = np.flatnonzero(rows)
+    out = np.zeros(len(rows), bool)
+    out[idx[~group_split(data.origin[idx], 1 - fraction, seed)]] = True
+    return out
+
+
 def heldout_rows(te: StateData, pred: dict, lin: np.ndarray, cfg: GameConfig, fold: int) -> pd.DataFrame:
     """``heldout.csv``'s rows of one split: the Monte Carlo answer and every prediction."""
     return pd.DataFrame({
@@ -198,6 +214,12 @@ def heldout_metrics(rows: pd.DataFrame, epoa: float) -> dict:
         "v_mg": {"predictor": mc("pred_v_mg", "v_mg")},
     }
     out["spoa_spearman_ceiling"] = _ceiling(rows)
+    log_mc = np.log(rows.spoa.to_numpy(float))
+    out["spoa_error_budget"] = {
+        "target_spearman": TARGET_SPEARMAN,
+        "allowed_log_error_sd": error_budget(log_mc, TARGET_SPEARMAN),
+        "predictor_log_error_sd": float(np.std(np.log(rows.pred_spoa.to_numpy(float)) - log_mc)),
+    }
     out["v_mmdp"]["mmdp_critic"] = mc("critic_v_mmdp", "v_mmdp") if "critic_v_mmdp" in rows else None
     # by the step the state was taken at: how well the ordering holds as a fire grows
     out["spoa_by_step"] = [{"t": int(t), "states": int(len(g)), "spearman": spearman(g.pred_spoa, g.spoa),
@@ -237,18 +259,22 @@ def keep_fold(out: Path, k: int, key: str, rows: pd.DataFrame) -> None:
 def fit(args: argparse.Namespace) -> int:
     cfg, info, data, dropped = fit_data(args)
     epoa = float(info["summary"]["epoa"])
-    splits = heldout_splits(data, args.folds, args.test_fraction, args.seed)
+    share = args.train_fire_fraction
+    splits = [(thin_fires(data, trm, share, args.seed), tem)
+              for trm, tem in heldout_splits(data, args.folds, args.test_fraction, args.seed)]  # fmt: skip
     seeds = [args.seed + 1000 * k for k in range(args.ensemble)]
     out = Path(args.out)
     config = {
         "arch": ARCH, "epoa": epoa, "seed": args.seed, "folds": args.folds,
         "test_fraction": None if args.folds else args.test_fraction, "dropped_non_finite": dropped,
+        "train_fire_fraction": share,
         "sources": [str(f) for f in args.states], "train_only_sources": [str(f) for f in args.train_states],
         "initial": [args.initial_mg, args.initial_mmdp] if args.initial_mg else None,
     }  # fmt: skip
     parts, tests, fold_fires = [], [], []
     key = fold_key(cfg, data, {"arch": ARCH, "seeds": seeds, "epochs": args.epochs, "folds": args.folds,
-                               "lr": LR, "weight_decay": WEIGHT_DECAY, "patience": PATIENCE, "epoa": epoa})  # fmt: skip
+                               "lr": LR, "weight_decay": WEIGHT_DECAY, "patience": PATIENCE, "epoa": epoa,
+                               "train_fire_fraction": share})  # fmt: skip
     for k, (trm, tem) in enumerate(splits):
         tr, te = data.take(trm), data.take(tem)
         tests.append(te)
@@ -272,8 +298,9 @@ def fit(args: argparse.Namespace) -> int:
         if args.folds:
             keep_fold(out, k, key, parts[-1])
     if args.folds:  # the saved predictor learns from every fire; its accuracy is the folds' estimate
-        members = train_members(cfg, data, seeds, args.epochs, args.workers)
-        config |= {"train_rows": int(len(data)), "test_rows": int(sum(len(t) for t in tests)),
+        every = data.take(thin_fires(data, np.ones(len(data), bool), share, args.seed))
+        members = train_members(cfg, every, seeds, args.epochs, args.workers)
+        config |= {"train_rows": int(len(every)), "test_rows": int(sum(len(t) for t in tests)),
                    "training": [m[1] for m in members], "fold_fires": [[list(c) for c in f] for f in fold_fires],
                    "held_out_fires": sorted(list(c) for f in fold_fires for c in f)}  # fmt: skip
         save_predictor(out, [m[0] for m in members], cfg, config)
@@ -283,7 +310,8 @@ def fit(args: argparse.Namespace) -> int:
         rows["critic_v_mmdp"] = critic_values(critic, cfg, StateData.concat(tests).states)
     n_fires = sum(len(f) for f in fold_fires)
     metrics = {"heldout_states": int(len(rows)), "heldout_fires": n_fires, "train_states": config["train_rows"],
-               "epoa": epoa, "folds": args.folds, **heldout_metrics(rows, epoa)}  # fmt: skip
+               "epoa": epoa, "folds": args.folds, "train_fire_fraction": share,
+               **heldout_metrics(rows, epoa)}  # fmt: skip
     if args.folds:
         per = [scores(r.pred_spoa, r.spoa, r.critical, epoa) | {"fold": k, "fires": len(fold_fires[k])}
                for k, r in rows.groupby("fold")]  # fmt: skip
@@ -335,6 +363,8 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--test-fraction", type=float, default=0.2, help="share of initial fires held out")
     f.add_argument("--folds", type=int, default=None,
                    help="k: cross-validate by fire instead (each fire held out once; k + 1 fits, the last on all)")  # fmt: skip
+    f.add_argument("--train-fire-fraction", type=float, default=1.0,
+                   help="train on this share of the training fires only (a learning curve's point)")
     f.add_argument("--epochs", type=int, default=300, help="most training epochs (early stopping)")
     f.add_argument("--ensemble", type=int, default=3, help="networks trained with other seeds, averaged")
     f.add_argument("--workers", type=int, default=1, help="processes training ensemble members")
@@ -357,6 +387,8 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError("--initial-mg and --initial-mmdp go together: give both or neither")
             if not 0 < args.test_fraction < 1:
                 raise ValueError(f"--test-fraction = {args.test_fraction} is invalid: in (0, 1)")
+            if not 0 < args.train_fire_fraction <= 1:
+                raise ValueError(f"--train-fire-fraction = {args.train_fire_fraction} is invalid: in (0, 1]")
             for flag in ("epochs", "ensemble", "workers"):
                 if getattr(args, flag) < 1:
                     raise ValueError(f"--{flag} = {getattr(args, flag)} is invalid: an integer >= 1")

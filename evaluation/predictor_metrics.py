@@ -10,6 +10,8 @@
   held out once, in one of k folds (cross-validation by fire), so that a score is not one draw.
 - ``spearman_ceiling``: the Spearman a predictor that knew every state's true sPoA would reach
   against Monte Carlo answers this noisy: the most a score against them can show.
+- ``error_budget``: how small a prediction's error must be for a wanted Spearman, given how much
+  the answers spread: a low score explained as too large an error, or as too little spread.
 """
 
 from __future__ import annotations
@@ -52,6 +54,29 @@ def spearman_ceiling(y: np.ndarray, se: np.ndarray, reps: int = 200, seed: int =
     truth = y.mean() + (y - y.mean()) * math.sqrt(tau2) / y.std()
     rng = np.random.default_rng(seed)
     return float(np.mean([spearman(truth, truth + se * rng.standard_normal(len(y))) for _ in range(reps)]))
+
+
+def error_budget(y: np.ndarray, target: float, reps: int = 50, seed: int = 0) -> float:
+    """The SD of independent normal errors on ``y`` (e.g. Monte Carlo log sPoA) at which the
+    expected Spearman of ``y + sd * z`` against ``y`` is ``target``: the largest error a prediction
+    of ``y`` ranking this well can have. Bisection on the SD, with the same ``reps`` draws of ``z``
+    at every SD; NaN with fewer than 3 finite rows, no spread, or ``target`` outside (0, 1)."""
+    y = np.asarray(y, float)
+    y = y[np.isfinite(y)]
+    if len(y) < 3 or y.std() == 0 or not 0 < target < 1:
+        return float("nan")
+    z = np.random.default_rng(seed).standard_normal((reps, len(y)))
+
+    def rho(sd: float) -> float:
+        return float(np.mean([spearman(y + sd * zi, y) for zi in z]))
+
+    lo, hi = 0.0, float(y.std())
+    while rho(hi) > target:
+        lo, hi = hi, 2 * hi
+    while hi - lo > 1e-4 * y.std():
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if rho(mid) > target else (lo, mid)
+    return (lo + hi) / 2
 
 
 def critical_scores(pred_spoa: np.ndarray, critical: np.ndarray, epoa: float) -> dict[str, float]:

@@ -85,6 +85,15 @@ def predictor_lines(metrics: dict) -> list[str]:
         f"predicted sPoA above ePoA {fmt(metrics['epoa'])} against the Monte Carlo flags",
         f"- Spearman ceiling {fmt(metrics.get('spoa_spearman_ceiling'))}: what a predictor "
         "knowing every true sPoA would score against these Monte Carlo answers, given their noise",
+    ]
+    budget = metrics.get("spoa_error_budget")
+    if budget:
+        lines.append(
+            f"- error budget: a Spearman of {fmt(budget['target_spearman'])} needs a log-sPoA error SD of "
+            f"at most {fmt(budget['allowed_log_error_sd'])} on these answers; the CNN predictor's is "
+            f"{fmt(budget['predictor_log_error_sd'])}"
+        )
+    lines += [
         "",
         "| model | sPoA MAE | Spearman | critical recall | precision | V_MMDP MAE | V_MMDP Spearman |",
         "|---|---|---|---|---|---|---|",

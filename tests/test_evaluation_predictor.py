@@ -18,6 +18,7 @@ from evaluation.predictor import train_net
 from evaluation.predictor_data import DescriptorLinear, StateData, critic_values
 from evaluation.predictor_metrics import (
     critical_scores,
+    error_budget,
     group_folds,
     group_split,
     mae,
@@ -68,6 +69,26 @@ def test_spearman_ceiling_is_what_the_truth_scores_against_noisy_answers():
     assert math.isnan(spearman_ceiling(se * rng.standard_normal(n), 2 * se))
 
 
+def test_error_budget_is_the_error_at_which_the_ranking_falls_to_the_target():
+    # normal answers y (SD s_y) and normal errors (SD b): Pearson r = s_y / sqrt(s_y^2 + b^2) and
+    # Spearman = (6 / pi) asin(r / 2). The bisection's mean of `reps` Spearman draws has SE about
+    # (1 - rho^2) / sqrt((n - 3) reps): three of them, on the exact formula at the returned budget
+    rng = np.random.default_rng(5)
+    n, reps = 2000, 50
+    y = 0.3 * rng.standard_normal(n)
+    tol = 3 * (1 - 0.9**2) / math.sqrt((n - 3) * reps)
+    b = error_budget(y, 0.9, reps=reps)
+    r = y.std() / math.sqrt(y.std() ** 2 + b**2)
+    assert 6 / math.pi * math.asin(r / 2) == pytest.approx(0.9, abs=tol)
+    # fresh noise draws at the budget score the target too (the SEs of both means, three of them)
+    fresh = np.mean([spearman(y + b * rng.standard_normal(n), y) for _ in range(200)])
+    assert fresh == pytest.approx(0.9, abs=3 * (1 - 0.9**2) / math.sqrt(n - 3) * math.sqrt(1 / reps + 1 / 200))
+    # a looser target allows a larger error; twice the spread allows twice the error
+    assert error_budget(y, 0.7, reps=reps) > b
+    assert error_budget(2 * y, 0.9, reps=reps) == pytest.approx(2 * b, rel=1e-3)
+    assert math.isnan(error_budget(np.ones(10), 0.9)) and math.isnan(error_budget(y, 1.0))
+
+
 def test_heldout_metrics_report_the_ceiling_overall_and_by_step():
     from evaluation.predictor import heldout_metrics
 
@@ -82,6 +103,9 @@ def test_heldout_metrics_report_the_ceiling_overall_and_by_step():
     })  # fmt: skip
     m = heldout_metrics(rows, epoa=1.2)
     assert m["spoa_spearman_ceiling"] == spearman_ceiling(log_spoa, se)
+    budget = m["spoa_error_budget"]
+    assert budget["allowed_log_error_sd"] == error_budget(log_spoa, budget["target_spearman"])
+    assert budget["predictor_log_error_sd"] == pytest.approx(np.std(truth - log_spoa))
     late = rows.t == 10
     assert m["spoa_by_step"][1]["spearman_ceiling"] == spearman_ceiling(log_spoa[late], se[late])
     # a predictor that knows the truth scores about the ceiling (tolerance as in the test above)
@@ -195,6 +219,43 @@ def test_training_only_states_are_trained_on_but_never_scored(pair, states_folde
     assert len(pd.read_csv(model / "heldout.csv")) == conf["test_rows"]
 
 
+def test_a_learning_curve_point_trains_on_a_share_of_the_fires_and_scores_the_same_rows(states_folder, tmp_path):
+    runs = {}
+    for share in (1.0, 0.5):
+        model = tmp_path / f"share{share}"
+        argv = ["fit", "--states", str(states_folder), "--epochs", "2", "--ensemble", "1", "--no-critic",
+                "--train-fire-fraction", str(share), "--out", str(model)]  # fmt: skip
+        assert predictor_main(argv) == 0
+        conf = json.loads((model / "predictor.json").read_text())
+        runs[share] = conf, pd.read_csv(model / "heldout.csv")
+        assert json.loads((model / "metrics.json").read_text())["train_fire_fraction"] == share
+    (full, full_rows), (half, half_rows) = runs[1.0], runs[0.5]
+    assert half["held_out_fires"] == full["held_out_fires"] and len(half_rows) == len(full_rows)
+    # the same held-out states, scored against the same answers; fewer (whole) fires trained on
+    pd.testing.assert_frame_equal(half_rows[["origin_x", "origin_y", "t", "spoa"]],
+                                  full_rows[["origin_x", "origin_y", "t", "spoa"]])  # fmt: skip
+    assert 0 < half["train_rows"] < full["train_rows"]
+
+
+def test_thin_fires_keeps_whole_fires_and_nests_the_shares():
+    from evaluation.predictor import thin_fires
+
+    data = _synthetic(400)
+    rows = np.ones(len(data), bool)
+    fires = {tuple(c) for c in data.origin.tolist()}
+    kept = {f: thin_fires(data, rows, f, seed=0) for f in (0.25, 0.5, 1.0)}
+    assert kept[1.0].all()
+    for f in (0.25, 0.5):
+        kept_fires = {tuple(c) for c in data.origin[kept[f]].tolist()}
+        dropped = {tuple(c) for c in data.origin[~kept[f]].tolist()}
+        assert not kept_fires & dropped  # whole fires in or out
+        assert len(dropped) == math.ceil((1 - f) * len(fires))
+    assert not (kept[0.25] & ~kept[0.5]).any()  # the smaller share's fires are among the larger's
+    some = rows.copy()
+    some[: len(some) // 2] = False
+    assert not (thin_fires(data, some, 0.5, 0) & ~some).any()  # never adds a row
+
+
 def test_cross_validation_scores_every_scored_state_once(states_folder, tmp_path):
     model = tmp_path / "model"
     argv = ["fit", "--states", str(states_folder), "--folds", "3", "--epochs", "2", "--ensemble", "1",
@@ -227,6 +288,7 @@ def test_cross_validation_scores_every_scored_state_once(states_folder, tmp_path
 
     lines = predictor_lines(metrics)
     assert any(x.startswith("- Spearman ceiling ") for x in lines)
+    assert any(x.startswith("- error budget: a Spearman of 0.9") for x in lines)
     assert "cross-validated by fire in 3 folds" in lines[0] and any("by step" in x and "8: " in x for x in lines)
 
 
@@ -275,6 +337,7 @@ def test_fit_predict_round_trip_without_pickle(states_folder, tmp_path, monkeypa
         (["fit", "--states", "S", "--initial-mg", "x", "--out", "OUT"], "--initial-mg and --initial-mmdp"),
         (["fit", "--states", "S", "--test-fraction", "0", "--out", "OUT"], "--test-fraction = 0.0"),
         (["fit", "--states", "S", "--folds", "1", "--out", "OUT"], "--folds = 1"),
+        (["fit", "--states", "S", "--train-fire-fraction", "0", "--out", "OUT"], "--train-fire-fraction = 0.0"),
         (["fit", "--states", "S", "--folds", "999", "--out", "OUT"], "folds = 999 is invalid"),
         (
             ["predict", "--model", "nowhere", "--states", "S/states.npz", "--out", "OUT/p.csv"],
