@@ -10,6 +10,7 @@ network and VecEnv) use the bare setting as folder name (``run_name``).
 from __future__ import annotations
 
 import os
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -70,15 +71,21 @@ def prepare(folder: Path, resume: bool, force: bool) -> None:
     folder.mkdir(parents=True, exist_ok=True)
 
 
+CHECKPOINT_NAME = re.compile(r"step_(\d+)")  # a finished checkpoint; one being written ends in .part
+
+
 def checkpoint_dirs(folder: Path) -> list[Path]:
-    """Complete checkpoints, oldest first."""
+    """Complete checkpoints, oldest first: renamed from ``.part`` (so not one being written, nor one
+    a kill left half-renamed), with their ``state.json``."""
     root = folder / "checkpoints"
     if not root.exists():
         return []
     done = [
-        p for p in root.iterdir() if p.is_dir() and p.name.startswith("step_") and (p / "state.json").exists()
+        (int(m.group(1)), p)
+        for p in root.iterdir()
+        if (m := CHECKPOINT_NAME.fullmatch(p.name)) and p.is_dir() and (p / "state.json").exists()
     ]
-    return sorted(done, key=lambda p: int(p.name[5:]))
+    return [p for _, p in sorted(done)]
 
 
 def last_checkpoint(folder: Path) -> Path | None:

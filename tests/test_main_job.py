@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from agents.inference.policy_format import load_policy
-from agents.run_folder import last_checkpoint
+from agents.run_folder import checkpoint_dirs, last_checkpoint
 from wildfire import BatchedWildfire, load_scenario
 from wildfire_spoa.cli import main
 
@@ -135,6 +135,19 @@ def test_foreign_run_folder_is_refused_and_left_alone(tmp_path, capsys):
 def test_a_run_of_other_length_is_not_silently_reused(finished, capsys):
     assert main(["run", "scenario1", *TINY, "--timesteps", "2048", "--runs", str(finished)]) == 2
     assert "pass --timesteps 1024 to use it" in capsys.readouterr().err
+
+
+def test_only_renamed_checkpoints_with_their_state_are_complete(tmp_path):
+    """A checkpoint being written (``.part``, its ``state.json`` already there, or left so by a kill)
+    or one without ``state.json`` is not resumed from; the rest sort by agent-steps, not by name."""
+    ck = tmp_path / "checkpoints"
+    for name in ("step_2048", "step_512", "step_000000004096.part", "step_8192", "stepx_9999"):
+        (ck / name).mkdir(parents=True)
+        (ck / name / "state.json").write_text("{}")
+    (ck / "step_8192" / "state.json").unlink()
+    assert [p.name for p in checkpoint_dirs(tmp_path)] == ["step_512", "step_2048"]
+    assert last_checkpoint(tmp_path) == ck / "step_2048"
+    assert checkpoint_dirs(tmp_path / "nowhere") == [] and last_checkpoint(tmp_path / "nowhere") is None
 
 
 @pytest.mark.slow
