@@ -103,8 +103,15 @@ def save_checkpoint(folder: Path, trainer, state: dict[str, Any], keep: int = 3)
     trainer.save(tmp)
     write_json(tmp / "state.json", {"agent_steps": steps, **state})
     if final.exists():
-        shutil.rmtree(final)
+        discard_checkpoint(final)
     os.replace(tmp, final)
     for old in checkpoint_dirs(folder)[:-keep]:
-        shutil.rmtree(old)
+        discard_checkpoint(old)
     return final
+
+
+def discard_checkpoint(path: Path) -> None:
+    """Delete a checkpoint, its ``state.json`` first: a kill midway leaves a folder that no longer
+    counts as complete, never one that does with its models half gone."""
+    (path / "state.json").unlink(missing_ok=True)
+    shutil.rmtree(path)

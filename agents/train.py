@@ -90,7 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--save-freq",
         type=int,
         default=100_000,
-        help="checkpoint every this many agent-steps (0: at the end only)",
+        help="checkpoint every this many agent-steps, at the next rollout's start (0: at the end only)",
     )
     p.add_argument(
         "--eval-freq",
@@ -254,6 +254,7 @@ def run(args: argparse.Namespace) -> Path:
     if args.resume:
         ck = last_checkpoint(folder)
         trainer.resume(ck, device=args.device)
+        (folder / "summary.json").unlink(missing_ok=True)  # written last: unfinished until this session ends
         print(f"resuming {folder} from {ck.name} ({trainer.agent_steps} agent-steps)", file=sys.stderr)
     t0 = time.time()
     if not args.resume and applies(hp.get("warm_start"), args.setting):
@@ -312,6 +313,7 @@ def _callbacks(args, trainer, folder: Path, cfg, total: int) -> list:
                 args.save_freq,
                 lambda: trainer.agent_steps,
                 lambda s: save_checkpoint(folder, trainer, {"stats": trainer.stats.state_dict()}),
+                between_updates=True,
             )
         )
     if args.eval_freq:

@@ -267,7 +267,7 @@ def train_best_response(p: Plan, agent: int, frozen) -> Path:
         )
 
     t0 = time.time()
-    trainer.learn(p.timesteps, [PeriodicCallback(p.save_freq, lambda: trainer.agent_steps, checkpoint)])
+    trainer.learn(p.timesteps, [PeriodicCallback(p.save_freq, lambda: trainer.agent_steps, checkpoint, True)])
     checkpoint(final=True)
     trainer.save(folder)
     trainer.export(folder)

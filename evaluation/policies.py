@@ -14,9 +14,10 @@ from wildfire import GameConfig, config_from_dict, load_scenario
 BASELINE_NAMES = ("still", "random", "greedy")
 
 
-def _sha256(path: Path) -> str:
+def weights_sha256(run: Path) -> str:
+    """SHA-256 of a run folder's ``policy.safetensors``: which weights an evaluation was made of."""
     h = hashlib.sha256()
-    with open(path, "rb") as fh:
+    with open(Path(run) / "policy.safetensors", "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
@@ -61,7 +62,7 @@ def check_policy_spec(
         "path": str(folder.resolve()),
         "setting": cfg.setting,
         "kind": meta.get("kind"),
-        "weights_sha256": _sha256(folder / "policy.safetensors"),
+        "weights_sha256": weights_sha256(folder),
     }
     return cfg, info
 

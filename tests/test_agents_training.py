@@ -10,6 +10,7 @@ import torch
 
 from agents.hyperparams import resolve
 from agents.inference.policy_format import load_policy
+from agents.run_folder import checkpoint_dirs
 from agents.train import main
 from wildfire import BatchedWildfire, load_scenario
 
@@ -71,6 +72,28 @@ def test_run_artefacts_and_weights_only_loader(tmp_path, setting, sharing, files
             )
     acts = pol.act(sim, np.random.default_rng(0))
     assert acts.shape == (5, 2) and acts.min() >= 0 and acts.max() <= 4
+
+
+@pytest.mark.parametrize("setting", ["mmdp", "mg"])
+def test_a_checkpoint_holds_weights_updated_on_every_step_it_counts(tmp_path, setting):
+    """Checkpoints are taken between PPO updates: a checkpoint's optimiser has made as many steps
+    per counted timestep as the final model's (taken mid-rollout, it would lag one update behind,
+    and a resume from it would never learn from that rollout)."""
+    from stable_baselines3 import PPO
+
+    rollout = 4 * 16 * load_scenario("scenario1").n_agents  # train_cli's 4 games x n_steps 16, in agent-steps
+    train_cli(tmp_path / "run", "--setting", setting, "-n", str(3 * rollout), save_freq=rollout)
+    run = tmp_path / "run" / "scenario1" / setting / "seed0"
+    first = "model.zip" if setting == "mmdp" else "agent0.zip"
+
+    def adam_steps_per_timestep(zip_path) -> float:
+        m = PPO.load(zip_path)
+        return m.policy.optimizer.state_dict()["state"][0]["step"].item() / m.num_timesteps
+
+    periodic = [c for c in checkpoint_dirs(run) if "final" not in json.loads((c / "state.json").read_text())]
+    assert len(periodic) == 2  # at the second and third rollouts' start
+    for c in periodic:
+        assert adam_steps_per_timestep(c / first) == pytest.approx(adam_steps_per_timestep(run / first))
 
 
 @pytest.mark.parametrize("setting", ["mmdp", "mg"])

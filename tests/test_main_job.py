@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from agents.inference.policy_format import load_policy
-from agents.run_folder import checkpoint_dirs, last_checkpoint
+from agents.run_folder import checkpoint_dirs, discard_checkpoint, last_checkpoint
 from wildfire import BatchedWildfire, load_scenario
 from wildfire_spoa.cli import main
 
@@ -148,6 +148,66 @@ def test_only_renamed_checkpoints_with_their_state_are_complete(tmp_path):
     assert [p.name for p in checkpoint_dirs(tmp_path)] == ["step_512", "step_2048"]
     assert last_checkpoint(tmp_path) == ck / "step_2048"
     assert checkpoint_dirs(tmp_path / "nowhere") == [] and last_checkpoint(tmp_path / "nowhere") is None
+
+
+def test_a_checkpoint_deleted_halfway_no_longer_counts(tmp_path, monkeypatch):
+    """Replacing or rotating a checkpoint removes its ``state.json`` before its models: a kill in
+    the middle leaves nothing that a resume would take for complete and then fail to load."""
+    import agents.run_folder as rf
+
+    ck = tmp_path / "checkpoints" / "step_512"
+    ck.mkdir(parents=True)
+    (ck / "state.json").write_text("{}")
+    (ck / "model.zip").write_bytes(b"weights")
+
+    def killed(path, *a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(rf.shutil, "rmtree", killed)
+    with pytest.raises(KeyboardInterrupt):
+        discard_checkpoint(ck)
+    assert (ck / "model.zip").exists() and last_checkpoint(tmp_path) is None
+
+
+def test_an_evaluation_of_other_weights_is_not_taken_for_done(tmp_path):
+    """A run trained further after its evaluation (``agents.train --resume -n`` more) has new
+    weights: the main job names the stale evaluation instead of reporting from it."""
+    from evaluation.evaluate import main as evaluate_main
+    from wildfire_spoa.jobs import EvalJob, JobError, TrainJob
+
+    from helpers import fake_run
+
+    job = EvalJob(TrainJob("scenario1", "mg", 0, tmp_path / "runs", 1024, "quick", 512), episodes=2)
+    fake_run(job.train.folder, load_scenario("scenario1", setting="mg"))
+    assert evaluate_main(["--policy", str(job.train.folder), "--episodes", "2", "--quiet"]) == 0
+    assert job.state() == "done"
+    fake_run(job.train.folder, load_scenario("scenario1", setting="mg"), seed=1)  # other weights
+    with pytest.raises(JobError, match="evaluation of other weights"):
+        job.state()
+
+
+def test_a_resumed_run_is_unfinished_until_it_ends(tmp_path, monkeypatch):
+    """``--resume`` to more agent-steps removes the old ``summary.json`` first: a kill before the
+    end leaves a run the main job resumes, not one it takes for finished."""
+    from agents.learners.single import SingleTrainer
+    from agents.train import main as train_main
+    from wildfire_spoa.jobs import TrainJob
+
+    args = ["--scenario", "scenario1", "--setting", "mmdp", "-f", str(tmp_path), "--n-envs", "4",
+            "--save-freq", "256", "-params", "n_steps:16", "batch_size:64", "n_epochs:1"]  # fmt: skip
+    assert train_main([*args, "-n", "512"]) == 0
+    run = tmp_path / "scenario1" / "mmdp" / "seed0"
+    assert (run / "summary.json").exists()
+
+    def killed(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(SingleTrainer, "learn", killed)
+    with pytest.raises(KeyboardInterrupt):
+        train_main([*args, "-n", "1024", "--resume"])
+    assert not (run / "summary.json").exists()
+    block = json.loads((run / "config.json").read_text())["block"]
+    assert TrainJob("scenario1", "mmdp", 0, tmp_path, 1024, block, 256).state() == "resume"
 
 
 @pytest.mark.slow

@@ -144,6 +144,15 @@ class EvalJob:
                 f"this job asks {self.episodes} and {self.seed}: pass --episodes {m.get('episodes')} to use it, "
                 "or --force"
             )
+        recorded = (m.get("policy") or {}).get("weights_sha256")
+        if recorded and (self.train.folder / "policy.safetensors").exists():
+            from evaluation.policies import weights_sha256
+
+            if recorded != weights_sha256(self.train.folder):
+                raise JobError(
+                    f"{self.folder} is an evaluation of other weights than {self.train.folder}'s policy now "
+                    f"(trained further since?): move {self.folder} away to evaluate this policy"
+                )
         if not m.get("complete"):
             return "resume"
         from evaluation.replays import has_replays

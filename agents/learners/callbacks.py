@@ -90,20 +90,34 @@ class WildfireStatsCallback(BaseCallback):
 
 
 class PeriodicCallback(BaseCallback):
-    """Calls ``fn(agent_steps)`` every ``freq`` agent-steps (checkpoints, evaluation)."""
+    """Calls ``fn(agent_steps)`` every ``freq`` agent-steps (checkpoints, evaluation).
 
-    def __init__(self, freq: int, agent_steps: Callable[[], int], fn: Callable[[int], None]) -> None:
+    ``between_updates``: only when a rollout starts, so after the PPO update of every step counted.
+    A checkpoint needs this: one taken mid-rollout holds weights that never learnt from the steps
+    it counts, and a resume from it would skip that update."""
+
+    def __init__(
+        self, freq: int, agent_steps: Callable[[], int], fn: Callable[[int], None], between_updates: bool = False
+    ) -> None:
         super().__init__(0)
-        self.freq, self.agent_steps, self.fn = int(freq), agent_steps, fn
+        self.freq, self.agent_steps, self.fn, self.between_updates = int(freq), agent_steps, fn, between_updates
         self._next: int | None = None
 
-    def _on_step(self) -> bool:
+    def _maybe_call(self) -> None:
         steps = self.agent_steps()
         if self._next is None:
             self._next = (steps // self.freq + 1) * self.freq
         if steps >= self._next:
             self.fn(steps)
             self._next = (steps // self.freq + 1) * self.freq
+
+    def _on_rollout_start(self) -> None:
+        if self.between_updates:
+            self._maybe_call()
+
+    def _on_step(self) -> bool:
+        if not self.between_updates:
+            self._maybe_call()
         return True
 
 
