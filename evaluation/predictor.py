@@ -244,14 +244,20 @@ def fold_key(cfg: GameConfig, data: StateData, settings: dict) -> str:
 def kept_fold(out: Path, k: int, key: str) -> pd.DataFrame | None:
     """Fold ``k``'s held-out rows from an earlier fit with this ``key``; None when there are none."""
     meta, rows = out / "folds" / f"fold{k}.json", out / "folds" / f"fold{k}.csv"
-    if not (meta.exists() and rows.exists()) or json.loads(meta.read_text()).get("key") != key:
+    if not (meta.exists() and rows.exists()):
         return None
-    return pd.read_csv(rows)
+    m = json.loads(meta.read_text())
+    if m.get("key") != key:
+        return None
+    kept = pd.read_csv(rows)
+    return kept if len(kept) == m.get("rows") else None
 
 
 def keep_fold(out: Path, k: int, key: str, rows: pd.DataFrame) -> None:
-    """Write fold ``k``'s held-out rows, then the key that marks them finished (both atomically)."""
+    """Write fold ``k``'s held-out rows, then the key that marks them finished (both atomically;
+    an older key goes first, so that it never vouches for rows of another fit)."""
     (out / "folds").mkdir(parents=True, exist_ok=True)
+    (out / "folds" / f"fold{k}.json").unlink(missing_ok=True)
     atomic_write_text(out / "folds" / f"fold{k}.csv", rows.to_csv(index=False))
     atomic_write_text(out / "folds" / f"fold{k}.json", json.dumps({"key": key, "rows": int(len(rows))}))
 

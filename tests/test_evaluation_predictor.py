@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import pickle
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -425,3 +426,30 @@ def test_a_killed_cross_validation_resumes_from_its_finished_folds(states_folder
     calls.clear()
     assert predictor_main([*argv[:-2], "--epochs", "3", "--out", str(model)]) == 0
     assert len(calls) == 4
+
+
+def test_a_fold_key_never_vouches_for_rows_of_another_fit(tmp_path, monkeypatch):
+    import evaluation.predictor as predictor
+
+    first = pd.DataFrame({"spoa": [1.0, 1.5, 2.0]})
+    predictor.keep_fold(tmp_path, 0, "K1", first)
+    pd.testing.assert_frame_equal(predictor.kept_fold(tmp_path, 0, "K1"), first)
+    assert predictor.kept_fold(tmp_path, 0, "K2") is None
+    # a fit with another key, killed after its rows were written and before its key
+    real, writes = predictor.atomic_write_text, []
+
+    def killed_after_rows(path, text):
+        if Path(path).suffix == ".json":
+            raise KeyboardInterrupt
+        writes.append(path)
+        real(path, text)
+
+    monkeypatch.setattr(predictor, "atomic_write_text", killed_after_rows)
+    with pytest.raises(KeyboardInterrupt):
+        predictor.keep_fold(tmp_path, 0, "K2", pd.DataFrame({"spoa": [9.0]}))
+    assert writes and predictor.kept_fold(tmp_path, 0, "K1") is None
+    monkeypatch.undo()
+    # rows that do not match the count their key recorded are not taken either
+    predictor.keep_fold(tmp_path, 1, "K1", first)
+    (tmp_path / "folds" / "fold1.csv").write_text("spoa\n1.0\n")
+    assert predictor.kept_fold(tmp_path, 1, "K1") is None

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -167,6 +168,32 @@ def test_learning_curves_of_seeds_collected_on_different_machines_share_one_figu
     end = pd.read_csv(dest / "scenario1" / "learning_curves.csv").sort_values("step").groupby(["seed"]).last()
     assert list(end.value) == pytest.approx([0.5, 0.7, 0.2], abs=0.01)  # seed 1 ends a grid step short of 500
     assert end.value.iloc[1] == before.value.iloc[1]  # a kept curve is not moved by merging
+
+
+def test_a_collection_killed_midway_keeps_the_merged_learning_curves(tmp_path, monkeypatch):
+    import wildfire_spoa.results as results
+
+    dest = tmp_path / "results"
+    a, b = tmp_path / "a", tmp_path / "b"
+    (a / "runs").mkdir(parents=True)
+    rep = _report(a, "scenario1", 1.30, seed=0)
+    _curves(rep, "scenario1", {0: 0.5})
+    write_results(CAMP, a / "runs", rep, dest, "tiny", [])
+    (b / "runs").mkdir(parents=True)
+    rep = _report(b, "scenario1", 1.10, seed=1)
+    _curves(rep, "scenario1", {1: 0.7})
+    write_results(CAMP, b / "runs", rep, dest, "tiny", [])  # seed 1's curve, merged in from elsewhere
+    kept = (dest / "scenario1" / "learning_curves.csv").read_text()
+    shutil.rmtree(a / "report")
+    rep = _report(a, "scenario1", 1.25, seed=0)  # the first machine collects its pair again
+
+    def killed(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(results, "curves_into_results", killed)  # the files copied, the curves not yet merged
+    with pytest.raises(KeyboardInterrupt):
+        write_results(CAMP, a / "runs", rep, dest, "tiny", [])
+    assert (dest / "scenario1" / "learning_curves.csv").read_text() == kept
 
 
 def test_cpu_minutes_count_the_nash_gap(tmp_path):

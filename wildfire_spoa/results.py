@@ -190,7 +190,8 @@ def copy_scenario_files(report: Path, dest: Path, scenarios: list[str], runs: Pa
         if not src.is_dir():
             continue
         for stale in [
-            f for f in [*(dest / sc).glob("*"), *(dest / "figures" / sc).glob("*.png")] if f.is_file()
+            f for f in [*(dest / sc).glob("*"), *(dest / "figures" / sc).glob("*.png")]
+            if f.is_file() and f.name != CURVES  # merged across machines: curves_into_results rewrites it
         ]:
             stale.unlink()  # an earlier collection's files of other states or runs
         for name in SCENARIO_FILES:
