@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 
 from wildfire import GameConfig
+from wildfire.files import is_part
 
 from .store import EvalData, game_key, load_evaluation, run_evaluation
 
@@ -142,7 +143,7 @@ def collect_references(
                 except ValueError as e:
                     notes.append(f"greedy reference skipped: {e}")
         found.append((GREEDY, greedy))
-    elif evaluate and not (greedy.exists() and any(greedy.iterdir())):
+    elif evaluate and not (greedy.exists() and any(not is_part(f) for f in greedy.iterdir())):
         evaluate_greedy(greedy, mm, workers)
         found.append((GREEDY, greedy))
     elif greedy.exists():

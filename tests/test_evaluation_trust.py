@@ -85,6 +85,21 @@ def test_optimality_table_by_hand():
     assert t50.ci_high[1] == pytest.approx(-1 + NormalDist().inv_cdf(0.75))
 
 
+def test_a_greedy_folder_holding_only_a_killed_write_is_evaluated_again(tmp_path):
+    """A kill while ``eval.json`` was first written leaves its ``.part`` alone in the folder: that
+    is no evaluation to keep, so the greedy reference is evaluated, not skipped for ever."""
+    from evaluation.optimality import collect_references
+
+    runs = tmp_path / "runs"
+    mm = load_evaluation(run_eval(runs, "scenario1", "mmdp", 0, MMDP))
+    greedy = runs / "scenario1" / "baselines" / "greedy" / "eval"
+    greedy.mkdir(parents=True)
+    (greedy / "eval.json.part").write_text('{"format": ')
+    refs, notes = collect_references(runs, "scenario1", mm, [], evaluate=True)
+    assert "greedy" in refs and not notes
+    assert load_evaluation(greedy).returns.shape == np.asarray(MMDP).shape
+
+
 def test_report_writes_optimality_and_best_of_references(tmp_path):
     runs = tmp_path / "runs"
     run_eval(runs, "scenario1", "mg", 0, [[-20.0, -22.0], [-10.0, -10.0]])

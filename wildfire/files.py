@@ -18,6 +18,11 @@ def part_path(path: Path, suffix: str = "") -> Path:
     return path.with_name(f"{path.stem}.part{suffix}" if suffix else path.name + ".part")
 
 
+def is_part(path: Path) -> bool:
+    """Whether ``path`` is a temporary file of ``atomic_write`` (one a kill left behind is garbage)."""
+    return path.name.endswith(".part") or ".part." in path.name
+
+
 def atomic_write(path: str | Path, write: Callable[[Path], Any], suffix: str = "") -> Path:
     """``write(tmp)`` then rename ``tmp`` onto ``path``; the temporary file is removed on error."""
     path = Path(path)
