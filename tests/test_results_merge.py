@@ -135,19 +135,21 @@ def _curves(rep: Path, scenario: str, seeds: dict[int, float], last_step: int = 
     pd.concat(rows).to_csv(rep / scenario / "fig4_learning_curves.csv", index=False)
 
 
+def _collect(root: Path, dest: Path, epoa: float, seed: int, curves: dict[int, float], last_step: int = 1000) -> None:
+    """One machine's collection into ``dest``: a report of its seed-``seed`` pair with these curves."""
+    (root / "runs").mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(root / "report", ignore_errors=True)
+    rep = _report(root, "scenario1", epoa, seed=seed)
+    _curves(rep, "scenario1", curves, last_step=last_step)
+    write_results(CAMP, root / "runs", rep, dest, "tiny", [])
+
+
 def test_learning_curves_of_seeds_collected_on_different_machines_share_one_figure(tmp_path):
     dest = tmp_path / "results"
-    a, b = tmp_path / "a", tmp_path / "b"
-    (a / "runs").mkdir(parents=True)
-    rep = _report(a, "scenario1", 1.30, seed=0)
-    _curves(rep, "scenario1", {0: 0.5})
-    write_results(CAMP, a / "runs", rep, dest, "tiny", [])
+    _collect(tmp_path / "a", dest, 1.30, 0, {0: 0.5})
     assert kept_curves(dest) == {"scenario1/mg/seed0", "scenario1/mmdp/seed0"}
     # another machine trains seeds 1 and 2 (run to half the steps) and again a seed-0 pair of its own
-    (b / "runs").mkdir(parents=True)
-    rep = _report(b, "scenario1", 1.10, seed=1)
-    _curves(rep, "scenario1", {1: 0.7, 2: 0.9}, last_step=500)
-    write_results(CAMP, b / "runs", rep, dest, "tiny", [])
+    _collect(tmp_path / "b", dest, 1.10, 1, {1: 0.7, 2: 0.9}, last_step=500)
     got = pd.read_csv(dest / "scenario1" / "learning_curves.csv")
     assert kept_curves(dest) == {f"scenario1/{st}/seed{k}" for st in ("mg", "mmdp") for k in (0, 1, 2)}
     end = got.sort_values("step").groupby(["setting", "seed"]).last()
@@ -160,11 +162,7 @@ def test_learning_curves_of_seeds_collected_on_different_machines_share_one_figu
     assert {"scenario1/learning_curves.csv", "figures/scenario1/fig4_learning_curves.png"} <= set(exp["files"])
     # a later collection of seed 2 replaces that seed's curve only
     before = got.sort_values("step").groupby(["seed"]).last()
-    c = tmp_path / "c"
-    (c / "runs").mkdir(parents=True)
-    rep = _report(c, "scenario1", 1.10, seed=2)
-    _curves(rep, "scenario1", {2: 0.2}, last_step=1000)
-    write_results(CAMP, c / "runs", rep, dest, "tiny", [])
+    _collect(tmp_path / "c", dest, 1.10, 2, {2: 0.2})
     end = pd.read_csv(dest / "scenario1" / "learning_curves.csv").sort_values("step").groupby(["seed"]).last()
     assert list(end.value) == pytest.approx([0.5, 0.7, 0.2], abs=0.01)  # seed 1 ends a grid step short of 500
     assert end.value.iloc[1] == before.value.iloc[1]  # a kept curve is not moved by merging
@@ -174,25 +172,16 @@ def test_a_collection_killed_midway_keeps_the_merged_learning_curves(tmp_path, m
     import wildfire_spoa.results as results
 
     dest = tmp_path / "results"
-    a, b = tmp_path / "a", tmp_path / "b"
-    (a / "runs").mkdir(parents=True)
-    rep = _report(a, "scenario1", 1.30, seed=0)
-    _curves(rep, "scenario1", {0: 0.5})
-    write_results(CAMP, a / "runs", rep, dest, "tiny", [])
-    (b / "runs").mkdir(parents=True)
-    rep = _report(b, "scenario1", 1.10, seed=1)
-    _curves(rep, "scenario1", {1: 0.7})
-    write_results(CAMP, b / "runs", rep, dest, "tiny", [])  # seed 1's curve, merged in from elsewhere
+    _collect(tmp_path / "a", dest, 1.30, 0, {0: 0.5})
+    _collect(tmp_path / "b", dest, 1.10, 1, {1: 0.7})  # seed 1's curve, merged in from elsewhere
     kept = (dest / "scenario1" / "learning_curves.csv").read_text()
-    shutil.rmtree(a / "report")
-    rep = _report(a, "scenario1", 1.25, seed=0)  # the first machine collects its pair again
 
     def killed(*a, **k):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(results, "curves_into_results", killed)  # the files copied, the curves not yet merged
     with pytest.raises(KeyboardInterrupt):
-        write_results(CAMP, a / "runs", rep, dest, "tiny", [])
+        _collect(tmp_path / "a", dest, 1.25, 0, {0: 0.5})  # the first machine collects its pair again
     assert (dest / "scenario1" / "learning_curves.csv").read_text() == kept
 
 
