@@ -145,10 +145,14 @@ class EvalJob:
                 "or --force"
             )
         recorded = (m.get("policy") or {}).get("weights_sha256")
-        if recorded and (self.train.folder / "policy.safetensors").exists():
+        if recorded:
             from evaluation.policies import weights_sha256
 
-            if recorded != weights_sha256(self.train.folder):
+            try:
+                current = weights_sha256(self.train.folder)
+            except FileNotFoundError:  # no policy here yet: nothing to compare
+                current = recorded
+            if recorded != current:
                 raise JobError(
                     f"{self.folder} is an evaluation of other weights than {self.train.folder}'s policy now "
                     f"(trained further since?): move {self.folder} away to evaluate this policy"
