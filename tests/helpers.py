@@ -7,6 +7,7 @@
 - ``fake_run``: a run folder holding a small random weights-only policy and its game.
 - ``TINY_HP``: the smallest hyperparameter overrides that still train (2 games x 16 steps).
 - ``train_cli``: a short ``agents.train`` run of scenario1 into a folder.
+- ``killed``: raises ``KeyboardInterrupt``; monkeypatched in to stop a job midway.
 """
 
 from __future__ import annotations
@@ -84,3 +85,8 @@ def train_cli(folder: Path, *extra: str, save_freq: int = 256, params: list[str]
     args = ["--scenario", "scenario1", "-f", str(folder), "--n-envs", "4", "--save-freq", str(save_freq),
             *extra, "-params", *params]  # fmt: skip
     assert train_main(args) == 0
+
+
+def killed(*args, **kwargs) -> None:
+    """Stand-in for a step of a job that is killed there (Ctrl-C)."""
+    raise KeyboardInterrupt

@@ -19,6 +19,8 @@ from agents.run_folder import checkpoint_dirs, discard_checkpoint, last_checkpoi
 from wildfire import BatchedWildfire, load_scenario
 from wildfire_spoa.cli import main
 
+from helpers import killed
+
 TINY = ["--preset", "tiny", "--no-progress"]
 
 
@@ -159,10 +161,6 @@ def test_a_checkpoint_deleted_halfway_no_longer_counts(tmp_path, monkeypatch):
     ck.mkdir(parents=True)
     (ck / "state.json").write_text("{}")
     (ck / "model.zip").write_bytes(b"weights")
-
-    def killed(path, *a, **k):
-        raise KeyboardInterrupt
-
     monkeypatch.setattr(rf.shutil, "rmtree", killed)
     with pytest.raises(KeyboardInterrupt):
         discard_checkpoint(ck)
@@ -190,21 +188,16 @@ def test_a_resumed_run_is_unfinished_until_it_ends(tmp_path, monkeypatch):
     """``--resume`` to more agent-steps removes the old ``summary.json`` first: a kill before the
     end leaves a run the main job resumes, not one it takes for finished."""
     from agents.learners.single import SingleTrainer
-    from agents.train import main as train_main
     from wildfire_spoa.jobs import TrainJob
 
-    args = ["--scenario", "scenario1", "--setting", "mmdp", "-f", str(tmp_path), "--n-envs", "4",
-            "--save-freq", "256", "-params", "n_steps:16", "batch_size:64", "n_epochs:1"]  # fmt: skip
-    assert train_main([*args, "-n", "512"]) == 0
+    from helpers import train_cli
+
+    train_cli(tmp_path, "--setting", "mmdp", "-n", "512")
     run = tmp_path / "scenario1" / "mmdp" / "seed0"
     assert (run / "summary.json").exists()
-
-    def killed(*a, **k):
-        raise KeyboardInterrupt
-
     monkeypatch.setattr(SingleTrainer, "learn", killed)
     with pytest.raises(KeyboardInterrupt):
-        train_main([*args, "-n", "1024", "--resume"])
+        train_cli(tmp_path, "--setting", "mmdp", "-n", "1024", "--resume")
     assert not (run / "summary.json").exists()
     block = json.loads((run / "config.json").read_text())["block"]
     assert TrainJob("scenario1", "mmdp", 0, tmp_path, 1024, block, 256).state() == "resume"

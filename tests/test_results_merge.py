@@ -14,6 +14,8 @@ from evaluation.poa import TABLE3_COLUMNS
 from wildfire_spoa.campaign import parse_campaign
 from wildfire_spoa.results import kept_curves, merge_ledger, merge_records, write_results
 
+from helpers import killed
+
 PAPER = {
     "scenario1": {"epoa": 1.22, "dpoa_mean": 0.10, "dpoa_std": 0.16, "dpoa_max": 0.85},
     "scenario2": {"epoa": 1.18, "dpoa_mean": 0.085, "dpoa_std": 0.15, "dpoa_max": 0.99},
@@ -175,10 +177,6 @@ def test_a_collection_killed_midway_keeps_the_merged_learning_curves(tmp_path, m
     _collect(tmp_path / "a", dest, 1.30, 0, {0: 0.5})
     _collect(tmp_path / "b", dest, 1.10, 1, {1: 0.7})  # seed 1's curve, merged in from elsewhere
     kept = (dest / "scenario1" / "learning_curves.csv").read_text()
-
-    def killed(*a, **k):
-        raise KeyboardInterrupt
-
     monkeypatch.setattr(results, "curves_into_results", killed)  # the files copied, the curves not yet merged
     with pytest.raises(KeyboardInterrupt):
         _collect(tmp_path / "a", dest, 1.25, 0, {0: 0.5})  # the first machine collects its pair again
