@@ -16,6 +16,7 @@ import seaborn as sns  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
 from wildfire import GameConfig  # noqa: E402
+from wildfire.files import atomic_write  # noqa: E402
 from wildfire.render import team_colour_hex  # noqa: E402
 
 # colour ramps and marks of the heatmaps, shared with the explorer page (evaluation.explorer)
@@ -26,12 +27,12 @@ BELOW_ONE_MARK = "cyan"  # ring: sPoA below 1 significantly (and X: MMDP beaten 
 
 
 def save_figure(fig: plt.Figure, path_stem: str | Path) -> list[Path]:
-    """Save ``fig`` as ``<stem>.png`` and ``<stem>.pdf``; close it; return the paths."""
+    """Save ``fig`` as ``<stem>.png`` and ``<stem>.pdf``, each written atomically; close it; return the paths."""
     stem = Path(path_stem)
-    stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
     for p in paths:
-        fig.savefig(p, dpi=150, bbox_inches="tight")
+        save = lambda tmp, fmt=p.suffix[1:]: fig.savefig(tmp, dpi=150, bbox_inches="tight", format=fmt)  # noqa: E731
+        atomic_write(p, save, suffix=p.suffix)
     plt.close(fig)
     return paths
 

@@ -238,3 +238,19 @@ def test_the_mid_fire_section_files_are_kept_and_replaced_with_their_scenario(tm
     assert list(pd.read_csv(dest / "table3.csv").epoa) == [1.25]
     assert not (dest / "scenario1" / "spoa_by_step.csv").exists()
     assert not (dest / "figures" / "scenario1" / "spoa_vs_fire.png").exists()
+
+
+def test_a_figure_left_half_written_by_a_kill_is_not_collected(tmp_path):
+    """A kill midway through saving a figure leaves its temporary file (``wildfire.files.part_path``),
+    whose name still ends in ``.png``: results/ takes the finished figures only."""
+    from wildfire.files import part_path
+
+    dest, a = tmp_path / "results", tmp_path / "a"
+    rep = _report(a, "scenario1", 1.30)
+    (rep / "scenario1" / "spider_high_1_1.png").write_bytes(b"png spider")
+    part_path(rep / "scenario1" / "spider_low_2_2.png", ".png").write_bytes(b"half a png")
+    part_path(rep / "fig8_w.png", ".png").write_bytes(b"half a png")
+    write_results(CAMP, a / "runs", rep, dest, "tiny", [])
+    figures = sorted(f.name for f in (dest / "figures").rglob("*") if f.is_file())
+    assert figures == ["fig5_spoa.png", "spider_high_1_1.png", "spoa_heatmap.png"]
+    assert "spider_low" not in (dest / "README.md").read_text()

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -13,9 +14,11 @@ from typing import Any
 
 
 def part_path(path: Path, suffix: str = "") -> Path:
-    """The temporary name a file is written under before its rename (``suffix`` keeps an
+    """A fresh temporary name for a file written before its rename: unique to this process and call,
+    so two writers of one target never publish each other's half-written file (``suffix`` keeps an
     extension that a writer insists on, e.g. ``.zip`` or ``.npz``)."""
-    return path.with_name(f"{path.stem}.part{suffix}" if suffix else path.name + ".part")
+    token = f"{os.getpid()}-{secrets.token_hex(4)}"
+    return path.with_name(f"{path.stem}.{token}.part{suffix}" if suffix else f"{path.name}.{token}.part")
 
 
 def is_part(path: Path) -> bool:

@@ -28,7 +28,7 @@ import pandas as pd
 from evaluation import nashgap
 from evaluation.poa import TABLE3_COLUMNS
 from evaluation.states_section import STATES_FILES
-from wildfire.files import atomic_write, atomic_write_json, atomic_write_text
+from wildfire.files import atomic_write, atomic_write_json, atomic_write_text, is_part
 
 from .campaign import TABLE3_KEYS, Campaign, Experiment
 from .jobs import TRAIN_ORDER
@@ -198,9 +198,9 @@ def copy_scenario_files(report: Path, dest: Path, scenarios: list[str], runs: Pa
             if (src / name).exists():
                 _copy(src / name, dest / sc / name, runs)
         for pattern in FIGURES:
-            for f in sorted(src.glob(pattern)):
+            for f in sorted(f for f in src.glob(pattern) if not is_part(f)):
                 _copy(f, dest / "figures" / sc / f.name)
-    for f in sorted(report.glob("fig*.png")):
+    for f in sorted(f for f in report.glob("fig*.png") if not is_part(f)):
         if f.name != FIG5:  # Fig. 5 is rebuilt from every kept scenario by fig5_from_results
             _copy(f, dest / "figures" / f.name)
 
@@ -269,9 +269,12 @@ def kept_files(dest: Path, scenarios: list[str]) -> list[str]:
     """The files ``dest`` holds for these scenarios (this collection's and earlier ones')."""
     names = [f"{sc}/{n}" for sc in scenarios for n in (*SCENARIO_FILES, CURVES) if (dest / sc / n).exists()]
     names += [
-        f"figures/{sc}/{f.name}" for sc in scenarios for f in sorted((dest / "figures" / sc).glob("*.png"))
+        f"figures/{sc}/{f.name}"
+        for sc in scenarios
+        for f in sorted((dest / "figures" / sc).glob("*.png"))
+        if not is_part(f)
     ]
-    names += [f"figures/{f.name}" for f in sorted((dest / "figures").glob("fig*.png"))]
+    names += [f"figures/{f.name}" for f in sorted((dest / "figures").glob("fig*.png")) if not is_part(f)]
     return names
 
 
