@@ -15,16 +15,17 @@ from .store import EvalData
 
 def _policy_for_state(ev: EvalData, state_row: int):
     """The run folder (and policy) that produced a state's numbers in a possibly merged evaluation."""
-    from .policies import build_policy
+    from .policies import build_policy, recorded_run
 
     if ev.meta["policy"].get("type") == "combined":
         src = ev.meta["sources"][int(ev.values.loc[state_row, "source"])]
-        pol = src["policy"]
+        pol, where = src["policy"], src["folder"]
     else:
-        pol = ev.meta["policy"]
+        pol, where = ev.meta["policy"], ev.folder
     if pol.get("type") != "run":
         return None, pol.get("name")
-    return build_policy(pol["path"], ev.config), pol["path"]
+    run = str(recorded_run(pol, where))
+    return build_policy(run, ev.config), run
 
 
 def chosen_rows(table: pd.DataFrame, states: list[tuple[int, int]]) -> list[tuple[str, int]]:

@@ -38,9 +38,8 @@ from .nashgap_stats import LOWER_BOUND_NOTE, gap_statistics
 
 NASHGAP_FORMAT = "wildfire-spoa/nashgap-v1"
 RESULT, TABLE = "nashgap.json", "nashgap.csv"  # in the Nash gap's folder: the summary and per-fire gains
-SETTINGS_KEYS = (
+SETTINGS_KEYS = (  # what must match to resume; not "run", the folder, which may have been moved
     "format",
-    "run",
     "weights_sha256",
     "timesteps",
     "episodes",
@@ -287,7 +286,7 @@ def evaluate_own(p: Plan, agent: int, spec: Path, dest: Path, units=None):
     from .policies import build_policy, check_policy_spec
     from .store import load_evaluation, run_evaluation
 
-    spec = spec.resolve()  # the evaluation's policy name, the same however --run was spelt
+    spec = spec.resolve()  # recorded whole, so a reader finds it however --run was spelt
     _, info = check_policy_spec(str(spec), None)
     run_evaluation(build_policy(str(spec), p.config), p.config, dest, p.episodes, seed=p.seed, policy_info=info,
                    workers=p.workers if units is None else units, reward_agent=agent)  # fmt: skip

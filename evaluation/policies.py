@@ -23,6 +23,31 @@ def weights_sha256(run: Path) -> str:
     return h.hexdigest()
 
 
+LOCATION_KEYS = ("name", "path")  # where a run's folder lay when it was evaluated, not which policy it is
+
+
+def policy_identity(info: dict[str, Any]) -> dict[str, Any]:
+    """What names a policy in an evaluation's record however its runs folder is moved: a run by its
+    weights, kind and setting; anything else by its whole record."""
+    if info.get("type") == "run" and info.get("weights_sha256"):
+        return {k: v for k, v in info.items() if k not in LOCATION_KEYS}
+    return info
+
+
+def recorded_run(info: dict[str, Any], eval_folder: str | Path) -> Path:
+    """The run folder of an evaluation's policy record: its recorded path or, once the runs folder has
+    been moved, the nearest folder above the evaluation that holds the same weights."""
+    recorded = Path(info["path"])
+    want = info.get("weights_sha256")
+    for folder in (recorded, *Path(eval_folder).resolve().parents):
+        if (folder / "policy.safetensors").exists() and (want is None or weights_sha256(folder) == want):
+            return folder
+    raise FileNotFoundError(
+        f"{eval_folder}: its run folder {recorded} is not there (or holds other weights now), and no folder "
+        "above the evaluation holds the weights it was made of"
+    )
+
+
 def run_config(folder: Path) -> GameConfig:
     """The game a run was trained on, from its ``game.json``."""
     gj = folder / "game.json"

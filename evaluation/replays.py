@@ -155,18 +155,17 @@ def ensure_replays(policy: object, cfg: GameConfig, folder: str | Path) -> Path:
 def ensure_replays_from_meta(folder: str | Path) -> Path:
     """``ensure_replays`` for a folder whose policy is rebuilt from its ``eval.json`` (a run folder or
     a baseline); for evaluations written before replays existed."""
-    from .policies import build_policy
+    from .policies import build_policy, recorded_run
 
     folder = Path(folder)
     meta = json.loads((folder / "eval.json").read_text())
     cfg = config_from_dict(meta["game"])
     pol = meta["policy"]
     if pol.get("type") == "run":
-        spec = pol.get("path")
-        if not spec or not Path(spec).is_dir():
-            raise FileNotFoundError(
-                f"{folder}: its run folder {spec} is not there, so no replays can be recorded"
-            )
+        try:
+            spec = str(recorded_run(pol, folder))
+        except FileNotFoundError as e:
+            raise FileNotFoundError(f"{e}, so no replays can be recorded") from None
     elif pol.get("type") == "baseline":
         spec = pol["name"]
     else:

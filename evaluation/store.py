@@ -199,14 +199,19 @@ def run_evaluation(
     meta = json.loads(json.dumps(meta))  # normalise tuples to lists for comparison
     mpath = out / "eval.json"
     if mpath.exists():
+        from .policies import policy_identity
+
         old = json.loads(mpath.read_text())
-        diff = [k for k in _RESUME_KEYS if old.get(k) != meta.get(k)]
+        same = lambda k, a, b: policy_identity(a or {}) == policy_identity(b) if k == "policy" else a == b  # noqa: E731
+        diff = [k for k in _RESUME_KEYS if not same(k, old.get(k), meta.get(k))]
         if old.get("format") != EVAL_FORMAT or diff:
             raise ValueError(
                 f"{out} holds an evaluation with other settings ({', '.join(diff) or 'format'} differ): "
                 "choose another --out or delete it"
             )
         if old.get("complete"):
+            if old.get("policy") != meta["policy"]:  # the same run, its folder moved: record where it is now
+                atomic_write_text(mpath, json.dumps(old | {"policy": meta["policy"]}, indent=2))
             _record_replays(policy, cfg, out)
             return out
         meta["started"] = old.get("started")

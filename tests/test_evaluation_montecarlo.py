@@ -144,3 +144,40 @@ def test_worker_processes_give_the_same_numbers(tmp_path):
     a, b = load_evaluation(one), load_evaluation(two)
     np.testing.assert_array_equal(a.returns, b.returns)
     np.testing.assert_array_equal(a.length, b.length)
+
+
+def test_a_moved_runs_folder_resumes_its_evaluation_and_is_found_again(tmp_path):
+    """An evaluation records its run's absolute folder. Moving the runs folder (to another disk or
+    machine) must not make a half-done evaluation "of other settings", and readers of a finished one
+    find the run where it lies now, by its weights. Another policy in the folder is still refused."""
+    import shutil
+
+    from evaluation.policies import build_policy, check_policy_spec, recorded_run
+
+    def evaluate(run, **kw):
+        _, info = check_policy_spec(str(run), None)
+        pol = build_policy(str(run), CFG)
+        return run_evaluation(pol, CFG, run / "eval", 8, seed=1, policy_info=info, batch_size=8,
+                              centers=[(7, 7), (2, 2)], **kw)  # fmt: skip
+
+    rel = "runs/scenario1/mg/seed0"
+    first = fake_run(tmp_path / "a" / rel, CFG)
+    assert len(plan_units(2, 8, 8)) == 2
+    evaluate(first, stop_after_units=1)
+    shutil.move(tmp_path / "a", tmp_path / "b")
+    moved = tmp_path / "b" / rel
+    evaluate(moved)  # resumes rather than refusing a changed path
+    ev = load_evaluation(moved / "eval")
+    assert ev.meta["complete"] and ev.meta["policy"]["path"] == str(moved.resolve())
+    shutil.move(tmp_path / "b", tmp_path / "c")
+    again = tmp_path / "c" / rel
+    assert recorded_run(load_evaluation(again / "eval").meta["policy"], again / "eval") == again.resolve()
+    evaluate(again)  # finished: nothing to do but record where the run lies now
+    assert load_evaluation(again / "eval").meta["policy"]["path"] == str(again.resolve())
+    np.testing.assert_array_equal(load_evaluation(again / "eval").returns, ev.returns)
+    # other weights in the folder: not the evaluated policy, neither to resume nor to read back
+    fake_run(again, CFG, seed=5)
+    with pytest.raises(ValueError, match="policy differ"):
+        evaluate(again)
+    with pytest.raises(FileNotFoundError, match="holds the weights"):
+        recorded_run(load_evaluation(again / "eval").meta["policy"], again / "eval")

@@ -200,6 +200,12 @@ def test_resume_reuses_what_is_done(tiny_run, tmp_path, capsys):
     # a rerun of a finished job redoes nothing and gives the same files
     assert nashgap_main(args) == 0
     assert read_result(out)[0] == second
+    # so does one of the same run moved elsewhere (its weights, not its folder, name it)
+    moved = shutil.copytree(tiny_run, tmp_path / "elsewhere" / "seed0")
+    capsys.readouterr()
+    assert nashgap_main(["--run", str(moved), *args[2:]]) == 0
+    assert "agent 1: best response done, skipped" in capsys.readouterr().out
+    assert read_result(out)[0]["agents"] == second["agents"]
 
 
 # The tiny run's own hyperparameters (4 games, 1 epoch of 2 minibatches per 128 steps) and the quick
