@@ -37,9 +37,9 @@ def policy_identity(info: dict[str, Any]) -> dict[str, Any]:
 def recorded_run(info: dict[str, Any], eval_folder: str | Path) -> Path:
     """The run folder of an evaluation's policy record: its recorded path or, once the runs folder has
     been moved, the nearest folder above the evaluation that holds the same weights."""
-    recorded = Path(info["path"])
+    recorded = Path(info["path"]) if info.get("path") else None
     want = info.get("weights_sha256")
-    for folder in (recorded, *Path(eval_folder).resolve().parents):
+    for folder in ([recorded] if recorded else []) + list(Path(eval_folder).resolve().parents):
         if (folder / "policy.safetensors").exists() and (want is None or weights_sha256(folder) == want):
             return folder
     raise FileNotFoundError(
