@@ -12,7 +12,7 @@ def test_part_names_are_temporary_and_unique():
     names = {part_path(target) for _ in range(50)} | {part_path(target, ".zip") for _ in range(50)}
     assert len(names) == 100
     assert all(is_part(n) and n.parent == target.parent for n in names)
-    assert all(n.suffix == ".zip" for n in names if n.name.endswith(".zip"))
+    assert sum(n.suffix == ".zip" for n in names) == 50  # the extension a writer insists on is kept
     assert not is_part(target)
 
 
