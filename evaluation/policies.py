@@ -40,7 +40,11 @@ def recorded_run(info: dict[str, Any], eval_folder: str | Path) -> Path:
     recorded = Path(info["path"]) if info.get("path") else None
     want = info.get("weights_sha256")
     for folder in ([recorded] if recorded else []) + list(Path(eval_folder).resolve().parents):
-        if (folder / "policy.safetensors").exists() and (want is None or weights_sha256(folder) == want):
+        try:
+            found = weights_sha256(folder)
+        except FileNotFoundError:  # not a run folder
+            continue
+        if want in (None, found):
             return folder
     raise FileNotFoundError(
         f"{eval_folder}: its run folder {recorded} is not there (or holds other weights now), and no folder "

@@ -183,6 +183,11 @@ def _copy(src: Path, dst: Path, runs: Path | None = None) -> None:
     atomic_write(dst, lambda tmp: shutil.copyfile(src, tmp), suffix=src.suffix)
 
 
+def finished(paths) -> list[Path]:
+    """``paths`` sorted, without the temporary files of writes under way or killed (``is_part``)."""
+    return sorted(f for f in paths if not is_part(f))
+
+
 def copy_scenario_files(report: Path, dest: Path, scenarios: list[str], runs: Path | None = None) -> None:
     """The report's small per-scenario files and PNG figures into ``dest`` (``kept_files`` lists them)."""
     for sc in scenarios:
@@ -198,9 +203,9 @@ def copy_scenario_files(report: Path, dest: Path, scenarios: list[str], runs: Pa
             if (src / name).exists():
                 _copy(src / name, dest / sc / name, runs)
         for pattern in FIGURES:
-            for f in sorted(f for f in src.glob(pattern) if not is_part(f)):
+            for f in finished(src.glob(pattern)):
                 _copy(f, dest / "figures" / sc / f.name)
-    for f in sorted(f for f in report.glob("fig*.png") if not is_part(f)):
+    for f in finished(report.glob("fig*.png")):
         if f.name != FIG5:  # Fig. 5 is rebuilt from every kept scenario by fig5_from_results
             _copy(f, dest / "figures" / f.name)
 
@@ -269,12 +274,9 @@ def kept_files(dest: Path, scenarios: list[str]) -> list[str]:
     """The files ``dest`` holds for these scenarios (this collection's and earlier ones')."""
     names = [f"{sc}/{n}" for sc in scenarios for n in (*SCENARIO_FILES, CURVES) if (dest / sc / n).exists()]
     names += [
-        f"figures/{sc}/{f.name}"
-        for sc in scenarios
-        for f in sorted((dest / "figures" / sc).glob("*.png"))
-        if not is_part(f)
+        f"figures/{sc}/{f.name}" for sc in scenarios for f in finished((dest / "figures" / sc).glob("*.png"))
     ]
-    names += [f"figures/{f.name}" for f in sorted((dest / "figures").glob("fig*.png")) if not is_part(f)]
+    names += [f"figures/{f.name}" for f in finished((dest / "figures").glob("fig*.png"))]
     return names
 
 
