@@ -145,6 +145,11 @@ def spoa_panels(items: Sequence[tuple[GameConfig, pd.DataFrame]], path_stem: str
 
 def wind_figure(cfg: GameConfig, table: pd.DataFrame, path_stem: str | Path) -> list[Path]:
     """Fig. 7: the wind field (arrows per forest cell, grid directions) beside the sPoA heatmap."""
+    return save_figure(wind_panels(cfg, table), path_stem)
+
+
+def wind_panels(cfg: GameConfig, table: pd.DataFrame) -> plt.Figure:
+    """Fig. 7's two panels, the wind axis labelled at cell centres as the heatmap beside it is."""
     from wildfire.simulator import wind_field
 
     w = wind_field(cfg)  # [y, x] -> (wx, wy), y pointing south
@@ -164,7 +169,14 @@ def wind_figure(cfg: GameConfig, table: pd.DataFrame, path_stem: str | Path) -> 
     fin = table.spoa[np.isfinite(table.spoa)]
     top = max(1.0 + 1e-6, float(fin.max()) if len(fin) else 1.0 + 1e-6)
     heatmap(axes[1], cfg, sp, f"sPoA {cfg.name}", vmin=1.0, vmax=top, label="sPoA")
-    return save_figure(fig, path_stem)
+    axes[0].set_xticks(axes[1].get_xticks(), [t.get_text() for t in axes[1].get_xticklabels()])
+    axes[0].set_yticks(axes[1].get_yticks(), [t.get_text() for t in axes[1].get_yticklabels()])
+    axes[0].set_xticks(range(cfg.n + 1), minor=True)
+    axes[0].set_yticks(range(cfg.n + 1), minor=True)
+    axes[0].tick_params(which="minor", length=0)
+    axes[0].grid(which="minor", color="0.88", lw=0.5)
+    axes[0].set_axisbelow(True)
+    return fig
 
 
 def dpoa_vs_altruism(
