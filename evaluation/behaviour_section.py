@@ -13,18 +13,17 @@ from wildfire.files import atomic_write_text
 from .store import EvalData
 
 
-def _policy_for_state(ev: EvalData, state_row: int):
-    """The run folder (and policy) that produced a state's numbers in a possibly merged evaluation."""
+def _policy_for_state(ev: EvalData, state_row: int, loaded: dict[str, EvalData]):
+    """The policy and run folder that produced a state's numbers in a possibly merged evaluation,
+    found where they lie now; ``(None, name)`` for a baseline."""
     from .policies import build_policy, recorded_run
+    from .sources import state_evaluation
 
-    if ev.meta["policy"].get("type") == "combined":
-        src = ev.meta["sources"][int(ev.values.loc[state_row, "source"])]
-        pol, where = src["policy"], src["folder"]
-    else:
-        pol, where = ev.meta["policy"], ev.folder
+    leaf = state_evaluation(ev, state_row, list(ev.folder.resolve().parents), loaded)
+    pol = leaf.meta["policy"]
     if pol.get("type") != "run":
         return None, pol.get("name")
-    run = str(recorded_run(pol, where))
+    run = str(recorded_run(pol, leaf.folder))
     return build_policy(run, ev.config), run
 
 
@@ -57,7 +56,7 @@ def behaviour_section(
     fin = table[np.isfinite(table.spoa)]
     if fin.empty:
         return []
-    lines, rows = [], []
+    lines, rows, loaded = [], [], {}
     picks = [
         ("high", int(fin.spoa.idxmax())),
         ("low", int(fin.spoa.idxmin())),
@@ -67,7 +66,7 @@ def behaviour_section(
         c = (int(table.loc[idx, "x"]), int(table.loc[idx, "y"]))
         spider, visits = {}, {}
         for label, ev in (("MG", mg), ("MMDP", mm)):
-            pol, src = _policy_for_state(ev, idx)
+            pol, src = _policy_for_state(ev, idx, loaded)
             if pol is None:
                 lines.append(f"- behaviour at {c}: {label} policy {src} is not a run folder, skipped")
                 continue

@@ -31,6 +31,7 @@ from wildfire.render import TREE_COLOURS, WALL_COLOUR, team_colour_hex
 
 from . import nashgap
 from .replays import Replays, ensure_replays_from_meta, episode_summary, has_replays, load_replays
+from .sources import find_evaluation, state_evaluation
 from .store import EvalData, load_evaluation
 
 EXPLORER_FILE = "explorer.html"
@@ -83,24 +84,6 @@ def _b64(a: np.ndarray, dtype) -> str:
     return base64.b64encode(np.asarray(a).astype(np.dtype(dtype).newbyteorder("<")).tobytes()).decode()
 
 
-def find_folder(path: str, bases: list[Path]) -> Path:
-    """An evaluation folder named in a report file: the longest tail of ``path`` that is one under
-    ``bases`` (the runs folder first: it may have moved, or been named from another working
-    directory), else ``path`` as written."""
-    p = Path(path)
-    parts = p.parts[1:] if p.is_absolute() else p.parts
-    for k in range(len(parts)):
-        for base in bases:
-            cand = base.joinpath(*parts[k:])
-            if (cand / "eval.json").exists():
-                return cand
-    if (p / "eval.json").exists():
-        return p
-    raise FileNotFoundError(
-        f"evaluation folder {path} (named in the report) not found under {', '.join(map(str, bases))}"
-    )
-
-
 def encode_episode(rep: Replays, cfg: GameConfig, state: int, episode: int = 0) -> dict[str, Any]:
     """One replay for the page: positions, changed cells per step (base64 little-endian) and the
     numbers of ``replays.episode_summary``."""
@@ -123,17 +106,6 @@ def encode_episode(rep: Replays, cfg: GameConfig, state: int, episode: int = 0) 
         "off": _b64(offsets, np.uint16),
         "code": _b64((y * n + x) * 3 + v, np.uint16),
     }
-
-
-def _side_source(ev: EvalData, i: int, bases: list[Path], loaded: dict[str, EvalData]) -> Path:
-    """The evaluation folder that produced state ``i`` of a possibly merged evaluation (a merge of
-    merges too, e.g. the best of the best MMDP seed and the references); ``loaded`` caches folders."""
-    while ev.meta["policy"].get("type") == "combined":
-        name = ev.meta["sources"][int(ev.values.loc[i, "source"])]["folder"]
-        if name not in loaded:
-            loaded[name] = load_evaluation(find_folder(name, bases))
-        ev = loaded[name]
-    return ev.folder
 
 
 def _run_label(folder: Path) -> str:
@@ -191,14 +163,18 @@ def scenario_data(
     table = pd.read_csv(so / "spoa.csv")
     info = json.loads((so / "spoa.json").read_text())
     bases = [runs, report, runs.parent]
-    evs = {side: load_evaluation(find_folder(info[side]["folder"], bases)) for side in SIDES}
+    evs = {
+        side: load_evaluation(find_evaluation(info[side]["folder"], bases, info[side].get("policy"))) for side in SIDES
+    }
     cfg = evs["mg"].config
     centers = table[["x", "y"]].to_numpy()
     for ev in evs.values():
         if not np.array_equal(centers, ev.centers):
             raise ValueError(f"{so / 'spoa.csv'} and {ev.folder} list different states")
     loaded: dict[str, EvalData] = {}
-    sources = {side: [_side_source(evs[side], i, bases, loaded) for i in range(len(table))] for side in SIDES}
+    sources = {
+        side: [state_evaluation(evs[side], i, bases, loaded).folder for i in range(len(table))] for side in SIDES
+    }
     replays = []
     for i, (x, y) in enumerate(centers):
         pair = {}

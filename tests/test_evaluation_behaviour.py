@@ -17,6 +17,8 @@ from evaluation.behaviour import (
 )
 from wildfire import GameConfig, Region, load_scenario
 
+from helpers import fake_run
+
 torch.set_num_threads(1)
 CFG = GameConfig(
     n=5, n_agents=2, teams=((0,), (1,)), regions=(Region((1, 1), 1, 1), Region((3, 3), 3, 3)),
@@ -74,3 +76,40 @@ def test_recorded_metrics_lie_in_unit_interval():
     t = behaviour_table(tr, cfg, "random")
     for k in METRICS:
         assert ((t[k] >= 0) & (t[k] <= 1)).all(), k
+
+
+def test_the_run_behind_a_state_of_a_merge_of_merges_is_found_after_a_move(tmp_path):
+    """The behaviour section follows a merge (here a merge of a merge and a baseline) down to the run
+    that won a state, and finds it where it lies now, not at the absolute folder the merge recorded."""
+    import shutil
+
+    from evaluation.behaviour_section import _policy_for_state
+    from evaluation.policies import build_policy, check_policy_spec
+    from evaluation.store import combine_evaluations, load_evaluation, run_evaluation
+
+    cfg = load_scenario("scenario1")
+    centers = [(7, 7), (2, 2), (11, 4)]
+
+    def evaluate(spec, folder):
+        _, info = check_policy_spec(str(spec), "scenario1")
+        pol = make_baseline(spec, cfg) if spec == "still" else build_policy(str(spec), cfg)
+        return run_evaluation(pol, cfg, folder, 8, seed=1, policy_info=info, batch_size=8, centers=centers)
+
+    runs = tmp_path / "a" / "runs"
+    evals = [evaluate(fake_run(runs / f"s1/mmdp/seed{k}", cfg, seed=k, kind="shared"), runs / f"s1/mmdp/seed{k}/eval")
+             for k in range(2)]  # fmt: skip
+    evals.append(evaluate("still", runs / "s1/still/eval"))
+    seeds = combine_evaluations(evals[:2], "best", runs / "report/mmdp_best")
+    combine_evaluations([seeds, evals[2]], "best", runs / "report/optimum_best")
+    outer, inner = (load_evaluation(runs / "report" / f).values.source for f in ("optimum_best", "mmdp_best"))
+    assert set(outer) == {0, 1}  # a run wins one state, the baseline another (fixed seeds)
+    shutil.move(tmp_path / "a", tmp_path / "b")
+    moved = tmp_path / "b" / "runs"
+    merged = load_evaluation(moved / "report/optimum_best")
+    for row in range(len(centers)):
+        pol, src = _policy_for_state(merged, row, {})
+        if outer[row] == 1:
+            assert pol is None and src == "still"
+        else:
+            assert src == str((moved / f"s1/mmdp/seed{inner[row]}").resolve())
+            assert pol is not None

@@ -21,9 +21,10 @@ import pytest
 import torch
 
 from evaluation.evaluate import main as evaluate_main
-from evaluation.explorer import EXPLORER_FILE, find_folder
+from evaluation.explorer import EXPLORER_FILE
 from evaluation.replays import REPLAYS_FILE, episode_summary, load_replays
 from evaluation.report import main as report_main
+from evaluation.sources import find_evaluation
 from evaluation.store import load_evaluation
 from wildfire import load_scenario
 from wildfire_spoa.cli import main as job_main
@@ -57,7 +58,7 @@ def check_against_files(report: Path, runs: Path) -> None:
             np.testing.assert_allclose(np.array(st[col], float), table[col].to_numpy(), rtol=0, atol=1e-6)
         assert st["critical"] == table.critical.astype(bool).tolist()
         info = json.loads((report / sc["name"] / "spoa.json").read_text())
-        mg = load_evaluation(find_folder(info["mg"]["folder"], [runs, report]))
+        mg = load_evaluation(find_evaluation(info["mg"]["folder"], [runs, report]))
         cfg = mg.config
         reps = {}
         for i, pair in enumerate(sc["replays"]):
