@@ -164,7 +164,8 @@ def scenario_data(
     info = json.loads((so / "spoa.json").read_text())
     bases = [runs, report, runs.parent]
     evs = {
-        side: load_evaluation(find_evaluation(info[side]["folder"], bases, info[side].get("policy"))) for side in SIDES
+        side: load_evaluation(find_evaluation(info[side]["folder"], bases, info[side].get("policy")))
+        for side in SIDES
     }
     cfg = evs["mg"].config
     centers = table[["x", "y"]].to_numpy()
@@ -173,7 +174,8 @@ def scenario_data(
             raise ValueError(f"{so / 'spoa.csv'} and {ev.folder} list different states")
     loaded: dict[str, EvalData] = {}
     sources = {
-        side: [state_evaluation(evs[side], i, bases, loaded).folder for i in range(len(table))] for side in SIDES
+        side: [state_evaluation(evs[side], i, bases, loaded).folder for i in range(len(table))]
+        for side in SIDES
     }
     replays = []
     for i, (x, y) in enumerate(centers):

@@ -202,6 +202,7 @@ def heldout_rows(te: StateData, pred: dict, lin: np.ndarray, cfg: GameConfig, fo
 def heldout_metrics(rows: pd.DataFrame, epoa: float) -> dict:
     """``metrics.json``'s accuracy of the predictor and the baselines on held-out rows, and the
     Spearman ceiling that the Monte Carlo noise of their answers allows."""
+
     def mc(col: str, truth: str) -> dict:
         return {"mae": mae(rows[col], rows[truth]), "spearman": spearman(rows[col], rows[truth])}
 
@@ -210,7 +211,10 @@ def heldout_metrics(rows: pd.DataFrame, epoa: float) -> dict:
             "predictor": scores(rows.pred_spoa, rows.spoa, rows.critical, epoa),
             "descriptor_linear": scores(rows.linear_spoa, rows.spoa, rows.critical, epoa),
         },
-        "v_mmdp": {"predictor": mc("pred_v_mmdp", "v_mmdp"), "descriptor_linear": mc("linear_v_mmdp", "v_mmdp")},
+        "v_mmdp": {
+            "predictor": mc("pred_v_mmdp", "v_mmdp"),
+            "descriptor_linear": mc("linear_v_mmdp", "v_mmdp"),
+        },
         "v_mg": {"predictor": mc("pred_v_mg", "v_mg")},
     }
     out["spoa_spearman_ceiling"] = _ceiling(rows)
@@ -236,7 +240,14 @@ def fold_key(cfg: GameConfig, data: StateData, settings: dict) -> str:
     """SHA-256 of the fit's rows (states, targets, groups, scored flags) and its settings: a kept
     fold is reused only by a fit of the same data and settings."""
     h = hashlib.sha256(json.dumps(settings, sort_keys=True, default=str).encode())
-    for a in (data.states.trees, data.states.positions, data.states.t, data.targets(cfg), data.origin, data.scored):
+    for a in (
+        data.states.trees,
+        data.states.positions,
+        data.states.t,
+        data.targets(cfg),
+        data.origin,
+        data.scored,
+    ):
         h.update(np.ascontiguousarray(a).tobytes())
     return h.hexdigest()
 
@@ -294,9 +305,16 @@ def fit(args: argparse.Namespace) -> int:
         nets = [m[0] for m in members]
         if args.folds:
             model = SpoaPredictor(nets, cfg, {"epoa": epoa})
-            print(f"fold {k + 1}/{args.folds}: {len(te)} held-out states of {len(fold_fires[-1])} fires", flush=True)
+            print(
+                f"fold {k + 1}/{args.folds}: {len(te)} held-out states of {len(fold_fires[-1])} fires",
+                flush=True,
+            )
         else:  # what is reported is what was saved
-            config |= {"train_rows": int(len(tr)), "test_rows": int(len(te)), "training": [m[1] for m in members]}
+            config |= {
+                "train_rows": int(len(tr)),
+                "test_rows": int(len(te)),
+                "training": [m[1] for m in members],
+            }
             save_predictor(out, nets, cfg, {**config, "held_out_fires": [list(c) for c in fold_fires[0]]})
             model = load_predictor(out)
         lin = DescriptorLinear(cfg).fit(tr.states, tr.targets(cfg)).predict(te.states)
@@ -369,8 +387,12 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--test-fraction", type=float, default=0.2, help="share of initial fires held out")
     f.add_argument("--folds", type=int, default=None,
                    help="k: cross-validate by fire instead (each fire held out once; k + 1 fits, the last on all)")  # fmt: skip
-    f.add_argument("--train-fire-fraction", type=float, default=1.0,
-                   help="train on this share of the training fires only (a learning curve's point)")
+    f.add_argument(
+        "--train-fire-fraction",
+        type=float,
+        default=1.0,
+        help="train on this share of the training fires only (a learning curve's point)",
+    )
     f.add_argument("--epochs", type=int, default=300, help="most training epochs (early stopping)")
     f.add_argument("--ensemble", type=int, default=3, help="networks trained with other seeds, averaged")
     f.add_argument("--workers", type=int, default=1, help="processes training ensemble members")

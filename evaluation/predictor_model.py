@@ -113,7 +113,12 @@ def build_net(cfg: GameConfig, arch: dict) -> SpoaNet:
     """The network of ``arch`` (``c1``, ``c2``, ``hidden``, ``dropout``: 0 when absent) for this
     game's planes."""
     return SpoaNet(
-        n_planes(cfg), cfg.n, int(arch["c1"]), int(arch["c2"]), int(arch["hidden"]), float(arch.get("dropout", 0.0))
+        n_planes(cfg),
+        cfg.n,
+        int(arch["c1"]),
+        int(arch["c2"]),
+        int(arch["hidden"]),
+        float(arch.get("dropout", 0.0)),
     )
 
 

@@ -17,9 +17,10 @@ def _holds(folder: Path, policy: dict[str, Any] | None) -> bool:
     meta = folder / "eval.json"
     if not meta.exists():
         return False
-    return policy is None or policy_identity(json.loads(meta.read_text()).get("policy") or {}) == policy_identity(
-        policy
-    )
+    if policy is None:
+        return True
+    recorded = json.loads(meta.read_text()).get("policy") or {}
+    return policy_identity(recorded) == policy_identity(policy)
 
 
 def find_evaluation(path: str | Path, bases: list[Path], policy: dict[str, Any] | None = None) -> Path:

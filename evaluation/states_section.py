@@ -23,7 +23,13 @@ from wildfire.files import atomic_write_text
 from .predictor_metrics import spearman
 from .table3_format import fmt as fmt_number
 
-STATES_FILES = ("spoa_by_step.csv", "spoa_vs_fire.png", "spoa_vs_fire.pdf", "timeline.png", "predictor_metrics.json")
+STATES_FILES = (
+    "spoa_by_step.csv",
+    "spoa_vs_fire.png",
+    "spoa_vs_fire.pdf",
+    "timeline.png",
+    "predictor_metrics.json",
+)
 
 
 def fmt(v: float | None) -> str:

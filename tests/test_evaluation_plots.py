@@ -18,7 +18,9 @@ def test_the_wind_panel_labels_cells_where_the_spoa_heatmap_beside_it_does():
         labels = [t.get_text() for t in getattr(wind, get_labels)()]
         assert labels == [t.get_text() for t in getattr(spoa, get_labels)()]
         # a label k sits at the centre k + 0.5 of cell k, on both panels
-        assert all(float(t) == int(lab) + 0.5 for t, lab in zip(getattr(wind, get_ticks)(), labels, strict=True))
+        assert all(
+            float(t) == int(lab) + 0.5 for t, lab in zip(getattr(wind, get_ticks)(), labels, strict=True)
+        )
     assert wind.get_xlim() == spoa.get_xlim() and wind.get_ylim() == spoa.get_ylim()
     arrows = wind.collections[0].get_offsets()  # the quiver: one arrow at each cell's centre
     assert {(float(x), float(y)) for x, y in arrows} == {

@@ -63,7 +63,9 @@ def test_spearman_ceiling_is_what_the_truth_scores_against_noisy_answers():
     se = rng.uniform(0.1, 0.6, n)
     y = truth + se * rng.standard_normal(n)
     real = spearman(truth, y)
-    assert spearman_ceiling(y, se) == pytest.approx(real, abs=3 * math.sqrt(2) * (1 - real**2) / math.sqrt(n - 3))
+    assert spearman_ceiling(y, se) == pytest.approx(
+        real, abs=3 * math.sqrt(2) * (1 - real**2) / math.sqrt(n - 3)
+    )
     # rows without a standard error are left out; exact answers leave a ceiling of 1; pure noise: none
     assert spearman_ceiling(np.append(y, 5.0), np.append(se, np.inf)) == spearman_ceiling(y, se)
     assert spearman_ceiling(y, np.zeros(n)) == pytest.approx(1.0)
@@ -83,7 +85,9 @@ def test_error_budget_is_the_error_at_which_the_ranking_falls_to_the_target():
     assert 6 / math.pi * math.asin(r / 2) == pytest.approx(0.9, abs=tol)
     # fresh noise draws at the budget score the target too (the SEs of both means, three of them)
     fresh = np.mean([spearman(y + b * rng.standard_normal(n), y) for _ in range(200)])
-    assert fresh == pytest.approx(0.9, abs=3 * (1 - 0.9**2) / math.sqrt(n - 3) * math.sqrt(1 / reps + 1 / 200))
+    assert fresh == pytest.approx(
+        0.9, abs=3 * (1 - 0.9**2) / math.sqrt(n - 3) * math.sqrt(1 / reps + 1 / 200)
+    )
     # a looser target allows a larger error; twice the spread allows twice the error
     assert error_budget(y, 0.7, reps=reps) > b
     assert error_budget(2 * y, 0.9, reps=reps) == pytest.approx(2 * b, rel=1e-3)
@@ -111,7 +115,9 @@ def test_heldout_metrics_report_the_ceiling_overall_and_by_step():
     assert m["spoa_by_step"][1]["spearman_ceiling"] == spearman_ceiling(log_spoa[late], se[late])
     # a predictor that knows the truth scores about the ceiling (tolerance as in the test above)
     rho = m["spoa"]["predictor"]["spearman"]
-    assert rho == pytest.approx(m["spoa_spearman_ceiling"], abs=3 * math.sqrt(2) * (1 - rho**2) / math.sqrt(n - 3))
+    assert rho == pytest.approx(
+        m["spoa_spearman_ceiling"], abs=3 * math.sqrt(2) * (1 - rho**2) / math.sqrt(n - 3)
+    )
 
 
 def test_group_split_holds_out_whole_initial_fires():
@@ -136,7 +142,9 @@ def test_group_folds_hold_out_every_fire_once():
     n_fires = len({tuple(g) for g in groups.tolist()})
     assert sum(len(f) for f in fires_of) == n_fires  # disjoint, and every fire in one fold
     assert max(map(len, fires_of)) - min(map(len, fires_of)) <= 1
-    assert (group_folds(groups, 5, seed=2) == fold).all() and not (group_folds(groups, 5, seed=3) == fold).all()
+    assert (group_folds(groups, 5, seed=2) == fold).all() and not (
+        group_folds(groups, 5, seed=3) == fold
+    ).all()
     for k in (1, n_fires + 1):
         with pytest.raises(ValueError, match=f"folds = {k}"):
             group_folds(groups, k, 0)
@@ -220,7 +228,9 @@ def test_training_only_states_are_trained_on_but_never_scored(pair, states_folde
     assert len(pd.read_csv(model / "heldout.csv")) == conf["test_rows"]
 
 
-def test_a_learning_curve_point_trains_on_a_share_of_the_fires_and_scores_the_same_rows(states_folder, tmp_path):
+def test_a_learning_curve_point_trains_on_a_share_of_the_fires_and_scores_the_same_rows(
+    states_folder, tmp_path
+):
     runs = {}
     for share in (1.0, 0.5):
         model = tmp_path / f"share{share}"
@@ -267,7 +277,9 @@ def test_cross_validation_scores_every_scored_state_once(states_folder, tmp_path
     rows = pd.read_csv(model / "heldout.csv")
     with np.load(states_folder / "states.npz") as z:
         n_scored = len(z["t"])
-    assert len(rows) == metrics["heldout_states"] == conf["test_rows"] == n_scored - conf["dropped_non_finite"]
+    assert (
+        len(rows) == metrics["heldout_states"] == conf["test_rows"] == n_scored - conf["dropped_non_finite"]
+    )
     assert conf["train_rows"] == len(rows)  # the saved predictor learned from every fire
     fires = [{tuple(c) for c in f} for f in conf["fold_fires"]]
     assert len(fires) == 3 and sum(map(len, fires)) == len(set().union(*fires)) == metrics["heldout_fires"]
@@ -290,7 +302,9 @@ def test_cross_validation_scores_every_scored_state_once(states_folder, tmp_path
     lines = predictor_lines(metrics)
     assert any(x.startswith("- Spearman ceiling ") for x in lines)
     assert any(x.startswith("- error budget: a Spearman of 0.9") for x in lines)
-    assert "cross-validated by fire in 3 folds" in lines[0] and any("by step" in x and "8: " in x for x in lines)
+    assert "cross-validated by fire in 3 folds" in lines[0] and any(
+        "by step" in x and "8: " in x for x in lines
+    )
 
 
 def test_fit_predict_round_trip_without_pickle(states_folder, tmp_path, monkeypatch):
@@ -338,7 +352,10 @@ def test_fit_predict_round_trip_without_pickle(states_folder, tmp_path, monkeypa
         (["fit", "--states", "S", "--initial-mg", "x", "--out", "OUT"], "--initial-mg and --initial-mmdp"),
         (["fit", "--states", "S", "--test-fraction", "0", "--out", "OUT"], "--test-fraction = 0.0"),
         (["fit", "--states", "S", "--folds", "1", "--out", "OUT"], "--folds = 1"),
-        (["fit", "--states", "S", "--train-fire-fraction", "0", "--out", "OUT"], "--train-fire-fraction = 0.0"),
+        (
+            ["fit", "--states", "S", "--train-fire-fraction", "0", "--out", "OUT"],
+            "--train-fire-fraction = 0.0",
+        ),
         (["fit", "--states", "S", "--folds", "999", "--out", "OUT"], "folds = 999 is invalid"),
         (
             ["predict", "--model", "nowhere", "--states", "S/states.npz", "--out", "OUT/p.csv"],
@@ -421,7 +438,9 @@ def test_a_killed_cross_validation_resumes_from_its_finished_folds(states_folder
     assert len(calls) == 2  # fold 1 again, then the last fit on every fire
     again = json.loads((model / "metrics.json").read_text())
     assert again["heldout_states"] == first["heldout_states"]
-    assert again["spoa"]["predictor"]["spearman"] == pytest.approx(first["spoa"]["predictor"]["spearman"], abs=1e-9)
+    assert again["spoa"]["predictor"]["spearman"] == pytest.approx(
+        first["spoa"]["predictor"]["spearman"], abs=1e-9
+    )
     # other settings (here: more epochs) retrain every fold
     calls.clear()
     assert predictor_main([*argv[:-2], "--epochs", "3", "--out", str(model)]) == 0

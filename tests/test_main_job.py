@@ -233,7 +233,9 @@ def test_a_preset_names_one_block_or_one_per_setting():
 
     assert setting_blocks("long") == {"mg": "long", "mmdp": "long"}
     assert setting_blocks({"mmdp": "warm", "mg": "long"}) == {"mmdp": "warm", "mg": "long"}
-    with pytest.raises(JobError, match=r"block = \{'mg': 'long'\} is invalid: a block name, or one per setting"):
+    with pytest.raises(
+        JobError, match=r"block = \{'mg': 'long'\} is invalid: a block name, or one per setting"
+    ):
         setting_blocks({"mg": "long"})
 
 

@@ -52,7 +52,9 @@ def test_shipped_campaign_loads_and_converts_the_papers_coordinates():
     # --seeds narrows to a share of the seeds (the preset's where an experiment names none)
     share = camp.narrow(camp.select(["table3", "fig4"]), ["scenario1"], [1], (0,))
     assert [(e.id, e.scenarios, e.seeds) for e in share] == [("fig4", ("scenario1",), (1,))]
-    with pytest.raises(JobError, match=r"--seeds 5 is invalid: a seed of the chosen experiments \(\[0, 1, 2\]\)"):
+    with pytest.raises(
+        JobError, match=r"--seeds 5 is invalid: a seed of the chosen experiments \(\[0, 1, 2\]\)"
+    ):
         camp.narrow(camp.select(["fig4"]), None, [5], (0,))
 
 
@@ -175,10 +177,14 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     gap = json.loads((runs / "scenario1" / "mg" / "seed0" / "nashgap" / "nashgap.json").read_text())
     assert gap["budget"] == 256 and gap["episodes"] == 4  # 0.5 * 1024 agent-steps / 2 agents; tiny's episodes
     assert not (runs / "scenario1-w0.4" / "mg" / "seed0" / "nashgap").exists()
-    assert len(pd.read_csv(res / "scenario1" / "nashgap_agents.csv")) == 2 and np.isfinite(ours.nashconv.iloc[0])
+    assert len(pd.read_csv(res / "scenario1" / "nashgap_agents.csv")) == 2 and np.isfinite(
+        ours.nashconv.iloc[0]
+    )
     assert all(r["commit"] for e in meta["experiments"] for r in e["runs"])
     t3_mg = next(r for r in meta["experiments"][0]["runs"] if r["setting"] == "mg")
-    assert t3_mg["nashgap_train_minutes"] > 0 and t3_mg["nashgap_workers"] == gap["workers"] > 0  # CPU-minutes count it
+    assert (
+        t3_mg["nashgap_train_minutes"] > 0 and t3_mg["nashgap_workers"] == gap["workers"] > 0
+    )  # CPU-minutes count it
     assert (res / "figures" / "fig8_dpoa_vs_w.png").exists() and (res / "figures" / "fig5_spoa.png").exists()
     assert "w=0.2: scenario1, w=0.4: scenario1-w0.4" in (runs / "report" / "report.md").read_text()
     beh = pd.read_csv(res / "scenario1" / "behaviour.csv")
@@ -228,8 +234,25 @@ def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(t
     (results / "campaign.json").write_text(json.dumps({"experiments": [{"id": "table3", "runs": runs}]}))
     presets = load_presets()
     mini = tmp_path / "camp.yaml"
-    mini.write_text(json.dumps({**_camp(), "experiments": [{"id": "table3", "title": "T", "scenarios": ["scenario1", "scenario2"]}]}))
-    argv = ["reproduce", "--preset", "tiny", "--campaign", str(mini), "--runs", str(tmp_path / "runs"), "--results", str(results)]
+    mini.write_text(
+        json.dumps(
+            {
+                **_camp(),
+                "experiments": [{"id": "table3", "title": "T", "scenarios": ["scenario1", "scenario2"]}],
+            }
+        )
+    )
+    argv = [
+        "reproduce",
+        "--preset",
+        "tiny",
+        "--campaign",
+        str(mini),
+        "--runs",
+        str(tmp_path / "runs"),
+        "--results",
+        str(results),
+    ]
     for extra, want in (([], ["scenario2/mmdp/seed0", "scenario2/mg/seed0"]),
                         (["--retrain-collected"], ["scenario1/mmdp/seed0", "scenario1/mg/seed0", "scenario2/mmdp/seed0", "scenario2/mg/seed0"])):  # fmt: skip
         _, planned = plan(build_parser(presets).parse_args(argv + extra), presets)

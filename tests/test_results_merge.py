@@ -34,7 +34,9 @@ def _report(root: Path, scenario: str, epoa: float, seed: int = 0) -> Path:
                                               "mmdp_runs": "x"}  # fmt: skip
     (rep / scenario).mkdir(parents=True)
     pd.DataFrame([row]).to_csv(rep / "table3.csv", index=False)
-    pd.DataFrame({"x": [0, 1, 2], "y": [0, 1, 2], "spoa": [1.0, 1.5, 2.0]}).to_csv(rep / scenario / "spoa.csv", index=False)
+    pd.DataFrame({"x": [0, 1, 2], "y": [0, 1, 2], "spoa": [1.0, 1.5, 2.0]}).to_csv(
+        rep / scenario / "spoa.csv", index=False
+    )
     (rep / scenario / "spoa_heatmap.png").write_bytes(b"png of " + scenario.encode())
     pair = {k: {"folder": str((root / "runs" / scenario / k / f"seed{seed}" / "eval").resolve()), "sources": None}
             for k in ("mg", "mmdp")}  # fmt: skip
@@ -47,8 +49,16 @@ def _trained_run(runs: Path, scenario: str, setting: str) -> None:
     (run / "eval").mkdir(parents=True)
     (run / "config.json").write_text(json.dumps({"hyperparams": {"n_timesteps": 1000}, "block": "long"}))
     (run / "summary.json").write_text("{}")
-    (run / "eval" / "eval.json").write_text(json.dumps({"complete": True, "episodes": 10, "started":
-                                                        "2026-01-01T00:00:00", "finished": "2026-01-01T00:10:00"}))
+    (run / "eval" / "eval.json").write_text(
+        json.dumps(
+            {
+                "complete": True,
+                "episodes": 10,
+                "started": "2026-01-01T00:00:00",
+                "finished": "2026-01-01T00:10:00",
+            }
+        )
+    )
 
 
 def test_a_later_collection_elsewhere_keeps_earlier_scenarios(tmp_path):
@@ -87,7 +97,9 @@ def test_a_later_collection_elsewhere_keeps_earlier_scenarios(tmp_path):
     before = (dest / "table3.csv").read_text()
     (dest / "notes.md").write_text("edited by hand\n")
     write_results(CAMP, b / "runs", None, dest, "tiny", [])
-    assert (dest / "table3.csv").read_text() == before and "edited by hand" in (dest / "README.md").read_text()
+    assert (dest / "table3.csv").read_text() == before and "edited by hand" in (
+        dest / "README.md"
+    ).read_text()
     assert json.loads((dest / "campaign.json").read_text())["experiments"][0]["runs"][0]["trained"]
 
     # a newer collection of scenario 1 replaces its row; scenario 2's is kept
@@ -95,7 +107,10 @@ def test_a_later_collection_elsewhere_keeps_earlier_scenarios(tmp_path):
     write_results(CAMP, c / "runs", _report(c, "scenario1", 1.25), dest, "tiny", [])
     assert list(pd.read_csv(dest / "table3.csv").epoa) == [1.25, 1.20]
     (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
-    assert json.loads((dest / "scenario1" / "spoa.json").read_text())["mg"]["folder"] == "runs/scenario1/mg/seed0/eval"
+    assert (
+        json.loads((dest / "scenario1" / "spoa.json").read_text())["mg"]["folder"]
+        == "runs/scenario1/mg/seed0/eval"
+    )
     # scenario 1's runs are not on this machine either: their record, minutes included, is kept
     assert {r["folder"]: r for r in exp["runs"]}["scenario1/mg/seed0"]["cpu_minutes"] == pytest.approx(50.0)
 
@@ -137,7 +152,9 @@ def _curves(rep: Path, scenario: str, seeds: dict[int, float], last_step: int = 
     pd.concat(rows).to_csv(rep / scenario / "fig4_learning_curves.csv", index=False)
 
 
-def _collect(root: Path, dest: Path, epoa: float, seed: int, curves: dict[int, float], last_step: int = 1000) -> None:
+def _collect(
+    root: Path, dest: Path, epoa: float, seed: int, curves: dict[int, float], last_step: int = 1000
+) -> None:
     """One machine's collection into ``dest``: a report of its seed-``seed`` pair with these curves."""
     (root / "runs").mkdir(parents=True, exist_ok=True)
     shutil.rmtree(root / "report", ignore_errors=True)
@@ -156,12 +173,16 @@ def test_learning_curves_of_seeds_collected_on_different_machines_share_one_figu
     assert kept_curves(dest) == {f"scenario1/{st}/seed{k}" for st in ("mg", "mmdp") for k in (0, 1, 2)}
     end = got.sort_values("step").groupby(["setting", "seed"]).last()
     assert end.loc[("mg", "seed0")].step == 1000 and end.loc[("mg", "seed0")].value == pytest.approx(0.5)
-    assert end.loc[("mg", "seed2")].step <= 500 and end.loc[("mg", "seed2")].value == pytest.approx(0.9, abs=0.01)
+    assert end.loc[("mg", "seed2")].step <= 500 and end.loc[("mg", "seed2")].value == pytest.approx(
+        0.9, abs=0.01
+    )
     # one grid: every seed's points lie on seed 0's steps, so seeds average point by point
     assert set(got.step[got.seed == "seed1"]) <= set(got.step[got.seed == "seed0"])
     assert (dest / "figures" / "scenario1" / "fig4_learning_curves.png").read_bytes()[:4] == b"\x89PNG"
     (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
-    assert {"scenario1/learning_curves.csv", "figures/scenario1/fig4_learning_curves.png"} <= set(exp["files"])
+    assert {"scenario1/learning_curves.csv", "figures/scenario1/fig4_learning_curves.png"} <= set(
+        exp["files"]
+    )
     # a later collection of seed 2 replaces that seed's curve only
     before = got.sort_values("step").groupby(["seed"]).last()
     _collect(tmp_path / "c", dest, 1.10, 2, {2: 0.2})
@@ -196,7 +217,9 @@ def test_cpu_minutes_count_the_nash_gap(tmp_path):
     gap = runs / "scenario1" / "mg" / "seed0" / "nashgap"
     for agent, (before, after) in enumerate([(6, 4), (3, 2)]):
         writer = SummaryWriter(str(gap / f"agent{agent}" / "tb"))
-        for k, t in enumerate([0, 60, 120, 5000, 5060]):  # 3 minutes of training; the 4880 s pause is left out
+        for k, t in enumerate(
+            [0, 60, 120, 5000, 5060]
+        ):  # 3 minutes of training; the 4880 s pause is left out
             writer.add_scalar("rollout/x", 1.0, k, walltime=1e9 + t)
         writer.close()
         for name, minutes in (("eval_before", before), ("eval_after", after)):
@@ -209,12 +232,18 @@ def test_cpu_minutes_count_the_nash_gap(tmp_path):
     (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
     by_folder = {r["folder"]: r for r in exp["runs"]}
     mg, mmdp = by_folder["scenario1/mg/seed0"], by_folder["scenario1/mmdp/seed0"]
-    assert mg["nashgap_train_minutes"] == pytest.approx(6.0) and mg["nashgap_eval_minutes"] == pytest.approx(15.0)
+    assert mg["nashgap_train_minutes"] == pytest.approx(6.0) and mg["nashgap_eval_minutes"] == pytest.approx(
+        15.0
+    )
     # 10 evaluation minutes x the default workers, plus 6 best-response minutes and 15 x 3 worker-minutes
     assert mg["cpu_minutes"] == pytest.approx(10 * DEFAULT_EVAL_WORKERS + 6 + 45)
-    assert mmdp["nashgap_train_minutes"] is None and mmdp["cpu_minutes"] == pytest.approx(10 * DEFAULT_EVAL_WORKERS)
+    assert mmdp["nashgap_train_minutes"] is None and mmdp["cpu_minutes"] == pytest.approx(
+        10 * DEFAULT_EVAL_WORKERS
+    )
     readme = (dest / "README.md").read_text()
-    assert "| Nash gap min |" in readme and "| 0 | 20 | 21 |" in readme  # training, evaluation (2 x 10), Nash gap (6 + 15)
+    assert (
+        "| Nash gap min |" in readme and "| 0 | 20 | 21 |" in readme
+    )  # training, evaluation (2 x 10), Nash gap (6 + 15)
 
 
 def test_the_mid_fire_section_files_are_kept_and_replaced_with_their_scenario(tmp_path):

@@ -40,7 +40,9 @@ class Experiment:
     behaviour_states: dict[str, tuple[tuple[int, int], ...]] = field(default_factory=dict)
     paper_states: dict[str, tuple[tuple[int, int], ...]] = field(default_factory=dict)
     needs: tuple[str, ...] = ()
-    nashgap_share: float | None = None  # Nash gap of each MG run: best responses of this share of an agent's budget
+    nashgap_share: float | None = (
+        None  # Nash gap of each MG run: best responses of this share of an agent's budget
+    )
 
 
 @dataclass(frozen=True)
@@ -168,8 +170,12 @@ def parse_campaign(data: dict, source: str = "campaign.yaml") -> Campaign:
         if not isinstance(needs, list) or not all(n in known for n in needs):
             _fail(f"{eid}.needs", needs, f"ids of earlier experiments: {known}")
         share = raw.get("nashgap_share")
-        if share is not None and (isinstance(share, bool) or not isinstance(share, int | float) or not 0 < share <= 1):
-            _fail(f"{eid}.nashgap_share", share, "a number in (0, 1]: a share of each agent's training budget")
+        if share is not None and (
+            isinstance(share, bool) or not isinstance(share, int | float) or not 0 < share <= 1
+        ):
+            _fail(
+                f"{eid}.nashgap_share", share, "a number in (0, 1]: a share of each agent's training budget"
+            )
         exps.append(Experiment(
             eid, str(raw.get("title", eid)), tuple(scen), tuple(seeds) if seeds else None,
             tuple(s for s in TRAIN_ORDER if s in settings), states,

@@ -80,7 +80,11 @@ def nashgap_minutes(run: Path) -> dict[str, float | int | None]:
         return {"nashgap_train_minutes": None, "nashgap_eval_minutes": None, "nashgap_workers": None}
     train = sum(training_minutes(f) or 0.0 for f in sorted(gap.glob("agent*")) if f.is_dir())
     evals = sum(evaluation_minutes(_json(f)) or 0.0 for f in sorted(gap.glob("agent*/eval_*/eval.json")))
-    return {"nashgap_train_minutes": train, "nashgap_eval_minutes": evals, "nashgap_workers": meta.get("workers")}
+    return {
+        "nashgap_train_minutes": train,
+        "nashgap_eval_minutes": evals,
+        "nashgap_workers": meta.get("workers"),
+    }
 
 
 def _json(path: Path) -> dict:
@@ -195,7 +199,8 @@ def copy_scenario_files(report: Path, dest: Path, scenarios: list[str], runs: Pa
         if not src.is_dir():
             continue
         for stale in [
-            f for f in [*(dest / sc).glob("*"), *(dest / "figures" / sc).glob("*.png")]
+            f
+            for f in [*(dest / sc).glob("*"), *(dest / "figures" / sc).glob("*.png")]
             if f.is_file() and f.name != CURVES  # merged across machines: curves_into_results rewrites it
         ]:
             stale.unlink()  # an earlier collection's files of other states or runs

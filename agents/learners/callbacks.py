@@ -97,10 +97,19 @@ class PeriodicCallback(BaseCallback):
     it counts, and a resume from it would skip that update."""
 
     def __init__(
-        self, freq: int, agent_steps: Callable[[], int], fn: Callable[[int], None], between_updates: bool = False
+        self,
+        freq: int,
+        agent_steps: Callable[[], int],
+        fn: Callable[[int], None],
+        between_updates: bool = False,
     ) -> None:
         super().__init__(0)
-        self.freq, self.agent_steps, self.fn, self.between_updates = int(freq), agent_steps, fn, between_updates
+        self.freq, self.agent_steps, self.fn, self.between_updates = (
+            int(freq),
+            agent_steps,
+            fn,
+            between_updates,
+        )
         self._next: int | None = None
 
     def _maybe_call(self) -> None:
