@@ -95,7 +95,7 @@ def build_report(
         opt = optimality_table(mm.centers, mm.returns, {k: v.returns for k, v in refs.items()}, level)
         for stale in ("optimality.csv", "nashgap_agents.csv", "trust_heatmap.png", "trust_heatmap.pdf"):
             (so / stale).unlink(missing_ok=True)
-        target, opt_note = mm, ""
+        target, opt_note, divides_by = mm, "", "mmdp"  # divides_by: the optimum sPoA divides by
         if optimum == "best-of-references" and not refs:
             opt_note = "- optimum: best-of-references asked, but no reference is evaluated: the MMDP side"
         if optimum == "best-of-references" and refs:
@@ -107,6 +107,7 @@ def build_report(
             same = [refs[k].folder for k, ok in fits.items() if ok]
             skipped = [k for k, ok in fits.items() if not ok]
             target = load_evaluation(combine_evaluations([mm.folder, *same], "best", so / "optimum_best"))
+            divides_by = "best-of-references" if same else "mmdp"
             opt_note = f"- optimum: per state the best of the MMDP side and {len(same)} reference(s)" + (
                 f" ({', '.join(skipped)} left out: other episode counts or game names)" if skipped else ""
             )
@@ -162,7 +163,9 @@ def build_report(
             bs = ", ".join(f"({r.x}, {r.y})" for r in below.itertuples())
             text.append(f"- sPoA significantly below 1 (MMDP policy not optimal there): {bs}")
         if refs:
-            text += beaten_lines(row["n_beaten"], row["beaten_by"], row["n_states"], list(refs), level)
+            text += beaten_lines(
+                row["n_beaten"], row["beaten_by"], row["n_states"], list(refs), level, divides_by
+            )
         else:
             text.append("- optimality of the MMDP side: no cooperative reference evaluated")
         text += [f"- {n}" for n in ref_notes]

@@ -28,7 +28,7 @@ def read_nashgap(mg_runs: list[Path]) -> tuple[dict, list[str]]:
     (with its CI bound) and the agent of largest gain, named ``<seed>:<agent>``. NaN / empty when
     no run was measured."""
     cols = {"nashconv": float("nan"), "nashconv_ci_high": float("nan"), "nash_gap_max_agent": ""}
-    measured, best_gain, exploitable = [], -np.inf, []
+    measured, best_gain, best_who, exploitable = [], -np.inf, "n/a", []
     for run in mg_runs:
         f = result_file(run)
         if not f.exists():
@@ -45,17 +45,18 @@ def read_nashgap(mg_runs: list[Path]) -> tuple[dict, list[str]]:
             cols["nashconv"], cols["nashconv_ci_high"] = nc, nc_hi
         for a, v in agents.items():
             name = a if len(mg_runs) == 1 else f"{run.name}:{a}"
+            who = (f"agent {a}" if a.isdigit() else a) if len(mg_runs) == 1 else f"{run.name} agent {a}"
             gain = float(v.get("gain", float("nan")))
             if gain > best_gain:
-                best_gain, cols["nash_gap_max_agent"] = gain, name
+                best_gain, best_who, cols["nash_gap_max_agent"] = gain, who, name
             lo, hi = float(v.get("ci_low", float("nan"))), float(v.get("ci_high", float("nan")))
             if lo > 0:
-                exploitable.append(f"{name} gains {gain:.3f} [{lo:.3f}, {hi:.3f}]")
+                exploitable.append(f"{who} gains {gain:.3f} [{lo:.3f}, {hi:.3f}]")
     if not measured:
         return cols, []
     lines = [
         f"- Nash gap ({len(measured)} of {len(mg_runs)} MG runs measured): NashConv {fmt(cols['nashconv'])} "
-        f"(CI high {fmt(cols['nashconv_ci_high'])}), largest gain: {cols['nash_gap_max_agent'] or 'n/a'}"
+        f"(CI high {fmt(cols['nashconv_ci_high'])}), largest gain: {best_who}"
     ]
     if exploitable:
         lines.append(
@@ -94,15 +95,25 @@ def nashgap_table(mg_runs: list[Path]) -> pd.DataFrame | None:
     return pd.DataFrame(rows, columns=NASHGAP_COLUMNS) if rows else None
 
 
-def beaten_lines(n_beaten: int, beaten_by: str, n_states: int, refs: list[str], level: float) -> list[str]:
-    """report.md lines on the MMDP side's optimality against the references."""
+def beaten_lines(
+    n_beaten: int, beaten_by: str, n_states: int, refs: list[str], level: float, optimum: str = "mmdp"
+) -> list[str]:
+    """report.md lines on the MMDP side's optimality against the references; with ``optimum``
+    ``best-of-references`` the warning says that sPoA already divides by the better of the two."""
     z = NormalDist().inv_cdf(1 - (1 - level) / 2)
     lines = [
         f"- optimality of the MMDP side (optimality.csv) against {', '.join(refs)}: beaten at {n_beaten} of "
         f"{n_states} states ({beaten_by or 'by none'}); diff = V_ref - V_MMDP, CI diff ± z sqrt(se_ref² + "
         f"se_MMDP²), independent samples, normal approximation, z = {z:.3f} ({level:.0%})"
     ]
-    if n_beaten > BEATEN_SHARE * n_states:
+    if n_beaten > BEATEN_SHARE * n_states and optimum == "best-of-references":
+        lines.append(
+            f"- **the MMDP team loses to a cooperative reference at {n_beaten} of {n_states} initial fires "
+            f"(more than {BEATEN_SHARE:.0%} of S0)**: at those states sPoA divides by the reference's value "
+            "(--optimum best-of-references), which is only the best cooperative team tried, not the "
+            "optimum; train the MMDP side longer or add seeds to tighten it"
+        )
+    elif n_beaten > BEATEN_SHARE * n_states:
         lines.append(
             f"- **the MMDP team loses to a cooperative reference at {n_beaten} of {n_states} initial fires "
             f"(more than {BEATEN_SHARE:.0%} of S0)**: V_MMDP is not the optimum there, so sPoA is "

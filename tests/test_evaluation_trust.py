@@ -121,6 +121,10 @@ def test_report_writes_optimality_and_best_of_references(tmp_path):
     np.testing.assert_allclose(sp.v_mmdp, [-7, -4])
     np.testing.assert_allclose(sp.spoa, [21 / 7, 10 / 4])
     assert pd.read_csv(rep / "table3.csv").optimum[0] == "best-of-references"
+    md = (rep / "report.md").read_text()  # the warning no longer asks for the option it was made with
+    assert "loses to a cooperative reference at 2 of 2 initial fires" in md
+    assert "divides by the reference" in md
+    assert "take the per-state best cooperative policy as the optimum" not in md
 
 
 def test_report_evaluates_a_missing_greedy_reference_like_the_mmdp_side(tmp_path):
@@ -230,6 +234,15 @@ def test_nashgap_json_fills_table3_and_warns(tmp_path):
     gaps = pd.read_csv(rep / "scenario1" / "nashgap_agents.csv")  # each agent's gain, kept by results/
     assert gaps.agent.tolist() == ["uav_0", "uav_1"] and gaps.gain.tolist() == [0.5, 2.0]
     assert gaps.ci_low.tolist() == [-0.1, 0.5] and gaps.run.tolist() == [str(mg.parent)] * 2
+    # as evaluation.nashgap writes it: agents listed by index, named "agent <i>" in the text
+    (mg.parent / "nashgap" / "nashgap.json").write_text(json.dumps({
+        "agents": [{"agent": 0, "gain": 0.3, "ci_low": 0.1, "ci_high": 0.5}, {"agent": 1, "gain": -0.2}],
+        "nashconv": {"value": 0.1, "ci_high": 0.4},
+    }))  # fmt: skip
+    rep = build_report(runs, n_boot=20, plots=False, references=False)
+    assert pd.read_csv(rep / "table3.csv").nash_gap_max_agent[0] == 0
+    md = (rep / "report.md").read_text()
+    assert "largest gain: agent 0" in md and "exploitable**: agent 0 gains 0.300 [0.100, 0.500]" in md
     shutil.rmtree(mg.parent / "nashgap")  # a later report without the measurement drops the file
     rep = build_report(runs, n_boot=20, plots=False, references=False)
     assert not (rep / "scenario1" / "nashgap_agents.csv").exists()
