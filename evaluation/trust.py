@@ -45,7 +45,8 @@ def read_nashgap(mg_runs: list[Path]) -> tuple[dict, list[str]]:
             cols["nashconv"], cols["nashconv_ci_high"] = nc, nc_hi
         for a, v in agents.items():
             name = a if len(mg_runs) == 1 else f"{run.name}:{a}"
-            who = (f"agent {a}" if a.isdigit() else a) if len(mg_runs) == 1 else f"{run.name} agent {a}"
+            label = f"agent {a}" if a.isdigit() else a  # evaluation.nashgap lists agents by index
+            who = label if len(mg_runs) == 1 else f"{run.name} {label}"
             gain = float(v.get("gain", float("nan")))
             if gain > best_gain:
                 best_gain, best_who, cols["nash_gap_max_agent"] = gain, who, name
