@@ -107,19 +107,23 @@ def beaten_lines(
         f"{n_states} states ({beaten_by or 'by none'}); diff = V_ref - V_MMDP, CI diff ± z sqrt(se_ref² + "
         f"se_MMDP²), independent samples, normal approximation, z = {z:.3f} ({level:.0%})"
     ]
-    if n_beaten > BEATEN_SHARE * n_states and optimum == "best-of-references":
-        lines.append(
-            f"- **the MMDP team loses to a cooperative reference at {n_beaten} of {n_states} initial fires "
-            f"(more than {BEATEN_SHARE:.0%} of S0)**: at those states sPoA divides by the reference's value "
-            "(--optimum best-of-references), which is only the best cooperative team tried, not the "
-            "optimum; train the MMDP side longer or add seeds to tighten it"
+    if n_beaten <= BEATEN_SHARE * n_states:
+        return lines
+    head = (
+        f"- **the MMDP team loses to a cooperative reference at {n_beaten} of {n_states} initial fires "
+        f"(more than {BEATEN_SHARE:.0%} of S0)**: "
+    )
+    if optimum == "best-of-references":
+        tail = (
+            "at those states sPoA divides by the reference's value (--optimum best-of-references), which "
+            "is only the best cooperative team tried, not the optimum; train the MMDP side longer or add "
+            "seeds to tighten it"
         )
-    elif n_beaten > BEATEN_SHARE * n_states:
-        lines.append(
-            f"- **the MMDP team loses to a cooperative reference at {n_beaten} of {n_states} initial fires "
-            f"(more than {BEATEN_SHARE:.0%} of S0)**: V_MMDP is not the optimum there, so sPoA is "
-            "underestimated at those states and this report cannot be trusted as a price of anarchy. "
-            "Train longer (--preset long), add seeds (--seeds 0 1 2), or take the per-state best "
-            "cooperative policy as the optimum (--optimum best-of-references)"
+    else:
+        tail = (
+            "V_MMDP is not the optimum there, so sPoA is underestimated at those states and this report "
+            "cannot be trusted as a price of anarchy. Train longer (--preset long), add seeds (--seeds 0 1 "
+            "2), or take the per-state best cooperative policy as the optimum (--optimum best-of-references)"
         )
+    lines.append(head + tail)
     return lines
