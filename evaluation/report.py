@@ -46,6 +46,16 @@ from .table3_format import both_conventions_line, fmt, table3_latex, table3_mark
 from .trust import OPTIMA, TRUST_COLUMNS, beaten_lines, nashgap_table, read_nashgap
 
 
+class NothingToReport(ValueError):
+    """No scenario of the runs folder has finished MG and MMDP evaluations (any other
+    ``ValueError`` of the report is a fault in what it found)."""
+
+
+def fig8_stem(base: str) -> str:
+    """The file stem of Fig. 8 for the altruism family of scenario ``base``."""
+    return "fig8_dpoa_vs_w" if base == "scenario1" else f"fig8_{base}_dpoa_vs_w"
+
+
 def build_report(
     runs: Path,
     out: Path | None = None,
@@ -61,7 +71,7 @@ def build_report(
     workers: int = 1,
     behaviour_states: dict[str, list[tuple[int, int]]] | None = None,
 ) -> Path:
-    """Write the report; returns its folder. Raises ``ValueError`` when nothing is evaluated.
+    """Write the report; returns its folder. Raises ``NothingToReport`` when nothing is evaluated.
 
     ``references``: evaluate the greedy reference when it is missing (one more evaluation per
     scenario, ``workers`` processes); references already evaluated are compared either way.
@@ -183,7 +193,7 @@ def build_report(
         text += states_section(sd, so, sd / "timeline", sd / "predictor")
         text.append("")
     if not rows:
-        raise ValueError(
+        raise NothingToReport(
             f"{runs}: no scenario has finished MG and MMDP evaluations under <scenario>/<setting>/seed<k>/eval"
         )
     t3 = pd.DataFrame(rows)[[*TABLE3_COLUMNS, *TRUST_COLUMNS, "mg_runs", "mmdp_runs"]]
@@ -200,7 +210,7 @@ def build_report(
             if cfg_sc.wind is not None:
                 wind_figure(cfg_sc, table, out / cfg_sc.name / "fig7_wind")
         for base, w_rows in altruism_families(rows, [c for c, _ in panels]).items():
-            stem = "fig8_dpoa_vs_w" if base == "scenario1" else f"fig8_{base}_dpoa_vs_w"
+            stem = fig8_stem(base)
             dpoa_vs_altruism([w for w, _ in w_rows], [r["dpoa_mean"] for _, r in w_rows],
                              [r["dpoa_std"] for _, r in w_rows], out / stem)  # fmt: skip
             used = ", ".join(f"w={w:g}: {r['scenario']}" for w, r in w_rows)

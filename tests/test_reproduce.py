@@ -263,3 +263,64 @@ def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(t
     capsys.readouterr()
     plan(build_parser(presets).parse_args(argv + ["--collect-only"]), presets)
     assert "skipped" not in capsys.readouterr().out
+
+
+def test_a_report_that_fails_leaves_results_as_it_was(tmp_path, monkeypatch, capsys):
+    """Only "nothing is evaluated here" lets a collection go on from what results/ keeps; any other
+    fault of the report (a pair that does not fit) stops it, since this machine's runs would be
+    recorded as done without their rows."""
+    import argparse
+
+    import wildfire_spoa.reproduce as rp
+    from evaluation.report import NothingToReport
+
+    class Local:
+        name = "local"
+
+        def check_shared(self, runs):
+            pass
+
+    camp = parse_campaign(_camp())
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "campaign.json").write_text('{"experiments": []}')
+    args = argparse.Namespace(runs=str(tmp_path / "runs"), results=str(results), collect_only=True, eval_workers=1,
+                              pairing="single", eval_seed=0, preset="tiny")  # fmt: skip
+    planned = [(camp.experiments[0], None, {"behaviour_episodes": 4}, [], [])]
+
+    def fails(*a, **k):
+        raise ValueError("--mg and --mmdp evaluate different games")
+
+    monkeypatch.setattr(rp, "run_report", fails)
+    assert rp._reproduce(args, camp, planned, Local()) == 1
+    err = capsys.readouterr().err
+    assert "the report failed" in err and "different games" in err
+    assert (results / "campaign.json").read_text() == '{"experiments": []}'
+
+    def nothing(*a, **k):
+        raise NothingToReport("no scenario has finished MG and MMDP evaluations")
+
+    monkeypatch.setattr(rp, "run_report", nothing)
+    assert rp._reproduce(args, camp, planned, Local()) == 0
+    assert "no scenario finished on this machine" in capsys.readouterr().out
+    assert json.loads((results / "campaign.json").read_text())["experiments"][0]["id"] == "table3"
+
+
+def test_a_share_whose_runs_would_have_no_partner_is_refused_before_any_work(tmp_path):
+    """Fig. 8's variant alone on a machine without scenario 1's MMDP run: no report could use its
+    MG run, so the plan is refused (naming the missing run) instead of training it for nothing."""
+    from wildfire_spoa.cli import build_parser, load_presets
+    from wildfire_spoa.reproduce import plan
+
+    presets = load_presets()
+    argv = ["reproduce", "--preset", "tiny", "--runs", str(tmp_path / "runs"), "--results", str(tmp_path / "res"),
+            "--only", "fig8", "--scenarios"]  # fmt: skip
+    with pytest.raises(JobError, match="scenario1/mmdp/seed0, which is neither trained"):
+        plan(build_parser(presets).parse_args([*argv, "scenario1-w0.2"]), presets)
+    _, planned = plan(build_parser(presets).parse_args([*argv, "scenario1-w0.2", "scenario1"]), presets)
+    todo = {f"{j.scenario}/{j.setting}" for _, _, _, train, _ in planned for j in train}
+    assert {"scenario1-w0.2/mg", "scenario1/mmdp"} <= todo
+    done = tmp_path / "runs" / "scenario1" / "mmdp" / "seed0"  # trained here already: the share may go on
+    done.mkdir(parents=True)
+    (done / "summary.json").write_text("{}")
+    plan(build_parser(presets).parse_args([*argv, "scenario1-w0.2"]), presets)

@@ -283,3 +283,103 @@ def test_a_figure_left_half_written_by_a_kill_is_not_collected(tmp_path):
     figures = sorted(f.name for f in (dest / "figures").rglob("*") if f.is_file())
     assert figures == ["fig5_spoa.png", "spider_high_1_1.png", "spoa_heatmap.png"]
     assert "spider_low" not in (dest / "README.md").read_text()
+
+
+def test_a_run_no_report_used_is_not_recorded_as_collected(tmp_path):
+    """Runs trained and evaluated here that the report did not use (no partner here, a pair that
+    did not fit) are not in results/: another machine must not skip them as done."""
+    from wildfire_spoa.reproduce import collected_runs
+
+    dest, c = tmp_path / "results", tmp_path / "c"
+    for sc in ("scenario1", "scenario2"):
+        for setting in ("mg", "mmdp"):
+            _trained_run(c / "runs", sc, setting)
+    write_results(
+        CAMP, c / "runs", _report(c, "scenario1", 1.30), dest, "tiny", []
+    )  # reports scenario 1 only
+    assert collected_runs(dest) == {"scenario1/mg/seed0", "scenario1/mmdp/seed0"}
+    (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
+    by_folder = {r["folder"]: r for r in exp["runs"]}
+    assert by_folder["scenario2/mg/seed0"]["evaluated"] and not by_folder["scenario2/mg/seed0"]["collected"]
+    assert (
+        exp["status"] == "partial"
+        and "| table3 | Table 3 | partial | 2/4 |" in (dest / "README.md").read_text()
+    )
+    # a later machine that lacks scenario 2's runs keeps scenario 1's records and adds nothing for 2
+    (tmp_path / "d" / "runs").mkdir(parents=True)
+    write_results(CAMP, tmp_path / "d" / "runs", None, dest, "tiny", [])
+    assert collected_runs(dest) == {"scenario1/mg/seed0", "scenario1/mmdp/seed0"}
+
+
+def test_a_stale_report_folder_of_a_scenario_not_reported_is_not_collected(tmp_path):
+    """A report folder keeps the subfolders of scenarios an earlier report had: only the scenarios
+    of this report's Table 3 are copied, so they cannot overwrite a newer collection's files."""
+    dest, a, c = tmp_path / "results", tmp_path / "a", tmp_path / "c"
+    (c / "runs").mkdir(parents=True)
+    earlier = _report(
+        c, "scenario2", 1.50
+    )  # c's earlier report of scenario 2, whose runs c has since removed
+    (earlier / "scenario2" / "spoa_heatmap.png").write_bytes(b"stale png")
+    write_results(
+        CAMP, a / "runs", _report(a, "scenario2", 1.20), dest, "tiny", []
+    )  # collected anew elsewhere
+    rep = _report(c, "scenario1", 1.30)  # the same report folder: its table3.csv now has scenario 1 only
+    assert (rep / "scenario2" / "spoa_heatmap.png").exists()
+    write_results(CAMP, c / "runs", rep, dest, "tiny", [])
+    assert (dest / "figures" / "scenario2" / "spoa_heatmap.png").read_bytes() == b"png of scenario2"
+    t3 = pd.read_csv(dest / "table3.csv")
+    assert dict(zip(t3.scenario, t3.epoa, strict=True)) == {"scenario1": 1.30, "scenario2": 1.20}
+
+
+def test_fig8_keeps_the_points_collected_on_other_machines(tmp_path, monkeypatch):
+    """Fig. 8 is drawn from every ``-w`` variant results/ keeps, not copied from one machine's report
+    (which holds only the variants trained there)."""
+    import evaluation.plots
+
+    camp = parse_campaign({"experiments": [{"id": "fig8", "title": "Fig. 8", "settings": ["mg"],
+                                            "scenarios": ["scenario1-w0.0", "scenario1-w0.4", "scenario1-w0.8"]}],
+                           "paper": {"table3": PAPER}})  # fmt: skip
+    drawn = []
+
+    def fake_plot(weights, means, stds, stem):
+        drawn.append((list(weights), list(means), list(stds)))
+        Path(stem).with_suffix(".png").write_bytes(b"fig8 of " + repr(weights).encode())
+
+    monkeypatch.setattr(evaluation.plots, "dpoa_vs_altruism", fake_plot)
+    dest = tmp_path / "results"
+    for root, variants in (
+        ("a", {"scenario1-w0.0": 0.3, "scenario1-w0.4": 0.2}),
+        ("b", {"scenario1-w0.8": 0.1}),
+    ):
+        rep = tmp_path / root / "report"
+        rows = []
+        for k, (sc, mean) in enumerate(variants.items()):
+            rows.append(
+                {c: 0.0 for c in TABLE3_COLUMNS} | {"scenario": sc, "dpoa_mean": mean, "dpoa_std": 0.01 * k}
+            )
+            (rep / sc).mkdir(parents=True)
+            pd.DataFrame(rows[-1:]).to_csv(rep / sc / "table3.csv", index=False)
+        pd.DataFrame(rows).to_csv(rep / "table3.csv", index=False)
+        (rep / "fig8_dpoa_vs_w.png").write_bytes(b"this machine's fig8")
+        (tmp_path / root / "runs").mkdir(parents=True)
+        write_results(camp, tmp_path / root / "runs", rep, dest, "tiny", [])
+    assert drawn[-1] == ([0.0, 0.4, 0.8], [0.3, 0.2, 0.1], [0.0, 0.01, 0.0])
+    assert (dest / "figures" / "fig8_dpoa_vs_w.png").read_bytes() == b"fig8 of [0.0, 0.4, 0.8]"
+    (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
+    assert "figures/fig8_dpoa_vs_w.png" in exp["files"]
+
+
+def test_a_run_evaluated_again_here_counts_this_machines_workers(tmp_path):
+    """A run's CPU-minutes take the evaluation workers of the newest ledger entry that evaluated it:
+    with one runs folder name on every machine, an earlier machine's entry names the same folder."""
+    runs, dest = tmp_path / "runs", tmp_path / "results"
+    for setting in ("mg", "mmdp"):
+        _trained_run(runs, "scenario1", setting)
+    mg_eval = str(runs / "scenario1" / "mg" / "seed0" / "eval")  # 10 evaluation minutes
+    first = [{"experiment": "table3", "minutes": 5.0, "evaluated": [mg_eval], "eval_workers": 5}]
+    write_results(CAMP, runs, _report(tmp_path, "scenario1", 1.30), dest, "tiny", first)
+    shutil.rmtree(tmp_path / "report")
+    again = [{"experiment": "table3", "minutes": 3.0, "evaluated": [mg_eval], "eval_workers": 1}]
+    write_results(CAMP, runs, _report(tmp_path, "scenario1", 1.25), dest, "tiny", again)
+    (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
+    assert {r["folder"]: r for r in exp["runs"]}["scenario1/mg/seed0"]["cpu_minutes"] == pytest.approx(10.0)

@@ -104,8 +104,24 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
     if skip:
         say(f"{len(skip)} runs that {args.results}/ records as done elsewhere are skipped (--retrain-collected "
             f"trains them here): {', '.join(sorted(skip))}")  # fmt: skip
-    return camp, [(exp, a, p, [j for j in train if run_folder(j) not in skip],
-                   [e for e in evals if run_folder(e.train) not in skip]) for exp, a, p, train, evals in planned]  # fmt: skip
+    out = [(exp, a, p, [j for j in train if run_folder(j) not in skip],
+            [e for e in evals if run_folder(e.train) not in skip]) for exp, a, p, train, evals in planned]  # fmt: skip
+    check_partners(out, Path(args.runs))
+    return camp, out
+
+
+def check_partners(planned: list, runs: Path) -> None:
+    """Refuse, before any work, a run to train whose report partner (its pair's other run, or the
+    MMDP run a Fig. 8 variant borrows) is neither trained here nor to be trained: say ``--scenarios
+    scenario1-w0.2`` alone on a machine without scenario 1's MMDP run, whose MG run no report would use."""
+    todo = {run_folder(j) for _, _, _, train, _ in planned for j in train}
+    for exp, _, p, _, _ in planned:
+        for unit in report_units(exp, list(p["seeds"])):
+            missing = sorted(f for f in unit - todo if not (runs / f / "summary.json").exists())
+            if unit & todo and missing:
+                raise JobError(f"{', '.join(sorted(unit & todo))} would pair with {', '.join(missing)}, which is "
+                               f"neither trained in {runs} nor chosen to train: choose its scenario too (--scenarios) "
+                               "or run this share where that run is")  # fmt: skip
 
 
 def run_folder(job: TrainJob) -> str:
@@ -114,13 +130,15 @@ def run_folder(job: TrainJob) -> str:
 
 
 def collected_runs(results: Path) -> set[str]:
-    """The runs ``results/campaign.json`` records as trained and evaluated, on whatever machine."""
+    """The runs ``results/campaign.json`` records as trained, evaluated and collected (used by a
+    report whose files results/ keeps), on whatever machine."""
+    from .results import is_collected
+
     try:
         meta = json.loads((results / "campaign.json").read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError):
         return set()
-    return {r["folder"] for e in meta.get("experiments", []) for r in e.get("runs", [])
-            if r.get("trained") and r.get("evaluated")}  # fmt: skip
+    return {r["folder"] for e in meta.get("experiments", []) for r in e.get("runs", []) if is_collected(r)}
 
 
 def report_units(exp: Experiment, seeds: list[int]) -> list[set[str]]:
@@ -245,6 +263,8 @@ def cmd_reproduce(args: argparse.Namespace, presets: dict[str, dict]) -> int:
 
 def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend: Backend) -> int:
     """The experiments, the report and results/ on ``backend`` (after the shared-folder check)."""
+    from evaluation.report import NothingToReport
+
     from .results import write_results
 
     runs = Path(args.runs)
@@ -265,11 +285,13 @@ def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend:
             report = run_report(runs, backend, args.eval_workers, single=args.pairing == "single",
                                 behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed, references=True,
                                 behaviour_states=behaviour_states(camp))  # fmt: skip
-        except ValueError as e:
+        except NothingToReport as e:
             if not (Path(args.results) / "campaign.json").exists():
                 raise JobError(f"no report yet: {e}") from None
             say(f"no scenario finished on this machine: {args.results}/ rebuilt from what it keeps")
             report = None
+        except ValueError as e:  # a pair that does not fit: collecting now would lose its runs
+            raise JobError(f"the report failed, so {args.results}/ is left as it was: {e}") from None
         out = write_results(camp, runs, report, Path(args.results), args.preset, read_ledger(runs))
         say(
             f"results: {out / 'README.md'} (table3.csv, table3.md, figures/); done in {(time.time() - t0) / 60:.1f} min"

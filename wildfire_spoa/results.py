@@ -2,10 +2,11 @@
 
 Small files only: ``table3.csv`` (the report's Table 3 columns, one row per scenario of the paper's
 Table 3), ``table3.md`` (the paper's values beside ours in both conventions), ``campaign.json``
-(every experiment's runs with commit, machine and minutes), per scenario ``<scenario>/`` the sPoA
-table, behaviour metrics, optimality and every run's learning curve (the Nash gap is in
-``table3.csv``'s columns), ``figures/`` the PNGs, and ``README.md`` tying them together (with
-the hand-written ``notes.md``, kept, when there is one).
+(every experiment's runs with commit, machine, minutes and whether a report collected here used
+them), per scenario ``<scenario>/`` the sPoA table, behaviour metrics, optimality and every run's
+learning curve (the Nash gap is in ``table3.csv``'s columns), ``figures/`` the PNGs (Fig. 5 and
+Fig. 8 drawn from every scenario kept), and ``README.md`` tying them together (with the
+hand-written ``notes.md``, kept, when there is one).
 
 ``results/`` outlives the run folders: a scenario collected earlier (perhaps on another machine,
 whose ``runs/`` is gone) keeps its rows, files and run records until a newer collection of the same
@@ -40,6 +41,7 @@ SCENARIO_FILES = ("spoa.csv", "table3.csv", "behaviour.csv", "optimality.csv", "
 FIGURES = ("spoa_heatmap.png", "trust_heatmap.png", "fig7_wind.png", "spider_*.png", "visitation_*.png",
            *(f for f in STATES_FILES if f.endswith(".png")))  # fmt: skip
 FIG5 = "fig5_spoa.png"
+FIG8_PREFIX = "fig8_"  # Fig. 8 of each altruism family (evaluation.report.fig8_stem)
 CURVES = "learning_curves.csv"  # per scenario: every run's learning curve, merged across collections
 SESSION_GAP_S = 600  # TensorBoard events further apart than this belong to different sessions
 
@@ -124,9 +126,15 @@ def experiment_runs(exp: Experiment, runs: Path, seeds: list[int]) -> list[dict]
     ]
 
 
+def is_collected(rec: dict) -> bool:
+    """Whether a run record is trained, evaluated and in results/: a report used it (``collected``;
+    records written before that flag existed were collected by construction)."""
+    return bool(rec.get("trained") and rec.get("evaluated") and rec.get("collected", True))
+
+
 def status(records: list[dict]) -> str:
     """``done``, ``partial`` or ``not started``."""
-    if records and all(r["trained"] and r["evaluated"] for r in records):
+    if records and all(is_collected(r) for r in records):
         return "done"
     return "partial" if any(r["trained"] or r["evaluated"] for r in records) else "not started"
 
@@ -211,7 +219,8 @@ def copy_scenario_files(report: Path, dest: Path, scenarios: list[str], runs: Pa
             for f in finished(src.glob(pattern)):
                 _copy(f, dest / "figures" / sc / f.name)
     for f in finished(report.glob("fig*.png")):
-        if f.name != FIG5:  # Fig. 5 is rebuilt from every kept scenario by fig5_from_results
+        # Fig. 5 and Fig. 8 are rebuilt from every kept scenario (fig5_from_results, fig8_from_results)
+        if f.name != FIG5 and not f.name.startswith(FIG8_PREFIX):
             _copy(f, dest / "figures" / f.name)
 
 
@@ -227,14 +236,18 @@ def merge_table3(new: pd.DataFrame, old_csv: Path) -> pd.DataFrame:
 
 
 def merge_records(new: list[dict], old: list[dict]) -> list[dict]:
-    """Each run's record from this collection, or the earlier collection's one where this machine
+    """Each run's record from this collection, or the earlier collection's one where that one is
+    in results/ and this one is not (the files results/ keeps are its run's), or where this machine
     has no trace of the run and the earlier one had trained or evaluated it."""
     before = {r["folder"]: r for r in old}
     out = []
     for r in new:
         o = before.get(r["folder"])
         absent = not (r["trained"] or r["evaluated"])
-        out.append(o if absent and o is not None and (o["trained"] or o["evaluated"]) else r)
+        keep_old = o is not None and (
+            (is_collected(o) and not is_collected(r)) or (absent and (o["trained"] or o["evaluated"]))
+        )
+        out.append(o if keep_old else r)
     return out
 
 
@@ -257,6 +270,18 @@ def _pair(spoa_json: Path, runs: Path | None) -> tuple[list, list] | None:
         return [n.replace(str(runs.resolve()), "runs") if runs is not None and n else n for n in names]
 
     return side("mg"), side("mmdp")
+
+
+def reported_runs(report: Path, runs: Path) -> set[str]:
+    """The runs (``<scenario>/<setting>/seed<k>``) a report was made from: every run of a scenario it
+    reports (its pair, and the seeds it pooled or plotted) and the runs its pairs name in other
+    scenarios (Fig. 8's borrowed MMDP run)."""
+    out = set()
+    for sc in pd.read_csv(report / "table3.csv").scenario:
+        out |= {d.relative_to(runs).as_posix() for d in (runs / sc).glob("*/seed*") if d.is_dir()}
+        for side in _pair(report / sc / "spoa.json", runs) or ():
+            out |= {n[len("runs/") :].removesuffix("/eval") for n in side if n and n.startswith("runs/")}
+    return out
 
 
 def kept_scenarios(report: Path, dest: Path, runs: Path, scenarios: list[str]) -> list[str]:
@@ -300,6 +325,25 @@ def fig5_from_results(dest: Path, scenarios: list[str]) -> Path | None:
     return dest / "figures" / FIG5
 
 
+def fig8_from_results(dest: Path, scenarios: list[str]) -> list[Path]:
+    """Fig. 8 of each altruism family from the Table 3 rows ``dest`` keeps for its scenarios (a
+    ``-w`` variant collected on another machine stays a point of the figure); the PNGs written."""
+    from evaluation.plots import dpoa_vs_altruism
+    from evaluation.report import altruism_families, fig8_stem
+    from wildfire import load_scenario
+
+    have = [sc for sc in scenarios if (dest / sc / "table3.csv").exists()]
+    rows = [pd.read_csv(dest / sc / "table3.csv").iloc[0].to_dict() for sc in have]
+    written = []
+    for base, w_rows in altruism_families(rows, [load_scenario(sc) for sc in have]).items():
+        with tempfile.TemporaryDirectory() as tmp:
+            dpoa_vs_altruism([w for w, _ in w_rows], [r["dpoa_mean"] for _, r in w_rows],
+                             [r["dpoa_std"] for _, r in w_rows], Path(tmp) / "fig8")  # fmt: skip
+            _copy(Path(tmp) / "fig8.png", dest / "figures" / f"{fig8_stem(base)}.png")
+        written.append(dest / "figures" / f"{fig8_stem(base)}.png")
+    return written
+
+
 def merge_curves(new: pd.DataFrame | None, old: pd.DataFrame | None) -> pd.DataFrame | None:
     """``new``'s learning curves, then ``old``'s (an earlier collection) for the runs (setting and
     seed) ``new`` lacks, on one step grid; None if neither has any."""
@@ -313,15 +357,15 @@ def merge_curves(new: pd.DataFrame | None, old: pd.DataFrame | None) -> pd.DataF
 
 
 def curves_into_results(
-    report: Path | None, dest: Path, scenarios: list[str], old: dict[str, pd.DataFrame]
+    report: Path | None, dest: Path, scenarios: list[str], old: dict[str, pd.DataFrame], reported: set[str]
 ) -> None:
-    """Per scenario ``<scenario>/learning_curves.csv`` (this report's runs merged with ``old``, the
-    curves kept before) and Fig. 4's plot of it, so seeds trained on different machines share one
-    figure."""
+    """Per scenario ``<scenario>/learning_curves.csv`` (the runs of this report's scenarios,
+    ``reported``, merged with ``old``, the curves kept before) and Fig. 4's plot of it, so seeds
+    trained on different machines share one figure."""
     from evaluation.learning_curves import FIG4_STEM, plot
 
     for sc in scenarios:
-        src = report / sc / f"{FIG4_STEM}.csv" if report is not None else None
+        src = report / sc / f"{FIG4_STEM}.csv" if report is not None and sc in reported else None
         new = pd.read_csv(src) if src is not None and src.exists() else None
         curves = merge_curves(new, old.get(sc))
         if curves is None:
@@ -341,12 +385,13 @@ def kept_curves(dest: Path) -> set[str]:
 
 def cpu_minutes(rec: dict, runs: Path, ledger: list[dict]) -> float:
     """A run's CPU-minutes: its training minutes (one core) plus its evaluation minutes times the
-    evaluation workers the ledger names for it (the main job's default when none does), plus its
+    evaluation workers the ledger's newest entry for it names (the main job's default when none
+    does; a run evaluated again here takes this machine's entry, which comes last), plus its
     Nash gap's: best-response minutes (one core each) and evaluation minutes times its workers."""
     from .cli import DEFAULT_EVAL_WORKERS
 
     folder = str(runs / rec["folder"] / "eval")
-    workers = next((int(le.get("eval_workers", DEFAULT_EVAL_WORKERS)) for le in ledger
+    workers = next((int(le.get("eval_workers", DEFAULT_EVAL_WORKERS)) for le in reversed(ledger)
                     if folder in le.get("evaluated", [])), DEFAULT_EVAL_WORKERS)  # fmt: skip
     gap = (rec.get("nashgap_train_minutes") or 0.0) + (rec.get("nashgap_eval_minutes") or 0.0) * int(
         rec.get("nashgap_workers") or DEFAULT_EVAL_WORKERS
@@ -396,7 +441,7 @@ def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: 
         machines = sorted({f"{m['cpus']} CPUs, {m['processor']}" for r in recs if (m := r["machine"])}) or (
             ["not recorded"] if any(r["trained"] for r in recs) else ["—"]
         )
-        done = sum(r["trained"] and r["evaluated"] for r in recs)
+        done = sum(is_collected(r) for r in recs)
         out.append(
             f"| {e['id']} | {e['title']} | {e['status']} | {done}/{len(recs)} | {', '.join(c[:12] for c in commits)} | "
             f"{'; '.join(machines)} | {_minutes(recs, 'train_minutes'):.0f} | {_minutes(recs, 'eval_minutes'):.0f} | "
@@ -470,14 +515,20 @@ def write_results(
     table_md = comparison_markdown(cmp, camp.target_epoa_within)
     atomic_write_text(dest / "table3.md", table_md)
     old_curves = {sc: pd.read_csv(dest / sc / CURVES) for sc in scenarios if (dest / sc / CURVES).exists()}
+    reported = set(t3.scenario)  # a report folder of another scenario is an earlier report's, stale
     if report is not None:
-        copy_scenario_files(report, dest, [sc for sc in scenarios if sc not in keep], runs)
-    curves_into_results(report, dest, scenarios, old_curves)
+        copy_scenario_files(report, dest, [sc for sc in scenarios if sc not in keep and sc in reported], runs)
+    curves_into_results(report, dest, scenarios, old_curves, reported)
     fig5_from_results(dest, list(camp.paper_table3))
+    fig8_from_results(dest, scenarios)
+    used = reported_runs(report, runs) if report is not None else set()
     exps, cpu_min = [], {}
     for exp in camp.experiments:
         old_recs = old_exps.get(exp.id, {}).get("runs", [])
-        recs = merge_records(experiment_runs(exp, runs, seeds), old_recs)
+        here = experiment_runs(exp, runs, seeds)
+        for r in here:  # trained and evaluated here but used by no report (no partner here): not collected
+            r["collected"] = r["trained"] and r["evaluated"] and r["folder"] in used
+        recs = merge_records(here, old_recs)
         for r in recs:  # a kept record keeps the CPU-minutes its own machine's ledger gave it
             r.setdefault("cpu_minutes", cpu_minutes(r, runs, ledger))
             cpu_min[r["folder"]] = r["cpu_minutes"]
