@@ -153,13 +153,24 @@ def _curves(rep: Path, scenario: str, seeds: dict[int, float], last_step: int = 
 
 
 def _collect(
-    root: Path, dest: Path, epoa: float, seed: int, curves: dict[int, float], last_step: int = 1000
+    root: Path,
+    dest: Path,
+    epoa: float,
+    seed: int,
+    curves: dict[int, float],
+    last_step: int = 1000,
+    trained: list[int] | None = None,
 ) -> None:
-    """One machine's collection into ``dest``: a report of its seed-``seed`` pair with these curves."""
+    """One machine's collection into ``dest``: a report of its seed-``seed`` pair with these curves,
+    of runs that finished training (those of ``trained``' seeds; all by default)."""
     (root / "runs").mkdir(parents=True, exist_ok=True)
     shutil.rmtree(root / "report", ignore_errors=True)
     rep = _report(root, "scenario1", epoa, seed=seed)
     _curves(rep, "scenario1", curves, last_step=last_step)
+    for sd in curves if trained is None else trained:  # finished runs: results/ keeps their curves
+        for st in ("mg", "mmdp"):
+            (root / "runs" / "scenario1" / st / f"seed{sd}").mkdir(parents=True, exist_ok=True)
+            (root / "runs" / "scenario1" / st / f"seed{sd}" / "summary.json").write_text("{}")
     write_results(CAMP, root / "runs", rep, dest, "tiny", [])
 
 
@@ -383,3 +394,13 @@ def test_a_run_evaluated_again_here_counts_this_machines_workers(tmp_path):
     write_results(CAMP, runs, _report(tmp_path, "scenario1", 1.25), dest, "tiny", again)
     (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
     assert {r["folder"]: r for r in exp["runs"]}["scenario1/mg/seed0"]["cpu_minutes"] == pytest.approx(10.0)
+
+
+def test_the_curve_of_a_run_under_way_is_not_collected(tmp_path):
+    """The report plots runs still training; results/ keeps a run's curve once it is whole, so a
+    machine with seed 1 half-trained keeps the complete seed-1 curve collected elsewhere."""
+    dest = tmp_path / "results"
+    _collect(tmp_path / "a", dest, 1.30, 0, {0: 0.5, 1: 0.7})
+    _collect(tmp_path / "b", dest, 1.25, 0, {0: 0.4, 1: 0.1}, last_step=500, trained=[0])
+    end = pd.read_csv(dest / "scenario1" / "learning_curves.csv").sort_values("step").groupby(["seed"]).last()
+    assert list(end.value) == pytest.approx([0.4, 0.7], abs=0.01)  # seed 0 replaced, seed 1 kept whole

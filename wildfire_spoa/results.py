@@ -356,17 +356,30 @@ def merge_curves(new: pd.DataFrame | None, old: pd.DataFrame | None) -> pd.DataF
     return on_grid(pd.concat(parts, ignore_index=True)) if parts else None
 
 
+def finished_curves(curves: pd.DataFrame, runs: Path, scenario: str) -> pd.DataFrame:
+    """The learning curves of the runs that finished training in ``runs`` (the report also plots
+    runs under way; results/ keeps a run's curve only once it is whole)."""
+    keys = list(zip(curves.setting, curves.seed, strict=True))
+    done = {k for k in set(keys) if (runs / scenario / k[0] / k[1] / "summary.json").exists()}
+    return curves[[k in done for k in keys]]
+
+
 def curves_into_results(
-    report: Path | None, dest: Path, scenarios: list[str], old: dict[str, pd.DataFrame], reported: set[str]
+    report: Path | None,
+    dest: Path,
+    scenarios: list[str],
+    old: dict[str, pd.DataFrame],
+    reported: set[str],
+    runs: Path,
 ) -> None:
-    """Per scenario ``<scenario>/learning_curves.csv`` (the runs of this report's scenarios,
+    """Per scenario ``<scenario>/learning_curves.csv`` (the finished runs of this report's scenarios,
     ``reported``, merged with ``old``, the curves kept before) and Fig. 4's plot of it, so seeds
     trained on different machines share one figure."""
     from evaluation.learning_curves import FIG4_STEM, plot
 
     for sc in scenarios:
         src = report / sc / f"{FIG4_STEM}.csv" if report is not None and sc in reported else None
-        new = pd.read_csv(src) if src is not None and src.exists() else None
+        new = finished_curves(pd.read_csv(src), runs, sc) if src is not None and src.exists() else None
         curves = merge_curves(new, old.get(sc))
         if curves is None:
             continue
@@ -518,7 +531,7 @@ def write_results(
     reported = set(t3.scenario)  # a report folder of another scenario is an earlier report's, stale
     if report is not None:
         copy_scenario_files(report, dest, [sc for sc in scenarios if sc not in keep and sc in reported], runs)
-    curves_into_results(report, dest, scenarios, old_curves, reported)
+    curves_into_results(report, dest, scenarios, old_curves, reported, runs)
     fig5_from_results(dest, list(camp.paper_table3))
     fig8_from_results(dest, scenarios)
     used = reported_runs(report, runs) if report is not None else set()
