@@ -404,3 +404,27 @@ def test_the_curve_of_a_run_under_way_is_not_collected(tmp_path):
     _collect(tmp_path / "b", dest, 1.25, 0, {0: 0.4, 1: 0.1}, last_step=500, trained=[0])
     end = pd.read_csv(dest / "scenario1" / "learning_curves.csv").sort_values("step").groupby(["seed"]).last()
     assert list(end.value) == pytest.approx([0.4, 0.7], abs=0.01)  # seed 0 replaced, seed 1 kept whole
+
+
+def test_the_mmdp_run_a_fig8_variant_borrows_is_collected_with_it(tmp_path):
+    """A Fig. 8 variant's report names the MMDP run of its base scenario: that run is collected
+    too (its own scenario has no report here), whether the report named it absolute or relative."""
+    import os
+
+    from wildfire_spoa.reproduce import collected_runs
+
+    camp = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]},
+                                           {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.4"],
+                                            "settings": ["mg"]}], "paper": {"table3": PAPER}})  # fmt: skip
+    for relative in (False, True):
+        root = tmp_path / f"relative{relative}"
+        _trained_run(root / "runs", "scenario1", "mmdp")
+        _trained_run(root / "runs", "scenario1-w0.4", "mg")
+        rep = _report(root, "scenario1-w0.4", 1.30)
+        pair = json.loads((rep / "scenario1-w0.4" / "spoa.json").read_text())
+        mmdp = root / "runs" / "scenario1" / "mmdp" / "seed0" / "eval"
+        pair["mmdp"]["folder"] = os.path.relpath(mmdp) if relative else str(mmdp.resolve())
+        (rep / "scenario1-w0.4" / "spoa.json").write_text(json.dumps(pair))
+        dest = root / "results"
+        write_results(camp, Path(os.path.relpath(root / "runs")), rep, dest, "tiny", [])
+        assert collected_runs(dest) == {"scenario1-w0.4/mg/seed0", "scenario1/mmdp/seed0"}

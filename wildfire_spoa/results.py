@@ -276,11 +276,14 @@ def reported_runs(report: Path, runs: Path) -> set[str]:
     """The runs (``<scenario>/<setting>/seed<k>``) a report was made from: every run of a scenario it
     reports (its pair, and the seeds it pooled or plotted) and the runs its pairs name in other
     scenarios (Fig. 8's borrowed MMDP run)."""
+    root = runs.resolve()
     out = set()
     for sc in pd.read_csv(report / "table3.csv").scenario:
         out |= {d.relative_to(runs).as_posix() for d in (runs / sc).glob("*/seed*") if d.is_dir()}
-        for side in _pair(report / sc / "spoa.json", runs) or ():
-            out |= {n[len("runs/") :].removesuffix("/eval") for n in side if n and n.startswith("runs/")}
+        for name in [n for side in _pair(report / sc / "spoa.json", None) or () for n in side if n]:
+            folder = Path(name).resolve()  # as the report named it: absolute, or relative like --runs
+            if folder.is_relative_to(root):
+                out.add(folder.relative_to(root).as_posix().removesuffix("/eval"))
     return out
 
 
