@@ -27,7 +27,7 @@ quick:
   nashgap_episodes: 100
   train_args: []
 long:
-  description: about 105 minutes on a 2-core machine with native bfloat16 (AVX512-BF16 or AMX), 2.5 to 3.5 hours without (MG and MMDP side by side, bfloat16 hidden products, target_kl)
+  description: 1.75 to 2.5 hours on a 2-core machine with native bfloat16 (AVX512-BF16 or AMX), 2.5 to 3.5 hours without, by the machine (MG and MMDP side by side, bfloat16 hidden products, target_kl)
   block: long
   timesteps: 38000000
   episodes: 1000
