@@ -216,14 +216,16 @@ FAST_BR = ["-params", "n_envs:64", "n_steps:64", "batch_size:2048", "n_epochs:10
            "gae_lambda:0.8"]  # fmt: skip
 
 
-@pytest.mark.slow  # the tiny run (20 s), then 2 x 123k agent-steps of best responses and 4 evaluations
+@pytest.mark.slow  # the tiny run (20 s), then 2 x 242k agent-steps of best responses and 4 evaluations
 def test_tiny_mg_run_is_clearly_exploitable(tiny_run, tmp_path):
+    # 240k agent-steps: after half of that the gains were within 1 se of 0 on one CPU kind (the
+    # learning path follows the BLAS kernels' rounding), after 240k they were about 4 se
     out = tmp_path / "ng"
-    argv = ["nashgap", "--run", str(tiny_run), "--timesteps", "120000", "--episodes", "8", "--out", str(out)]
+    argv = ["nashgap", "--run", str(tiny_run), "--timesteps", "240000", "--episodes", "16", "--out", str(out)]
     assert cli_main([*argv, *FAST_BR]) == 0
     res, table = read_result(out)
     json.loads((out / "nashgap.json").read_text(), parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
-    # 169 fires x 8 paired episodes: se of a d0 gain about 0.05, so a gain of 0.2 to 0.3 is 4 to 6 se
+    # 169 fires x 16 paired episodes: se of a d0 gain about 0.035, so a gain of 0.13 or more is 4 se
     gainers = [a for a in res["agents"] if a["ci_low"] > 0]
     assert gainers, res["agents"]
     assert "not at equilibrium" in res["verdict"] and f"agent {gainers[0]['agent']} gains" in res["verdict"]
@@ -231,8 +233,8 @@ def test_tiny_mg_run_is_clearly_exploitable(tiny_run, tmp_path):
     assert nc["value"] == pytest.approx(sum(a["gain"] for a in res["agents"]))
     for a in res["agents"]:
         assert a["gain"] == pytest.approx(table[table.agent == a["agent"]].gain.mean())
-    assert res["lower_bound_note"] and res["from_scratch"] is False and res["budget"] == 120000
-    assert res["hyperparams"]["learning_rate"] == 0.002 and res["agent_steps_trained"] == [122880, 122880]
+    assert res["lower_bound_note"] and res["from_scratch"] is False and res["budget"] == 240000
+    assert res["hyperparams"]["learning_rate"] == 0.002 and res["agent_steps_trained"] == [241664, 241664]
 
 
 # ---- (e) bad input, refused before any work ------------------------------------------------------
