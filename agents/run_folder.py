@@ -20,6 +20,12 @@ from wildfire.files import atomic_write_json
 from .learners.algos import DEFAULT_SHARING
 
 DEFAULT_POLICY = "OneHotMlpPolicy"
+SUMMARY = "summary.json"  # written last by a training session: a run folder with it finished training
+
+
+def is_trained(folder: Path) -> bool:
+    """Whether the run folder finished training (its ``summary.json``, written last, exists)."""
+    return (Path(folder) / SUMMARY).exists()
 
 
 class RunFolderError(RuntimeError):

@@ -27,6 +27,7 @@ from .hyperparams import (
 )
 from .learners.algos import ALGOS, DEFAULT_SHARING, VEC_ENVS, AlgoError, check_combination, check_policy
 from .run_folder import (
+    SUMMARY,
     RunFolderError,
     last_checkpoint,
     prepare,
@@ -254,7 +255,7 @@ def run(args: argparse.Namespace) -> Path:
     if args.resume:
         ck = last_checkpoint(folder)
         trainer.resume(ck, device=args.device)
-        (folder / "summary.json").unlink(missing_ok=True)  # written last: unfinished until this session ends
+        (folder / SUMMARY).unlink(missing_ok=True)  # written last: unfinished until this session ends
         print(f"resuming {folder} from {ck.name} ({trainer.agent_steps} agent-steps)", file=sys.stderr)
     t0 = time.time()
     if not args.resume and applies(hp.get("warm_start"), args.setting):
@@ -279,7 +280,7 @@ def run(args: argparse.Namespace) -> Path:
         from .learners.callbacks import evaluate_healthy
 
         summary["eval_64_games"] = evaluate_healthy(pol, cfg, 64, seed=12345)
-    write_json(folder / "summary.json", summary)
+    write_json(folder / SUMMARY, summary)
     write_json(
         folder / "progress.json", {"agent_steps": int(trainer.agent_steps), "total": int(hp["n_timesteps"])}
     )

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents.learners.algos import DEFAULT_SHARING
-from agents.run_folder import last_checkpoint, run_dir
+from agents.run_folder import is_trained, last_checkpoint, run_dir
 from wildfire.config import SETTINGS
 
 TRAIN_ORDER = tuple(sorted(SETTINGS, key=lambda s: s != "mmdp"))  # the MMDP run first, then MG
@@ -80,7 +80,7 @@ class TrainJob:
                 f"{f} is a run of {trained_for} agent-steps, this job asks {self.timesteps}: "
                 f"pass --timesteps {trained_for} to use it, or --force to train again"
             )
-        if (f / "summary.json").exists():
+        if is_trained(f):
             from agents.inference.policy_format import PolicyFileError, load_policy
 
             try:

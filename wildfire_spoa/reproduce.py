@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 from agents.help_format import DefaultsHelpFormatter
+from agents.run_folder import is_trained
 from evaluation import nashgap
 from wildfire.files import check_writable
 from wildfire.provenance import provenance
@@ -117,7 +118,7 @@ def check_partners(planned: list, runs: Path) -> None:
     todo = {run_folder(j) for _, _, _, train, _ in planned for j in train}
     for exp, _, p, _, _ in planned:
         for unit in report_units(exp, list(p["seeds"])):
-            missing = sorted(f for f in unit - todo if not (runs / f / "summary.json").exists())
+            missing = sorted(f for f in unit - todo if not is_trained(runs / f))
             if unit & todo and missing:
                 raise JobError(f"{', '.join(sorted(unit & todo))} would pair with {', '.join(missing)}, which is "
                                f"neither trained in {runs} nor chosen to train: choose its scenario too (--scenarios) "

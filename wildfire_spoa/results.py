@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from agents.run_folder import is_trained
 from evaluation import nashgap
 from evaluation.poa import TABLE3_COLUMNS
 from evaluation.states_section import STATES_FILES
@@ -102,7 +103,7 @@ def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
     conf = _json(folder / "config.json")
     ev = _json(folder / "eval" / "eval.json")
     prov = conf.get("provenance", {})
-    trained = (folder / "summary.json").exists()
+    trained = is_trained(folder)
     return {
         "scenario": scenario, "setting": setting, "seed": seed, "folder": str(folder.relative_to(runs)),
         "trained": trained, "evaluated": bool(ev.get("complete")),
@@ -363,7 +364,7 @@ def finished_curves(curves: pd.DataFrame, runs: Path, scenario: str) -> pd.DataF
     """The learning curves of the runs that finished training in ``runs`` (the report also plots
     runs under way; results/ keeps a run's curve only once it is whole)."""
     keys = list(zip(curves.setting, curves.seed, strict=True))
-    done = {k for k in set(keys) if (runs / scenario / k[0] / k[1] / "summary.json").exists()}
+    done = {k for k in set(keys) if is_trained(runs / scenario / k[0] / k[1])}
     return curves[[k in done for k in keys]]
 
 
