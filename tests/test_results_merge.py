@@ -123,6 +123,9 @@ def test_record_and_ledger_merging_rules():
            {"folder": "t/mg/seed0", "trained": False, "evaluated": False, "commit": None}]  # fmt: skip
     got = merge_records(new, old)
     assert [r["commit"] for r in got] == ["old", "new", None]  # kept only where this machine has nothing
+    other_seed = {"folder": "s/mg/seed2", "trained": True, "evaluated": True, "commit": "paper preset"}
+    got = merge_records(new, [*old, other_seed])  # a collection whose preset lists fewer seeds
+    assert got[-1] == other_seed and len(got) == 4
     assert merge_ledger([{"a": 1}, {"b": 2}], [{"a": 1}]) == [{"a": 1}, {"b": 2}]
 
 
@@ -213,6 +216,21 @@ def test_a_collection_killed_midway_keeps_the_merged_learning_curves(tmp_path, m
     with pytest.raises(KeyboardInterrupt):
         _collect(tmp_path / "a", dest, 1.25, 0, {0: 0.5})  # the first machine collects its pair again
     assert (dest / "scenario1" / "learning_curves.csv").read_text() == kept
+
+
+def test_a_collection_killed_after_copying_leaves_results_as_they_were(tmp_path, monkeypatch):
+    """Killed once table3.csv is rewritten, the scenario's files copied and the curves merged: not
+    one file of results/ has changed (no scenario half-replaced), and nothing is left beside it."""
+    import wildfire_spoa.results as results
+
+    dest = tmp_path / "results"
+    _collect(tmp_path / "a", dest, 1.30, 0, {0: 0.5})
+    before = {f.relative_to(dest): f.read_bytes() for f in dest.rglob("*") if f.is_file()}
+    monkeypatch.setattr(results, "fig8_from_results", killed)
+    with pytest.raises(KeyboardInterrupt):
+        _collect(tmp_path / "b", dest, 1.10, 1, {1: 0.7})
+    assert {f.relative_to(dest): f.read_bytes() for f in dest.rglob("*") if f.is_file()} == before
+    assert [f.name for f in tmp_path.iterdir() if f.name.startswith("results")] == ["results"]
 
 
 def test_cpu_minutes_count_the_nash_gap(tmp_path):

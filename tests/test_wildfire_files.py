@@ -1,10 +1,11 @@
 """Atomic writes: the final name holds a whole file or none, even with two writers at once."""
 
+import os
 from pathlib import Path
 
 import pytest
 
-from wildfire.files import atomic_write, atomic_write_text, is_part, part_path
+from wildfire.files import atomic_folder, atomic_write, atomic_write_text, is_part, part_path
 
 
 def test_part_names_are_temporary_and_unique():
@@ -44,3 +45,56 @@ def test_a_failed_write_leaves_neither_target_nor_temporary_file(tmp_path):
     with pytest.raises(KeyboardInterrupt):
         atomic_write(target, half_then_fail)
     assert list(tmp_path.iterdir()) == []
+
+
+def _tree(folder: Path) -> dict[str, str]:
+    return {f.relative_to(folder).as_posix(): f.read_text() for f in sorted(folder.rglob("*")) if f.is_file()}
+
+
+def test_a_folder_rewrite_lands_whole_or_not_at_all(tmp_path):
+    folder = tmp_path / "results"
+    with atomic_folder(folder) as stage:  # a first write creates the folder
+        (stage / "sc").mkdir()
+        (stage / "sc" / "a.csv").write_text("a1")
+        (stage / "b.csv").write_text("b1")
+    before = _tree(folder)
+    assert before == {"sc/a.csv": "a1", "b.csv": "b1"}
+    with pytest.raises(KeyboardInterrupt), atomic_folder(folder) as stage:
+        assert _tree(stage) == before  # the rewrite starts from what the folder holds
+        (stage / "sc" / "a.csv").unlink()
+        (stage / "b.csv").write_text("b2")
+        raise KeyboardInterrupt  # killed midway
+    assert _tree(folder) == before and [f.name for f in tmp_path.iterdir()] == ["results"]
+    with atomic_folder(folder) as stage:
+        (stage / "b.csv").write_text("b2")
+    assert _tree(folder) == {"sc/a.csv": "a1", "b.csv": "b2"}
+    assert [f.name for f in tmp_path.iterdir()] == ["results"]
+
+
+def test_what_a_killed_folder_rewrite_left_is_put_right(tmp_path, monkeypatch):
+    """Killed between the swap's two renames: the folder is aside as ``.old``, and the next rewrite
+    starts from it. A dead writer's copy is removed; a live one's is left to it."""
+    folder = tmp_path / "results"
+    with atomic_folder(folder) as stage:
+        (stage / "b.csv").write_text("b1")
+    real_replace, calls = os.replace, []
+
+    def killed_after_first_rename(src, dst):
+        calls.append(dst)
+        real_replace(src, dst)
+        if len(calls) == 1:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "replace", killed_after_first_rename)
+    with pytest.raises(KeyboardInterrupt), atomic_folder(folder) as stage:
+        (stage / "b.csv").write_text("b2")
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert not folder.exists() and [Path(c).suffix for c in calls] == [".old"]
+    dead = tmp_path / "results.999999999-0123abcd.part"  # no such pid
+    live = part_path(folder)
+    for f in (dead, live):
+        f.mkdir()
+    with atomic_folder(folder) as stage:
+        assert _tree(stage) == {"b.csv": "b1"}  # the old folder, put back
+    assert _tree(folder) == {"b.csv": "b1"}
+    assert sorted(f.name for f in tmp_path.iterdir()) == sorted(["results", live.name])

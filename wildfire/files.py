@@ -6,11 +6,16 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import secrets
+import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+PART_TOKEN = r"(\d+)-[0-9a-f]{8}"  # part_path's token: the writer's pid, then 8 random hex digits
 
 
 def part_path(path: Path, suffix: str = "") -> Path:
@@ -60,6 +65,59 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
 def atomic_write_json(path: str | Path, obj: Any) -> Path:
     """Write strict JSON atomically (indent 2; NaN and infinities are refused, not written)."""
     return atomic_write_text(path, json.dumps(obj, indent=2, default=str, allow_nan=False))
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
+
+
+def _tidy_folder(path: Path) -> None:
+    """Undo what a killed ``atomic_folder`` left beside ``path``: the old folder put back where a
+    kill fell between its two renames (or removed, once the new one is in place), and the copies of
+    processes no longer running removed."""
+    pattern = re.compile(rf"{re.escape(path.name)}\.{PART_TOKEN}\.(part|old)")
+    left = [(f, m) for f in path.parent.iterdir() if (m := pattern.fullmatch(f.name)) and f.is_dir()]
+    olds = sorted((f for f, m in left if m[2] == "old"), key=lambda f: f.stat().st_mtime)
+    if olds and not path.exists():
+        os.replace(olds.pop(), path)
+    for f in olds:
+        shutil.rmtree(f)
+    for f, m in left:
+        if m[2] == "part" and not _pid_alive(int(m[1])):
+            shutil.rmtree(f)
+
+
+@contextmanager
+def atomic_folder(path: str | Path) -> Iterator[Path]:
+    """Rewrite a folder as one change: the caller writes into a copy beside it (yielded), which then
+    replaces it. A process killed before the swap leaves the folder as it was, never part old and
+    part new; one killed between the swap's two renames leaves the old folder aside, and the next
+    call puts it back."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _tidy_folder(path)
+    stage = part_path(path)
+    if path.exists():
+        shutil.copytree(path, stage, symlinks=True)
+    else:
+        stage.mkdir()
+    try:
+        yield stage
+        old = stage.with_suffix(".old")
+        if path.exists():
+            os.replace(path, old)
+        os.replace(stage, path)
+        if old.exists():
+            shutil.rmtree(old)
+    finally:
+        if stage.exists():
+            shutil.rmtree(stage)
 
 
 def check_writable(folder: str | Path, flag: str) -> None:

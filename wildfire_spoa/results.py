@@ -30,7 +30,7 @@ from agents.run_folder import is_trained
 from evaluation import nashgap
 from evaluation.poa import TABLE3_COLUMNS
 from evaluation.states_section import STATES_FILES
-from wildfire.files import atomic_write, atomic_write_json, atomic_write_text, is_part
+from wildfire.files import atomic_folder, atomic_write, atomic_write_json, atomic_write_text, is_part
 
 from .campaign import TABLE3_KEYS, Campaign, Experiment
 from .jobs import TRAIN_ORDER
@@ -239,7 +239,8 @@ def merge_table3(new: pd.DataFrame, old_csv: Path) -> pd.DataFrame:
 def merge_records(new: list[dict], old: list[dict]) -> list[dict]:
     """Each run's record from this collection, or the earlier collection's one where that one is
     in results/ and this one is not (the files results/ keeps are its run's), or where this machine
-    has no trace of the run and the earlier one had trained or evaluated it."""
+    has no trace of the run and the earlier one had trained or evaluated it; then the earlier
+    records of runs this collection does not list (another preset's seeds), as they were."""
     before = {r["folder"]: r for r in old}
     out = []
     for r in new:
@@ -249,7 +250,8 @@ def merge_records(new: list[dict], old: list[dict]) -> list[dict]:
             (is_collected(o) and not is_collected(r)) or (absent and (o["trained"] or o["evaluated"]))
         )
         out.append(o if keep_old else r)
-    return out
+    listed = {r["folder"] for r in new}
+    return out + [o for o in old if o["folder"] not in listed]
 
 
 def merge_ledger(new: list[dict], old: list[dict]) -> list[dict]:
@@ -503,7 +505,15 @@ def write_results(
     """Write ``dest`` (results/) from the report and the run folders, keeping what an earlier
     collection put there for scenarios and runs this machine lacks (all of it with no report: a
     machine that has finished no scenario rebuilds the README and tables from ``dest``); returns
-    ``dest``."""
+    ``dest``. One change: a collection killed midway leaves ``dest`` as it was."""
+    with atomic_folder(dest) as stage:
+        _write_results(camp, runs, report, stage, preset, ledger)
+    return Path(dest)
+
+
+def _write_results(
+    camp: Campaign, runs: Path, report: Path | None, dest: Path, preset: str, ledger: list[dict]
+) -> None:
     from .cli import load_presets
 
     seeds = list(load_presets()[preset]["seeds"])
@@ -562,4 +572,3 @@ def write_results(
                                                "paper_table3": camp.paper_table3})  # fmt: skip
     notes = (dest / NOTES).read_text(encoding="utf-8") if (dest / NOTES).exists() else ""
     atomic_write_text(dest / "README.md", readme(camp, exps, table_md, preset, notes, total))
-    return dest
