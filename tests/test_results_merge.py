@@ -446,3 +446,44 @@ def test_the_mmdp_run_a_fig8_variant_borrows_is_collected_with_it(tmp_path):
         dest = root / "results"
         write_results(camp, Path(os.path.relpath(root / "runs")), rep, dest, "tiny", [])
         assert collected_runs(dest) == {"scenario1-w0.4/mg/seed0", "scenario1/mmdp/seed0"}
+
+
+def test_fig8s_own_mmdp_run_leaves_table3s_record_of_that_folder_alone(tmp_path):
+    """Machine A collects scenario 1's pair; machine B trains the MMDP run of scenario 1 again for a
+    Fig. 8 variant (sPoA pairs evaluations of one machine) and reports only that variant. Table 3's
+    record of scenario1/mmdp/seed0 stays A's (its row is A's pair), Fig. 8's names B's, and the
+    CPU-hours count both runs."""
+    from wildfire_spoa.cli import DEFAULT_EVAL_WORKERS
+
+    camp = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]},
+                                           {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.4"],
+                                            "settings": ["mg"]}], "paper": {"table3": PAPER}})  # fmt: skip
+
+    def trained(root: Path, scenario: str, setting: str, commit: str) -> None:
+        _trained_run(root / "runs", scenario, setting)
+        conf = root / "runs" / scenario / setting / "seed0" / "config.json"
+        conf.write_text(json.dumps(json.loads(conf.read_text()) | {"provenance": {"git_commit": commit}}))
+
+    dest = tmp_path / "results"
+    a, b = tmp_path / "a", tmp_path / "b"
+    for setting in ("mg", "mmdp"):
+        trained(a, "scenario1", setting, "A")
+    write_results(camp, a / "runs", _report(a, "scenario1", 1.30), dest, "tiny", [])
+    trained(b, "scenario1", "mmdp", "B")
+    trained(b, "scenario1-w0.4", "mg", "B")
+    rep = _report(b, "scenario1-w0.4", 1.10)
+    pair = json.loads((rep / "scenario1-w0.4" / "spoa.json").read_text())
+    pair["mmdp"]["folder"] = str((b / "runs" / "scenario1" / "mmdp" / "seed0" / "eval").resolve())
+    (rep / "scenario1-w0.4" / "spoa.json").write_text(json.dumps(pair))
+    write_results(camp, b / "runs", rep, dest, "tiny", [])
+    meta = json.loads((dest / "campaign.json").read_text())
+    recs = {e["id"]: {r["folder"]: r for r in e["runs"]} for e in meta["experiments"]}
+    assert recs["table3"]["scenario1/mmdp/seed0"]["commit"] == "A"
+    assert recs["fig8"]["scenario1/mmdp/seed0"]["commit"] == "B" and set(recs["fig8"]) == {
+        "scenario1-w0.4/mg/seed0",
+        "scenario1/mmdp/seed0",
+    }
+    assert all(r["collected"] for e in recs.values() for r in e.values())
+    assert meta["cpu_hours"] == pytest.approx(
+        4 * 10 * DEFAULT_EVAL_WORKERS / 60
+    )  # 4 runs, 10 eval minutes each

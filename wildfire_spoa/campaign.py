@@ -44,6 +44,21 @@ class Experiment:
         None  # Nash gap of each MG run: best responses of this share of an agent's budget
     )
 
+    def report_units(self, seeds: list[int]) -> list[set[str]]:
+        """The runs (``<scenario>/<setting>/seed<k>``) each scenario and seed is reported from: its
+        MG/MMDP pair, and for an MG-only Fig. 8 variant the MMDP run of the game without w that it
+        borrows (``evaluation.pairing``)."""
+        from evaluation.pairing import W_RE
+
+        units = []
+        for sc in self.scenarios:
+            for s in seeds:
+                unit = {f"{sc}/{st}/seed{s}" for st in self.settings}
+                if "mmdp" not in self.settings and (m := W_RE.match(sc)):
+                    unit.add(f"{m.group('base')}/mmdp/seed{s}")
+                units.append(unit)
+        return units
+
 
 @dataclass(frozen=True)
 class Campaign:

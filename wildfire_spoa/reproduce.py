@@ -117,7 +117,7 @@ def check_partners(planned: list, runs: Path) -> None:
     scenario1-w0.2`` alone on a machine without scenario 1's MMDP run, whose MG run no report would use."""
     todo = {run_folder(j) for _, _, _, train, _ in planned for j in train}
     for exp, _, p, _, _ in planned:
-        for unit in report_units(exp, list(p["seeds"])):
+        for unit in exp.report_units(list(p["seeds"])):
             missing = sorted(f for f in unit - todo if not is_trained(runs / f))
             if unit & todo and missing:
                 raise JobError(f"{', '.join(sorted(unit & todo))} would pair with {', '.join(missing)}, which is "
@@ -142,21 +142,6 @@ def collected_runs(results: Path) -> set[str]:
     return {r["folder"] for e in meta.get("experiments", []) for r in e.get("runs", []) if is_collected(r)}
 
 
-def report_units(exp: Experiment, seeds: list[int]) -> list[set[str]]:
-    """The runs each scenario and seed of ``exp`` is reported from: its MG/MMDP pair, and for an
-    MG-only Fig. 8 variant the MMDP run of the game without w that it borrows (``evaluation.pairing``)."""
-    from evaluation.pairing import W_RE
-
-    units = []
-    for sc in exp.scenarios:
-        for s in seeds:
-            unit = {f"{sc}/{st}/seed{s}" for st in exp.settings}
-            if "mmdp" not in exp.settings and (m := W_RE.match(sc)):
-                unit.add(f"{m.group('base')}/mmdp/seed{s}")
-            units.append(unit)
-    return units
-
-
 def skipped_runs(
     chosen: list[tuple[Experiment, list[int]]],
     collected: set[str],
@@ -170,7 +155,7 @@ def skipped_runs(
     runs whose curve results/ keeps."""
     if over_seeds is None:
         over_seeds = {exp.id for exp, seeds in chosen if len(seeds) > 1}
-    units = [(u, exp.id in over_seeds) for exp, seeds in chosen for u in report_units(exp, list(seeds))]
+    units = [(u, exp.id in over_seeds) for exp, seeds in chosen for u in exp.report_units(list(seeds))]
     done = lambda f, over: f in collected and (not over or f in curves)  # noqa: E731
     needed = set().union(*(u for u, over in units if not all(done(f, over) for f in u)))
     return {f for u, _ in units for f in u if f in collected and f not in needed}

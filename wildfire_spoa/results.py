@@ -117,14 +117,12 @@ def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
 
 
 def experiment_runs(exp: Experiment, runs: Path, seeds: list[int]) -> list[dict]:
-    """Every run an experiment consists of."""
-    return [
-        run_record(runs, sc, st, sd)
-        for sc in exp.scenarios
-        for st in TRAIN_ORDER
-        if st in exp.settings
-        for sd in (exp.seeds or seeds)
-    ]
+    """Every run an experiment is reported from (``Experiment.report_units``: the MMDP run a Fig. 8
+    variant borrows among them), by scenario (the experiment's first), setting and seed."""
+    parts = [f.split("/") for f in set().union(*exp.report_units(list(exp.seeds or seeds)))]
+    order = {sc: k for k, sc in enumerate(exp.scenarios)}
+    parts.sort(key=lambda p: (order.get(p[0], len(order)), p[0], TRAIN_ORDER.index(p[1]), int(p[2][4:])))
+    return [run_record(runs, sc, st, int(sd[4:])) for sc, st, sd in parts]
 
 
 def is_collected(rec: dict) -> bool:
@@ -275,13 +273,13 @@ def _pair(spoa_json: Path, runs: Path | None) -> tuple[list, list] | None:
     return side("mg"), side("mmdp")
 
 
-def reported_runs(report: Path, runs: Path) -> set[str]:
-    """The runs (``<scenario>/<setting>/seed<k>``) a report was made from: every run of a scenario it
-    reports (its pair, and the seeds it pooled or plotted) and the runs its pairs name in other
-    scenarios (Fig. 8's borrowed MMDP run)."""
+def reported_runs(report: Path, runs: Path, scenarios: tuple[str, ...]) -> set[str]:
+    """The runs (``<scenario>/<setting>/seed<k>``) a report made its rows of ``scenarios`` from:
+    every run of such a scenario (its pair, and the seeds it pooled or plotted) and the runs their
+    pairs name in other scenarios (Fig. 8's borrowed MMDP run)."""
     root = runs.resolve()
     out = set()
-    for sc in pd.read_csv(report / "table3.csv").scenario:
+    for sc in [sc for sc in pd.read_csv(report / "table3.csv").scenario if sc in scenarios]:
         out |= {d.relative_to(runs).as_posix() for d in (runs / sc).glob("*/seed*") if d.is_dir()}
         for name in [n for side in _pair(report / sc / "spoa.json", None) or () for n in side if n]:
             folder = Path(name).resolve()  # as the report named it: absolute, or relative like --runs
@@ -418,6 +416,14 @@ def cpu_minutes(rec: dict, runs: Path, ledger: list[dict]) -> float:
     return (rec["train_minutes"] or 0.0) + (rec["eval_minutes"] or 0.0) * workers + gap
 
 
+def run_identity(rec: dict) -> str:
+    """What tells one trained run from another in the records of one folder: two experiments list
+    the same run alike, while one folder trained again on another machine is another run (its
+    CPU-minutes count too)."""
+    keys = ("folder", "commit", "machine", "train_minutes", "eval_minutes")
+    return json.dumps([rec.get(k) for k in keys], sort_keys=True, default=str)
+
+
 def _minutes(records: list[dict], key: str) -> float:
     return float(sum(r[key] for r in records if r.get(key) is not None))
 
@@ -548,17 +554,20 @@ def _write_results(
     curves_into_results(report, dest, scenarios, old_curves, reported, runs)
     fig5_from_results(dest, list(camp.paper_table3))
     fig8_from_results(dest, scenarios)
-    used = reported_runs(report, runs) if report is not None else set()
     exps, cpu_min = [], {}
     for exp in camp.experiments:
         old_recs = old_exps.get(exp.id, {}).get("runs", [])
         here = experiment_runs(exp, runs, seeds)
-        for r in here:  # trained and evaluated here but used by no report (no partner here): not collected
+        # collected: used by this report's rows of this experiment (a run trained and evaluated here
+        # that they do not use, say scenario 1's MMDP run for Fig. 8 alone, leaves the other
+        # experiments' records of that folder, made elsewhere, as they were)
+        used = reported_runs(report, runs, exp.scenarios) if report is not None else set()
+        for r in here:
             r["collected"] = r["trained"] and r["evaluated"] and r["folder"] in used
         recs = merge_records(here, old_recs)
         for r in recs:  # a kept record keeps the CPU-minutes its own machine's ledger gave it
             r.setdefault("cpu_minutes", cpu_minutes(r, runs, ledger))
-            cpu_min[r["folder"]] = r["cpu_minutes"]
+            cpu_min[run_identity(r)] = r["cpu_minutes"]
         exps.append({
             "id": exp.id, "title": exp.title, "status": status(recs), "runs": recs,
             "files": kept_files(dest, list(exp.scenarios)),
