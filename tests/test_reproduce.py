@@ -306,6 +306,40 @@ def test_a_report_that_fails_leaves_results_as_it_was(tmp_path, monkeypatch, cap
     assert json.loads((results / "campaign.json").read_text())["experiments"][0]["id"] == "table3"
 
 
+def test_nothing_to_report_reaches_the_campaign_on_a_backend_that_wraps_errors(monkeypatch):
+    """Ray hands a task's exception back as ``WorkFailed``; "nothing is evaluated here" must still
+    reach ``reproduce`` as ``NothingToReport`` (a collect-only run on a machine that finished
+    nothing goes on from results/), while any other fault stays the backend's failure."""
+    import evaluation.report as report
+    from evaluation.report import NothingToReport
+    from wildfire_spoa.backends import WorkFailed
+    from wildfire_spoa.phases import run_report
+
+    class Wrapping:
+        def unit_runner(self, workers):
+            return workers
+
+        def call(self, work):
+            try:
+                return work.fn(*work.args)
+            except Exception as e:
+                raise WorkFailed(f"{work.name} failed: {type(e).__name__}: {e}") from None
+
+    def nothing(runs, **kwargs):
+        raise NothingToReport("no scenario has finished MG and MMDP evaluations")
+
+    monkeypatch.setattr(report, "build_report", nothing)
+    with pytest.raises(NothingToReport, match="no scenario has finished"):
+        run_report(Path("runs"), Wrapping(), 1)
+
+    def unfit(runs, **kwargs):
+        raise ValueError("--mg and --mmdp evaluate different games")
+
+    monkeypatch.setattr(report, "build_report", unfit)
+    with pytest.raises(WorkFailed, match="different games"):
+        run_report(Path("runs"), Wrapping(), 1)
+
+
 def test_a_share_whose_runs_would_have_no_partner_is_refused_before_any_work(tmp_path):
     """Fig. 8's variant alone on a machine without scenario 1's MMDP run: no report could use its
     MG run, so the plan is refused (naming the missing run) instead of training it for nothing."""

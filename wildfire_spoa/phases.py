@@ -141,15 +141,26 @@ def run_nashgaps(
         )
 
 
-def write_report(runs: str, kwargs: dict) -> Path:
-    """``evaluation.report.build_report`` over ``runs`` (the report's work, on whichever backend)."""
-    from evaluation.report import build_report
+def write_report(runs: str, kwargs: dict) -> Path | ValueError:
+    """``evaluation.report.build_report`` over ``runs`` (the report's work, on whichever backend).
+    Nothing to report comes back as a value, not raised: a backend hands a raised error back
+    wrapped (Ray's as ``WorkFailed``), and a campaign goes on without a report."""
+    from evaluation.report import NothingToReport, build_report
 
-    return build_report(Path(runs), **kwargs)
+    try:
+        return build_report(Path(runs), **kwargs)
+    except NothingToReport as e:
+        return e
 
 
 def run_report(runs: Path, backend: Backend, workers: int, **kwargs) -> Path:
     """The report as one piece of work on ``backend``; a missing greedy reference is evaluated
-    with the backend's unit runner (``workers`` local processes)."""
+    with the backend's unit runner (``workers`` local processes). Raises
+    ``evaluation.report.NothingToReport`` when nothing is evaluated, on every backend."""
+    from evaluation.report import NothingToReport
+
     kwargs["workers"] = backend.unit_runner(workers)
-    return backend.call(Work("the report", write_report, (str(runs), kwargs)))
+    out = backend.call(Work("the report", write_report, (str(runs), kwargs)))
+    if isinstance(out, NothingToReport):
+        raise out
+    return out
