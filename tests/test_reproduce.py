@@ -358,3 +358,22 @@ def test_a_share_whose_runs_would_have_no_partner_is_refused_before_any_work(tmp
     done.mkdir(parents=True)
     (done / "summary.json").write_text("{}")
     plan(build_parser(presets).parse_args([*argv, "scenario1-w0.2"]), presets)
+
+
+def test_fig8s_mmdp_run_is_trained_where_table3s_pair_is_done_elsewhere(tmp_path):
+    """Fig. 8 needs Table 3, whose scenario 1 pair results/ records as collected on another machine:
+    the MG run is skipped, the MMDP run is trained again for Fig. 8 (sPoA pairs evaluations made on
+    one machine), and the plan is not refused for the MMDP run's Table 3 partner being elsewhere."""
+    from wildfire_spoa.cli import build_parser, load_presets
+    from wildfire_spoa.reproduce import plan
+
+    results = tmp_path / "res"
+    results.mkdir()
+    done = [{"folder": f"scenario1/{st}/seed0", "trained": True, "evaluated": True} for st in ("mg", "mmdp")]
+    (results / "campaign.json").write_text(json.dumps({"experiments": [{"id": "table3", "runs": done}]}))
+    presets = load_presets()
+    argv = ["reproduce", "--preset", "tiny", "--runs", str(tmp_path / "runs"), "--results", str(results),
+            "--only", "fig8", "--scenarios", "scenario1", "scenario1-w0.2"]  # fmt: skip
+    _, planned = plan(build_parser(presets).parse_args(argv), presets)
+    todo = {f"{j.scenario}/{j.setting}" for _, _, _, train, _ in planned for j in train}
+    assert todo == {"scenario1-w0.2/mg", "scenario1/mmdp"}

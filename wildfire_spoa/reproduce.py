@@ -112,17 +112,20 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
 
 
 def check_partners(planned: list, runs: Path) -> None:
-    """Refuse, before any work, a run to train whose report partner (its pair's other run, or the
-    MMDP run a Fig. 8 variant borrows) is neither trained here nor to be trained: say ``--scenarios
-    scenario1-w0.2`` alone on a machine without scenario 1's MMDP run, whose MG run no report would use."""
+    """Refuse, before any work, a run to train that no report could use: every pair it belongs to
+    (its MG/MMDP pair, or a Fig. 8 variant that borrows it) has a run neither trained here nor to be
+    trained. Say ``--scenarios scenario1-w0.2`` alone on a machine without scenario 1's MMDP run.
+    Scenario 1's MMDP run trained for Fig. 8 while its Table 3 pair is done elsewhere is used."""
     todo = {run_folder(j) for _, _, _, train, _ in planned for j in train}
-    for exp, _, p, _, _ in planned:
-        for unit in exp.report_units(list(p["seeds"])):
-            missing = sorted(f for f in unit - todo if not is_trained(runs / f))
-            if unit & todo and missing:
-                raise JobError(f"{', '.join(sorted(unit & todo))} would pair with {', '.join(missing)}, which is "
-                               f"neither trained in {runs} nor chosen to train: choose its scenario too (--scenarios) "
-                               "or run this share where that run is")  # fmt: skip
+    units = [u for exp, _, p, _, _ in planned for u in exp.report_units(list(p["seeds"]))]
+    ready = lambda f: f in todo or is_trained(runs / f)  # noqa: E731
+    for f in sorted(todo):
+        mine = [u for u in units if f in u]
+        if mine and not any(all(ready(g) for g in u) for u in mine):
+            missing = sorted({g for u in mine for g in u if not ready(g)})
+            raise JobError(f"{f} would pair with {' or '.join(missing)}, which is neither trained in {runs} nor "
+                           "chosen to train: choose its scenario too (--scenarios) or run this share where that run "
+                           "is")  # fmt: skip
 
 
 def run_folder(job: TrainJob) -> str:
