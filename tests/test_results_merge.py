@@ -487,3 +487,24 @@ def test_fig8s_own_mmdp_run_leaves_table3s_record_of_that_folder_alone(tmp_path)
     assert meta["cpu_hours"] == pytest.approx(
         4 * 10 * DEFAULT_EVAL_WORKERS / 60
     )  # 4 runs, 10 eval minutes each
+
+
+def test_the_readme_names_the_machines_of_trained_runs_only():
+    """A run that has only started training (its config names the machine) is no machine of the
+    experiment's yet: a row that is not started says so."""
+    from wildfire_spoa.results import readme
+
+    machine = {"cpus": 2, "processor": "x86_64"}
+    started = {"folder": "scenario1/mmdp/seed0", "trained": False, "evaluated": False, "commit": "c",
+               "machine": machine, "train_minutes": None, "eval_minutes": None}  # fmt: skip
+    exp = {"id": "table3", "title": "T", "status": "not started", "runs": [started], "files": [],
+           "behaviour_states_paper": {}, "behaviour_states_forest": {}}  # fmt: skip
+    row = next(
+        line for line in readme(CAMP, [exp], "", "long", "", 0.0).splitlines() if line.startswith("| table3")
+    )
+    assert "| not started | 0/1 | — | — |" in row
+    exp["runs"] = [started | {"trained": True}]
+    row = next(
+        line for line in readme(CAMP, [exp], "", "long", "", 0.0).splitlines() if line.startswith("| table3")
+    )
+    assert "2 CPUs, x86_64" in row

@@ -463,9 +463,9 @@ def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: 
     for e in exps:
         recs = e["runs"]
         commits = sorted({r["commit"] or "not recorded" for r in recs if r["trained"]}) or ["—"]
-        machines = sorted({f"{m['cpus']} CPUs, {m['processor']}" for r in recs if (m := r["machine"])}) or (
-            ["not recorded"] if any(r["trained"] for r in recs) else ["—"]
-        )
+        machines = sorted(
+            {f"{m['cpus']} CPUs, {m['processor']}" for r in recs if r["trained"] and (m := r["machine"])}
+        ) or (["not recorded"] if any(r["trained"] for r in recs) else ["—"])
         done = sum(is_collected(r) for r in recs)
         out.append(
             f"| {e['id']} | {e['title']} | {e['status']} | {done}/{len(recs)} | {', '.join(c[:12] for c in commits)} | "
