@@ -88,6 +88,8 @@ def test_a_later_collection_elsewhere_keeps_earlier_scenarios(tmp_path):
     assert not by_folder["scenario2/mg/seed0"]["trained"] and exp["status"] == "partial"
     assert [le["minutes"] for le in exp["ledger"]] == [5.0, 7.0]
     assert by_folder["scenario1/mg/seed0"]["cpu_minutes"] == pytest.approx(50.0)
+    assert exp["ledger"][0]["evaluated"] == ["runs/scenario1/mg/seed0/eval"]  # no machine's folders
+    assert str(tmp_path) not in (dest / "campaign.json").read_text()
     assert {"scenario1/spoa.csv", "scenario2/spoa.csv", "figures/fig5_spoa.png"} <= set(exp["files"])
     md = (dest / "table3.md").read_text()
     assert "1.220 / 1.300" in md and "1.180 / 1.200" in md and "not run yet" not in md

@@ -252,6 +252,20 @@ def merge_records(new: list[dict], old: list[dict]) -> list[dict]:
     return out + [o for o in old if o["folder"] not in listed]
 
 
+LEDGER_FOLDERS = ("trained", "evaluated", "nashgaps")  # a ledger entry's lists of run folders
+
+
+def ledger_for_results(entry: dict) -> dict:
+    """A ledger entry with its run folders named as results/ names runs,
+    ``runs/<scenario>/<setting>/seed<k>[/eval]``, whatever machine's runs folder held them."""
+
+    def name(path: str) -> str:
+        parts = Path(path).parts
+        return "/".join(("runs", *parts[-4 if parts[-1] == "eval" else -3 :]))
+
+    return entry | {k: [name(f) for f in entry[k]] for k in LEDGER_FOLDERS if isinstance(entry.get(k), list)}
+
+
 def merge_ledger(new: list[dict], old: list[dict]) -> list[dict]:
     """The earlier collections' ledger entries, then this machine's ones not among them."""
     seen = {json.dumps(e, sort_keys=True) for e in old}
@@ -400,14 +414,14 @@ def kept_curves(dest: Path) -> set[str]:
     return out
 
 
-def cpu_minutes(rec: dict, runs: Path, ledger: list[dict]) -> float:
+def cpu_minutes(rec: dict, ledger: list[dict]) -> float:
     """A run's CPU-minutes: its training minutes (one core) plus its evaluation minutes times the
     evaluation workers the ledger's newest entry for it names (the main job's default when none
     does; a run evaluated again here takes this machine's entry, which comes last), plus its
     Nash gap's: best-response minutes (one core each) and evaluation minutes times its workers."""
     from .cli import DEFAULT_EVAL_WORKERS
 
-    folder = str(runs / rec["folder"] / "eval")
+    folder = f"runs/{rec['folder']}/eval"  # as ledger_for_results names it
     workers = next((int(le.get("eval_workers", DEFAULT_EVAL_WORKERS)) for le in reversed(ledger)
                     if folder in le.get("evaluated", [])), DEFAULT_EVAL_WORKERS)  # fmt: skip
     gap = (rec.get("nashgap_train_minutes") or 0.0) + (rec.get("nashgap_eval_minutes") or 0.0) * int(
@@ -527,7 +541,8 @@ def _write_results(
     dest.mkdir(parents=True, exist_ok=True)
     before = _json(dest / "campaign.json")
     old_exps = {e["id"]: e for e in before.get("experiments", [])}
-    ledger = merge_ledger(ledger, [le for e in old_exps.values() for le in e.get("ledger", [])])
+    ledger = merge_ledger([ledger_for_results(le) for le in ledger],
+                          [ledger_for_results(le) for e in old_exps.values() for le in e.get("ledger", [])])  # fmt: skip
     ours = t3[t3.scenario.isin(list(camp.paper_table3))][
         TABLE3_COLUMNS + [c for c in t3.columns if c not in TABLE3_COLUMNS]
     ]
@@ -566,7 +581,7 @@ def _write_results(
             r["collected"] = r["trained"] and r["evaluated"] and r["folder"] in used
         recs = merge_records(here, old_recs)
         for r in recs:  # a kept record keeps the CPU-minutes its own machine's ledger gave it
-            r.setdefault("cpu_minutes", cpu_minutes(r, runs, ledger))
+            r.setdefault("cpu_minutes", cpu_minutes(r, ledger))
             cpu_min[run_identity(r)] = r["cpu_minutes"]
         exps.append({
             "id": exp.id, "title": exp.title, "status": status(recs), "runs": recs,
