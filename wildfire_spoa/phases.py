@@ -8,9 +8,13 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .backends import Backend, Work
 from .jobs import EvalJob, JobError, TrainJob
+
+if TYPE_CHECKING:
+    from evaluation.report import NothingToReport
 
 
 def say(msg: str) -> None:
@@ -141,7 +145,7 @@ def run_nashgaps(
         )
 
 
-def write_report(runs: str, kwargs: dict) -> Path | ValueError:
+def write_report(runs: str, kwargs: dict) -> Path | NothingToReport:
     """``evaluation.report.build_report`` over ``runs`` (the report's work, on whichever backend).
     Nothing to report comes back as a value, not raised: a backend hands a raised error back
     wrapped (Ray's as ``WorkFailed``), and a campaign goes on without a report."""
