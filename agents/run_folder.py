@@ -9,9 +9,12 @@ network and VecEnv) use the bare setting as folder name (``run_name``).
 
 from __future__ import annotations
 
+import fcntl
 import os
 import re
 import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -57,6 +60,27 @@ def run_dir(log_folder: str | Path, scenario: str, setting: str, sharing: str, a
 def write_json(path: Path, obj: Any) -> None:
     """Write strict JSON atomically (temporary file, then rename)."""
     atomic_write_json(path, obj)
+
+
+@contextmanager
+def training_lock(folder: Path) -> Iterator[None]:
+    """Hold the run folder for this trainer: a second one of the same folder (a job started twice,
+    or a run started by hand beside a campaign) is refused before it touches the folder. An OS lock
+    on a file beside the folder (``--force`` deletes the folder), released however the process ends."""
+    lock = folder.parent / f".{folder.name}.lock"
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    fh = open(lock, "a")  # noqa: SIM115
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.close()
+        raise RunFolderError(
+            f"{folder} is being trained by another process: let it finish, or stop it first"
+        ) from None
+    try:
+        yield
+    finally:
+        fh.close()
 
 
 def prepare(folder: Path, resume: bool, force: bool) -> None:

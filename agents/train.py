@@ -33,6 +33,7 @@ from .run_folder import (
     prepare,
     run_dir,
     save_checkpoint,
+    training_lock,
     write_json,
 )
 
@@ -225,7 +226,20 @@ def build_trainer(args: argparse.Namespace, p: dict[str, Any]):
 
 def run(args: argparse.Namespace) -> Path:
     """Validate, build the learners, prepare the folder, train (resuming if asked), save and
-    export; returns the run folder. Nothing on disk changes before the learners are built."""
+    export; returns the run folder. Nothing on disk changes before the learners are built, and
+    nothing in the run folder while another process trains it (``training_lock``)."""
+    from .kernels.threads import limit_threads
+
+    limit_threads(args.threads)
+    p = plan(args)
+    cfg, hp, sharing, folder = p["config"], p["hp"], p["sharing"], p["folder"]
+    trainer = build_trainer(args, p)
+    with training_lock(folder):
+        return _train(args, trainer, cfg, hp, sharing, folder)
+
+
+def _train(args: argparse.Namespace, trainer, cfg, hp: dict, sharing: str, folder: Path) -> Path:
+    """``run``'s writing part, with the run folder held (``training_lock``)."""
     import numpy as np
     import stable_baselines3
     import torch
@@ -233,13 +247,8 @@ def run(args: argparse.Namespace) -> Path:
     from wildfire.provenance import provenance
 
     from .kernels.bf16_layers import effective_hidden_dtype
-    from .kernels.threads import limit_threads
     from .learners.warm_start import applies
 
-    limit_threads(args.threads)
-    p = plan(args)
-    cfg, hp, sharing, folder = p["config"], p["hp"], p["sharing"], p["folder"]
-    trainer = build_trainer(args, p)
     prepare(folder, args.resume, args.force)
     resolved = {
         "scenario": cfg.name, "scenario_source": str(args.scenario), "setting": args.setting, "sharing": sharing,
