@@ -287,18 +287,19 @@ def _pair(spoa_json: Path, runs: Path | None) -> tuple[list, list] | None:
     return side("mg"), side("mmdp")
 
 
-def reported_runs(report: Path, runs: Path, scenarios: tuple[str, ...]) -> set[str]:
-    """The runs (``<scenario>/<setting>/seed<k>``) a report made its rows of ``scenarios`` from:
-    every run of such a scenario (its pair, and the seeds it pooled or plotted) and the runs their
-    pairs name in other scenarios (Fig. 8's borrowed MMDP run)."""
+def reported_runs(report: Path, runs: Path, scenarios: set[str]) -> dict[str, set[str]]:
+    """Per scenario the report has a row of (``scenarios``), the runs (``<scenario>/<setting>/seed<k>``)
+    it made that row from: every run of the scenario (its pair, and the seeds it pooled or plotted)
+    and the runs its pair names in other scenarios (Fig. 8's borrowed MMDP run)."""
     root = runs.resolve()
-    out = set()
-    for sc in [sc for sc in pd.read_csv(report / "table3.csv").scenario if sc in scenarios]:
-        out |= {d.relative_to(runs).as_posix() for d in (runs / sc).glob("*/seed*") if d.is_dir()}
+    out = {}
+    for sc in scenarios:
+        used = {d.relative_to(runs).as_posix() for d in (runs / sc).glob("*/seed*") if d.is_dir()}
         for name in [n for side in _pair(report / sc / "spoa.json", None) or () for n in side if n]:
             folder = Path(name).resolve()  # as the report named it: absolute, or relative like --runs
             if folder.is_relative_to(root):
-                out.add(folder.relative_to(root).as_posix().removesuffix("/eval"))
+                used.add(folder.relative_to(root).as_posix().removesuffix("/eval"))
+        out[sc] = used
     return out
 
 
@@ -569,6 +570,7 @@ def _write_results(
     curves_into_results(report, dest, scenarios, old_curves, reported, runs)
     fig5_from_results(dest, list(camp.paper_table3))
     fig8_from_results(dest, scenarios)
+    used_by = reported_runs(report, runs, reported) if report is not None else {}
     exps, cpu_min = [], {}
     for exp in camp.experiments:
         old_recs = old_exps.get(exp.id, {}).get("runs", [])
@@ -576,7 +578,7 @@ def _write_results(
         # collected: used by this report's rows of this experiment (a run trained and evaluated here
         # that they do not use, say scenario 1's MMDP run for Fig. 8 alone, leaves the other
         # experiments' records of that folder, made elsewhere, as they were)
-        used = reported_runs(report, runs, exp.scenarios) if report is not None else set()
+        used = set().union(*(used_by.get(sc, set()) for sc in exp.scenarios))
         for r in here:
             r["collected"] = r["trained"] and r["evaluated"] and r["folder"] in used
         recs = merge_records(here, old_recs)
