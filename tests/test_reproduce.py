@@ -377,3 +377,52 @@ def test_fig8s_mmdp_run_is_trained_where_table3s_pair_is_done_elsewhere(tmp_path
     _, planned = plan(build_parser(presets).parse_args(argv), presets)
     todo = {f"{j.scenario}/{j.setting}" for _, _, _, train, _ in planned for j in train}
     assert todo == {"scenario1-w0.2/mg", "scenario1/mmdp"}
+
+
+def test_every_experiments_runs_train_in_one_pool_each_evaluated_when_its_own_are_done(tmp_path):
+    """Fig. 8 needs Table 3: Table 3's last run must not train alone while a core idles. One pool
+    gets every experiment's runs (a run two experiments list, once, for the first); an experiment
+    goes on to its evaluation once its own runs are done, while the pool's other runs train on;
+    an experiment that stops the campaign stops the pool."""
+    from wildfire_spoa.reproduce import run_folder, trained_in_turn
+
+    events: list = []
+
+    class Pool:
+        def train(self, todo, poll):
+            events.append(("pool", [run_folder(j) for j, _ in todo]))
+            try:
+                for j, _ in todo:  # they finish in the order given
+                    events.append(("finished", run_folder(j)))
+                    yield j
+            finally:
+                events.append(("pool closed",))
+
+    def job(sc: str, setting: str) -> TrainJob:
+        return TrainJob(sc, setting, 0, tmp_path / "runs", 1024, "tiny", 512)
+
+    s1_mmdp, s1_mg, w_mg, w2_mg = (
+        job("scenario1", "mmdp"),
+        job("scenario1", "mg"),
+        job("v1", "mg"),
+        job("v2", "mg"),
+    )
+    planned = [("table3", None, {}, [s1_mmdp, s1_mg], []), ("fig8", None, {}, [s1_mmdp, w_mg, w2_mg], [])]
+    for (exp, *_), trained, _ in trained_in_turn(planned, Pool(), progress=False):
+        events.append(("evaluate", exp, [run_folder(j) for j in trained]))
+    s1_mmdp, s1_mg, w_mg, w2_mg = (run_folder(j) for j in (s1_mmdp, s1_mg, w_mg, w2_mg))
+    assert events == [
+        ("pool", [s1_mmdp, s1_mg, w_mg, w2_mg]),
+        ("finished", s1_mmdp),
+        ("finished", s1_mg),
+        ("evaluate", "table3", [s1_mmdp, s1_mg]),
+        ("finished", w_mg),
+        ("finished", w2_mg),
+        ("evaluate", "fig8", [w_mg, w2_mg]),
+        ("pool closed",),
+    ]
+    events.clear()
+    turns = trained_in_turn(planned, Pool(), progress=False)
+    next(turns)
+    turns.close()  # table3's evaluation failed: fig8's runs stop (a rerun resumes them)
+    assert events[-1] == ("pool closed",) and ("finished", w2_mg) not in events

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import closing
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -37,6 +38,16 @@ def guarded(work: Callable[[], int]) -> int:
 
 def run_training(jobs: list[TrainJob], backend: Backend, force: bool, progress: bool) -> None:
     """Run the training jobs that are not done on ``backend``, with progress bars."""
+    for _ in training_stream(jobs, backend, force, progress):
+        pass
+
+
+def training_stream(
+    jobs: list[TrainJob], backend: Backend, force: bool, progress: bool
+) -> Iterator[TrainJob]:
+    """The training jobs that are not done, run on ``backend`` with progress bars; each yielded as
+    it finishes. Runs already started go on while the caller works between two yields; closing
+    the stream stops them (a rerun resumes them)."""
     from tqdm import tqdm
 
     todo = []
@@ -71,10 +82,12 @@ def run_training(jobs: list[TrainJob], backend: Backend, force: bool, progress: 
                     say(f"  {j.label}: {d}/{t} agent-steps")
 
     try:
-        for j in backend.train(todo, poll):
-            poll()
-            running.pop(id(j), None)
-            say(f"training {j.label}: finished")
+        with closing(backend.train(todo, poll)) as finished:
+            for j in finished:
+                poll()
+                running.pop(id(j), None)
+                say(f"training {j.label}: finished")
+                yield j
     finally:
         for b in bars.values():
             b.close()

@@ -1,7 +1,8 @@
 """``wildfire-spoa reproduce``: the paper's whole campaign (``campaign.yaml``) as one resumable command.
 
 Every experiment is a set of main-job runs (training and Monte Carlo evaluation, exactly as
-``wildfire-spoa run`` does them, skipping what is done); then one report over all of them and
+``wildfire-spoa run`` does them, skipping what is done). The runs of all experiments train in one
+pool, and each experiment is evaluated as soon as its own runs are done. Then one report over all of them and
 ``results/``: the small files that a reproduction keeps in the repository (``results.py``).
 A ledger (``<runs>/reproduce.jsonl``) records each experiment's minutes, commit and machine.
 """
@@ -12,6 +13,8 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import closing
 from pathlib import Path
 
 from agents.help_format import DefaultsHelpFormatter
@@ -23,7 +26,7 @@ from wildfire.provenance import provenance
 from .backends import Backend, add_backend_args, check_backend_args, make_backend
 from .campaign import Campaign, Experiment, load_campaign
 from .jobs import EvalJob, JobError, TrainJob
-from .phases import guarded, run_evaluations, run_nashgaps, run_report, run_training, say
+from .phases import guarded, run_evaluations, run_nashgaps, run_report, say, training_stream
 
 LEDGER = "reproduce.jsonl"
 
@@ -191,36 +194,62 @@ def nashgap_budget(job: TrainJob, share: float) -> int:
     return max(1, round(share * job.timesteps / load_scenario(job.scenario).n_agents))
 
 
+def trained_in_turn(
+    planned: list, backend: Backend, progress: bool
+) -> Iterator[tuple[tuple, list[TrainJob], float]]:
+    """Each planned experiment, once its runs are trained, with the runs trained for it and when
+    its turn began. One training pool holds every experiment's runs (each once, in the campaign's
+    order), so no core idles while an experiment's last run trains alone, and the next runs go on
+    training while an experiment is evaluated."""
+    todo: list[list[TrainJob]] = []
+    pool: dict[str, TrainJob] = {}  # a run listed by two experiments trains for the first
+    for *_, train, _ in planned:
+        todo.append([j for j in train if run_folder(j) not in pool and j.state() != "done"])
+        pool.update((run_folder(j), j) for j in todo[-1])
+    finished: set[str] = set()
+    with closing(training_stream(list(pool.values()), backend, False, progress)) as stream:
+        for item, mine in zip(planned, todo, strict=True):
+            started = time.time()
+            need = {run_folder(j) for j in mine} - finished
+            while need:
+                j = next(stream, None)
+                if j is None:  # pragma: no cover - a backend that loses a run
+                    raise JobError(f"training ended without {', '.join(sorted(need))}")
+                finished.add(run_folder(j))
+                need.discard(run_folder(j))
+            yield item, mine, started
+
+
 def execute(
     exp: Experiment,
     a: argparse.Namespace,
     p: dict,
+    trained: list[TrainJob],
+    started: float,
     train: list[TrainJob],
     evals: list[EvalJob],
     backend: Backend,
 ) -> None:
-    """Train and evaluate one experiment's runs on ``backend`` (what is done is skipped), measure
-    its MG runs' Nash gap when the experiment asks, and log it in the ledger."""
-    todo_train = [j for j in train if j.state() != "done"]
+    """Evaluate one experiment's runs on ``backend`` once ``trained`` (those of ``train`` trained
+    for it, since ``started``) are (what is done is skipped), measure its MG runs' Nash gap when
+    the experiment asks, and log it in the ledger."""
     todo_eval = [e for e in evals if e.state() != "done"]
     gaps = [j for j in train if j.setting == "mg"] if exp.nashgap_share else []
     todo_gap = [j for j in gaps if not nashgap.result_file(j.folder).exists()]
-    if not todo_train and not todo_eval and not todo_gap:
+    if not trained and not todo_eval and not todo_gap:
         say(f"experiment {exp.id}: every run trained and evaluated, skipped")
         return
-    say(f"experiment {exp.id} ({exp.title}): {len(todo_train)} training runs, {len(todo_eval)} evaluations, "
+    say(f"experiment {exp.id} ({exp.title}): {len(trained)} runs trained, {len(todo_eval)} evaluations, "
         f"{len(todo_gap)} Nash gaps to do")  # fmt: skip
-    t0 = time.time()
-    run_training(train, backend, False, not a.no_progress)
     run_evaluations(evals, a.eval_workers, not a.no_progress, backend)
     for j in todo_gap:
         run_nashgaps([j], nashgap_budget(j, exp.nashgap_share), int(p["episodes"]), a.eval_workers, a.eval_seed,
                      backend)  # fmt: skip
     _ledger(Path(a.runs), {
-        "experiment": exp.id, "started": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(t0)),
-        "finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "minutes": round((time.time() - t0) / 60, 2),
+        "experiment": exp.id, "started": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(started)),
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "minutes": round((time.time() - started) / 60, 2),
         "preset": a.preset, "jobs": a.jobs, "eval_workers": a.eval_workers, "backend": backend.name,
-        "trained": [str(j.folder) for j in todo_train], "evaluated": [str(e.folder) for e in todo_eval],
+        "trained": [str(j.folder) for j in trained], "evaluated": [str(e.folder) for e in todo_eval],
         "nashgaps": [str(j.folder) for j in todo_gap], **provenance(),
     })  # fmt: skip
 
@@ -266,8 +295,9 @@ def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend:
 
     def work() -> int:
         if not args.collect_only:
-            for exp, a, p, train, evals in planned:
-                execute(exp, a, p, train, evals, backend)
+            with closing(trained_in_turn(planned, backend, not args.no_progress)) as turns:
+                for (exp, a, p, train, evals), trained, started in turns:
+                    execute(exp, a, p, trained, started, train, evals, backend)
         p = planned[0][2]
         say("writing the report over every scenario of the campaign")
         try:
