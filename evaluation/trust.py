@@ -96,22 +96,14 @@ def nashgap_table(mg_runs: list[Path]) -> pd.DataFrame | None:
     return pd.DataFrame(rows, columns=NASHGAP_COLUMNS) if rows else None
 
 
-def beaten_lines(
-    n_beaten: int, beaten_by: str, n_states: int, refs: list[str], level: float, optimum: str = "mmdp"
-) -> list[str]:
-    """report.md lines on the MMDP side's optimality against the references; with ``optimum``
-    ``best-of-references`` the warning says that sPoA already divides by the better of the two."""
-    z = NormalDist().inv_cdf(1 - (1 - level) / 2)
-    lines = [
-        f"- optimality of the MMDP side (optimality.csv) against {', '.join(refs)}: beaten at {n_beaten} of "
-        f"{n_states} states ({beaten_by or 'by none'}); diff = V_ref - V_MMDP, CI diff ± z sqrt(se_ref² + "
-        f"se_MMDP²), independent samples, normal approximation, z = {z:.3f} ({level:.0%})"
-    ]
+def beaten_warning(n_beaten: int, n_states: int, optimum: str = "mmdp") -> tuple[str, str] | None:
+    """``(what, so what)`` when the MMDP team loses to a cooperative reference at more than
+    ``BEATEN_SHARE`` of S0 (None when it does not): the words of report.md and the main job alike."""
     if n_beaten <= BEATEN_SHARE * n_states:
-        return lines
+        return None
     head = (
-        f"- **the MMDP team loses to a cooperative reference at {n_beaten} of {n_states} initial fires "
-        f"(more than {BEATEN_SHARE:.0%} of S0)**: "
+        f"the MMDP team loses to a cooperative reference at {n_beaten} of {n_states} initial fires "
+        f"(more than {BEATEN_SHARE:.0%} of S0)"
     )
     if optimum == "best-of-references":
         tail = (
@@ -123,7 +115,24 @@ def beaten_lines(
         tail = (
             "V_MMDP is not the optimum there, so sPoA is underestimated at those states and this report "
             "cannot be trusted as a price of anarchy. Train longer (--preset long), add seeds (--seeds 0 1 "
-            "2), or take the per-state best cooperative policy as the optimum (--optimum best-of-references)"
+            "2), or take the per-state best cooperative policy as the optimum (wildfire-report --optimum "
+            "best-of-references)"
         )
-    lines.append(head + tail)
+    return head, tail
+
+
+def beaten_lines(
+    n_beaten: int, beaten_by: str, n_states: int, refs: list[str], level: float, optimum: str = "mmdp"
+) -> list[str]:
+    """report.md lines on the MMDP side's optimality against the references, and the warning when
+    it is beaten too often (``beaten_warning``)."""
+    z = NormalDist().inv_cdf(1 - (1 - level) / 2)
+    lines = [
+        f"- optimality of the MMDP side (optimality.csv) against {', '.join(refs)}: beaten at {n_beaten} of "
+        f"{n_states} states ({beaten_by or 'by none'}); diff = V_ref - V_MMDP, CI diff ± z sqrt(se_ref² + "
+        f"se_MMDP²), independent samples, normal approximation, z = {z:.3f} ({level:.0%})"
+    ]
+    warning = beaten_warning(n_beaten, n_states, optimum)
+    if warning is not None:
+        lines.append(f"- **{warning[0]}**: {warning[1]}")
     return lines

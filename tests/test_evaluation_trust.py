@@ -255,7 +255,7 @@ def test_main_job_summary_names_beaten_states(tmp_path, capsys):
     assert job_main(["run", "scenario1", "--preset", "tiny", "--no-progress", "--runs", str(runs)]) == 0
     out = capsys.readouterr().out
     assert "MMDP team beaten by a cooperative reference at" in out and "(greedy:" in out
-    assert "WARNING: the MMDP team loses to a reference" in out and "--preset long" in out
+    assert "WARNING: the MMDP team loses to a cooperative reference" in out and "--preset long" in out
     greedy = load_evaluation(runs / "scenario1" / "baselines" / "greedy" / "eval")
     assert greedy.meta["episodes"] == 4 and len(greedy.centers) == 169
     assert (runs / "report" / "scenario1" / "optimality.csv").exists()

@@ -271,7 +271,7 @@ def summarise(report: Path, scenarios: list[str]) -> None:
     """ePoA, max dPoA, critical states, whether the report can be trusted, and where everything is."""
     import pandas as pd
 
-    from evaluation.trust import BEATEN_SHARE
+    from evaluation.trust import beaten_warning
 
     t3 = pd.read_csv(report / "table3.csv")
     for sc in scenarios:
@@ -293,10 +293,9 @@ def summarise(report: Path, scenarios: list[str]) -> None:
             by = "" if pd.isna(by) else str(by)
             say(f"  MMDP team beaten by a cooperative reference at {int(n_beaten)} of {r.n_states} states"
                 + (f" ({by})" if by else ""))  # fmt: skip
-            if n_beaten > BEATEN_SHARE * r.n_states:
-                say(f"  WARNING: the MMDP team loses to a reference at more than {BEATEN_SHARE:.0%} of the "
-                    "initial fires, so V_MMDP is not the optimum there and sPoA is underestimated: train "
-                    "longer (--preset long) or add seeds (--seeds 0 1 2); see optimality.csv")  # fmt: skip
+            warning = beaten_warning(int(n_beaten), int(r.n_states))
+            if warning is not None:
+                say(f"  WARNING: {warning[0]}: {warning[1]} (optimality.csv)")
         if pd.notna(r.get("nashconv", float("nan"))):
             say(f"  Nash gap: NashConv {r.nashconv:.3f} (CI high {r.nashconv_ci_high:.3f}), "
                 f"largest gain by agent {r.nash_gap_max_agent}")  # fmt: skip
