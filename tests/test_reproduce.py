@@ -193,6 +193,7 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     assert (res / "figures" / "scenario1" / "spider_chosen_6_6.png").exists()
     readme = (res / "README.md").read_text()
     assert "paper (7, 7) = ours (6, 6)" in readme and "| table3 | Table 3 | done | 2/2 |" in readme
+    assert "## Beyond Table 3" in readme and "| scenario1-w0.4 | w 0.4 |" in readme  # Fig. 8's point, by w
     assert not list(res.rglob("*.npz")) and not list(res.rglob("*.safetensors"))  # small files only
     ledger = (runs / "reproduce.jsonl").read_text().splitlines()
     assert [json.loads(x)["experiment"] for x in ledger] == ["table3", "fig8"]

@@ -5,8 +5,9 @@ Table 3), ``table3.md`` (the paper's values beside ours in both conventions), ``
 (every experiment's runs with commit, machine, minutes and whether a report collected here used
 them), per scenario ``<scenario>/`` the sPoA table, behaviour metrics, optimality and every run's
 learning curve (the Nash gap is in ``table3.csv``'s columns), ``figures/`` the PNGs (Fig. 5 and
-Fig. 8 drawn from every scenario kept), and ``README.md`` tying them together (with the
-hand-written ``notes.md``, kept, when there is one).
+Fig. 8 drawn from every scenario kept), and ``README.md`` tying them together (with the numbers of
+the experiments beyond Table 3, ``figure_numbers``, and the hand-written ``notes.md``, kept, when
+there is one).
 
 ``results/`` outlives the run folders: a scenario collected earlier (perhaps on another machine,
 whose ``runs/`` is gone) keeps its rows, files and run records until a newer collection of the same
@@ -33,6 +34,7 @@ from evaluation.states_section import STATES_FILES
 from wildfire.files import atomic_folder, atomic_write, atomic_write_json, atomic_write_text, is_part
 
 from .campaign import TABLE3_KEYS, Campaign, Experiment
+from .figure_numbers import figure_numbers_markdown
 from .jobs import TRAIN_ORDER
 
 NOTES = "notes.md"  # hand-written: where and why our numbers differ; kept across regenerations
@@ -451,8 +453,10 @@ def _gap_minutes(records: list[dict]) -> str:
     return f"{_minutes(records, 'nashgap_train_minutes') + _minutes(records, 'nashgap_eval_minutes'):.0f}"
 
 
-def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: str, cpu_h: float) -> str:
-    """``results/README.md``."""
+def readme(
+    camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: str, cpu_h: float, beyond: str = ""
+) -> str:
+    """``results/README.md``; ``beyond``: the section on the experiments beyond Table 3 (``figure_numbers``)."""
     out = [
         "# The paper, reproduced with wildfire-spoa",
         "",
@@ -492,6 +496,8 @@ def readme(camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: 
             "ours as the authors' code computes it (ePoA as the ratio of means, dPoA over the walled grid with "
             "zeros outside S0). Our full rows, with CIs, critical states and the trust columns: `table3.csv`.", "",
             table_md]  # fmt: skip
+    if beyond:
+        out += [beyond.rstrip("\n"), ""]
     figs = sorted({f for e in exps for f in e["files"] if f.startswith("figures/")})
     if figs:
         out += ["## Figures", ""]
@@ -597,4 +603,5 @@ def _write_results(
     atomic_write_json(dest / "campaign.json", {"preset": preset, "cpu_hours": total, "experiments": exps,
                                                "paper_table3": camp.paper_table3})  # fmt: skip
     notes = (dest / NOTES).read_text(encoding="utf-8") if (dest / NOTES).exists() else ""
-    atomic_write_text(dest / "README.md", readme(camp, exps, table_md, preset, notes, total))
+    beyond = figure_numbers_markdown(camp, dest)
+    atomic_write_text(dest / "README.md", readme(camp, exps, table_md, preset, notes, total, beyond))
