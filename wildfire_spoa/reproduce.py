@@ -2,8 +2,9 @@
 
 Every experiment is a set of main-job runs (training and Monte Carlo evaluation, exactly as
 ``wildfire-spoa run`` does them, skipping what is done). The runs of all experiments train in one
-pool, and each experiment is evaluated as soon as its own runs are done. Then one report over all of them and
-``results/``: the small files that a reproduction keeps in the repository (``results.py``).
+pool, and each experiment is evaluated as soon as its own runs are done. Then one report over all
+of them and ``results/``: the small files that a reproduction keeps in the repository
+(``results.py``).
 A ledger (``<runs>/reproduce.jsonl``) records each experiment's minutes, commit and machine.
 """
 
@@ -230,9 +231,9 @@ def execute(
     evals: list[EvalJob],
     backend: Backend,
 ) -> None:
-    """Evaluate one experiment's runs on ``backend`` once ``trained`` (those of ``train`` trained
-    for it, since ``started``) are (what is done is skipped), measure its MG runs' Nash gap when
-    the experiment asks, and log it in the ledger."""
+    """Evaluate one experiment's trained runs on ``backend`` (what is done is skipped), measure its
+    MG runs' Nash gap when the experiment asks, and log it in the ledger; ``trained``: the runs of
+    ``train`` that the pool trained for it, since its turn ``started``."""
     todo_eval = [e for e in evals if e.state() != "done"]
     gaps = [j for j in train if j.setting == "mg"] if exp.nashgap_share else []
     todo_gap = [j for j in gaps if not nashgap.result_file(j.folder).exists()]
