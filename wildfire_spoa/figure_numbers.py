@@ -10,13 +10,13 @@ from __future__ import annotations
 from dataclasses import fields
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from wildfire import load_scenario
 from wildfire.config import GameConfig
 
 from .campaign import Campaign
+from .results import number_cell
 
 NOT_GAME = {"n_agents", "setting", "name", "description"}  # config fields that do not tell two games apart
 
@@ -55,14 +55,11 @@ def game_summary(cfg: GameConfig) -> str:
     return "; ".join(said) or "scenario 1's game"
 
 
-def _f(v: float) -> str:
-    return f"{v:.3f}" if np.isfinite(v) else "—"
-
-
 def _row(sc: str, r: pd.Series) -> str:
+    n = number_cell
     return (
-        f"| {sc} | {game_summary(load_scenario(sc))} | {_f(r.epoa)} [{_f(r.epoa_ci_low)}, {_f(r.epoa_ci_high)}] | "
-        f"{_f(r.authors_epoa)} | {_f(r.dpoa_mean)} / {_f(r.dpoa_std)} / {_f(r.dpoa_max)} | "
+        f"| {sc} | {game_summary(load_scenario(sc))} | {n(r.epoa)} [{n(r.epoa_ci_low)}, {n(r.epoa_ci_high)}] | "
+        f"{n(r.authors_epoa)} | {n(r.dpoa_mean)} / {n(r.dpoa_std)} / {n(r.dpoa_max)} | "
         f"{int(r.n_critical)} of {int(r.n_states)} |"
     )
 

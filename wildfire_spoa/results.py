@@ -34,7 +34,6 @@ from evaluation.states_section import STATES_FILES
 from wildfire.files import atomic_folder, atomic_write, atomic_write_json, atomic_write_text, is_part
 
 from .campaign import TABLE3_KEYS, Campaign, Experiment
-from .figure_numbers import figure_numbers_markdown
 from .jobs import TRAIN_ORDER
 
 NOTES = "notes.md"  # hand-written: where and why our numbers differ; kept across regenerations
@@ -165,7 +164,8 @@ def comparison_table(camp: Campaign, t3: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _f(v, d: int = 3) -> str:
+def number_cell(v, d: int = 3) -> str:
+    """A number in the README's tables; "—" for a missing one (None, NaN, inf)."""
     return "—" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v:.{d}f}"
 
 
@@ -177,8 +177,8 @@ def comparison_markdown(cmp: pd.DataFrame, within: float) -> str:
     for r in cmp.itertuples():
         cells = [r.scenario]
         for k in TABLE3_KEYS:
-            cells.append(f"{_f(getattr(r, f'paper_{k}'), 3)} / {_f(getattr(r, f'ours_{k}'))} / "
-                         f"{_f(getattr(r, f'authors_{k}'))}")  # fmt: skip
+            cells.append(f"{number_cell(getattr(r, f'paper_{k}'), 3)} / {number_cell(getattr(r, f'ours_{k}'))} / "
+                         f"{number_cell(getattr(r, f'authors_{k}'))}")  # fmt: skip
         cells.append(r.epoa_ci or "not run yet")
         yn = {True: "yes", False: "no", None: "—"}
         cells.append(f"{yn[r.within_target]} / {yn[r.within_target_authors]}")
@@ -603,5 +603,7 @@ def _write_results(
     atomic_write_json(dest / "campaign.json", {"preset": preset, "cpu_hours": total, "experiments": exps,
                                                "paper_table3": camp.paper_table3})  # fmt: skip
     notes = (dest / NOTES).read_text(encoding="utf-8") if (dest / NOTES).exists() else ""
+    from .figure_numbers import figure_numbers_markdown  # it formats numbers as this module does
+
     beyond = figure_numbers_markdown(camp, dest)
     atomic_write_text(dest / "README.md", readme(camp, exps, table_md, preset, notes, total, beyond))
