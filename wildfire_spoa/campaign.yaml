@@ -1,5 +1,7 @@
 # The paper's experiments as runs of the main job (`wildfire-spoa reproduce`), in the order they run,
-# and the paper's published numbers that results/ puts beside ours.
+# and the paper's published numbers that results/ puts beside ours. After Table 3, the fewer runs an
+# experiment needs the earlier it comes (Fig. 7: one pair; Fig. 4: two more; Fig. 8 and 6: six runs),
+# so that a campaign cut short by a lost machine has finished whole experiments, not parts of many.
 #   scenarios: scenario names, each trained (MG and MMDP unless `settings` says otherwise), evaluated
 #              and reported like `wildfire-spoa run`
 #   seeds:     training seeds (default: the preset's)
@@ -22,6 +24,13 @@ experiments:
     behaviour_states:
       scenario3: [[7, 4], [13, 8]]
     paper_coordinates: walled
+  - id: fig7
+    title: Fig. 7, the wind field and the windy scenario's sPoA
+    scenarios: [windy1]
+  - id: fig4
+    title: Fig. 4, learning curves of three seeds on scenario 1
+    scenarios: [scenario1]
+    seeds: [0, 1, 2]
   - id: fig8
     title: Fig. 8, mean dPoA against the altruism weight w (one MMDP run, scenario1's)
     # every w has an MG run of its own, scenario1's w = 0.2 too: each point pairs with the one MMDP
@@ -29,13 +38,6 @@ experiments:
     scenarios: [scenario1-w0.0, scenario1-w0.2, scenario1-w0.4, scenario1-w0.6, scenario1-w0.8]
     settings: [mg]
     needs: [table3]
-  - id: fig4
-    title: Fig. 4, learning curves of three seeds on scenario 1
-    scenarios: [scenario1]
-    seeds: [0, 1, 2]
-  - id: fig7
-    title: Fig. 7, the wind field and the windy scenario's sPoA
-    scenarios: [windy1]
   - id: fig6
     title: Fig. 6, sPoA with 4, 6 and 8 agents (layouts of this project's choosing)
     scenarios: [agents4, agents6, agents8]
