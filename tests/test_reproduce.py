@@ -266,6 +266,32 @@ def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(t
     assert "skipped" not in capsys.readouterr().out
 
 
+def test_a_collected_run_kept_for_a_later_experiment_trains_in_that_experiments_turn(tmp_path):
+    """Table 3 is in results/ but its scenario 1 MMDP run is not on this machine: Fig. 8 borrows it,
+    so it trains (and is evaluated) in Fig. 8's turn, after Fig. 7's pair, not first in Table 3's."""
+    from wildfire_spoa.cli import build_parser, load_presets
+    from wildfire_spoa.reproduce import plan
+
+    results = tmp_path / "results"
+    results.mkdir()
+    t3 = [f"scenario{k}/{s}/seed0" for k in range(1, 6) for s in ("mg", "mmdp")]
+    runs = [{"folder": f, "trained": True, "evaluated": True} for f in t3]
+    (results / "campaign.json").write_text(json.dumps({"experiments": [{"id": "table3", "runs": runs}]}))
+    presets = load_presets()
+    argv = ["reproduce", "--preset", "tiny", "--only", "fig7", "fig8", "--runs", str(tmp_path / "runs"),
+            "--results", str(results)]  # fmt: skip
+    _, planned = plan(build_parser(presets).parse_args(argv), presets)
+    folders = {exp.id: [f"{j.scenario}/{j.setting}" for j in train] for exp, _, _, train, _ in planned}
+    evaluated = {
+        exp.id: sorted(f"{e.train.scenario}/{e.train.setting}" for e in evals) for exp, *_, evals in planned
+    }
+    assert [exp.id for exp, *_ in planned] == ["table3", "fig7", "fig8"]
+    assert folders["table3"] == [] and evaluated["table3"] == []
+    assert sorted(folders["fig7"]) == ["windy1/mg", "windy1/mmdp"]
+    assert "scenario1/mmdp" in folders["fig8"] and "scenario1/mmdp" in evaluated["fig8"]
+    assert sum(f == "scenario1/mmdp" for fs in folders.values() for f in fs) == 1
+
+
 def test_a_report_that_fails_leaves_results_as_it_was(tmp_path, monkeypatch, capsys):
     """Only "nothing is evaluated here" lets a collection go on from what results/ keeps; any other
     fault of the report (a pair that does not fit) stops it, since this machine's runs would be

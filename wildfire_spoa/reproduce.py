@@ -111,8 +111,32 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
             f"trains them here): {', '.join(sorted(skip))}")  # fmt: skip
     out = [(exp, a, p, [j for j in train if run_folder(j) not in skip],
             [e for e in evals if run_folder(e.train) not in skip]) for exp, a, p, train, evals in planned]  # fmt: skip
+    out = deferred_to_borrowers(out, collected)
     check_partners(out, Path(args.runs))
     return camp, out
+
+
+def deferred_to_borrowers(planned: list, collected: set[str]) -> list:
+    """``planned`` with each collected run that an experiment trains only for a later one (Table 3's
+    scenario 1 MMDP run, which Fig. 8 borrows) moved, with its evaluation, to the turn of the first
+    later experiment whose report uses it: its own experiment's report is in results/ already, and
+    the pool trains runs in turn order, so it would otherwise train ahead of runs that finish whole
+    experiments sooner."""
+    out = [(exp, a, p, list(train), list(evals)) for exp, a, p, train, evals in planned]
+    for i, (_, _, _, train, evals) in enumerate(out):
+        for j in [j for j in train if run_folder(j) in collected]:
+            f = run_folder(j)
+            users = [o for o in out[i + 1 :] if any(f in u for u in o[0].report_units(list(o[2]["seeds"])))]
+            if not users:
+                continue
+            _, _, _, to_train, to_evals = users[0]
+            train.remove(j)
+            moved = [e for e in evals if run_folder(e.train) == f]
+            evals[:] = [e for e in evals if run_folder(e.train) != f]
+            if f not in {run_folder(t) for t in to_train}:
+                to_train.append(j)
+                to_evals += moved
+    return out
 
 
 def check_partners(planned: list, runs: Path) -> None:
