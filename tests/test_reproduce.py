@@ -268,7 +268,8 @@ def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(t
 
 def test_a_collected_run_kept_for_a_later_experiment_trains_in_that_experiments_turn(tmp_path):
     """Table 3 is in results/ but its scenario 1 MMDP run is not on this machine: Fig. 8 borrows it,
-    so it trains (and is evaluated) in Fig. 8's turn, after Fig. 7's pair, not first in Table 3's."""
+    so it trains (and is evaluated) in Fig. 8's turn, after Fig. 7's pair and Fig. 4's new seeds,
+    not first in Table 3's; in Fig. 4's turn instead where Fig. 4 still needs seed 0's curves."""
     from wildfire_spoa.cli import build_parser, load_presets
     from wildfire_spoa.reproduce import plan
 
@@ -278,18 +279,31 @@ def test_a_collected_run_kept_for_a_later_experiment_trains_in_that_experiments_
     runs = [{"folder": f, "trained": True, "evaluated": True} for f in t3]
     (results / "campaign.json").write_text(json.dumps({"experiments": [{"id": "table3", "runs": runs}]}))
     presets = load_presets()
-    argv = ["reproduce", "--preset", "tiny", "--only", "fig7", "fig8", "--runs", str(tmp_path / "runs"),
+    argv = ["reproduce", "--preset", "tiny", "--only", "fig7", "fig4", "fig8", "--runs", str(tmp_path / "runs"),
             "--results", str(results)]  # fmt: skip
-    _, planned = plan(build_parser(presets).parse_args(argv), presets)
-    folders = {exp.id: [f"{j.scenario}/{j.setting}" for j in train] for exp, _, _, train, _ in planned}
-    evaluated = {
-        exp.id: sorted(f"{e.train.scenario}/{e.train.setting}" for e in evals) for exp, *_, evals in planned
-    }
-    assert [exp.id for exp, *_ in planned] == ["table3", "fig7", "fig8"]
-    assert folders["table3"] == [] and evaluated["table3"] == []
-    assert sorted(folders["fig7"]) == ["windy1/mg", "windy1/mmdp"]
-    assert "scenario1/mmdp" in folders["fig8"] and "scenario1/mmdp" in evaluated["fig8"]
-    assert sum(f == "scenario1/mmdp" for fs in folders.values() for f in fs) == 1
+
+    def turns() -> dict[str, tuple[list[str], list[str]]]:
+        _, planned = plan(build_parser(presets).parse_args(argv), presets)
+        assert [exp.id for exp, *_ in planned] == ["table3", "fig7", "fig4", "fig8"]
+        name = lambda j: f"{j.scenario}/{j.setting}/seed{j.seed}"  # noqa: E731
+        return {
+            exp.id: ([name(j) for j in train], [name(e.train) for e in evals])
+            for exp, _, _, train, evals in planned
+        }
+
+    s1_mmdp = "scenario1/mmdp/seed0"
+    (results / "scenario1").mkdir()  # Fig. 4's seed 0 curves are kept: only Fig. 8 needs the run
+    pd.DataFrame({"setting": ["mg", "mmdp"], "seed": ["seed0"] * 2}).to_csv(
+        results / "scenario1" / "learning_curves.csv", index=False
+    )
+    t = turns()
+    assert t["table3"] == ([], []) and sorted(t["fig7"][0]) == ["windy1/mg/seed0", "windy1/mmdp/seed0"]
+    assert s1_mmdp not in t["fig4"][0] + t["fig4"][1]
+    assert s1_mmdp in t["fig8"][0] and s1_mmdp in t["fig8"][1]
+    (results / "scenario1" / "learning_curves.csv").unlink()  # now Fig. 4 needs seed 0's pair again
+    t = turns()
+    assert s1_mmdp in t["fig4"][0] and s1_mmdp in t["fig4"][1] and t["table3"] == ([], [])
+    assert s1_mmdp not in t["fig8"][0] + t["fig8"][1]
 
 
 def test_a_report_that_fails_leaves_results_as_it_was(tmp_path, monkeypatch, capsys):

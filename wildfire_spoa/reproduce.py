@@ -103,39 +103,43 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
         planned.append((exp, a, p, train, evals))
     collected = set() if args.retrain_collected or args.collect_only else collected_runs(Path(args.results))
     over_seeds = {e.id for e in camp.experiments if len(e.seeds or preset_seeds) > 1}
-    skip = skipped_runs([(exp, p["seeds"]) for exp, _, p, _, _ in planned], collected,
-                        kept_curves(Path(args.results)), over_seeds)  # fmt: skip
+    chosen_seeds = [(exp, p["seeds"]) for exp, _, p, _, _ in planned]
+    curves = kept_curves(Path(args.results))
+    skip = skipped_runs(chosen_seeds, collected, curves, over_seeds)
     skip -= {run_folder(j) for _, _, _, train, _ in planned for j in train if j.state() == "done"}  # here too
     if skip:
         say(f"{len(skip)} runs that {args.results}/ records as done elsewhere are skipped (--retrain-collected "
             f"trains them here): {', '.join(sorted(skip))}")  # fmt: skip
     out = [(exp, a, p, [j for j in train if run_folder(j) not in skip],
             [e for e in evals if run_folder(e.train) not in skip]) for exp, a, p, train, evals in planned]  # fmt: skip
-    out = deferred_to_borrowers(out, collected)
+    out = deferred_to_borrowers(out, collected, open_units(chosen_seeds, collected, curves, over_seeds))
     check_partners(out, Path(args.runs))
     return camp, out
 
 
-def deferred_to_borrowers(planned: list, collected: set[str]) -> list:
-    """``planned`` with each collected run that an experiment trains only for a later one (Table 3's
-    scenario 1 MMDP run, which Fig. 8 borrows) moved, with its evaluation, to the turn of the first
-    later experiment whose report uses it: its own experiment's report is in results/ already, and
-    the pool trains runs in turn order, so it would otherwise train ahead of runs that finish whole
-    experiments sooner."""
+def deferred_to_borrowers(planned: list, collected: set[str], still_open: list[list[set[str]]]) -> list:
+    """``planned`` with each collected run still to train here kept only in the turn of the first
+    experiment with an open report unit (``still_open``, per experiment) that uses it, with its
+    evaluation: Table 3's scenario 1 MMDP run, which Fig. 8 borrows, trains in Fig. 8's turn. The
+    pool trains runs in turn order, and the experiments that list it before (Table 3, Fig. 4 for
+    its seed 0) have their report in results/ already, so it would otherwise train ahead of runs
+    that finish whole experiments sooner."""
     out = [(exp, a, p, list(train), list(evals)) for exp, a, p, train, evals in planned]
-    for i, (_, _, _, train, evals) in enumerate(out):
-        for j in [j for j in train if run_folder(j) in collected]:
-            f = run_folder(j)
-            users = [o for o in out[i + 1 :] if any(f in u for u in o[0].report_units(list(o[2]["seeds"])))]
-            if not users:
-                continue
-            _, _, _, to_train, to_evals = users[0]
-            train.remove(j)
-            moved = [e for e in evals if run_folder(e.train) == f]
-            evals[:] = [e for e in evals if run_folder(e.train) != f]
-            if f not in {run_folder(t) for t in to_train}:
-                to_train.append(j)
-                to_evals += moved
+    moving = {run_folder(j): j for *_, train, _ in out for j in train
+              if run_folder(j) in collected and j.state() != "done"}  # fmt: skip
+    for f, job in moving.items():
+        owner = next((i for i, units in enumerate(still_open) if any(f in u for u in units)), None)
+        if owner is None:
+            continue
+        taken = [e for *_, evals in out for e in evals if run_folder(e.train) == f][:1]
+        for i, (_, _, _, train, evals) in enumerate(out):
+            here = any(run_folder(t) == f for t in train)
+            if i != owner:
+                train[:] = [t for t in train if run_folder(t) != f]
+                evals[:] = [e for e in evals if run_folder(e.train) != f]
+            elif not here:
+                train.append(job)
+                evals += taken
     return out
 
 
@@ -184,12 +188,25 @@ def skipped_runs(
     an experiment plotted over several seeds (Fig. 4; ``over_seeds``, its ids, by default those
     given several seeds here) needs each run whose learning curve is not among ``curves``, the
     runs whose curve results/ keeps."""
+    needed = set().union(*(u for units in open_units(chosen, collected, curves, over_seeds) for u in units))
+    every = {f for exp, seeds in chosen for u in exp.report_units(list(seeds)) for f in u}
+    return {f for f in every if f in collected and f not in needed}
+
+
+def open_units(
+    chosen: list[tuple[Experiment, list[int]]],
+    collected: set[str],
+    curves: set[str] = frozenset(),
+    over_seeds: set[str] | None = None,
+) -> list[list[set[str]]]:
+    """Per experiment of ``chosen``, its report units (pairs, Fig. 8's borrowings) that results/
+    does not hold whole: a run not collected, or, for an experiment plotted over seeds, a run whose
+    learning curve is not among ``curves`` (``skipped_runs`` says more)."""
     if over_seeds is None:
         over_seeds = {exp.id for exp, seeds in chosen if len(seeds) > 1}
-    units = [(u, exp.id in over_seeds) for exp, seeds in chosen for u in exp.report_units(list(seeds))]
     done = lambda f, over: f in collected and (not over or f in curves)  # noqa: E731
-    needed = set().union(*(u for u, over in units if not all(done(f, over) for f in u)))
-    return {f for u, _ in units for f in u if f in collected and f not in needed}
+    return [[u for u in exp.report_units(list(seeds)) if not all(done(f, exp.id in over_seeds) for f in u)]
+            for exp, seeds in chosen]  # fmt: skip
 
 
 def _ledger(runs: Path, entry: dict) -> None:
