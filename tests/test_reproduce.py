@@ -347,6 +347,64 @@ def test_a_report_that_fails_leaves_results_as_it_was(tmp_path, monkeypatch, cap
     assert json.loads((results / "campaign.json").read_text())["experiments"][0]["id"] == "table3"
 
 
+def test_results_are_collected_after_each_experiment_that_did_work(tmp_path, monkeypatch, capsys):
+    """A campaign of many sessions must not hold its finished experiments back until its last one
+    ends: results/ is collected after every turn that trained or evaluated something (not after a
+    skipped one, nor again at the end when the last collection holds everything). A collection
+    that fails mid-campaign lets the next experiments go on and is tried again at the end, where
+    its failure stops the campaign."""
+    import argparse
+
+    import wildfire_spoa.reproduce as rp
+    import wildfire_spoa.results as results_mod
+
+    class Local:
+        name = "local"
+
+        def check_shared(self, runs):
+            pass
+
+    ids = ["table3", "fig7", "fig4"]
+    camp = parse_campaign({"experiments": [{"id": i, "title": i, "scenarios": ["scenario1"]} for i in ids],
+                           "paper": {"table3": PAPER}})  # fmt: skip
+    planned = [(e, None, {"behaviour_episodes": 4}, [], []) for e in camp.experiments]
+    args = argparse.Namespace(runs=str(tmp_path / "runs"), results=str(tmp_path / "results"), collect_only=False,
+                              eval_workers=1, pairing="single", eval_seed=0, preset="tiny", no_progress=True)  # fmt: skip
+    events: list[str] = []
+
+    def turns(planned, backend, progress):
+        for item in planned:
+            events.append(f"turn {item[0].id}")
+            yield item, [], 0.0
+
+    def report(*a, **k):
+        events.append("report")
+        if failing:
+            failing.pop()
+            raise ValueError("--mg and --mmdp evaluate different games")
+        return tmp_path / "runs" / "report"
+
+    monkeypatch.setattr(rp, "trained_in_turn", turns)
+    monkeypatch.setattr(rp, "execute", lambda exp, *a: exp.id != "fig7")  # fig7: all done, skipped
+    monkeypatch.setattr(rp, "run_report", report)
+    monkeypatch.setattr(
+        results_mod, "write_results", lambda camp, runs, rep, dest, *a: events.append("write") or dest
+    )
+
+    failing = [True]  # table3's collection fails; fig4's holds everything: no collection at the end
+    assert rp._reproduce(args, camp, planned, Local()) == 0
+    assert events == ["turn table3", "report", "turn fig7", "turn fig4", "report", "write"]
+    out = capsys.readouterr().out
+    assert "different games; the campaign goes on" in out and "experiment fig4: collected into" in out
+
+    events.clear()
+    planned = planned[:1]  # the last turn's collection fails: the one at the end fails too, and says so
+    failing = [True, True]
+    assert rp._reproduce(args, camp, planned, Local()) == 1
+    assert events == ["turn table3", "report", "report"]
+    assert "the report failed" in capsys.readouterr().err
+
+
 def test_nothing_to_report_reaches_the_campaign_on_a_backend_that_wraps_errors(monkeypatch):
     """Ray hands a task's exception back as ``WorkFailed``; "nothing is evaluated here" must still
     reach ``reproduce`` as ``NothingToReport`` (a collect-only run on a machine that finished

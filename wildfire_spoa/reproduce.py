@@ -271,16 +271,17 @@ def execute(
     train: list[TrainJob],
     evals: list[EvalJob],
     backend: Backend,
-) -> None:
+) -> bool:
     """Evaluate one experiment's trained runs on ``backend`` (what is done is skipped), measure its
     MG runs' Nash gap when the experiment asks, and log it in the ledger; ``trained``: the runs of
-    ``train`` that the pool trained for it, since its turn ``started``."""
+    ``train`` that the pool trained for it, since its turn ``started``. False when nothing was left
+    to do."""
     todo_eval = [e for e in evals if e.state() != "done"]
     gaps = [j for j in train if j.setting == "mg"] if exp.nashgap_share else []
     todo_gap = [j for j in gaps if not nashgap.result_file(j.folder).exists()]
     if not trained and not todo_eval and not todo_gap:
         say(f"experiment {exp.id}: every run trained and evaluated, skipped")
-        return
+        return False
     say(f"experiment {exp.id} ({exp.title}): {len(trained)} runs trained, {len(todo_eval)} evaluations, "
         f"{len(todo_gap)} Nash gaps to do")  # fmt: skip
     run_evaluations(evals, a.eval_workers, not a.no_progress, backend)
@@ -294,6 +295,7 @@ def execute(
         "trained": [str(j.folder) for j in trained], "evaluated": [str(e.folder) for e in todo_eval],
         "nashgaps": [str(j.folder) for j in todo_gap], **provenance(),
     })  # fmt: skip
+    return True
 
 
 def behaviour_states(camp: Campaign) -> dict[str, list[tuple[int, int]]]:
@@ -322,11 +324,10 @@ def cmd_reproduce(args: argparse.Namespace, presets: dict[str, dict]) -> int:
 
 
 def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend: Backend) -> int:
-    """The experiments, the report and results/ on ``backend`` (after the shared-folder check)."""
-    from evaluation.report import NothingToReport
-
-    from .results import write_results
-
+    """The experiments, the report and results/ on ``backend`` (after the shared-folder check).
+    results/ is collected after each experiment that did work, so a campaign of many sessions
+    holds every finished experiment while the next ones train; a collection that fails there is
+    reported and tried again at the end, where it stops the campaign."""
     runs = Path(args.runs)
     try:
         backend.check_shared(runs)
@@ -336,27 +337,45 @@ def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend:
     t0 = time.time()
 
     def work() -> int:
+        current = False  # results/ holds every experiment's turn so far
         if not args.collect_only:
             with closing(trained_in_turn(planned, backend, not args.no_progress)) as turns:
                 for (exp, a, p, train, evals), trained, started in turns:
-                    execute(exp, a, p, trained, started, train, evals, backend)
-        p = planned[0][2]
-        say("writing the report over every scenario of the campaign")
-        try:
-            report = run_report(runs, backend, args.eval_workers, single=args.pairing == "single",
-                                behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed, references=True,
-                                behaviour_states=behaviour_states(camp))  # fmt: skip
-        except NothingToReport as e:
-            if not (Path(args.results) / "campaign.json").exists():
-                raise JobError(f"no report yet: {e}") from None
-            say(f"no scenario finished on this machine: {args.results}/ rebuilt from what it keeps")
-            report = None
-        except ValueError as e:  # a pair that does not fit: collecting now would lose its runs
-            raise JobError(f"the report failed, so {args.results}/ is left as it was: {e}") from None
-        out = write_results(camp, runs, report, Path(args.results), args.preset, read_ledger(runs))
+                    if execute(exp, a, p, trained, started, train, evals, backend):
+                        try:
+                            collect(args, camp, planned, backend)
+                            say(f"experiment {exp.id}: collected into {args.results}/")
+                            current = True
+                        except JobError as e:
+                            say(f"{e}; the campaign goes on, and collects again at its end")
+                            current = False
+        out = Path(args.results) if current else collect(args, camp, planned, backend)
         say(
             f"results: {out / 'README.md'} (table3.csv, table3.md, figures/); done in {(time.time() - t0) / 60:.1f} min"
         )
         return 0
 
     return guarded(work)
+
+
+def collect(args: argparse.Namespace, camp: Campaign, planned: list, backend: Backend) -> Path:
+    """The report over every scenario of the campaign evaluated here, and results/ from it and
+    from what results/ keeps; ``JobError`` (results/ left as it was) when the report fails."""
+    from evaluation.report import NothingToReport
+
+    from .results import write_results
+
+    runs, p = Path(args.runs), planned[0][2]
+    say("writing the report over every scenario of the campaign")
+    try:
+        report = run_report(runs, backend, args.eval_workers, single=args.pairing == "single",
+                            behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed, references=True,
+                            behaviour_states=behaviour_states(camp))  # fmt: skip
+    except NothingToReport as e:
+        if not (Path(args.results) / "campaign.json").exists():
+            raise JobError(f"no report yet: {e}") from None
+        say(f"no scenario finished on this machine: {args.results}/ rebuilt from what it keeps")
+        report = None
+    except ValueError as e:  # a pair that does not fit: collecting now would lose its runs
+        raise JobError(f"the report failed, so {args.results}/ is left as it was: {e}") from None
+    return write_results(camp, runs, report, Path(args.results), args.preset, read_ledger(runs))
