@@ -247,3 +247,30 @@ def test_a_bad_block_of_one_setting_is_named(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(cli, "load_presets", lambda: presets)
     assert main(["run", "scenario1", *TINY, "--runs", str(tmp_path / "runs")]) == 2
     assert "--block = 'nope' (the mmdp runs') is invalid" in capsys.readouterr().err
+
+
+def test_the_progress_log_leaves_out_a_queued_run_left_by_an_earlier_job(tmp_path, monkeypatch, capsys):
+    """A run waiting for a core whose folder holds an earlier job's checkpoint must not be logged
+    as if it were training: only runs whose progress moved since the stream began are."""
+    import wildfire_spoa.phases as phases
+    from wildfire_spoa.jobs import TrainJob
+
+    running, queued = (
+        TrainJob("scenario1", st, 0, tmp_path / "runs", 1000, "tiny", 500) for st in ("mg", "mmdp")
+    )
+    for j, steps in ((running, 100), (queued, 300)):
+        j.folder.mkdir(parents=True)
+        (j.folder / "progress.json").write_text(json.dumps({"agent_steps": steps, "total": 1000}))
+    clock = iter(range(0, 10_000, 61))  # a minute passes between two polls
+    monkeypatch.setattr(phases.time, "time", lambda: next(clock))
+
+    class Pool:
+        def train(self, todo, poll):
+            (running.folder / "progress.json").write_text(json.dumps({"agent_steps": 400, "total": 1000}))
+            poll()
+            yield from (j for j, _ in todo)
+
+    list(phases.training_stream([running, queued], Pool(), True, progress=False))  # force: no run files
+    out = capsys.readouterr().out
+    assert "scenario1 mg seed0: 400/1000 agent-steps" in out
+    assert "scenario1 mmdp seed0: 300" not in out

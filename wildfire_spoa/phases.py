@@ -47,7 +47,9 @@ def training_stream(
 ) -> Iterator[TrainJob]:
     """The training jobs that are not done, run on ``backend`` with progress bars; each yielded as
     it finishes. Runs already started go on while the caller works between two yields; closing
-    the stream stops them (a rerun resumes them)."""
+    the stream stops them (a rerun resumes them). Without bars, a log line a minute gives each
+    run that has moved since the stream began: a queued run's checkpoint from an earlier job is
+    not shown as if it were training."""
     from tqdm import tqdm
 
     todo = []
@@ -61,6 +63,8 @@ def training_stream(
         return
     bars: dict[int, tqdm] = {}
     running = {id(j): j for j, _ in todo}
+    at_start = {id(j): j.progress() for j, _ in todo}
+    moved: set[int] = set()
     last_log = time.time()
 
     def poll() -> None:
@@ -77,8 +81,9 @@ def training_stream(
         if not progress and time.time() - last_log > 60:
             last_log = time.time()
             for j in running.values():
-                if j.folder.exists():
-                    d, t = j.progress()
+                d, t = j.progress()
+                if id(j) in moved or (d, t) != at_start[id(j)]:
+                    moved.add(id(j))
                     say(f"  {j.label}: {d}/{t} agent-steps")
 
     try:
