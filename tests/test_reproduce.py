@@ -395,7 +395,11 @@ def test_results_are_collected_after_each_experiment_that_did_work(tmp_path, mon
     assert rp._reproduce(args, camp, planned, Local()) == 0
     assert events == ["turn table3", "report", "turn fig7", "turn fig4", "report", "write"]
     out = capsys.readouterr().out
-    assert "different games; the campaign goes on" in out and "experiment fig4: collected into" in out
+    assert (
+        "collecting after table3 failed (JobError: " in out
+        and "different games); the campaign goes on" in out
+    )
+    assert "experiment fig4: collected into" in out
 
     events.clear()
     planned = planned[:1]  # the last turn's collection fails: the one at the end fails too, and says so

@@ -326,8 +326,9 @@ def cmd_reproduce(args: argparse.Namespace, presets: dict[str, dict]) -> int:
 def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend: Backend) -> int:
     """The experiments, the report and results/ on ``backend`` (after the shared-folder check).
     results/ is collected after each experiment that did work, so a campaign of many sessions
-    holds every finished experiment while the next ones train; a collection that fails there is
-    reported and tried again at the end, where it stops the campaign."""
+    holds every finished experiment while the next ones train. A collection that fails there,
+    for whatever reason, does not stop the runs training beside it: it is reported and tried
+    again at the end, where it stops the campaign."""
     runs = Path(args.runs)
     try:
         backend.check_shared(runs)
@@ -346,8 +347,9 @@ def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend:
                             collect(args, camp, planned, backend)
                             say(f"experiment {exp.id}: collected into {args.results}/")
                             current = True
-                        except JobError as e:
-                            say(f"{e}; the campaign goes on, and collects again at its end")
+                        except Exception as e:  # any fault: the runs training beside it go on
+                            say(f"collecting after {exp.id} failed ({type(e).__name__}: {e}); the campaign goes on, "
+                                "and collects again at its end")  # fmt: skip
                             current = False
         out = Path(args.results) if current else collect(args, camp, planned, backend)
         say(
