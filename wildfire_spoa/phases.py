@@ -63,8 +63,7 @@ def training_stream(
         return
     bars: dict[int, tqdm] = {}
     running = {id(j): j for j, _ in todo}
-    at_start = {id(j): j.progress() for j, _ in todo}
-    moved: set[int] = set()
+    at_start = {id(j): j.progress() for j, _ in todo}  # a run's progress only grows once it trains
     last_log = time.time()
 
     def poll() -> None:
@@ -82,8 +81,7 @@ def training_stream(
             last_log = time.time()
             for j in running.values():
                 d, t = j.progress()
-                if id(j) in moved or (d, t) != at_start[id(j)]:
-                    moved.add(id(j))
+                if (d, t) != at_start[id(j)]:
                     say(f"  {j.label}: {d}/{t} agent-steps")
 
     try:
