@@ -266,6 +266,26 @@ def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(t
     assert "skipped" not in capsys.readouterr().out
 
 
+def test_a_collection_killed_mid_swap_does_not_make_the_next_plan_retrain_what_it_holds(tmp_path):
+    """A kill between ``atomic_folder``'s two renames leaves results/ aside as ``.old``: the next
+    campaign's plan reads it back first, so it skips the runs results/ records as collected."""
+    from wildfire_spoa.cli import build_parser, load_presets
+    from wildfire_spoa.reproduce import plan
+
+    aside = tmp_path / "results.999999999-0123abcd.old"  # the swap's first rename, by a dead pid
+    aside.mkdir()
+    runs = [{"folder": f"scenario1/{s}/seed0", "trained": True, "evaluated": True} for s in ("mg", "mmdp")]
+    (aside / "campaign.json").write_text(json.dumps({"experiments": [{"id": "table3", "runs": runs}]}))
+    mini = tmp_path / "camp.yaml"
+    mini.write_text(json.dumps(_camp()))
+    presets = load_presets()
+    argv = ["reproduce", "--preset", "tiny", "--campaign", str(mini), "--runs", str(tmp_path / "runs"),
+            "--results", str(tmp_path / "results")]  # fmt: skip
+    _, ((_, _, _, train, evals),) = plan(build_parser(presets).parse_args(argv), presets)
+    assert (train, evals) == ([], []) and (tmp_path / "results" / "campaign.json").is_file()
+    assert not aside.exists()
+
+
 def test_a_collected_run_kept_for_a_later_experiment_trains_in_that_experiments_turn(tmp_path):
     """Table 3 is in results/ but its scenario 1 MMDP run is not on this machine: Fig. 8 borrows it,
     so it trains (and is evaluated) in Fig. 8's turn, after Fig. 7's pair and Fig. 4's new seeds,

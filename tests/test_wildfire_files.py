@@ -5,7 +5,14 @@ from pathlib import Path
 
 import pytest
 
-from wildfire.files import atomic_folder, atomic_write, atomic_write_text, is_part, part_path
+from wildfire.files import (
+    atomic_folder,
+    atomic_write,
+    atomic_write_text,
+    is_part,
+    part_path,
+    recover_folder,
+)
 
 
 def test_part_names_are_temporary_and_unique():
@@ -98,3 +105,18 @@ def test_what_a_killed_folder_rewrite_left_is_put_right(tmp_path, monkeypatch):
         assert _tree(stage) == {"b.csv": "b1"}  # the old folder, put back
     assert _tree(folder) == {"b.csv": "b1"}
     assert sorted(f.name for f in tmp_path.iterdir()) == sorted(["results", live.name])
+
+
+def test_a_reader_puts_back_a_dead_writers_folder_and_leaves_a_live_swap_alone(tmp_path):
+    """``recover_folder`` before a read: a folder a killed writer left aside as ``.old`` is back
+    under its name, while a live writer's ``.old`` (its swap under way) is not touched."""
+    folder = tmp_path / "results"
+    live_old = tmp_path / f"results.{os.getppid()}-0123abcd.old"  # the parent process: alive
+    live_old.mkdir()
+    (live_old / "b.csv").write_text("b1")
+    assert recover_folder(folder) == folder and not folder.exists() and live_old.is_dir()
+    dead_old = tmp_path / "results.999999999-0123abcd.old"  # no such pid
+    live_old.rename(dead_old)
+    recover_folder(folder)
+    assert _tree(folder) == {"b.csv": "b1"} and [f.name for f in tmp_path.iterdir()] == ["results"]
+    assert recover_folder(tmp_path / "absent" / "results").name == "results"  # no parent: nothing to do

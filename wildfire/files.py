@@ -77,20 +77,27 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def _tidy_folder(path: Path) -> None:
-    """Undo what a killed ``atomic_folder`` left beside ``path``: the old folder put back where a
-    kill fell between its two renames (or removed, once the new one is in place), and the copies of
-    processes no longer running removed."""
+def recover_folder(path: str | Path) -> Path:
+    """Undo what a killed ``atomic_folder`` left beside ``path``, so that a reader sees the folder:
+    the old folder put back where a kill fell between the swap's two renames (or removed, once the
+    new one is in place), and the copies of processes no longer running removed. A live writer's
+    copies are left to it, so a reader never undoes a swap under way."""
+    path = Path(path)
+    if not path.parent.is_dir():
+        return path
     pattern = re.compile(rf"{re.escape(path.name)}\.{PART_TOKEN}\.(part|old)")
     left = [(f, m) for f in path.parent.iterdir() if (m := pattern.fullmatch(f.name)) and f.is_dir()]
-    olds = sorted((f for f, m in left if m[2] == "old"), key=lambda f: f.stat().st_mtime)
+    # this process is between no swap's renames while it calls this, so its own .old is left over too
+    gone = [(f, m) for f, m in left if int(m[1]) == os.getpid() or not _pid_alive(int(m[1]))]
+    olds = sorted((f for f, m in gone if m[2] == "old"), key=lambda f: f.stat().st_mtime)
     if olds and not path.exists():
         os.replace(olds.pop(), path)
     for f in olds:
         shutil.rmtree(f)
-    for f, m in left:
-        if m[2] == "part" and not _pid_alive(int(m[1])):
+    for f, m in gone:
+        if m[2] == "part" and int(m[1]) != os.getpid():
             shutil.rmtree(f)
+    return path
 
 
 @contextmanager
@@ -101,7 +108,7 @@ def atomic_folder(path: str | Path) -> Iterator[Path]:
     call puts it back."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _tidy_folder(path)
+    recover_folder(path)
     stage = part_path(path)
     if path.exists():
         shutil.copytree(path, stage, symlinks=True)

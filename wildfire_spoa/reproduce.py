@@ -21,7 +21,7 @@ from pathlib import Path
 from agents.help_format import DefaultsHelpFormatter
 from agents.run_folder import is_trained
 from evaluation import nashgap
-from wildfire.files import check_writable
+from wildfire.files import check_writable, recover_folder
 from wildfire.provenance import provenance
 
 from .backends import Backend, add_backend_args, check_backend_args, make_backend
@@ -90,6 +90,7 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
     camp = load_campaign(args.campaign)
     preset_seeds = tuple(presets[args.preset]["seeds"])
     chosen = camp.narrow(camp.select(args.only), args.scenarios, args.seeds, preset_seeds)
+    recover_folder(args.results)  # before its check makes an empty one: a killed swap left it aside
     for flag, folder in (("--runs", args.runs), ("--results", args.results)):
         try:
             check_writable(folder, flag)
