@@ -141,6 +141,10 @@ def test_reproduce_refuses_bad_input_before_any_work(tmp_path):
     r = _reproduce(tmp_path, "--only", "table3", "--scenarios", "windy1")
     assert r.returncode == 2 and "--scenarios windy1" in r.stderr and "scenario5" in r.stderr
     assert not (tmp_path / "runs").exists() and not (tmp_path / "results").exists()
+    blocker = tmp_path / "a-file"  # results/ under a file: named, not a traceback of its recovery
+    blocker.write_text("")
+    r = _reproduce(tmp_path, "--results", str(blocker / "results"))
+    assert r.returncode == 2 and "--results" in r.stderr and "Traceback" not in r.stderr
 
 
 @pytest.mark.slow  # three tiny runs, their evaluations and two reports: about a minute

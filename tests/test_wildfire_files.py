@@ -120,3 +120,13 @@ def test_a_reader_puts_back_a_dead_writers_folder_and_leaves_a_live_swap_alone(t
     recover_folder(folder)
     assert _tree(folder) == {"b.csv": "b1"} and [f.name for f in tmp_path.iterdir()] == ["results"]
     assert recover_folder(tmp_path / "absent" / "results").name == "results"  # no parent: nothing to do
+
+
+def test_recovering_beside_a_folder_that_cannot_be_listed_leaves_the_error_to_the_writer(
+    tmp_path, monkeypatch
+):
+    def refused(self):
+        raise PermissionError(13, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "iterdir", refused)
+    assert recover_folder(tmp_path / "results") == tmp_path / "results"

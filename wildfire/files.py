@@ -83,10 +83,12 @@ def recover_folder(path: str | Path) -> Path:
     new one is in place), and the copies of processes no longer running removed. A live writer's
     copies are left to it, so a reader never undoes a swap under way."""
     path = Path(path)
-    if not path.parent.is_dir():
+    try:
+        beside = list(path.parent.iterdir())
+    except OSError:  # no such folder, or one this process cannot list: nothing of a writer's to undo
         return path
     pattern = re.compile(rf"{re.escape(path.name)}\.{PART_TOKEN}\.(part|old)")
-    left = [(f, m) for f in path.parent.iterdir() if (m := pattern.fullmatch(f.name)) and f.is_dir()]
+    left = [(f, m) for f in beside if (m := pattern.fullmatch(f.name)) and f.is_dir()]
     # this process is between no swap's renames while it calls this, so its own .old is left over too
     gone = [(f, m) for f, m in left if int(m[1]) == os.getpid() or not _pid_alive(int(m[1]))]
     olds = sorted((f for f, m in gone if m[2] == "old"), key=lambda f: f.stat().st_mtime)
