@@ -3,18 +3,21 @@
 Layout: ``game.json`` (cfg.to_dict()), ``config.json`` (the resolved run config), ``model.zip``
 or ``agent{i}.zip`` (SB3), ``policy.json`` + ``policy.safetensors`` (weights-only),
 ``tb/`` (TensorBoard), ``checkpoints/step_<agent-steps>/`` (model zips + ``state.json``),
-``summary.json``. The paper's reductions (mg: separate, mmdp: shared, both PPO, the default
+``summary.json``. ``config.json`` lists every training session of the run (``sessions``: commit,
+machine, start, agent-steps at start), since a resume rewrites the rest of it. The paper's reductions (mg: separate, mmdp: shared, both PPO, the default
 network and VecEnv) use the bare setting as folder name (``run_name``).
 """
 
 from __future__ import annotations
 
 import fcntl
+import json
 import os
 import re
 import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -102,6 +105,25 @@ def prepare(folder: Path, resume: bool, force: bool) -> None:
 
 
 CHECKPOINT_NAME = re.compile(r"step_(\d+)")  # a finished checkpoint; one being written ends in .part
+
+
+def training_sessions(folder: Path, resume: bool, provenance: dict, agent_steps: int) -> list[dict]:
+    """The run's training sessions, oldest first, ending with this one (``provenance``, started now at
+    ``agent_steps``): a resumed run keeps the sessions its ``config.json`` lists. A ``config.json``
+    from before sessions were listed gives its one commit and machine, with start and steps unknown."""
+    now = {**provenance, "started": datetime.now(UTC).isoformat(timespec="seconds"),
+           "from_agent_steps": int(agent_steps)}  # fmt: skip
+    if not resume:
+        return [now]
+    try:
+        old = json.loads((folder / "config.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        old = {}
+    before = old.get("sessions")
+    if before is None:
+        prov = old.get("provenance")
+        before = [{**prov, "started": None, "from_agent_steps": None}] if prov else []
+    return [*before, now]
 
 
 def checkpoint_dirs(folder: Path) -> list[Path]:

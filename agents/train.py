@@ -34,6 +34,7 @@ from .run_folder import (
     run_dir,
     save_checkpoint,
     training_lock,
+    training_sessions,
     write_json,
 )
 
@@ -259,11 +260,14 @@ def _train(args: argparse.Namespace, trainer, cfg, hp: dict, sharing: str, folde
         "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__, "numpy": np.__version__},
         "provenance": provenance(),
     }  # fmt: skip
-    write_json(folder / "game.json", cfg.to_dict())
-    write_json(folder / "config.json", resolved)
     if args.resume:
         ck = last_checkpoint(folder)
         trainer.resume(ck, device=args.device)
+    # read before config.json is rewritten: it holds the sessions before this one
+    resolved["sessions"] = training_sessions(folder, args.resume, resolved["provenance"], trainer.agent_steps)
+    write_json(folder / "game.json", cfg.to_dict())
+    write_json(folder / "config.json", resolved)
+    if args.resume:
         (folder / SUMMARY).unlink(missing_ok=True)  # written last: unfinished until this session ends
         print(f"resuming {folder} from {ck.name} ({trainer.agent_steps} agent-steps)", file=sys.stderr)
     t0 = time.time()

@@ -136,6 +136,26 @@ def test_resume_continues_steps_and_optimiser(tmp_path, setting):
     assert json.loads((run / "summary.json").read_text())["agent_steps"] >= 2048
 
 
+def test_a_resumed_run_lists_every_training_session(tmp_path):
+    """config.json is rewritten by each session; its ``sessions`` keep who trained the run before.
+    A config from before sessions were listed gives its commit, with start and steps unknown."""
+    from wildfire.provenance import git_commit
+
+    train_cli(tmp_path, "--setting", "mmdp", "-n", "512")
+    conf = tmp_path / "scenario1" / "mmdp" / "seed0" / "config.json"
+    (first,) = json.loads(conf.read_text())["sessions"]
+    assert first["from_agent_steps"] == 0 and first["git_commit"] == git_commit() and first["machine"]["cpus"]
+    train_cli(tmp_path, "--setting", "mmdp", "-n", "1024", "--resume")
+    old, new = json.loads(conf.read_text())["sessions"]
+    assert old == first and new["from_agent_steps"] >= 512 and new["started"] >= first["started"]
+    legacy = {k: v for k, v in json.loads(conf.read_text()).items() if k != "sessions"}
+    conf.write_text(json.dumps(legacy | {"provenance": {"git_commit": "before", "machine": None}}))
+    train_cli(tmp_path, "--setting", "mmdp", "-n", "1536", "--resume")
+    got = json.loads(conf.read_text())["sessions"]
+    assert [s["git_commit"] for s in got] == ["before", git_commit()]
+    assert got[0]["started"] is got[0]["from_agent_steps"] is None and got[1]["from_agent_steps"] >= 1024
+
+
 def test_callbacks_write_tags(tmp_path):
     train_cli(tmp_path, "--setting", "mmdp", "-n", "1536", "--eval-freq", "512")
     from tbparse import SummaryReader

@@ -510,3 +510,24 @@ def test_the_readme_names_the_machines_of_trained_runs_only():
         line for line in readme(CAMP, [exp], "", "long", "", 0.0).splitlines() if line.startswith("| table3")
     )
     assert "2 CPUs, x86_64" in row
+
+
+def test_the_readme_names_every_commit_and_machine_that_trained_a_run(tmp_path):
+    """A run resumed by later code on another machine lists both sessions in its config; its record
+    and the experiment's row name both commits and both machines, not only the last session's."""
+    from wildfire_spoa.results import readme, run_record
+
+    _trained_run(tmp_path, "scenario1", "mmdp")
+    conf = tmp_path / "scenario1" / "mmdp" / "seed0" / "config.json"
+    a, b = {"cpus": 2, "processor": "x86_64"}, {"cpus": 8, "processor": "arm64"}
+    sessions = [{"git_commit": "aaaa", "machine": a}, {"git_commit": "bbbb", "machine": a},
+                {"git_commit": "aaaa", "machine": b}]  # fmt: skip
+    conf.write_text(json.dumps({"provenance": sessions[-1], "sessions": sessions}))
+    rec = run_record(tmp_path, "scenario1", "mmdp", 0)
+    assert rec["commit"] == "aaaa" and rec["commits"] == ["aaaa", "bbbb"] and rec["machines"] == [a, b]
+    exp = {"id": "table3", "title": "T", "status": "partial", "runs": [rec], "files": [],
+           "behaviour_states_paper": {}, "behaviour_states_forest": {}}  # fmt: skip
+    row = next(
+        line for line in readme(CAMP, [exp], "", "long", "", 0.0).splitlines() if line.startswith("| table3")
+    )
+    assert "| aaaa, bbbb |" in row and "2 CPUs, x86_64; 8 CPUs, arm64" in row

@@ -98,12 +98,18 @@ def _json(path: Path) -> dict:
         return {}
 
 
+def _distinct(items: list) -> list:
+    """``items`` without repeats, in first-seen order (dicts too)."""
+    return [x for k, x in enumerate(items) if x not in items[:k]]
+
+
 def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
     """One run's state and provenance: trained, evaluated, commit, machine, minutes."""
     folder = runs / scenario / setting / f"seed{seed}"
     conf = _json(folder / "config.json")
     ev = _json(folder / "eval" / "eval.json")
     prov = conf.get("provenance", {})
+    sessions = conf.get("sessions") or ([prov] if prov else [])
     trained = is_trained(folder)
     return {
         "scenario": scenario, "setting": setting, "seed": seed, "folder": str(folder.relative_to(runs)),
@@ -111,6 +117,9 @@ def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
         "agent_steps": int(conf.get("hyperparams", {}).get("n_timesteps", 0)) or None,
         "block": conf.get("block"), "episodes": ev.get("episodes"),
         "commit": prov.get("git_commit"), "machine": prov.get("machine"),
+        # every session's, oldest first: a run resumed by later code was trained by each commit
+        "commits": _distinct([s.get("git_commit") for s in sessions]),
+        "machines": _distinct([s.get("machine") for s in sessions]),
         "train_minutes": training_minutes(folder) if trained else None,
         "eval_minutes": evaluation_minutes(ev) if ev.get("complete") else None,
         **nashgap_minutes(folder),
@@ -481,10 +490,18 @@ def readme(
     ]
     for e in exps:
         recs = e["runs"]
-        commits = sorted({r["commit"] or "not recorded" for r in recs if r["trained"]}) or ["—"]
+        trained = [r for r in recs if r["trained"]]
+        commits = sorted(
+            {c or "not recorded" for r in trained for c in r.get("commits") or [r["commit"]]}
+        ) or ["—"]
         machines = sorted(
-            {f"{m['cpus']} CPUs, {m['processor']}" for r in recs if r["trained"] and (m := r["machine"])}
-        ) or (["not recorded"] if any(r["trained"] for r in recs) else ["—"])
+            {
+                f"{m['cpus']} CPUs, {m['processor']}"
+                for r in trained
+                for m in r.get("machines") or [r["machine"]]
+                if m
+            }
+        ) or (["not recorded"] if trained else ["—"])
         done = sum(is_collected(r) for r in recs)
         out.append(
             f"| {e['id']} | {e['title']} | {e['status']} | {done}/{len(recs)} | {', '.join(c[:12] for c in commits)} | "
