@@ -3,9 +3,10 @@
 Layout: ``game.json`` (cfg.to_dict()), ``config.json`` (the resolved run config), ``model.zip``
 or ``agent{i}.zip`` (SB3), ``policy.json`` + ``policy.safetensors`` (weights-only),
 ``tb/`` (TensorBoard), ``checkpoints/step_<agent-steps>/`` (model zips + ``state.json``),
-``summary.json``. ``config.json`` lists every training session of the run (``sessions``: commit,
-machine, start, agent-steps at start), since a resume rewrites the rest of it. The paper's reductions (mg: separate, mmdp: shared, both PPO, the default
-network and VecEnv) use the bare setting as folder name (``run_name``).
+``summary.json``. ``config.json`` lists every training session of the run (``sessions``:
+commit, machine, start, agent-steps at start), since a resume rewrites the rest of it. The
+paper's reductions (mg: separate, mmdp: shared, both PPO, the default network and VecEnv) use
+the bare setting as folder name (``run_name``).
 """
 
 from __future__ import annotations
