@@ -108,10 +108,19 @@ def prepare(folder: Path, resume: bool, force: bool) -> None:
 CHECKPOINT_NAME = re.compile(r"step_(\d+)")  # a finished checkpoint; one being written ends in .part
 
 
+def listed_sessions(conf: dict) -> list[dict]:
+    """The training sessions a run's ``config.json`` lists, oldest first. One from before sessions
+    were listed gives its one commit and machine, with start and steps unknown."""
+    if "sessions" in conf:
+        return conf["sessions"]
+    prov = conf.get("provenance")
+    return [{**prov, "started": None, "from_agent_steps": None}] if prov else []
+
+
 def training_sessions(folder: Path, resume: bool, provenance: dict, agent_steps: int) -> list[dict]:
-    """The run's training sessions, oldest first, ending with this one (``provenance``, started now at
-    ``agent_steps``): a resumed run keeps the sessions its ``config.json`` lists. A ``config.json``
-    from before sessions were listed gives its one commit and machine, with start and steps unknown."""
+    """The run's training sessions, ending with this one (``provenance``, started now at
+    ``agent_steps``): a resumed run keeps those its ``config.json`` lists, read while this trainer
+    holds the folder (``training_lock``), so a session that ended meanwhile is not lost."""
     now = {**provenance, "started": datetime.now(UTC).isoformat(timespec="seconds"),
            "from_agent_steps": int(agent_steps)}  # fmt: skip
     if not resume:
@@ -120,11 +129,7 @@ def training_sessions(folder: Path, resume: bool, provenance: dict, agent_steps:
         old = json.loads((folder / "config.json").read_text())
     except (OSError, json.JSONDecodeError):
         old = {}
-    before = old.get("sessions")
-    if before is None:
-        prov = old.get("provenance")
-        before = [{**prov, "started": None, "from_agent_steps": None}] if prov else []
-    return [*before, now]
+    return [*listed_sessions(old), now]
 
 
 def checkpoint_dirs(folder: Path) -> list[Path]:

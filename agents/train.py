@@ -263,13 +263,12 @@ def _train(args: argparse.Namespace, trainer, cfg, hp: dict, sharing: str, folde
     if args.resume:
         ck = last_checkpoint(folder)
         trainer.resume(ck, device=args.device)
+        (folder / SUMMARY).unlink(missing_ok=True)  # written last: unfinished until this session ends
+        print(f"resuming {folder} from {ck.name} ({trainer.agent_steps} agent-steps)", file=sys.stderr)
     # read before config.json is rewritten: it holds the sessions before this one
     resolved["sessions"] = training_sessions(folder, args.resume, resolved["provenance"], trainer.agent_steps)
     write_json(folder / "game.json", cfg.to_dict())
     write_json(folder / "config.json", resolved)
-    if args.resume:
-        (folder / SUMMARY).unlink(missing_ok=True)  # written last: unfinished until this session ends
-        print(f"resuming {folder} from {ck.name} ({trainer.agent_steps} agent-steps)", file=sys.stderr)
     t0 = time.time()
     if not args.resume and applies(hp.get("warm_start"), args.setting):
         _warm_start(trainer, hp, folder, args.seed)

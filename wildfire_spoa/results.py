@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from agents.run_folder import is_trained
+from agents.run_folder import is_trained, listed_sessions
 from evaluation import nashgap
 from evaluation.poa import TABLE3_COLUMNS
 from evaluation.states_section import STATES_FILES
@@ -109,7 +109,7 @@ def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
     conf = _json(folder / "config.json")
     ev = _json(folder / "eval" / "eval.json")
     prov = conf.get("provenance", {})
-    sessions = conf.get("sessions") or ([prov] if prov else [])
+    sessions = listed_sessions(conf)
     trained = is_trained(folder)
     return {
         "scenario": scenario, "setting": setting, "seed": seed, "folder": str(folder.relative_to(runs)),
