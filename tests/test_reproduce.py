@@ -215,23 +215,24 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
 
 def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(tmp_path, capsys):
     from wildfire_spoa.cli import build_parser, load_presets
-    from wildfire_spoa.reproduce import plan, skipped_runs
+    from wildfire_spoa.reproduce import open_units, plan, skipped_runs
 
     camp = load_campaign()
     done = {"scenario1/mg/seed0", "scenario1/mmdp/seed0", "scenario2/mg/seed0"}
     only = lambda *ids: [(e, [0, 1, 2] if e.id == "fig4" else [0]) for e in camp.select(list(ids))]  # noqa: E731
+    skipped = lambda chosen, *a: skipped_runs(chosen, done, open_units(chosen, done, *a))  # noqa: E731
     # Table 3: scenario 1's pair is done elsewhere; scenario 2 has a run to do, so its whole pair is needed
-    assert skipped_runs(only("table3"), done) == {"scenario1/mg/seed0", "scenario1/mmdp/seed0"}
+    assert skipped(only("table3")) == {"scenario1/mg/seed0", "scenario1/mmdp/seed0"}
     # Fig. 4 plots every seed's curve, Fig. 8 pairs with scenario 1's MMDP run: both need them here
-    assert skipped_runs(only("fig4"), done) == set()
-    assert skipped_runs(only("fig8"), done) == {"scenario1/mg/seed0"}  # table3's; fig8 borrows only the MMDP
+    assert skipped(only("fig4")) == set()
+    assert skipped(only("fig8")) == {"scenario1/mg/seed0"}  # table3's; fig8 borrows only the MMDP
     # where results/ keeps seed 0's learning curves, Fig. 4 needs only the seeds still to train
     seed0 = {"scenario1/mg/seed0", "scenario1/mmdp/seed0"}
-    assert skipped_runs(only("fig4"), done, seed0) == seed0
-    assert skipped_runs(only("fig4"), done, {"scenario1/mg/seed0"}) == set()  # one curve is not enough
+    assert skipped(only("fig4"), seed0) == seed0
+    assert skipped(only("fig4"), {"scenario1/mg/seed0"}) == set()  # one curve is not enough
     # a share of one seed still counts Fig. 4 as plotted over seeds
-    assert skipped_runs([(camp.by_id("fig4"), [0])], done, set(), {"fig4"}) == set()
-    assert skipped_runs([(camp.by_id("fig4"), [0])], done, set()) == seed0
+    assert skipped([(camp.by_id("fig4"), [0])], set(), {"fig4"}) == set()
+    assert skipped([(camp.by_id("fig4"), [0])], set()) == seed0
 
     results = tmp_path / "results"
     results.mkdir()

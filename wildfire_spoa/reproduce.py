@@ -106,14 +106,15 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
     over_seeds = {e.id for e in camp.experiments if len(e.seeds or preset_seeds) > 1}
     chosen_seeds = [(exp, p["seeds"]) for exp, _, p, _, _ in planned]
     curves = kept_curves(Path(args.results))
-    skip = skipped_runs(chosen_seeds, collected, curves, over_seeds)
+    still_open = open_units(chosen_seeds, collected, curves, over_seeds)
+    skip = skipped_runs(chosen_seeds, collected, still_open)
     skip -= {run_folder(j) for _, _, _, train, _ in planned for j in train if j.state() == "done"}  # here too
     if skip:
         say(f"{len(skip)} runs that {args.results}/ records as done elsewhere are skipped (--retrain-collected "
             f"trains them here): {', '.join(sorted(skip))}")  # fmt: skip
     out = [(exp, a, p, [j for j in train if run_folder(j) not in skip],
             [e for e in evals if run_folder(e.train) not in skip]) for exp, a, p, train, evals in planned]  # fmt: skip
-    out = deferred_to_borrowers(out, collected, open_units(chosen_seeds, collected, curves, over_seeds))
+    out = deferred_to_borrowers(out, collected, still_open)
     check_partners(out, Path(args.runs))
     return camp, out
 
@@ -134,11 +135,10 @@ def deferred_to_borrowers(planned: list, collected: set[str], still_open: list[l
             continue
         taken = [e for *_, evals in out for e in evals if run_folder(e.train) == f][:1]
         for i, (_, _, _, train, evals) in enumerate(out):
-            here = any(run_folder(t) == f for t in train)
             if i != owner:
                 train[:] = [t for t in train if run_folder(t) != f]
                 evals[:] = [e for e in evals if run_folder(e.train) != f]
-            elif not here:
+            elif not any(run_folder(t) == f for t in train):
                 train.append(job)
                 evals += taken
     return out
@@ -179,17 +179,13 @@ def collected_runs(results: Path) -> set[str]:
 
 
 def skipped_runs(
-    chosen: list[tuple[Experiment, list[int]]],
-    collected: set[str],
-    curves: set[str] = frozenset(),
-    over_seeds: set[str] | None = None,
+    chosen: list[tuple[Experiment, list[int]]], collected: set[str], still_open: list[list[set[str]]]
 ) -> set[str]:
-    """Collected runs that nothing still to report needs. A pair with a run to do needs its other
-    run here too (sPoA pairs evaluations made on one machine; Fig. 8 pairs with the MMDP run), and
-    an experiment plotted over several seeds (Fig. 4; ``over_seeds``, its ids, by default those
-    given several seeds here) needs each run whose learning curve is not among ``curves``, the
-    runs whose curve results/ keeps."""
-    needed = set().union(*(u for units in open_units(chosen, collected, curves, over_seeds) for u in units))
+    """Collected runs that nothing still to report needs: none of ``still_open``'s units
+    (``open_units`` of ``chosen``) lists them. A pair with a run to do needs its other run here too
+    (sPoA pairs evaluations made on one machine; Fig. 8 pairs with the MMDP run), and an experiment
+    plotted over several seeds (Fig. 4) needs each run whose learning curve results/ lacks."""
+    needed = set().union(*(u for units in still_open for u in units))
     every = {f for exp, seeds in chosen for u in exp.report_units(list(seeds)) for f in u}
     return {f for f in every if f in collected and f not in needed}
 
@@ -202,7 +198,8 @@ def open_units(
 ) -> list[list[set[str]]]:
     """Per experiment of ``chosen``, its report units (pairs, Fig. 8's borrowings) that results/
     does not hold whole: a run not collected, or, for an experiment plotted over seeds, a run whose
-    learning curve is not among ``curves`` (``skipped_runs`` says more)."""
+    learning curve is not among ``curves``. ``over_seeds``: the ids of the experiments plotted over
+    seeds, by default those given several seeds here."""
     if over_seeds is None:
         over_seeds = {exp.id for exp, seeds in chosen if len(seeds) > 1}
     done = lambda f, over: f in collected and (not over or f in curves)  # noqa: E731
