@@ -416,6 +416,24 @@ def test_a_run_evaluated_again_here_counts_this_machines_workers(tmp_path):
     assert {r["folder"]: r for r in exp["runs"]}["scenario1/mg/seed0"]["cpu_minutes"] == pytest.approx(10.0)
 
 
+def test_the_campaign_counts_each_training_once_and_each_evaluation_once():
+    """Two experiments listing one run count it once; the run evaluated again adds that evaluation
+    only; the folder trained again on another machine is another run."""
+    from wildfire_spoa.results import campaign_cpu_minutes
+
+    run = {"folder": "scenario1/mmdp/seed0", "commit": "c", "machine": {"cpus": 2}, "train_minutes": 100.0}
+    table3 = run | {"eval_minutes": 10.0, "cpu_minutes": 120.0}  # two evaluation workers
+    fig8 = dict(table3)
+    again = run | {"eval_minutes": 12.0, "cpu_minutes": 124.0}
+    other = {"machine": {"cpus": 4}, "train_minutes": 90.0, "eval_minutes": 10.0, "cpu_minutes": 110.0}
+    elsewhere = run | other
+    assert campaign_cpu_minutes([table3, fig8]) == pytest.approx(120.0)
+    assert campaign_cpu_minutes([table3, fig8, again]) == pytest.approx(100.0 + 20.0 + 24.0)
+    assert campaign_cpu_minutes([table3, again, elsewhere]) == pytest.approx(144.0 + 110.0)
+    untrained = {"folder": "scenario2/mg/seed0", "train_minutes": None, "cpu_minutes": 0.0}
+    assert campaign_cpu_minutes([table3, untrained]) == pytest.approx(120.0)
+
+
 def test_the_curve_of_a_run_under_way_is_not_collected(tmp_path):
     """The report plots runs still training; results/ keeps a run's curve once it is whole, so a
     machine with seed 1 half-trained keeps the complete seed-1 curve collected elsewhere."""

@@ -442,12 +442,21 @@ def cpu_minutes(rec: dict, ledger: list[dict]) -> float:
     return (rec["train_minutes"] or 0.0) + (rec["eval_minutes"] or 0.0) * workers + gap
 
 
-def run_identity(rec: dict) -> str:
-    """What tells one trained run from another in the records of one folder: two experiments list
-    the same run alike, while one folder trained again on another machine is another run (its
-    CPU-minutes count too)."""
-    keys = ("folder", "commit", "machine", "train_minutes", "eval_minutes")
+TRAINING_KEYS = ("folder", "commit", "machine", "train_minutes")  # what tells one training from another
+
+
+def _identity(rec: dict, keys: tuple[str, ...]) -> str:
     return json.dumps([rec.get(k) for k in keys], sort_keys=True, default=str)
+
+
+def campaign_cpu_minutes(records: list[dict]) -> float:
+    """The CPU-minutes of all ``records`` (each with its ``cpu_minutes``), every training counted
+    once and every evaluation of it once: two experiments list one run alike, a run evaluated
+    again keeps its one training, and a folder trained again on another machine is another run."""
+    trainings = {_identity(r, TRAINING_KEYS): r["train_minutes"] or 0.0 for r in records}
+    rest = {_identity(r, (*TRAINING_KEYS, "cpu_minutes")): r["cpu_minutes"] - (r["train_minutes"] or 0.0)
+            for r in records}  # fmt: skip
+    return sum(trainings.values()) + sum(rest.values())
 
 
 def _minutes(records: list[dict], key: str) -> float:
@@ -594,7 +603,7 @@ def _write_results(
     fig5_from_results(dest, list(camp.paper_table3))
     fig8_from_results(dest, scenarios)
     used_by = reported_runs(report, runs, reported) if report is not None else {}
-    exps, cpu_min = [], {}
+    exps, every_record = [], []
     for exp in camp.experiments:
         old_recs = old_exps.get(exp.id, {}).get("runs", [])
         here = experiment_runs(exp, runs, seeds)
@@ -607,7 +616,7 @@ def _write_results(
         recs = merge_records(here, old_recs)
         for r in recs:  # a kept record keeps the CPU-minutes its own machine's ledger gave it
             r.setdefault("cpu_minutes", cpu_minutes(r, ledger))
-            cpu_min[run_identity(r)] = r["cpu_minutes"]
+        every_record += recs
         exps.append({
             "id": exp.id, "title": exp.title, "status": status(recs), "runs": recs,
             "files": kept_files(dest, list(exp.scenarios)),
@@ -616,7 +625,7 @@ def _write_results(
             "behaviour_states_forest": {k: [list(c) for c in v] for k, v in exp.behaviour_states.items()},
             "ledger": [le for le in ledger if le.get("experiment") == exp.id],
         })  # fmt: skip
-    total = sum(cpu_min.values()) / 60  # each run once, though experiments share runs
+    total = campaign_cpu_minutes(every_record) / 60  # each run once, though experiments share runs
     atomic_write_json(dest / "campaign.json", {"preset": preset, "cpu_hours": total, "experiments": exps,
                                                "paper_table3": camp.paper_table3})  # fmt: skip
     notes = (dest / NOTES).read_text(encoding="utf-8") if (dest / NOTES).exists() else ""
