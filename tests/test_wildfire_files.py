@@ -122,6 +122,23 @@ def test_a_reader_puts_back_a_dead_writers_folder_and_leaves_a_live_swap_alone(t
     assert recover_folder(tmp_path / "absent" / "results").name == "results"  # no parent: nothing to do
 
 
+def test_an_empty_folder_made_after_a_killed_swap_does_not_cost_the_old_one(tmp_path):
+    """A kill between the swap's renames, then an empty folder under the name (a mkdir, a check
+    that it can be written): the reader puts the old folder back in its place. A folder with files
+    is the swap's new one, and the old one is removed."""
+    folder = tmp_path / "results"
+    dead_old = tmp_path / "results.999999999-0123abcd.old"  # no such pid
+    dead_old.mkdir()
+    (dead_old / "b.csv").write_text("b1")
+    folder.mkdir()
+    recover_folder(folder)
+    assert _tree(folder) == {"b.csv": "b1"} and [f.name for f in tmp_path.iterdir()] == ["results"]
+    dead_old.mkdir()
+    (dead_old / "b.csv").write_text("b0")
+    recover_folder(folder)
+    assert _tree(folder) == {"b.csv": "b1"} and [f.name for f in tmp_path.iterdir()] == ["results"]
+
+
 def test_recovering_beside_a_folder_that_cannot_be_listed_leaves_the_error_to_the_writer(
     tmp_path, monkeypatch
 ):

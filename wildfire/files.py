@@ -80,7 +80,8 @@ def _pid_alive(pid: int) -> bool:
 def recover_folder(path: str | Path) -> Path:
     """Undo what a killed ``atomic_folder`` left beside ``path``, so that a reader sees the folder:
     the old folder put back where a kill fell between the swap's two renames (or removed, once the
-    new one is in place), and the copies of processes no longer running removed. A live writer's
+    new one is in place; an empty folder made there since is no new one), and the copies of
+    processes no longer running removed. A live writer's
     copies are left to it, so a reader never undoes a swap under way."""
     path = Path(path)
     try:
@@ -92,6 +93,8 @@ def recover_folder(path: str | Path) -> Path:
     # this process is between no swap's renames while it calls this, so its own .old is left over too
     gone = [(f, m) for f, m in left if int(m[1]) == os.getpid() or not _pid_alive(int(m[1]))]
     olds = sorted((f for f, m in gone if m[2] == "old"), key=lambda f: f.stat().st_mtime)
+    if olds and path.is_dir() and not any(path.iterdir()):
+        path.rmdir()  # an empty folder made since the kill (a check that it can be written, a mkdir)
     if olds and not path.exists():
         os.replace(olds.pop(), path)
     for f in olds:
