@@ -274,3 +274,13 @@ def test_the_progress_log_leaves_out_a_queued_run_left_by_an_earlier_job(tmp_pat
     out = capsys.readouterr().out
     assert "scenario1 mg seed0: 400/1000 agent-steps" in out
     assert "scenario1 mmdp seed0: 300" not in out
+
+
+def test_a_runs_campaign_name_is_its_folder_and_reads_back():
+    """``run_key`` names the folder a training job writes, and ``run_key_parts`` gives it back."""
+    from wildfire_spoa.jobs import TrainJob, run_key, run_key_parts
+
+    job = TrainJob("scenario1-w0.4", "mg", 12, Path("runs"), 1024, "tiny", 512)
+    assert job.key == run_key("scenario1-w0.4", "mg", 12) == "scenario1-w0.4/mg/seed12"
+    assert job.folder == Path("runs") / "scenario1-w0.4" / "mg" / "seed12"
+    assert run_key_parts(job.key) == ("scenario1-w0.4", "mg", 12)

@@ -512,16 +512,16 @@ def test_every_experiments_runs_train_in_one_pool_each_evaluated_when_its_own_ar
     gets every experiment's runs (a run two experiments list, once, for the first); an experiment
     goes on to its evaluation once its own runs are done, while the pool's other runs train on;
     an experiment that stops the campaign stops the pool."""
-    from wildfire_spoa.reproduce import run_folder, trained_in_turn
+    from wildfire_spoa.reproduce import trained_in_turn
 
     events: list = []
 
     class Pool:
         def train(self, todo, poll):
-            events.append(("pool", [run_folder(j) for j, _ in todo]))
+            events.append(("pool", [j.key for j, _ in todo]))
             try:
                 for j, _ in todo:  # they finish in the order given
-                    events.append(("finished", run_folder(j)))
+                    events.append(("finished", j.key))
                     yield j
             finally:
                 events.append(("pool closed",))
@@ -537,8 +537,8 @@ def test_every_experiments_runs_train_in_one_pool_each_evaluated_when_its_own_ar
     )
     planned = [("table3", None, {}, [s1_mmdp, s1_mg], []), ("fig8", None, {}, [s1_mmdp, w_mg, w2_mg], [])]
     for (exp, *_), trained, _ in trained_in_turn(planned, Pool(), progress=False):
-        events.append(("evaluate", exp, [run_folder(j) for j in trained]))
-    s1_mmdp, s1_mg, w_mg, w2_mg = (run_folder(j) for j in (s1_mmdp, s1_mg, w_mg, w2_mg))
+        events.append(("evaluate", exp, [j.key for j in trained]))
+    s1_mmdp, s1_mg, w_mg, w2_mg = (j.key for j in (s1_mmdp, s1_mg, w_mg, w2_mg))
     assert events == [
         ("pool", [s1_mmdp, s1_mg, w_mg, w2_mg]),
         ("finished", s1_mmdp),

@@ -11,7 +11,7 @@ import yaml
 
 from wildfire.layout import from_walled
 
-from .jobs import TRAIN_ORDER, JobError
+from .jobs import TRAIN_ORDER, JobError, run_key
 
 COORDINATES = ("forest", "walled")  # walled: the published environment's, from the wall ring
 _EXPERIMENT_KEYS = {
@@ -45,7 +45,7 @@ class Experiment:
     )
 
     def report_units(self, seeds: list[int]) -> list[set[str]]:
-        """The runs (``<scenario>/<setting>/seed<k>``) each scenario and seed is reported from: its
+        """The runs (``jobs.run_key``) each scenario and seed is reported from: its
         MG/MMDP pair, and for an MG-only Fig. 8 variant the MMDP run of the game without w that it
         borrows (``evaluation.pairing``)."""
         from evaluation.pairing import W_RE
@@ -53,9 +53,9 @@ class Experiment:
         units = []
         for sc in self.scenarios:
             for s in seeds:
-                unit = {f"{sc}/{st}/seed{s}" for st in self.settings}
+                unit = {run_key(sc, st, s) for st in self.settings}
                 if "mmdp" not in self.settings and (m := W_RE.match(sc)):
-                    unit.add(f"{m.group('base')}/mmdp/seed{s}")
+                    unit.add(run_key(m.group("base"), "mmdp", s))
                 units.append(unit)
         return units
 

@@ -18,6 +18,18 @@ from wildfire.config import SETTINGS
 TRAIN_ORDER = tuple(sorted(SETTINGS, key=lambda s: s != "mmdp"))  # the MMDP run first, then MG
 
 
+def run_key(scenario: str, setting: str, seed: int) -> str:
+    """How the campaign and ``results/campaign.json`` name a run: its folder under the runs
+    folder, ``<scenario>/<setting>/seed<k>`` (the setting's default reduction)."""
+    return run_dir("", scenario, setting, DEFAULT_SHARING[setting], "ppo", seed).as_posix()
+
+
+def run_key_parts(key: str) -> tuple[str, str, int]:
+    """The scenario, setting and seed that ``run_key`` names."""
+    scenario, setting, seed = key.split("/")
+    return scenario, setting, int(seed.removeprefix("seed"))
+
+
 class JobError(RuntimeError):
     """A job cannot run as asked; the message says why and what to do."""
 
@@ -40,10 +52,13 @@ class TrainJob:
     source: str = ""
 
     @property
+    def key(self) -> str:
+        """The run's name in the campaign (``run_key``)."""
+        return run_key(self.scenario, self.setting, self.seed)
+
+    @property
     def folder(self) -> Path:
-        return run_dir(
-            self.runs, self.scenario, self.setting, DEFAULT_SHARING[self.setting], "ppo", self.seed
-        )
+        return self.runs / self.key
 
     @property
     def label(self) -> str:

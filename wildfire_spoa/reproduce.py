@@ -108,12 +108,12 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
     curves = kept_curves(Path(args.results))
     still_open = open_units(chosen_seeds, collected, curves, over_seeds)
     skip = skipped_runs(chosen_seeds, collected, still_open)
-    skip -= {run_folder(j) for _, _, _, train, _ in planned for j in train if j.state() == "done"}  # here too
+    skip -= {j.key for _, _, _, train, _ in planned for j in train if j.state() == "done"}  # here too
     if skip:
         say(f"{len(skip)} runs that {args.results}/ records as done elsewhere are skipped (--retrain-collected "
             f"trains them here): {', '.join(sorted(skip))}")  # fmt: skip
-    out = [(exp, a, p, [j for j in train if run_folder(j) not in skip],
-            [e for e in evals if run_folder(e.train) not in skip]) for exp, a, p, train, evals in planned]  # fmt: skip
+    out = [(exp, a, p, [j for j in train if j.key not in skip],
+            [e for e in evals if e.train.key not in skip]) for exp, a, p, train, evals in planned]  # fmt: skip
     out = deferred_to_borrowers(out, collected, still_open)
     check_partners(out, Path(args.runs))
     return camp, out
@@ -127,18 +127,18 @@ def deferred_to_borrowers(planned: list, collected: set[str], still_open: list[l
     its seed 0) have their report in results/ already, so it would otherwise train ahead of runs
     that finish whole experiments sooner."""
     out = [(exp, a, p, list(train), list(evals)) for exp, a, p, train, evals in planned]
-    moving = {run_folder(j): j for *_, train, _ in out for j in train
-              if run_folder(j) in collected and j.state() != "done"}  # fmt: skip
+    moving = {j.key: j for *_, train, _ in out for j in train
+              if j.key in collected and j.state() != "done"}  # fmt: skip
     for f, job in moving.items():
         owner = next((i for i, units in enumerate(still_open) if any(f in u for u in units)), None)
         if owner is None:
             continue
-        taken = [e for *_, evals in out for e in evals if run_folder(e.train) == f][:1]
+        taken = [e for *_, evals in out for e in evals if e.train.key == f][:1]
         for i, (_, _, _, train, evals) in enumerate(out):
             if i != owner:
-                train[:] = [t for t in train if run_folder(t) != f]
-                evals[:] = [e for e in evals if run_folder(e.train) != f]
-            elif not any(run_folder(t) == f for t in train):
+                train[:] = [t for t in train if t.key != f]
+                evals[:] = [e for e in evals if e.train.key != f]
+            elif not any(t.key == f for t in train):
                 train.append(job)
                 evals += taken
     return out
@@ -149,7 +149,7 @@ def check_partners(planned: list, runs: Path) -> None:
     (its MG/MMDP pair, or a Fig. 8 variant that borrows it) has a run neither trained here nor to be
     trained. Say ``--scenarios scenario1-w0.2`` alone on a machine without scenario 1's MMDP run.
     Scenario 1's MMDP run trained for Fig. 8 while its Table 3 pair is done elsewhere is used."""
-    todo = {run_folder(j) for _, _, _, train, _ in planned for j in train}
+    todo = {j.key for _, _, _, train, _ in planned for j in train}
     units = [u for exp, _, p, _, _ in planned for u in exp.report_units(list(p["seeds"]))]
     ready = lambda f: f in todo or is_trained(runs / f)  # noqa: E731
     for f in sorted(todo):
@@ -159,11 +159,6 @@ def check_partners(planned: list, runs: Path) -> None:
             raise JobError(f"{f} would pair with {' or '.join(missing)}, which is neither trained in {runs} nor "
                            "chosen to train: choose its scenario too (--scenarios) or run this share where that run "
                            "is")  # fmt: skip
-
-
-def run_folder(job: TrainJob) -> str:
-    """A training job's folder under the runs folder, as ``results/campaign.json`` names runs."""
-    return job.folder.relative_to(job.runs).as_posix()
 
 
 def collected_runs(results: Path) -> set[str]:
@@ -244,19 +239,19 @@ def trained_in_turn(
     todo: list[list[TrainJob]] = []
     pool: dict[str, TrainJob] = {}  # a run listed by two experiments trains for the first
     for *_, train, _ in planned:
-        todo.append([j for j in train if run_folder(j) not in pool and j.state() != "done"])
-        pool.update((run_folder(j), j) for j in todo[-1])
+        todo.append([j for j in train if j.key not in pool and j.state() != "done"])
+        pool.update((j.key, j) for j in todo[-1])
     finished: set[str] = set()
     with closing(training_stream(list(pool.values()), backend, False, progress)) as stream:
         for item, mine in zip(planned, todo, strict=True):
             started = time.time()
-            need = {run_folder(j) for j in mine} - finished
+            need = {j.key for j in mine} - finished
             while need:
                 j = next(stream, None)
                 if j is None:  # pragma: no cover - a backend that loses a run
                     raise JobError(f"training ended without {', '.join(sorted(need))}")
-                finished.add(run_folder(j))
-                need.discard(run_folder(j))
+                finished.add(j.key)
+                need.discard(j.key)
             yield item, mine, started
 
 

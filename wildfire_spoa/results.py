@@ -34,7 +34,7 @@ from evaluation.states_section import STATES_FILES
 from wildfire.files import atomic_folder, atomic_write, atomic_write_json, atomic_write_text, is_part
 
 from .campaign import TABLE3_KEYS, Campaign, Experiment
-from .jobs import TRAIN_ORDER
+from .jobs import TRAIN_ORDER, run_key, run_key_parts
 
 NOTES = "notes.md"  # hand-written: where and why our numbers differ; kept across regenerations
 # a scenario's small report files and PNG figures, the mid-fire section's (when measured) among them
@@ -105,7 +105,7 @@ def _distinct(items: list) -> list:
 
 def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
     """One run's state and provenance: trained, evaluated, commit, machine, minutes."""
-    folder = runs / scenario / setting / f"seed{seed}"
+    folder = runs / run_key(scenario, setting, seed)
     conf = _json(folder / "config.json")
     ev = _json(folder / "eval" / "eval.json")
     prov = conf.get("provenance", {})
@@ -129,10 +129,10 @@ def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
 def experiment_runs(exp: Experiment, runs: Path, seeds: list[int]) -> list[dict]:
     """Every run an experiment is reported from (``Experiment.report_units``: the MMDP run a Fig. 8
     variant borrows among them), by scenario (the experiment's first), setting and seed."""
-    parts = [f.split("/") for f in set().union(*exp.report_units(list(exp.seeds or seeds)))]
+    parts = [run_key_parts(f) for f in set().union(*exp.report_units(list(exp.seeds or seeds)))]
     order = {sc: k for k, sc in enumerate(exp.scenarios)}
-    parts.sort(key=lambda p: (order.get(p[0], len(order)), p[0], TRAIN_ORDER.index(p[1]), int(p[2][4:])))
-    return [run_record(runs, sc, st, int(sd[4:])) for sc, st, sd in parts]
+    parts.sort(key=lambda p: (order.get(p[0], len(order)), p[0], TRAIN_ORDER.index(p[1]), p[2]))
+    return [run_record(runs, sc, st, sd) for sc, st, sd in parts]
 
 
 def is_collected(rec: dict) -> bool:
