@@ -81,8 +81,8 @@ def recover_folder(path: str | Path) -> Path:
     """Undo what a killed ``atomic_folder`` left beside ``path``, so that a reader sees the folder:
     the old folder put back where a kill fell between the swap's two renames (or removed, once the
     new one is in place; an empty folder made there since is no new one), and the copies of
-    processes no longer running removed. A live writer's
-    copies are left to it, so a reader never undoes a swap under way."""
+    processes no longer running removed. A live writer's copies are left to it, so a reader never
+    undoes a swap under way."""
     path = Path(path)
     try:
         beside = list(path.parent.iterdir())
