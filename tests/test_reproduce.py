@@ -36,9 +36,9 @@ def test_shipped_campaign_loads_and_converts_the_papers_coordinates():
     assert fig.behaviour_states["scenario3"] == ((6, 3), (12, 7))
     assert fig.paper_states["scenario3"] == ((7, 4), (13, 8))
     assert camp.by_id("fig8").settings == ("mg",)
-    # Fig. 8's five points are five MG runs of its own, one per w, beside one MMDP run
+    # Fig. 8's five points and the w = 1 control are MG runs of its own, one per w, beside one MMDP run
     fig8_w = [load_scenario(s).altruism_weight for s in camp.by_id("fig8").scenarios]
-    assert fig8_w == [0.0, 0.2, 0.4, 0.6, 0.8]
+    assert fig8_w == [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
     # Table 3's MG runs get a Nash gap: best responses of a fifth of each agent's budget
     assert camp.by_id("table3").nashgap_share == 0.2 and camp.by_id("fig4").nashgap_share is None
     job = TrainJob("scenario1", "mg", 0, Path("runs"), 38_000_000, "long", 500_000, [])

@@ -19,6 +19,7 @@ SCENARIOS = [
     "scenario1-w0.4",
     "scenario1-w0.6",
     "scenario1-w0.8",
+    "scenario1-w1.0",
     "scenario2",
     "scenario3",
     "scenario4",
@@ -182,7 +183,7 @@ def test_overrides_are_validated_like_the_file():
 
 
 def test_scenario_names_lists_every_row_of_the_table():
-    """Every row of scenarios.md ships (w0.0 ... w0.8 expanded)."""
+    """Every row of scenarios.md ships (w0.0 ... w0.8 expanded), and the w = 1 control."""
     assert scenario_names() == SCENARIOS
 
 
@@ -227,7 +228,7 @@ TABLE = {
     "authors-train": (15, ((0,), (1,)), (rect(7, 7, 3, 3), rect(13, 1, 3, 3)), ((7, 7), (13, 1)), {}),
     **{
         f"scenario1-w{w}": (15, ((0,), (1,)), S1, ((11, 5), (11, 12)), {"altruism_weight": w})
-        for w in (0.0, 0.2, 0.4, 0.6, 0.8)
+        for w in (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)  # 1.0: the control beside the table's rows
     },
 }
 DEFAULTS = dict(

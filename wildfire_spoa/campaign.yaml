@@ -34,8 +34,10 @@ experiments:
   - id: fig8
     title: Fig. 8, mean dPoA against the altruism weight w (one MMDP run, scenario1's)
     # every w has an MG run of its own, scenario1's w = 0.2 too: each point pairs with the one MMDP
-    # run that this experiment trains or borrows, whether or not table3's scenario1 pair is here
-    scenarios: [scenario1-w0.0, scenario1-w0.2, scenario1-w0.4, scenario1-w0.6, scenario1-w0.8]
+    # run that this experiment trains or borrows, whether or not table3's scenario1 pair is here.
+    # w = 1 is not in the paper: its MG reward is the MMDP reward, so its point is what separate
+    # networks cost without self-interest, the floor the other w's are read against
+    scenarios: [scenario1-w0.0, scenario1-w0.2, scenario1-w0.4, scenario1-w0.6, scenario1-w0.8, scenario1-w1.0]
     settings: [mg]
     needs: [table3]
   - id: fig6

@@ -1,5 +1,5 @@
 # Scenario 1 with altruism weight w = 0.0 (paper Sec. V.D.5, eq. 23).
-# Listed in README.md, 'The scenarios' (row 'scenario1-w0.0 ... scenario1-w0.8'). Forest coordinates (x east, y south, 0-based).
+# Listed in README.md, 'The scenarios' (row 'scenario1-w0.0 ... scenario1-w1.0'). Forest coordinates (x east, y south, 0-based).
 n: 15
 teams: [[0], [1]]
 regions:
