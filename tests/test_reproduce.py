@@ -294,7 +294,8 @@ def test_a_collection_killed_mid_swap_does_not_make_the_next_plan_retrain_what_i
 def test_a_collected_run_kept_for_a_later_experiment_trains_in_that_experiments_turn(tmp_path):
     """Table 3 is in results/ but its scenario 1 MMDP run is not on this machine: Fig. 8 borrows it,
     so it trains (and is evaluated) in Fig. 8's turn, after Fig. 7's pair and Fig. 4's new seeds,
-    not first in Table 3's; in Fig. 4's turn instead where Fig. 4 still needs seed 0's curves."""
+    not first in Table 3's, and ahead of the w-runs that pair with it; in Fig. 4's turn instead
+    where Fig. 4 still needs seed 0's curves."""
     from wildfire_spoa.cli import build_parser, load_presets
     from wildfire_spoa.reproduce import plan
 
@@ -324,7 +325,7 @@ def test_a_collected_run_kept_for_a_later_experiment_trains_in_that_experiments_
     t = turns()
     assert t["table3"] == ([], []) and sorted(t["fig7"][0]) == ["windy1/mg/seed0", "windy1/mmdp/seed0"]
     assert s1_mmdp not in t["fig4"][0] + t["fig4"][1]
-    assert s1_mmdp in t["fig8"][0] and s1_mmdp in t["fig8"][1]
+    assert t["fig8"][0][0] == s1_mmdp and t["fig8"][1][0] == s1_mmdp
     (results / "scenario1" / "learning_curves.csv").unlink()  # now Fig. 4 needs seed 0's pair again
     t = turns()
     assert s1_mmdp in t["fig4"][0] and s1_mmdp in t["fig4"][1] and t["table3"] == ([], [])

@@ -122,7 +122,8 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
 def deferred_to_borrowers(planned: list, collected: set[str], still_open: list[list[set[str]]]) -> list:
     """``planned`` with each collected run still to train here kept only in the turn of the first
     experiment with an open report unit (``still_open``, per experiment) that uses it, with its
-    evaluation: Table 3's scenario 1 MMDP run, which Fig. 8 borrows, trains in Fig. 8's turn. The
+    evaluation, first in that turn (no point of the borrower can be reported without it): Table 3's
+    scenario 1 MMDP run, which Fig. 8 borrows, trains at the head of Fig. 8's turn. The
     pool trains runs in turn order, and the experiments that list it before (Table 3, Fig. 4 for
     its seed 0) have their report in results/ already, so it would otherwise train ahead of runs
     that finish whole experiments sooner."""
@@ -139,8 +140,8 @@ def deferred_to_borrowers(planned: list, collected: set[str], still_open: list[l
                 train[:] = [t for t in train if t.key != f]
                 evals[:] = [e for e in evals if e.train.key != f]
             elif not any(t.key == f for t in train):
-                train.append(job)
-                evals += taken
+                train.insert(0, job)
+                evals[:0] = taken
     return out
 
 
