@@ -401,7 +401,7 @@ def test_results_are_collected_after_each_experiment_that_did_work(tmp_path, mon
     def turns(planned, backend, progress):
         for item in planned:
             events.append(f"turn {item[0].id}")
-            yield item, [], 0.0
+            yield item, [], 0.0, None
 
     def report(*a, **k):
         events.append("report")
@@ -433,6 +433,55 @@ def test_results_are_collected_after_each_experiment_that_did_work(tmp_path, mon
     assert rp._reproduce(args, camp, planned, Local()) == 1
     assert events == ["turn table3", "report", "report"]
     assert "the report failed" in capsys.readouterr().err
+
+
+def test_a_point_finished_ahead_of_its_turn_is_evaluated_and_collected_alone(tmp_path, monkeypatch):
+    """A report unit that the pool completes mid-turn is evaluated with only its own runs and
+    collected at once; the turn's end then gets the experiment's whole lists (what is done is
+    skipped there)."""
+    import argparse
+    from types import SimpleNamespace
+
+    import wildfire_spoa.reproduce as rp
+
+    class Local:
+        name = "local"
+
+        def check_shared(self, runs):
+            pass
+
+    camp = parse_campaign({"experiments": [{"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.6"],
+                                            "settings": ["mg"]}], "paper": {"table3": PAPER}})  # fmt: skip
+    run = lambda key: SimpleNamespace(key=key)  # noqa: E731
+    train = [run("scenario1/mmdp/seed0"), run("scenario1-w0.6/mg/seed0"), run("scenario1-w0.8/mg/seed0")]
+    evals = [SimpleNamespace(train=j) for j in train]
+    item = (camp.experiments[0], None, {}, train, evals)
+    unit = {"scenario1/mmdp/seed0", "scenario1-w0.6/mg/seed0"}
+    events: list = []
+
+    def turns(planned, backend, progress):
+        yield item, train[:2], 0.0, unit
+        yield item, train[2:], 0.0, None
+
+    def execute(exp, a, p, trained, started, train, evals, backend):
+        events.append(
+            ("execute", [j.key for j in trained], [j.key for j in train], [e.train.key for e in evals])
+        )
+        return True
+
+    monkeypatch.setattr(rp, "trained_in_turn", turns)
+    monkeypatch.setattr(rp, "execute", execute)
+    monkeypatch.setattr(rp, "collect", lambda *a: events.append(("collect",)) or tmp_path)
+    args = argparse.Namespace(runs=str(tmp_path / "runs"), collect_only=False, no_progress=True,
+                              results=str(tmp_path / "results"))  # fmt: skip
+    assert rp._reproduce(args, camp, [item], Local()) == 0
+    every = [j.key for j in train]
+    assert events == [
+        ("execute", every[:2], every[:2], every[:2]),
+        ("collect",),
+        ("execute", every[2:], every, every),
+        ("collect",),
+    ]
 
 
 def test_nothing_to_report_reaches_the_campaign_on_a_backend_that_wraps_errors(monkeypatch):
@@ -511,8 +560,11 @@ def test_fig8s_mmdp_run_is_trained_where_table3s_pair_is_done_elsewhere(tmp_path
 def test_every_experiments_runs_train_in_one_pool_each_evaluated_when_its_own_are_done(tmp_path):
     """Fig. 8 needs Table 3: Table 3's last run must not train alone while a core idles. One pool
     gets every experiment's runs (a run two experiments list, once, for the first); an experiment
-    goes on to its evaluation once its own runs are done, while the pool's other runs train on;
-    an experiment that stops the campaign stops the pool."""
+    goes on to its evaluation once its own runs are done, while the pool's other runs train on, and
+    each of its points as soon as that point's runs are (w = 0.6 with the MMDP run it borrows,
+    while w = 0.8 trains on); an experiment that stops the campaign stops the pool."""
+    import argparse
+
     from wildfire_spoa.reproduce import trained_in_turn
 
     events: list = []
@@ -530,24 +582,35 @@ def test_every_experiments_runs_train_in_one_pool_each_evaluated_when_its_own_ar
     def job(sc: str, setting: str) -> TrainJob:
         return TrainJob(sc, setting, 0, tmp_path / "runs", 1024, "tiny", 512)
 
+    camp = parse_campaign({
+        "experiments": [
+            {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]},
+            {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.6", "scenario1-w0.8"], "settings": ["mg"],
+             "needs": ["table3"]},
+        ],
+        "paper": {"table3": PAPER},
+    })  # fmt: skip
+    a, p = argparse.Namespace(runs=str(tmp_path / "runs")), {"seeds": [0]}
     s1_mmdp, s1_mg, w_mg, w2_mg = (
         job("scenario1", "mmdp"),
         job("scenario1", "mg"),
-        job("v1", "mg"),
-        job("v2", "mg"),
+        job("scenario1-w0.6", "mg"),
+        job("scenario1-w0.8", "mg"),
     )
-    planned = [("table3", None, {}, [s1_mmdp, s1_mg], []), ("fig8", None, {}, [s1_mmdp, w_mg, w2_mg], [])]
-    for (exp, *_), trained, _ in trained_in_turn(planned, Pool(), progress=False):
-        events.append(("evaluate", exp, [j.key for j in trained]))
+    planned = [(camp.by_id("table3"), a, p, [s1_mmdp, s1_mg], []),
+               (camp.by_id("fig8"), a, p, [s1_mmdp, w_mg, w2_mg], [])]  # fmt: skip
+    for (exp, *_), trained, _, unit in trained_in_turn(planned, Pool(), progress=False):
+        events.append(("evaluate", exp.id, [j.key for j in trained], sorted(unit or [])))
     s1_mmdp, s1_mg, w_mg, w2_mg = (j.key for j in (s1_mmdp, s1_mg, w_mg, w2_mg))
     assert events == [
         ("pool", [s1_mmdp, s1_mg, w_mg, w2_mg]),
         ("finished", s1_mmdp),
         ("finished", s1_mg),
-        ("evaluate", "table3", [s1_mmdp, s1_mg]),
+        ("evaluate", "table3", [s1_mmdp, s1_mg], []),
         ("finished", w_mg),
+        ("evaluate", "fig8", [w_mg], sorted([w_mg, s1_mmdp])),
         ("finished", w2_mg),
-        ("evaluate", "fig8", [w_mg, w2_mg]),
+        ("evaluate", "fig8", [w2_mg], []),
         ("pool closed",),
     ]
     events.clear()

@@ -232,11 +232,15 @@ def nashgap_budget(job: TrainJob, share: float) -> int:
 
 def trained_in_turn(
     planned: list, backend: Backend, progress: bool
-) -> Iterator[tuple[tuple, list[TrainJob], float]]:
-    """Each planned experiment, once its runs are trained, with the runs trained for it and when
-    its turn began. One training pool holds every experiment's runs (each once, in the campaign's
-    order), so no core idles while an experiment's last run trains alone, and the next runs go on
-    training while an experiment is evaluated."""
+) -> Iterator[tuple[tuple, list[TrainJob], float, set[str] | None]]:
+    """Each planned experiment as its runs are trained: ``(item, runs trained for it, when its turn
+    began, unit)``. Before the turn's last run is trained, each report unit (``report_units``: a
+    pair, or a Fig. 8 point with its borrowed partner) that a finished run completes comes alone
+    (``unit``), to be evaluated and collected at once, so a machine lost mid-turn takes no finished
+    point with it; then the turn (``unit`` None) with the runs not handed out yet. One training
+    pool holds every experiment's runs (each once, in the campaign's order), so no core idles while
+    an experiment's last run trains alone, and the next runs go on training while an experiment is
+    evaluated."""
     todo: list[list[TrainJob]] = []
     pool: dict[str, TrainJob] = {}  # a run listed by two experiments trains for the first
     for *_, train, _ in planned:
@@ -245,7 +249,9 @@ def trained_in_turn(
     finished: set[str] = set()
     with closing(training_stream(list(pool.values()), backend, False, progress)) as stream:
         for item, mine in zip(planned, todo, strict=True):
-            started = time.time()
+            exp, a, p = item[:3]
+            units = exp.report_units(list(p["seeds"])) if mine else []
+            started, handed = time.time(), set()
             need = {j.key for j in mine} - finished
             while need:
                 j = next(stream, None)
@@ -253,7 +259,15 @@ def trained_in_turn(
                     raise JobError(f"training ended without {', '.join(sorted(need))}")
                 finished.add(j.key)
                 need.discard(j.key)
-            yield item, mine, started
+                for u in units if need else []:
+                    # a run of the pool counts once the pool says so, not when its folder looks trained
+                    if j.key in u and all(
+                        f in finished if f in pool else is_trained(Path(a.runs) / f) for f in u
+                    ):
+                        done = [t for t in mine if t.key in u and t.key in finished and t.key not in handed]
+                        handed.update(t.key for t in done)
+                        yield item, done, started, u
+            yield item, [j for j in mine if j.key not in handed], started, None
 
 
 def execute(
@@ -335,7 +349,12 @@ def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend:
         current = False  # results/ holds every experiment's turn so far
         if not args.collect_only:
             with closing(trained_in_turn(planned, backend, not args.no_progress)) as turns:
-                for (exp, a, p, train, evals), trained, started in turns:
+                for (exp, a, p, train, evals), trained, started, unit in turns:
+                    if unit is not None:  # one point of the experiment, ahead of the rest of its turn
+                        train, evals = (
+                            [j for j in train if j.key in unit],
+                            [e for e in evals if e.train.key in unit],
+                        )
                     if execute(exp, a, p, trained, started, train, evals, backend):
                         try:
                             collect(args, camp, planned, backend)
