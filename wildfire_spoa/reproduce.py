@@ -2,9 +2,9 @@
 
 Every experiment is a set of main-job runs (training and Monte Carlo evaluation, exactly as
 ``wildfire-spoa run`` does them, skipping what is done). The runs of all experiments train in one
-pool, and each experiment is evaluated as soon as its own runs are done. Then one report over all
-of them and ``results/``: the small files that a reproduction keeps in the repository
-(``results.py``).
+pool, and each pair (or Fig. 8 point) is evaluated as soon as its own runs are done. Then one
+report over all of them and ``results/``: the small files that a reproduction keeps in the
+repository (``results.py``), collected again after each point.
 A ledger (``<runs>/reproduce.jsonl``) records each experiment's minutes, commit and machine.
 """
 
@@ -333,8 +333,8 @@ def cmd_reproduce(args: argparse.Namespace, presets: dict[str, dict]) -> int:
 
 def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend: Backend) -> int:
     """The experiments, the report and results/ on ``backend`` (after the shared-folder check).
-    results/ is collected after each experiment that did work, so a campaign of many sessions
-    holds every finished experiment while the next ones train. A collection that fails there,
+    results/ is collected after each experiment, or point of one, that did work, so a campaign of
+    many sessions holds every finished point while the next ones train. A collection that fails there,
     for whatever reason, does not stop the runs training beside it: it is reported and tried
     again at the end, where it stops the campaign."""
     runs = Path(args.runs)
