@@ -260,11 +260,12 @@ def trained_in_turn(
                 finished.add(j.key)
                 need.discard(j.key)
                 for u in units if need else []:
-                    # a run of the pool counts once the pool says so, not when its folder looks trained
+                    # a run of the pool counts once the pool says so, not when its folder looks trained;
+                    # so when u is ready, its runs of this turn have all finished
                     if j.key in u and all(
                         f in finished if f in pool else is_trained(Path(a.runs) / f) for f in u
                     ):
-                        done = [t for t in mine if t.key in u and t.key in finished and t.key not in handed]
+                        done = [t for t in mine if t.key in u and t.key not in handed]
                         handed.update(t.key for t in done)
                         yield item, done, started, u
             yield item, [j for j in mine if j.key not in handed], started, None
@@ -334,9 +335,9 @@ def cmd_reproduce(args: argparse.Namespace, presets: dict[str, dict]) -> int:
 def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend: Backend) -> int:
     """The experiments, the report and results/ on ``backend`` (after the shared-folder check).
     results/ is collected after each experiment, or point of one, that did work, so a campaign of
-    many sessions holds every finished point while the next ones train. A collection that fails there,
-    for whatever reason, does not stop the runs training beside it: it is reported and tried
-    again at the end, where it stops the campaign."""
+    many sessions holds every finished point while the next ones train. A collection that fails
+    there, for whatever reason, does not stop the runs training beside it: it is reported and
+    tried again at the end, where it stops the campaign."""
     runs = Path(args.runs)
     try:
         backend.check_shared(runs)
