@@ -384,17 +384,28 @@ def test_fig8_keeps_the_points_collected_on_other_machines(tmp_path, monkeypatch
     ):
         rep = tmp_path / root / "report"
         rows = []
-        for k, (sc, mean) in enumerate(variants.items()):
+        for sc, mean in variants.items():
             rows.append(
-                {c: 0.0 for c in TABLE3_COLUMNS} | {"scenario": sc, "dpoa_mean": mean, "dpoa_std": 0.01 * k}
+                {c: 0.0 for c in TABLE3_COLUMNS} | {"scenario": sc, "dpoa_mean": mean, "sign": "nonpositive"}
             )
             (rep / sc).mkdir(parents=True)
             pd.DataFrame(rows[-1:]).to_csv(rep / sc / "table3.csv", index=False)
+            # against one MMDP run, sPoA 1 and 1 + 2 mean: dPoA mean ``mean``, std 0
+            pd.DataFrame(
+                {"x": [0, 1], "y": [0, 0], "v_mg": [-1.0, -1.0 - 2 * mean], "v_mmdp": [-1.0, -1.0]}
+            ).to_csv(rep / sc / "spoa.csv", index=False)
+            mmdp = {"folder": "runs/scenario1/mmdp/seed0/eval", "policy": {"weights_sha256": "same"}}
+            (rep / sc / "spoa.json").write_text(json.dumps({"mmdp": mmdp}))
         pd.DataFrame(rows).to_csv(rep / "table3.csv", index=False)
         (rep / "fig8_dpoa_vs_w.png").write_bytes(b"this machine's fig8")
         (tmp_path / root / "runs").mkdir(parents=True)
         write_results(camp, tmp_path / root / "runs", rep, dest, "tiny", [])
-    assert drawn[-1] == ([0.0, 0.4, 0.8], [0.3, 0.2, 0.1], [0.0, 0.01, 0.0])
+    weights, means, stds = drawn[-1]
+    assert (
+        weights == [0.0, 0.4, 0.8]
+        and means == pytest.approx([0.3, 0.2, 0.1])
+        and stds == pytest.approx([0, 0, 0])
+    )
     assert (dest / "figures" / "fig8_dpoa_vs_w.png").read_bytes() == b"fig8 of [0.0, 0.4, 0.8]"
     (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
     assert "figures/fig8_dpoa_vs_w.png" in exp["files"]

@@ -2,7 +2,8 @@
 
 For every scenario outside the paper's Table 3 that ``results/`` keeps, the row gives the game it
 plays (what differs from scenario 1, so Fig. 6's layouts are stated) and its ePoA and dPoA, read
-from ``results/<scenario>/table3.csv``, in the campaign's order (Fig. 8's by w).
+from ``results/<scenario>/table3.csv``, in the campaign's order (Fig. 8's by w), and the Fig. 8
+points that the figure re-pairs with its one MMDP run.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from wildfire import load_scenario
 from wildfire.config import GameConfig
 
 from .campaign import Campaign
+from .fig8_partner import family_points, on_one_partner, repairing_note
 from .results import number_cell
 
 NOT_GAME = {"n_agents", "setting", "name", "description"}  # config fields that do not tell two games apart
@@ -94,4 +96,7 @@ def figure_numbers_markdown(camp: Campaign, dest: Path) -> str:
         ]
         missing = [sc for sc in scs if sc not in have]
         out += ["", f"Not run yet: {', '.join(missing)}.", ""] if missing else [""]
+        for points in family_points(dest, scs).values():
+            if note := repairing_note(points, on_one_partner(points)):
+                out += [note, ""]
     return "\n".join(out)

@@ -356,19 +356,20 @@ def fig5_from_results(dest: Path, scenarios: list[str]) -> Path | None:
 
 
 def fig8_from_results(dest: Path, scenarios: list[str]) -> list[Path]:
-    """Fig. 8 of each altruism family from the Table 3 rows ``dest`` keeps for its scenarios (a
-    ``-w`` variant collected on another machine stays a point of the figure); the PNGs written."""
+    """Fig. 8 of each altruism family from the points ``dest`` keeps for its scenarios (a ``-w``
+    variant collected on another machine stays a point of the figure), every point on one MMDP run
+    (``fig8_partner``); the PNGs written."""
     from evaluation.plots import dpoa_vs_altruism
-    from evaluation.report import altruism_families, fig8_stem
-    from wildfire import load_scenario
+    from evaluation.report import fig8_stem
 
-    have = [sc for sc in scenarios if (dest / sc / "table3.csv").exists()]
-    rows = [pd.read_csv(dest / sc / "table3.csv").iloc[0].to_dict() for sc in have]
+    from .fig8_partner import family_points, on_one_partner
+
     written = []
-    for base, w_rows in altruism_families(rows, [load_scenario(sc) for sc in have]).items():
+    for base, points in family_points(dest, scenarios).items():
+        pts = on_one_partner(points)
         with tempfile.TemporaryDirectory() as tmp:
-            dpoa_vs_altruism([w for w, _ in w_rows], [r["dpoa_mean"] for _, r in w_rows],
-                             [r["dpoa_std"] for _, r in w_rows], Path(tmp) / "fig8")  # fmt: skip
+            dpoa_vs_altruism([p.w for p in pts], [p.dpoa_mean for p in pts], [p.dpoa_std for p in pts],
+                             Path(tmp) / "fig8")  # fmt: skip
             _copy(Path(tmp) / "fig8.png", dest / "figures" / f"{fig8_stem(base)}.png")
         written.append(dest / "figures" / f"{fig8_stem(base)}.png")
     return written
