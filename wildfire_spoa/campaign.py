@@ -68,6 +68,11 @@ class Campaign:
     paper_table3: dict[str, dict[str, float]]
     target_epoa_within: float
 
+    @property
+    def scenarios(self) -> list[str]:
+        """Every experiment's scenarios, each once, in campaign order."""
+        return list(dict.fromkeys(sc for e in self.experiments for sc in e.scenarios))
+
     def by_id(self, eid: str) -> Experiment:
         for e in self.experiments:
             if e.id == eid:

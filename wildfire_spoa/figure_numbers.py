@@ -81,6 +81,7 @@ def figure_numbers_markdown(camp: Campaign, dest: Path) -> str:
         "`<scenario>/table3.csv`. The game column says what differs from scenario 1.",
         "",
     ]
+    families = list(family_points(dest, camp.scenarios).values())  # as fig8_from_results draws them
     for e in exps:
         scs = [sc for sc in e.scenarios if sc not in camp.paper_table3]
         have = [sc for sc in scs if (dest / sc / "table3.csv").exists()]
@@ -96,7 +97,7 @@ def figure_numbers_markdown(camp: Campaign, dest: Path) -> str:
         ]
         missing = [sc for sc in scs if sc not in have]
         out += ["", f"Not run yet: {', '.join(missing)}.", ""] if missing else [""]
-        for points in family_points(dest, scs).values():
+        for points in (f for f in families if any(p.scenario in scs for p in f)):
             if note := repairing_note(points, on_one_partner(points)):
                 out += [note, ""]
     return "\n".join(out)

@@ -580,7 +580,7 @@ def _write_results(
     ours = t3[t3.scenario.isin(list(camp.paper_table3))][
         TABLE3_COLUMNS + [c for c in t3.columns if c not in TABLE3_COLUMNS]
     ]
-    scenarios = list(dict.fromkeys(sc for e in camp.experiments for sc in e.scenarios))
+    scenarios = camp.scenarios
     if report is None:  # nothing collected here: every scenario stays as kept
         keep = scenarios
     else:
