@@ -41,6 +41,11 @@ def test_shipped_campaign_loads_and_converts_the_papers_coordinates():
     assert fig8_w == [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
     # Table 3's MG runs get a Nash gap: best responses of a fifth of each agent's budget
     assert camp.by_id("table3").nashgap_share == 0.2 and camp.by_id("fig4").nashgap_share is None
+    # Fig. 5 and Fig. 6 are each one figure of their scenarios' heatmaps side by side
+    assert [(e.id, e.heatmaps) for e in camp.experiments if e.heatmaps] == [
+        ("table3", "fig5_spoa"),
+        ("fig6", "fig6_spoa"),
+    ]
     job = TrainJob("scenario1", "mg", 0, Path("runs"), 38_000_000, "long", 500_000, [])
     assert nashgap_budget(job, 0.2) == 3_800_000  # 0.2 * 38M agent-steps / 2 agents
     # --only fig8 brings in what it needs (scenario1's MMDP run, in table3)
@@ -73,6 +78,8 @@ def test_shipped_campaign_loads_and_converts_the_papers_coordinates():
         ({"nashgap_share": 0}, "table3.nashgap_share"),
         ({"nashgap_share": 1.5}, "table3.nashgap_share"),
         ({"nashgap_share": True}, "table3.nashgap_share"),
+        ({"heatmaps": "spoa"}, "table3.heatmaps"),  # results/ lists figures/fig*.png only
+        ({"heatmaps": "fig6/../x"}, "table3.heatmaps"),
     ],
 )
 def test_campaign_refuses_bad_fields_by_name(extra, field):

@@ -20,7 +20,8 @@ PAPER = {
     "scenario1": {"epoa": 1.22, "dpoa_mean": 0.10, "dpoa_std": 0.16, "dpoa_max": 0.85},
     "scenario2": {"epoa": 1.18, "dpoa_mean": 0.085, "dpoa_std": 0.15, "dpoa_max": 0.99},
 }
-CAMP = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1", "scenario2"]}],
+CAMP = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1", "scenario2"],
+                                        "heatmaps": "fig5_spoa"}],
                        "paper": {"table3": PAPER}})  # fmt: skip
 
 
@@ -298,6 +299,28 @@ def test_the_mid_fire_section_files_are_kept_and_replaced_with_their_scenario(tm
     assert list(pd.read_csv(dest / "table3.csv").epoa) == [1.25]
     assert not (dest / "scenario1" / "spoa_by_step.csv").exists()
     assert not (dest / "figures" / "scenario1" / "spoa_vs_fire.png").exists()
+
+
+def test_an_experiments_heatmaps_take_every_kept_scenario(tmp_path):
+    """Fig. 6's one figure has a panel per scenario results/ keeps, the one collected on an earlier
+    machine too; an experiment none of whose scenarios is kept has no figure."""
+    from PIL import Image
+
+    camp = parse_campaign({"experiments": [
+        {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"], "heatmaps": "fig5_spoa"},
+        {"id": "fig6", "title": "Fig. 6", "scenarios": ["agents4", "agents6"], "heatmaps": "fig6_spoa"},
+    ], "paper": {"table3": {"scenario1": PAPER["scenario1"]}}})  # fmt: skip
+    dest, a, b = tmp_path / "results", tmp_path / "a", tmp_path / "b"
+    (a / "runs").mkdir(parents=True)
+    write_results(camp, a / "runs", _report(a, "agents4", 1.40), dest, "tiny", [])
+    one = Image.open(dest / "figures" / "fig6_spoa.png").size
+    assert not (dest / "figures" / "fig5_spoa.png").exists()  # scenario 1 is not collected yet
+    (b / "runs").mkdir(parents=True)
+    write_results(camp, b / "runs", _report(b, "agents6", 1.60), dest, "tiny", [])
+    assert (dest / "agents4" / "spoa.csv").exists()  # kept from the first machine
+    two = Image.open(dest / "figures" / "fig6_spoa.png").size
+    assert two[0] > 1.8 * one[0]  # two panels side by side, each as wide as the one before
+    assert "fig6_spoa" in (dest / "README.md").read_text()
 
 
 def test_a_figure_left_half_written_by_a_kill_is_not_collected(tmp_path):

@@ -3,6 +3,7 @@ a set of main-job runs (scenarios, seeds, settings) plus what the report compute
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -24,8 +25,10 @@ _EXPERIMENT_KEYS = {
     "paper_coordinates",
     "needs",
     "nashgap_share",
+    "heatmaps",
 }
 TABLE3_KEYS = ("epoa", "dpoa_mean", "dpoa_std", "dpoa_max")
+HEATMAPS_RE = re.compile(r"fig\w+")  # a figure's stem: results/ lists figures/fig*.png
 
 
 @dataclass(frozen=True)
@@ -43,6 +46,7 @@ class Experiment:
     nashgap_share: float | None = (
         None  # Nash gap of each MG run: best responses of this share of an agent's budget
     )
+    heatmaps: str | None = None  # stem of one PNG in results/figures: the scenarios' sPoA side by side
 
     def report_units(self, seeds: list[int]) -> list[set[str]]:
         """The runs (``jobs.run_key``) each scenario and seed is reported from: its
@@ -196,11 +200,14 @@ def parse_campaign(data: dict, source: str = "campaign.yaml") -> Campaign:
             _fail(
                 f"{eid}.nashgap_share", share, "a number in (0, 1]: a share of each agent's training budget"
             )
+        heatmaps = raw.get("heatmaps")
+        if heatmaps is not None and (not isinstance(heatmaps, str) or not HEATMAPS_RE.fullmatch(heatmaps)):
+            _fail(f"{eid}.heatmaps", heatmaps, "a file stem starting with 'fig' (letters, digits, _)")
         exps.append(Experiment(
             eid, str(raw.get("title", eid)), tuple(scen), tuple(seeds) if seeds else None,
             tuple(s for s in TRAIN_ORDER if s in settings), states,
             {sc: tuple((int(x), int(y)) for x, y in c) for sc, c in paper_states.items()}, tuple(needs),
-            None if share is None else float(share),
+            None if share is None else float(share), heatmaps,
         ))  # fmt: skip
     paper = data.get("paper", {}) or {}
     t3 = paper.get("table3", {}) or {}

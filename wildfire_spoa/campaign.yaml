@@ -11,6 +11,8 @@
 #   nashgap_share: the Nash gap of each MG run (evaluation.nashgap), after its evaluation: a best
 #              response per agent trained for this share of the agent's own training budget, warm-
 #              started from its policy, and evaluated with the preset's episodes per fire
+#   heatmaps:  one figure of the experiment's sPoA heatmaps side by side, results/figures/<heatmaps>.png,
+#              rebuilt from every scenario results/ keeps (those collected on other machines too)
 #   paper_coordinates: walled (the published environment's, counting from the wall ring: ours plus
 #              (1, 1)), the frame of the authors' scripts and so, we take it, of the paper's figures
 experiments:
@@ -18,6 +20,7 @@ experiments:
     title: Table 3 and Fig. 5 (scenarios 1-5)
     scenarios: [scenario1, scenario2, scenario3, scenario4, scenario5]
     nashgap_share: 0.2
+    heatmaps: fig5_spoa
   - id: fig9_10
     title: Fig. 9 and 10, behaviour metrics of scenario 3 at a low- and a high-sPoA fire
     scenarios: [scenario3]
@@ -43,6 +46,7 @@ experiments:
   - id: fig6
     title: Fig. 6, sPoA with 4, 6 and 8 agents (layouts of this project's choosing)
     scenarios: [agents4, agents6, agents8]
+    heatmaps: fig6_spoa
 
 paper:
   table3:  # Table 3 of the paper: ePoA and the expected value, standard deviation and maximum of dPoA

@@ -42,7 +42,7 @@ SCENARIO_FILES = ("spoa.csv", "table3.csv", "behaviour.csv", "optimality.csv", "
                   *(f for f in STATES_FILES if f.endswith((".csv", ".json"))))  # fmt: skip
 FIGURES = ("spoa_heatmap.png", "trust_heatmap.png", "fig7_wind.png", "spider_*.png", "visitation_*.png",
            *(f for f in STATES_FILES if f.endswith(".png")))  # fmt: skip
-FIG5 = "fig5_spoa.png"
+FIG5 = "fig5_spoa.png"  # the report's panels of every scenario it has; results/ draws its own (heatmaps)
 FIG8_PREFIX = "fig8_"  # Fig. 8 of each altruism family (evaluation.report.fig8_stem)
 CURVES = "learning_curves.csv"  # per scenario: every run's learning curve, merged across collections
 SESSION_GAP_S = 600  # TensorBoard events further apart than this belong to different sessions
@@ -229,7 +229,7 @@ def copy_scenario_files(report: Path, dest: Path, scenarios: list[str], runs: Pa
             for f in finished(src.glob(pattern)):
                 _copy(f, dest / "figures" / sc / f.name)
     for f in finished(report.glob("fig*.png")):
-        # Fig. 5 and Fig. 8 are rebuilt from every kept scenario (fig5_from_results, fig8_from_results)
+        # Fig. 5 and Fig. 8 are rebuilt from every kept scenario (heatmaps_from_results, fig8_from_results)
         if f.name != FIG5 and not f.name.startswith(FIG8_PREFIX):
             _copy(f, dest / "figures" / f.name)
 
@@ -340,8 +340,9 @@ def kept_files(dest: Path, scenarios: list[str]) -> list[str]:
     return names
 
 
-def fig5_from_results(dest: Path, scenarios: list[str]) -> Path | None:
-    """Fig. 5, one sPoA panel per Table 3 scenario whose ``spoa.csv`` ``dest`` keeps; None if none."""
+def heatmaps_from_results(dest: Path, scenarios: list[str], stem: str) -> Path | None:
+    """``figures/<stem>.png``: one sPoA panel per scenario whose ``spoa.csv`` ``dest`` keeps (Fig. 5,
+    Fig. 6), wherever each was collected; None if it keeps none."""
     from evaluation.plots import spoa_panels
     from wildfire import load_scenario
 
@@ -350,9 +351,9 @@ def fig5_from_results(dest: Path, scenarios: list[str]) -> Path | None:
     if not items:
         return None
     with tempfile.TemporaryDirectory() as tmp:
-        spoa_panels(items, Path(tmp) / "fig5")
-        _copy(Path(tmp) / "fig5.png", dest / "figures" / FIG5)
-    return dest / "figures" / FIG5
+        spoa_panels(items, Path(tmp) / stem)
+        _copy(Path(tmp) / f"{stem}.png", dest / "figures" / f"{stem}.png")
+    return dest / "figures" / f"{stem}.png"
 
 
 def fig8_from_results(dest: Path, scenarios: list[str]) -> list[Path]:
@@ -601,7 +602,9 @@ def _write_results(
     if report is not None:
         copy_scenario_files(report, dest, [sc for sc in scenarios if sc not in keep and sc in reported], runs)
     curves_into_results(report, dest, scenarios, old_curves, reported, runs)
-    fig5_from_results(dest, list(camp.paper_table3))
+    for exp in camp.experiments:
+        if exp.heatmaps:
+            heatmaps_from_results(dest, list(exp.scenarios), exp.heatmaps)
     fig8_from_results(dest, scenarios)
     used_by = reported_runs(report, runs, reported) if report is not None else {}
     exps, every_record = [], []
