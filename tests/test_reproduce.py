@@ -159,7 +159,7 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     camp = {
         "experiments": [
             {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"], "nashgap_share": 0.5,
-             "behaviour_states": {"scenario1": [[7, 7]]}, "paper_coordinates": "walled"},
+             "behaviour_states": {"scenario1": [[7, 7]]}, "paper_coordinates": "walled", "heatmaps": "fig5_spoa"},
             {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.4"], "settings": ["mg"], "needs": ["table3"]},
         ],
         "paper": {"table3": {**PAPER, "scenario2": {"epoa": 1.18, "dpoa_mean": 0.085, "dpoa_std": 0.15, "dpoa_max": 0.99}}},
