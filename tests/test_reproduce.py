@@ -80,6 +80,7 @@ def test_shipped_campaign_loads_and_converts_the_papers_coordinates():
         ({"nashgap_share": True}, "table3.nashgap_share"),
         ({"heatmaps": "spoa"}, "table3.heatmaps"),  # results/ lists figures/fig*.png only
         ({"heatmaps": "fig6/../x"}, "table3.heatmaps"),
+        ({"heatmaps": "fig8_dpoa_vs_w"}, "table3.heatmaps"),  # Fig. 8's own file
     ],
 )
 def test_campaign_refuses_bad_fields_by_name(extra, field):

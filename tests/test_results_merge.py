@@ -323,6 +323,20 @@ def test_an_experiments_heatmaps_take_every_kept_scenario(tmp_path):
     assert "fig6_spoa" in (dest / "README.md").read_text()
 
 
+def test_the_reports_heatmaps_figure_is_copied_unless_an_experiment_redraws_it(tmp_path):
+    """The report draws Fig. 5 from the scenarios it has; results/ redraws the figure an experiment
+    names from every kept scenario, and copies the report's when none names it."""
+    plain = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]}],
+                            "paper": {"table3": {"scenario1": PAPER["scenario1"]}}})  # fmt: skip
+    for camp, root in ((CAMP, "named"), (plain, "plain")):
+        rep = _report(tmp_path / root, "scenario1", 1.30)
+        (rep / "fig5_spoa.png").write_bytes(b"the report's fig5")
+        write_results(camp, tmp_path / root / "runs", rep, tmp_path / root / "results", "tiny", [])
+    named = (tmp_path / "named" / "results" / "figures" / "fig5_spoa.png").read_bytes()
+    assert named.startswith(b"\x89PNG")  # drawn by results/ from spoa.csv
+    assert (tmp_path / "plain" / "results" / "figures" / "fig5_spoa.png").read_bytes() == b"the report's fig5"
+
+
 def test_a_figure_left_half_written_by_a_kill_is_not_collected(tmp_path):
     """A kill midway through saving a figure leaves its temporary file (``wildfire.files.part_path``),
     whose name still ends in ``.png``: results/ takes the finished figures only."""

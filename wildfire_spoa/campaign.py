@@ -28,6 +28,8 @@ _EXPERIMENT_KEYS = {
     "heatmaps",
 }
 TABLE3_KEYS = ("epoa", "dpoa_mean", "dpoa_std", "dpoa_max")
+# stems of Fig. 8's figures, which results/ draws from the altruism points (evaluation.report.fig8_stem)
+FIG8_PREFIX = "fig8_"
 HEATMAPS_RE = re.compile(r"fig\w+")  # a figure's stem: results/ lists figures/fig*.png
 
 
@@ -201,8 +203,16 @@ def parse_campaign(data: dict, source: str = "campaign.yaml") -> Campaign:
                 f"{eid}.nashgap_share", share, "a number in (0, 1]: a share of each agent's training budget"
             )
         heatmaps = raw.get("heatmaps")
-        if heatmaps is not None and (not isinstance(heatmaps, str) or not HEATMAPS_RE.fullmatch(heatmaps)):
-            _fail(f"{eid}.heatmaps", heatmaps, "a file stem starting with 'fig' (letters, digits, _)")
+        if heatmaps is not None and (
+            not isinstance(heatmaps, str)
+            or not HEATMAPS_RE.fullmatch(heatmaps)
+            or heatmaps.startswith(FIG8_PREFIX)
+        ):
+            _fail(
+                f"{eid}.heatmaps",
+                heatmaps,
+                f"a file stem starting with 'fig' (letters, digits, _), not '{FIG8_PREFIX}' (Fig. 8's)",
+            )
         exps.append(Experiment(
             eid, str(raw.get("title", eid)), tuple(scen), tuple(seeds) if seeds else None,
             tuple(s for s in TRAIN_ORDER if s in settings), states,

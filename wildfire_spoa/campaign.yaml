@@ -12,7 +12,8 @@
 #              response per agent trained for this share of the agent's own training budget, warm-
 #              started from its policy, and evaluated with the preset's episodes per fire
 #   heatmaps:  one figure of the experiment's sPoA heatmaps side by side, results/figures/<heatmaps>.png,
-#              rebuilt from every scenario results/ keeps (those collected on other machines too)
+#              rebuilt from every scenario results/ keeps (those collected on other machines too); any
+#              stem but Fig. 8's (fig8_*), which results/ draws from the altruism points
 #   paper_coordinates: walled (the published environment's, counting from the wall ring: ours plus
 #              (1, 1)), the frame of the authors' scripts and so, we take it, of the paper's figures
 experiments:

@@ -4,10 +4,10 @@ Small files only: ``table3.csv`` (the report's Table 3 columns, one row per scen
 Table 3), ``table3.md`` (the paper's values beside ours in both conventions), ``campaign.json``
 (every experiment's runs with commit, machine, minutes and whether a report collected here used
 them), per scenario ``<scenario>/`` the sPoA table, behaviour metrics, optimality and every run's
-learning curve (the Nash gap is in ``table3.csv``'s columns), ``figures/`` the PNGs (Fig. 5 and
-Fig. 8 drawn from every scenario kept), and ``README.md`` tying them together (with the numbers of
-the experiments beyond Table 3, ``figure_numbers``, and the hand-written ``notes.md``, kept, when
-there is one).
+learning curve (the Nash gap is in ``table3.csv``'s columns), ``figures/`` the PNGs (each
+experiment's ``heatmaps`` figure, Fig. 5 and 6, and Fig. 8 drawn from every scenario kept), and
+``README.md`` tying them together (with the numbers of the experiments beyond Table 3,
+``figure_numbers``, and the hand-written ``notes.md``, kept, when there is one).
 
 ``results/`` outlives the run folders: a scenario collected earlier (perhaps on another machine,
 whose ``runs/`` is gone) keeps its rows, files and run records until a newer collection of the same
@@ -21,6 +21,7 @@ import json
 import shutil
 import sys
 import tempfile
+from collections.abc import Collection
 from datetime import datetime
 from pathlib import Path
 
@@ -33,7 +34,7 @@ from evaluation.poa import TABLE3_COLUMNS
 from evaluation.states_section import STATES_FILES
 from wildfire.files import atomic_folder, atomic_write, atomic_write_json, atomic_write_text, is_part
 
-from .campaign import TABLE3_KEYS, Campaign, Experiment
+from .campaign import FIG8_PREFIX, TABLE3_KEYS, Campaign, Experiment
 from .jobs import TRAIN_ORDER, run_key, run_key_parts
 
 NOTES = "notes.md"  # hand-written: where and why our numbers differ; kept across regenerations
@@ -42,8 +43,6 @@ SCENARIO_FILES = ("spoa.csv", "table3.csv", "behaviour.csv", "optimality.csv", "
                   *(f for f in STATES_FILES if f.endswith((".csv", ".json"))))  # fmt: skip
 FIGURES = ("spoa_heatmap.png", "trust_heatmap.png", "fig7_wind.png", "spider_*.png", "visitation_*.png",
            *(f for f in STATES_FILES if f.endswith(".png")))  # fmt: skip
-FIG5 = "fig5_spoa.png"  # the report's panels of every scenario it has; results/ draws its own (heatmaps)
-FIG8_PREFIX = "fig8_"  # Fig. 8 of each altruism family (evaluation.report.fig8_stem)
 CURVES = "learning_curves.csv"  # per scenario: every run's learning curve, merged across collections
 SESSION_GAP_S = 600  # TensorBoard events further apart than this belong to different sessions
 
@@ -210,8 +209,12 @@ def finished(paths) -> list[Path]:
     return sorted(f for f in paths if not is_part(f))
 
 
-def copy_scenario_files(report: Path, dest: Path, scenarios: list[str], runs: Path | None = None) -> None:
-    """The report's small per-scenario files and PNG figures into ``dest`` (``kept_files`` lists them)."""
+def copy_scenario_files(
+    report: Path, dest: Path, scenarios: list[str], runs: Path | None = None, redrawn: Collection[str] = ()
+) -> None:
+    """The report's small per-scenario files and PNG figures into ``dest`` (``kept_files`` lists them),
+    but for the figures results/ draws itself from every kept scenario: ``redrawn`` (file names) and
+    Fig. 8's."""
     for sc in scenarios:
         src = report / sc
         if not src.is_dir():
@@ -229,8 +232,8 @@ def copy_scenario_files(report: Path, dest: Path, scenarios: list[str], runs: Pa
             for f in finished(src.glob(pattern)):
                 _copy(f, dest / "figures" / sc / f.name)
     for f in finished(report.glob("fig*.png")):
-        # Fig. 5 and Fig. 8 are rebuilt from every kept scenario (heatmaps_from_results, fig8_from_results)
-        if f.name != FIG5 and not f.name.startswith(FIG8_PREFIX):
+        # rebuilt from every kept scenario by heatmaps_from_results and fig8_from_results
+        if f.name not in redrawn and not f.name.startswith(FIG8_PREFIX):
             _copy(f, dest / "figures" / f.name)
 
 
@@ -600,7 +603,9 @@ def _write_results(
     old_curves = {sc: pd.read_csv(dest / sc / CURVES) for sc in scenarios if (dest / sc / CURVES).exists()}
     reported = set(t3.scenario)  # a report folder of another scenario is an earlier report's, stale
     if report is not None:
-        copy_scenario_files(report, dest, [sc for sc in scenarios if sc not in keep and sc in reported], runs)
+        redrawn = {f"{exp.heatmaps}.png" for exp in camp.experiments if exp.heatmaps}
+        copy_scenario_files(report, dest, [sc for sc in scenarios if sc not in keep and sc in reported], runs,
+                            redrawn)  # fmt: skip
     curves_into_results(report, dest, scenarios, old_curves, reported, runs)
     for exp in camp.experiments:
         if exp.heatmaps:
