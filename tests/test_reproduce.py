@@ -16,7 +16,8 @@ from wildfire import load_scenario
 from wildfire_spoa.campaign import load_campaign, parse_campaign
 from wildfire_spoa.jobs import JobError, TrainJob
 from wildfire_spoa.reproduce import nashgap_budget
-from wildfire_spoa.results import comparison_markdown, comparison_table, training_minutes
+from wildfire_spoa.results_readme import comparison_markdown, comparison_table
+from wildfire_spoa.run_records import training_minutes
 
 PAPER = {"scenario1": {"epoa": 1.22, "dpoa_mean": 0.10, "dpoa_std": 0.16, "dpoa_max": 0.85}}
 

@@ -12,7 +12,8 @@ import pytest
 
 from evaluation.poa import TABLE3_COLUMNS
 from wildfire_spoa.campaign import parse_campaign
-from wildfire_spoa.results import kept_curves, merge_ledger, merge_records, write_results
+from wildfire_spoa.results import kept_curves, write_results
+from wildfire_spoa.run_records import merge_ledger, merge_records
 
 from helpers import killed
 
@@ -467,7 +468,7 @@ def test_a_run_evaluated_again_here_counts_this_machines_workers(tmp_path):
 def test_the_campaign_counts_each_training_once_and_each_evaluation_once():
     """Two experiments listing one run count it once; the run evaluated again adds that evaluation
     only; the folder trained again on another machine is another run."""
-    from wildfire_spoa.results import campaign_cpu_minutes
+    from wildfire_spoa.run_records import campaign_cpu_minutes
 
     run = {"folder": "scenario1/mmdp/seed0", "commit": "c", "machine": {"cpus": 2}, "train_minutes": 100.0}
     table3 = run | {"eval_minutes": 10.0, "cpu_minutes": 120.0}  # two evaluation workers
@@ -560,7 +561,7 @@ def test_fig8s_own_mmdp_run_leaves_table3s_record_of_that_folder_alone(tmp_path)
 def test_the_readme_names_the_machines_of_trained_runs_only():
     """A run that has only started training (its config names the machine) is no machine of the
     experiment's yet: a row that is not started says so."""
-    from wildfire_spoa.results import readme
+    from wildfire_spoa.results_readme import readme
 
     machine = {"cpus": 2, "processor": "x86_64"}
     started = {"folder": "scenario1/mmdp/seed0", "trained": False, "evaluated": False, "commit": "c",
@@ -581,7 +582,8 @@ def test_the_readme_names_the_machines_of_trained_runs_only():
 def test_the_readme_names_every_commit_and_machine_that_trained_a_run(tmp_path):
     """A run resumed by later code on another machine lists both sessions in its config; its record
     and the experiment's row name both commits and both machines, not only the last session's."""
-    from wildfire_spoa.results import readme, run_record
+    from wildfire_spoa.results_readme import readme
+    from wildfire_spoa.run_records import run_record
 
     _trained_run(tmp_path, "scenario1", "mmdp")
     conf = tmp_path / "scenario1" / "mmdp" / "seed0" / "config.json"

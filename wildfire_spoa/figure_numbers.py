@@ -18,7 +18,7 @@ from wildfire.config import GameConfig
 
 from .campaign import Campaign
 from .fig8_partner import family_points, on_one_partner, repairing_note
-from .results import number_cell
+from .results_readme import number_cell
 
 NOT_GAME = {"n_agents", "setting", "name", "description"}  # config fields that do not tell two games apart
 

@@ -165,7 +165,7 @@ def check_partners(planned: list, runs: Path) -> None:
 def collected_runs(results: Path) -> set[str]:
     """The runs ``results/campaign.json`` records as trained, evaluated and collected (used by a
     report whose files results/ keeps), on whatever machine."""
-    from .results import is_collected
+    from .run_records import is_collected
 
     try:
         meta = json.loads((results / "campaign.json").read_text(encoding="utf-8"))
