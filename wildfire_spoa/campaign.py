@@ -50,6 +50,11 @@ class Experiment:
     )
     heatmaps: str | None = None  # stem of one PNG in results/figures: the scenarios' sPoA side by side
 
+    @property
+    def heatmaps_png(self) -> str | None:
+        """The file name of the ``heatmaps`` figure in ``results/figures``; None without one."""
+        return f"{self.heatmaps}.png" if self.heatmaps else None
+
     def report_units(self, seeds: list[int]) -> list[set[str]]:
         """The runs (``jobs.run_key``) each scenario and seed is reported from: its
         MG/MMDP pair, and for an MG-only Fig. 8 variant the MMDP run of the game without w that it

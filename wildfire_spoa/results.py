@@ -164,8 +164,8 @@ def kept_files(dest: Path, scenarios: list[str]) -> list[str]:
     return names
 
 
-def heatmaps_from_results(dest: Path, scenarios: list[str], stem: str) -> Path | None:
-    """``figures/<stem>.png``: one sPoA panel per scenario whose ``spoa.csv`` ``dest`` keeps (Fig. 5,
+def heatmaps_from_results(dest: Path, scenarios: list[str], png: str) -> Path | None:
+    """``figures/<png>`` (``Experiment.heatmaps_png``): one sPoA panel per scenario whose ``spoa.csv`` ``dest`` keeps (Fig. 5,
     Fig. 6), wherever each was collected; None if it keeps none."""
     from evaluation.plots import spoa_panels
     from wildfire import load_scenario
@@ -175,9 +175,9 @@ def heatmaps_from_results(dest: Path, scenarios: list[str], stem: str) -> Path |
     if not items:
         return None
     with tempfile.TemporaryDirectory() as tmp:
-        spoa_panels(items, Path(tmp) / stem)
-        _copy(Path(tmp) / f"{stem}.png", dest / "figures" / f"{stem}.png")
-    return dest / "figures" / f"{stem}.png"
+        spoa_panels(items, Path(tmp) / Path(png).stem)
+        _copy(Path(tmp) / png, dest / "figures" / png)
+    return dest / "figures" / png
 
 
 def fig8_from_results(dest: Path, scenarios: list[str]) -> list[Path]:
@@ -298,13 +298,13 @@ def _write_results(
     old_curves = {sc: pd.read_csv(dest / sc / CURVES) for sc in scenarios if (dest / sc / CURVES).exists()}
     reported = set(t3.scenario)  # a report folder of another scenario is an earlier report's, stale
     if report is not None:
-        redrawn = {f"{exp.heatmaps}.png" for exp in camp.experiments if exp.heatmaps}
+        redrawn = {exp.heatmaps_png for exp in camp.experiments if exp.heatmaps_png}
         copy_scenario_files(report, dest, [sc for sc in scenarios if sc not in keep and sc in reported], runs,
                             redrawn)  # fmt: skip
     curves_into_results(report, dest, scenarios, old_curves, reported, runs)
     for exp in camp.experiments:
-        if exp.heatmaps:
-            heatmaps_from_results(dest, list(exp.scenarios), exp.heatmaps)
+        if exp.heatmaps_png:
+            heatmaps_from_results(dest, list(exp.scenarios), exp.heatmaps_png)
     fig8_from_results(dest, scenarios)
     used_by = reported_runs(report, runs, reported) if report is not None else {}
     exps, every_record = [], []
