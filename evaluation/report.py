@@ -51,9 +51,12 @@ class NothingToReport(ValueError):
     ``ValueError`` of the report is a fault in what it found)."""
 
 
+FIG8_PREFIX = "fig8_"  # how every Fig. 8 file's stem starts
+
+
 def fig8_stem(base: str) -> str:
     """The file stem of Fig. 8 for the altruism family of scenario ``base``."""
-    return "fig8_dpoa_vs_w" if base == "scenario1" else f"fig8_{base}_dpoa_vs_w"
+    return f"{FIG8_PREFIX}dpoa_vs_w" if base == "scenario1" else f"{FIG8_PREFIX}{base}_dpoa_vs_w"
 
 
 def build_report(

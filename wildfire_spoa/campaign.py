@@ -28,8 +28,6 @@ _EXPERIMENT_KEYS = {
     "heatmaps",
 }
 TABLE3_KEYS = ("epoa", "dpoa_mean", "dpoa_std", "dpoa_max")
-# stems of Fig. 8's figures, which results/ draws from the altruism points (evaluation.report.fig8_stem)
-FIG8_PREFIX = "fig8_"
 HEATMAPS_RE = re.compile(r"fig\w+")  # a figure's stem: results/ lists figures/fig*.png
 
 
@@ -208,6 +206,8 @@ def parse_campaign(data: dict, source: str = "campaign.yaml") -> Campaign:
                 f"{eid}.nashgap_share", share, "a number in (0, 1]: a share of each agent's training budget"
             )
         heatmaps = raw.get("heatmaps")
+        from evaluation.report import FIG8_PREFIX  # results/ draws Fig. 8 itself, from the altruism points
+
         if heatmaps is not None and (
             not isinstance(heatmaps, str)
             or not HEATMAPS_RE.fullmatch(heatmaps)

@@ -28,10 +28,11 @@ import pandas as pd
 
 from agents.run_folder import is_trained
 from evaluation.poa import TABLE3_COLUMNS
+from evaluation.report import FIG8_PREFIX, fig8_stem
 from evaluation.states_section import STATES_FILES
 from wildfire.files import atomic_folder, atomic_write, atomic_write_json, atomic_write_text, is_part
 
-from .campaign import FIG8_PREFIX, Campaign
+from .campaign import Campaign
 from .results_readme import comparison_markdown, comparison_table, readme
 from .run_records import (
     campaign_cpu_minutes,
@@ -185,7 +186,6 @@ def fig8_from_results(dest: Path, scenarios: list[str]) -> list[Path]:
     variant collected on another machine stays a point of the figure), every point on one MMDP run
     (``fig8_partner``); the PNGs written."""
     from evaluation.plots import dpoa_vs_altruism
-    from evaluation.report import fig8_stem
 
     from .fig8_partner import family_points, on_one_partner
 
