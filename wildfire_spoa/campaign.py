@@ -153,6 +153,7 @@ def _states(where: str, raw, coordinates: str) -> dict[str, tuple[tuple[int, int
 
 def parse_campaign(data: dict, source: str = "campaign.yaml") -> Campaign:
     """A ``Campaign`` from the YAML's mapping; every field is checked (``JobError`` names it)."""
+    from evaluation.report import FIG8_PREFIX  # results/ draws Fig. 8 itself, from the altruism points
     from wildfire import ConfigError, load_scenario
 
     if not isinstance(data, dict) or not isinstance(data.get("experiments"), list) or not data["experiments"]:
@@ -206,8 +207,6 @@ def parse_campaign(data: dict, source: str = "campaign.yaml") -> Campaign:
                 f"{eid}.nashgap_share", share, "a number in (0, 1]: a share of each agent's training budget"
             )
         heatmaps = raw.get("heatmaps")
-        from evaluation.report import FIG8_PREFIX  # results/ draws Fig. 8 itself, from the altruism points
-
         if heatmaps is not None and (
             not isinstance(heatmaps, str)
             or not HEATMAPS_RE.fullmatch(heatmaps)

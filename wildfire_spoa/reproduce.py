@@ -165,12 +165,9 @@ def check_partners(planned: list, runs: Path) -> None:
 def collected_runs(results: Path) -> set[str]:
     """The runs ``results/campaign.json`` records as trained, evaluated and collected (used by a
     report whose files results/ keeps), on whatever machine."""
-    from .run_records import is_collected
+    from .run_records import is_collected, read_json
 
-    try:
-        meta = json.loads((results / "campaign.json").read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
-        return set()
+    meta = read_json(results / "campaign.json")
     return {r["folder"] for e in meta.get("experiments", []) for r in e.get("runs", []) if is_collected(r)}
 
 

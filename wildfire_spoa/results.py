@@ -166,8 +166,8 @@ def kept_files(dest: Path, scenarios: list[str]) -> list[str]:
 
 
 def heatmaps_from_results(dest: Path, scenarios: list[str], png: str) -> Path | None:
-    """``figures/<png>`` (``Experiment.heatmaps_png``): one sPoA panel per scenario whose ``spoa.csv`` ``dest`` keeps (Fig. 5,
-    Fig. 6), wherever each was collected; None if it keeps none."""
+    """``figures/<png>`` (``Experiment.heatmaps_png``): one sPoA panel per scenario whose ``spoa.csv``
+    ``dest`` keeps (Fig. 5, Fig. 6), wherever each was collected; None if it keeps none."""
     from evaluation.plots import spoa_panels
     from wildfire import load_scenario
 

@@ -66,8 +66,9 @@ def nashgap_minutes(run: Path) -> dict[str, float | int | None]:
 
 
 def read_json(path: Path) -> dict:
+    """A JSON file's object; {} when it is missing or unreadable (a run or collection not made yet)."""
     try:
-        return json.loads(path.read_text())
+        return json.loads(path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError):
         return {}
 
