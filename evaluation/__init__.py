@@ -8,22 +8,31 @@ side against cooperative references), ``nashgap_stats`` (the Nash gap's statisti
 (figures), and the commands ``evaluate``, ``spoa``, ``report``, ``nashgap``, ``explorer``.
 """
 
-from .hoeffding import hoeffding_episodes, return_range
-from .montecarlo import EpisodeStats, evaluate_states
-from .poa import PoAResult, compute_poa, spoa_values
-from .store import EVAL_FORMAT, EvalData, combine_evaluations, load_evaluation, run_evaluation
+from __future__ import annotations
 
-__all__ = [
-    "EVAL_FORMAT",
-    "EpisodeStats",
-    "EvalData",
-    "PoAResult",
-    "combine_evaluations",
-    "compute_poa",
-    "evaluate_states",
-    "hoeffding_episodes",
-    "load_evaluation",
-    "return_range",
-    "run_evaluation",
-    "spoa_values",
-]
+import importlib
+from typing import Any
+
+# name -> module: imported on first use, so that ``from evaluation import nashgap`` (the main job's
+# command-line parsing) does not load torch and pandas through montecarlo and poa
+_EXPORTS = {
+    "hoeffding_episodes": "hoeffding",
+    "return_range": "hoeffding",
+    "EpisodeStats": "montecarlo",
+    "evaluate_states": "montecarlo",
+    "PoAResult": "poa",
+    "compute_poa": "poa",
+    "spoa_values": "poa",
+    "EVAL_FORMAT": "store",
+    "EvalData": "store",
+    "combine_evaluations": "store",
+    "load_evaluation": "store",
+    "run_evaluation": "store",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)

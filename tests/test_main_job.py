@@ -117,6 +117,40 @@ def test_bad_input_fails_before_any_work(tmp_path, capsys, argv, message):
     assert not any(runs.rglob("*.json")) if runs.exists() else True
 
 
+def test_help_and_bad_input_load_no_torch():
+    """``--help`` and refusing bad input stay quick: neither loads torch, SB3 or pandas (seconds of
+    imports on a small machine); the first import of each is what is checked, in a fresh process."""
+    code = (
+        "import sys\n"
+        "from wildfire_spoa.cli import main\n"
+        "for argv in (['--help'], ['run', 'scenari1'], ['run', 'scenario1', '--block', 'nope'],\n"
+        "             ['reproduce', '--only', 'nope']):\n"
+        "    try:\n"
+        "        main(argv)\n"
+        "    except SystemExit:\n"
+        "        pass\n"
+        "print(sorted(m for m in ('torch', 'stable_baselines3', 'pandas') if m in sys.modules))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip().splitlines()[-1] == "[]"
+    assert "--block = 'nope' is invalid" in res.stderr
+
+
+def test_evaluation_exports_load_on_first_use():
+    """``from evaluation import compute_poa`` and the rest still work, each name from its module;
+    a name the package does not export is an AttributeError, as for any module."""
+    import importlib
+
+    import evaluation
+
+    for name in evaluation.__all__:
+        module = importlib.import_module(f"evaluation.{evaluation._EXPORTS[name]}")
+        assert getattr(evaluation, name) is getattr(module, name)
+    with pytest.raises(AttributeError, match="no attribute 'compute_spoa'"):
+        evaluation.compute_spoa  # noqa: B018
+
+
 def test_unwritable_runs_folder_is_refused(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")

@@ -307,7 +307,6 @@ def summarise(report: Path, scenarios: list[str]) -> None:
 def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
     from agents.kernels.threads import limit_threads
 
-    limit_threads(1)
     try:
         p = resolve_settings(args, presets)
         try:
@@ -319,6 +318,7 @@ def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
     except JobError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    limit_threads(1)  # after the checks, which are quick without torch
     try:
         return _run_phases(args, p, train, evals, backend)
     finally:

@@ -20,7 +20,6 @@ from pathlib import Path
 
 from agents.help_format import DefaultsHelpFormatter
 from agents.run_folder import is_trained
-from evaluation import nashgap
 from wildfire.files import check_writable, recover_folder
 from wildfire.provenance import provenance
 
@@ -81,7 +80,6 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
     """Every experiment's jobs, checked before any work: ``(campaign, [(experiment, run args,
     settings, train jobs, eval jobs)])``."""
     from .cli import plan_jobs, resolve_settings
-    from .results import kept_curves
 
     for key in ("jobs", "eval_workers"):
         if getattr(args, key) < 1:
@@ -105,6 +103,8 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
     collected = set() if args.retrain_collected or args.collect_only else collected_runs(Path(args.results))
     over_seeds = {e.id for e in camp.experiments if len(e.seeds or preset_seeds) > 1}
     chosen_seeds = [(exp, p["seeds"]) for exp, _, p, _, _ in planned]
+    from .results import kept_curves  # here, after the checks: it loads pandas and torch
+
     curves = kept_curves(Path(args.results))
     still_open = open_units(chosen_seeds, collected, curves, over_seeds)
     skip = skipped_runs(chosen_seeds, collected, still_open)
@@ -282,6 +282,8 @@ def execute(
     MG runs' Nash gap when the experiment asks, and log it in the ledger; ``trained``: the runs of
     ``train`` that the pool trained for it, since its turn ``started``. False when nothing was left
     to do."""
+    from evaluation import nashgap
+
     todo_eval = [e for e in evals if e.state() != "done"]
     gaps = [j for j in train if j.setting == "mg"] if exp.nashgap_share else []
     todo_gap = [j for j in gaps if not nashgap.result_file(j.folder).exists()]
@@ -316,13 +318,13 @@ def behaviour_states(camp: Campaign) -> dict[str, list[tuple[int, int]]]:
 def cmd_reproduce(args: argparse.Namespace, presets: dict[str, dict]) -> int:
     from agents.kernels.threads import limit_threads
 
-    limit_threads(1)
     try:
         camp, planned = plan(args, presets)
         backend = make_backend(args, parallel=args.jobs)
     except JobError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    limit_threads(1)  # after the checks, which are quick without torch
     try:
         return _reproduce(args, camp, planned, backend)
     finally:

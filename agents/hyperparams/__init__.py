@@ -7,10 +7,9 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from torch import nn
 
 DEFAULT_FILE = Path(__file__).parent / "ppo.yml"
-ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
+ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU"}  # name -> torch.nn class (torch loads only to train)
 EXTRA_KEYS = ("n_timesteps", "n_envs", "policy", "warm_start")
 POLICIES = ("MlpPolicy", "OneHotMlpPolicy", "TorusCnnPolicy")
 HIDDEN_DTYPES = ("float32", "bfloat16")  # OneHotMlpPolicy's hidden_dtype (agents.bf16_layers)
@@ -149,7 +148,9 @@ def sb3_kwargs(hp: dict[str, Any], algo_cls: type, n_slots: int) -> dict[str, An
             raise HyperparamError(
                 f"policy_kwargs.activation_fn = {act!r} is invalid: one of {sorted(ACTIVATIONS)}"
             )
-        pk["activation_fn"] = ACTIVATIONS[act]
+        from torch import nn
+
+        pk["activation_fn"] = getattr(nn, ACTIVATIONS[act])
     out["policy_kwargs"] = pk
     return out
 

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from wildfire import GameConfig
+if TYPE_CHECKING:  # importing the package stays light (no SB3, no torch) for its constants in .algos
+    from wildfire import GameConfig
 
-from .base import Trainer
+    from .base import Trainer
 
 
 def make_trainer(
