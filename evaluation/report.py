@@ -35,6 +35,7 @@ from agents.kernels.threads import limit_threads
 from wildfire.files import atomic_write_text, check_writable
 
 from .behaviour_section import behaviour_section, remove_behaviour_files
+from .figure_names import fig8_stem
 from .learning_curves import write_learning_curves
 from .optimality import beaten_summary, collect_references, optimality_table, per_state_gap
 from .pairing import PAIRING_RULE, W_FREE, W_RE, find_evaluations, mmdp_partner, side
@@ -49,14 +50,6 @@ from .trust import OPTIMA, TRUST_COLUMNS, beaten_lines, nashgap_table, read_nash
 class NothingToReport(ValueError):
     """No scenario of the runs folder has finished MG and MMDP evaluations (any other
     ``ValueError`` of the report is a fault in what it found)."""
-
-
-FIG8_PREFIX = "fig8_"  # how every Fig. 8 file's stem starts
-
-
-def fig8_stem(base: str) -> str:
-    """The file stem of Fig. 8 for the altruism family of scenario ``base``."""
-    return f"{FIG8_PREFIX}dpoa_vs_w" if base == "scenario1" else f"{FIG8_PREFIX}{base}_dpoa_vs_w"
 
 
 def build_report(

@@ -412,7 +412,9 @@ def test_fig8_keeps_the_points_collected_on_other_machines(tmp_path, monkeypatch
 
     def fake_plot(weights, means, stds, stem):
         drawn.append((list(weights), list(means), list(stds)))
-        Path(stem).with_suffix(".png").write_bytes(b"fig8 of " + repr(weights).encode())
+        png = Path(stem).with_suffix(".png")
+        png.write_bytes(b"fig8 of " + repr(weights).encode())
+        return [png]  # what save_figure returns: the files written
 
     monkeypatch.setattr(evaluation.plots, "dpoa_vs_altruism", fake_plot)
     dest = tmp_path / "results"

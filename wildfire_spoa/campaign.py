@@ -10,6 +10,7 @@ from pathlib import Path
 
 import yaml
 
+from evaluation.figure_names import FIG8_PREFIX  # results/ draws Fig. 8 itself, from the altruism points
 from wildfire.layout import from_walled
 
 from .jobs import TRAIN_ORDER, JobError, run_key
@@ -153,7 +154,6 @@ def _states(where: str, raw, coordinates: str) -> dict[str, tuple[tuple[int, int
 
 def parse_campaign(data: dict, source: str = "campaign.yaml") -> Campaign:
     """A ``Campaign`` from the YAML's mapping; every field is checked (``JobError`` names it)."""
-    from evaluation.report import FIG8_PREFIX  # results/ draws Fig. 8 itself, from the altruism points
     from wildfire import ConfigError, load_scenario
 
     if not isinstance(data, dict) or not isinstance(data.get("experiments"), list) or not data["experiments"]:

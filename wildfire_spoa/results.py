@@ -27,8 +27,8 @@ from pathlib import Path
 import pandas as pd
 
 from agents.run_folder import is_trained
+from evaluation.figure_names import FIG8_PREFIX, fig8_stem
 from evaluation.poa import TABLE3_COLUMNS
-from evaluation.report import FIG8_PREFIX, fig8_stem
 from evaluation.states_section import STATES_FILES
 from wildfire.files import atomic_folder, atomic_write, atomic_write_json, atomic_write_text, is_part
 
@@ -176,9 +176,13 @@ def heatmaps_from_results(dest: Path, scenarios: list[str], png: str) -> Path | 
     if not items:
         return None
     with tempfile.TemporaryDirectory() as tmp:
-        spoa_panels(items, Path(tmp) / Path(png).stem)
-        _copy(Path(tmp) / png, dest / "figures" / png)
+        _copy(_png(spoa_panels(items, Path(tmp) / Path(png).stem)), dest / "figures" / png)
     return dest / "figures" / png
+
+
+def _png(drawn: list[Path]) -> Path:
+    """The PNG among the files a figure function wrote (``evaluation.plots.save_figure``)."""
+    return next(p for p in drawn if p.suffix == ".png")
 
 
 def fig8_from_results(dest: Path, scenarios: list[str]) -> list[Path]:
@@ -193,9 +197,9 @@ def fig8_from_results(dest: Path, scenarios: list[str]) -> list[Path]:
     for base, points in family_points(dest, scenarios).items():
         pts = on_one_partner(points)
         with tempfile.TemporaryDirectory() as tmp:
-            dpoa_vs_altruism([p.w for p in pts], [p.dpoa_mean for p in pts], [p.dpoa_std for p in pts],
-                             Path(tmp) / "fig8")  # fmt: skip
-            _copy(Path(tmp) / "fig8.png", dest / "figures" / f"{fig8_stem(base)}.png")
+            drawn = dpoa_vs_altruism([p.w for p in pts], [p.dpoa_mean for p in pts], [p.dpoa_std for p in pts],
+                                     Path(tmp) / "fig8")  # fmt: skip
+            _copy(_png(drawn), dest / "figures" / f"{fig8_stem(base)}.png")
         written.append(dest / "figures" / f"{fig8_stem(base)}.png")
     return written
 
