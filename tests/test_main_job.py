@@ -117,6 +117,21 @@ def test_bad_input_fails_before_any_work(tmp_path, capsys, argv, message):
     assert not any(runs.rglob("*.json")) if runs.exists() else True
 
 
+@pytest.mark.slow  # the module fixture `finished`
+def test_the_summary_names_files_that_exist(finished, capsys):
+    """The closing summary points the user at the report, the heatmaps' folder and the learning
+    curves: every path it prints is there."""
+    import re
+
+    from wildfire_spoa.cli import summarise
+
+    summarise(finished / "report", ["scenario1"])
+    out = capsys.readouterr().out
+    paths = re.findall(r"(/\S+?\.(?:png|md))\b", out)
+    assert any(p.endswith("fig4_learning_curves.png") for p in paths), out
+    assert all(Path(p).exists() for p in paths), out
+
+
 def test_help_and_bad_input_load_no_torch():
     """``--help`` and refusing bad input stay quick: neither loads torch, SB3 or pandas (seconds of
     imports on a small machine); the first import of each is what is checked, in a fresh process."""
