@@ -10,6 +10,7 @@ import pandas as pd
 
 from wildfire.files import atomic_write_text
 
+from .figure_names import behaviour_stem
 from .store import EvalData
 
 
@@ -82,15 +83,17 @@ def behaviour_section(
                 visits[f"{label} agent {a}"] = vis[a]
         if spider:
             spider_chart(
-                spider, out / f"spider_{tag}_{c[0]}_{c[1]}", title=f"{cfg.name}, fire at {c} ({tag} sPoA)"
+                spider, out / behaviour_stem("spider", tag, c), title=f"{cfg.name}, fire at {c} ({tag} sPoA)"
             )
-            visitation_figure(cfg, visits, out / f"visitation_{tag}_{c[0]}_{c[1]}")
+            visitation_figure(cfg, visits, out / behaviour_stem("visitation", tag, c))
             what = (
                 f"{tag} sPoA state"
                 if tag != "chosen"
                 else f"chosen state (sPoA {table.loc[idx, 'spoa']:.3f})"
             )
-            lines.append(f"- {what} {c}: spider_{tag}_{c[0]}_{c[1]}.png, visitation_{tag}_{c[0]}_{c[1]}.png")
+            lines.append(
+                f"- {what} {c}: {behaviour_stem('spider', tag, c)}.png, {behaviour_stem('visitation', tag, c)}.png"
+            )
     if rows:
         atomic_write_text(out / "behaviour.csv", pd.concat(rows).to_csv(index=False, float_format="%.6f"))
     return lines

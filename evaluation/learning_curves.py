@@ -19,7 +19,7 @@ import pandas as pd
 from wildfire.config import SETTINGS
 from wildfire.files import atomic_write, atomic_write_text
 
-FIG4_STEM = "fig4_learning_curves"
+from .figure_names import FIG4_STEM
 
 
 def _steps_per_logged_step(run: Path) -> int:

@@ -35,7 +35,7 @@ from agents.kernels.threads import limit_threads
 from wildfire.files import atomic_write_text, check_writable
 
 from .behaviour_section import behaviour_section, remove_behaviour_files
-from .figure_names import fig8_stem
+from .figure_names import FIG7_STEM, TRUST_HEATMAP, fig8_stem
 from .learning_curves import write_learning_curves
 from .optimality import beaten_summary, collect_references, optimality_table, per_state_gap
 from .pairing import PAIRING_RULE, W_FREE, W_RE, find_evaluations, mmdp_partner, side
@@ -99,7 +99,7 @@ def build_report(
             runs, mm_sc, mm, mm_ev[1:] if single else [], references, workers
         )
         opt = optimality_table(mm.centers, mm.returns, {k: v.returns for k, v in refs.items()}, level)
-        for stale in ("optimality.csv", "nashgap_agents.csv", "trust_heatmap.png", "trust_heatmap.pdf"):
+        for stale in ("optimality.csv", "nashgap_agents.csv", f"{TRUST_HEATMAP}.png", f"{TRUST_HEATMAP}.pdf"):
             (so / stale).unlink(missing_ok=True)
         target, opt_note, divides_by = mm, "", "mmdp"  # divides_by: the optimum sPoA divides by
         if optimum == "best-of-references" and not refs:
@@ -179,7 +179,7 @@ def build_report(
         if plots:
             from .plots import trust_figure
 
-            trust_figure(mg.config, res.table, per_state_gap(opt) if refs else None, so / "trust_heatmap", sc)
+            trust_figure(mg.config, res.table, per_state_gap(opt) if refs else None, so / TRUST_HEATMAP, sc)
             write_learning_curves(runs, sc, so)
         remove_behaviour_files(so)  # an earlier report's metrics may be of other states or runs
         if behaviour_episodes > 0 and plots:
@@ -204,7 +204,7 @@ def build_report(
         spoa_panels(panels, out / "fig5_spoa")
         for cfg_sc, table in panels:
             if cfg_sc.wind is not None:
-                wind_figure(cfg_sc, table, out / cfg_sc.name / "fig7_wind")
+                wind_figure(cfg_sc, table, out / cfg_sc.name / FIG7_STEM)
         for base, w_rows in altruism_families(rows, [c for c, _ in panels]).items():
             stem = fig8_stem(base)
             dpoa_vs_altruism([w for w, _ in w_rows], [r["dpoa_mean"] for _, r in w_rows],

@@ -21,6 +21,7 @@ import pandas as pd
 
 from wildfire.files import atomic_write_text, check_writable
 
+from .figure_names import SPOA_HEATMAP
 from .poa import CI_METHODS, SIGNS, TABLE3_COLUMNS, PoAResult, compute_poa, walled_grid_cells
 from .store import EvalData, game_key, load_evaluation
 
@@ -79,7 +80,7 @@ def write_spoa(mg: EvalData, mmdp: EvalData, out: Path, res: PoAResult, plots: b
     if plots:
         from .plots import spoa_figure
 
-        files += spoa_figure(mg.config, res.table, out / "spoa_heatmap", title=mg.scenario)
+        files += spoa_figure(mg.config, res.table, out / SPOA_HEATMAP, title=mg.scenario)
     return files
 
 

@@ -271,7 +271,7 @@ def summarise(report: Path, scenarios: list[str]) -> None:
     """ePoA, max dPoA, critical states, whether the report can be trusted, and where everything is."""
     import pandas as pd
 
-    from evaluation.learning_curves import FIG4_STEM
+    from evaluation.figure_names import FIG4_STEM, SPOA_HEATMAP, TRUST_HEATMAP
     from evaluation.trust import beaten_warning
 
     t3 = pd.read_csv(report / "table3.csv")
@@ -300,7 +300,7 @@ def summarise(report: Path, scenarios: list[str]) -> None:
         if pd.notna(r.get("nashconv", float("nan"))):
             say(f"  Nash gap: NashConv {r.nashconv:.3f} (CI high {r.nashconv_ci_high:.3f}), "
                 f"largest gain by agent {r.nash_gap_max_agent}")  # fmt: skip
-        say(f"  heatmaps: {report / sc} (spoa_heatmap, trust_heatmap); learning curves: "
+        say(f"  heatmaps: {report / sc} ({SPOA_HEATMAP}, {TRUST_HEATMAP}); learning curves: "
             f"{report / sc / FIG4_STEM}.png")  # fmt: skip
     say(f"report: {report / 'report.md'} (Table 3: table3.csv, .md, .tex)")
 

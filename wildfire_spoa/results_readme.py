@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from evaluation.figure_names import behaviour_stem
+
 from .campaign import TABLE3_KEYS, Campaign
 from .run_records import is_collected
 
@@ -142,8 +144,8 @@ def readme(
                 "coordinates (counted from the wall ring, as the authors' scripts configure it), so ours are "
                 "theirs minus (1, 1):", ""]  # fmt: skip
         for eid, sc, p, q in states:
-            spider = f"figures/{sc}/spider_chosen_{q[0]}_{q[1]}.png"
-            what = (f"[spider]({spider}), [visitation](figures/{sc}/visitation_chosen_{q[0]}_{q[1]}.png), "
+            spider = f"figures/{sc}/{behaviour_stem('spider', 'chosen', q)}.png"
+            what = (f"[spider]({spider}), [visitation](figures/{sc}/{behaviour_stem('visitation', 'chosen', q)}.png), "
                     f"metrics in `{sc}/behaviour.csv`" if spider in figs else "not run yet")  # fmt: skip
             out.append(f"- {eid}: {sc} paper ({p[0]}, {p[1]}) = ours ({q[0]}, {q[1]}): {what}")
         out.append("")
