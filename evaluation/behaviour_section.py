@@ -10,7 +10,7 @@ import pandas as pd
 
 from wildfire.files import atomic_write_text
 
-from .figure_names import behaviour_stem
+from .figure_names import BEHAVIOUR_KINDS, behaviour_stem
 from .store import EvalData
 
 
@@ -99,7 +99,7 @@ def behaviour_section(
     return lines
 
 
-BEHAVIOUR_FILES = ("behaviour.csv", "spider_*", "visitation_*")
+BEHAVIOUR_FILES = ("behaviour.csv", *(f"{kind}_*" for kind in BEHAVIOUR_KINDS))
 
 
 def remove_behaviour_files(folder: Path) -> None:

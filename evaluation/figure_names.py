@@ -9,6 +9,7 @@ TRUST_HEATMAP = "trust_heatmap"  # a scenario's sPoA beside what says how far to
 FIG4_STEM = "fig4_learning_curves"  # a scenario's learning curves, MG beside MMDP (and its .csv)
 FIG7_STEM = "fig7_wind"  # a windy scenario's wind field beside its sPoA
 FIG8_PREFIX = "fig8_"  # how every Fig. 8 file's stem starts
+BEHAVIOUR_KINDS = ("spider", "visitation")  # the behaviour figures drawn at each chosen fire
 
 
 def fig8_stem(base: str) -> str:
@@ -17,6 +18,6 @@ def fig8_stem(base: str) -> str:
 
 
 def behaviour_stem(kind: str, tag: str, cell: tuple[int, int]) -> str:
-    """The stem of a behaviour figure, ``kind`` ``spider`` or ``visitation``, at the fire ``cell``
+    """The stem of a behaviour figure, ``kind`` one of ``BEHAVIOUR_KINDS``, at the fire ``cell``
     chosen as ``tag`` (``high`` or ``low`` sPoA, or ``chosen`` by the campaign)."""
     return f"{kind}_{tag}_{cell[0]}_{cell[1]}"

@@ -27,7 +27,15 @@ from pathlib import Path
 import pandas as pd
 
 from agents.run_folder import is_trained
-from evaluation.figure_names import FIG4_STEM, FIG7_STEM, FIG8_PREFIX, SPOA_HEATMAP, TRUST_HEATMAP, fig8_stem
+from evaluation.figure_names import (
+    BEHAVIOUR_KINDS,
+    FIG4_STEM,
+    FIG7_STEM,
+    FIG8_PREFIX,
+    SPOA_HEATMAP,
+    TRUST_HEATMAP,
+    fig8_stem,
+)
 from evaluation.poa import TABLE3_COLUMNS
 from evaluation.states_section import STATES_FILES
 from wildfire.files import atomic_folder, atomic_write, atomic_write_json, atomic_write_text, is_part
@@ -49,7 +57,7 @@ NOTES = "notes.md"  # hand-written: where and why our numbers differ; kept acros
 # a scenario's small report files and PNG figures, the mid-fire section's (when measured) among them
 SCENARIO_FILES = ("spoa.csv", "table3.csv", "behaviour.csv", "optimality.csv", "nashgap_agents.csv", "spoa.json",
                   *(f for f in STATES_FILES if f.endswith((".csv", ".json"))))  # fmt: skip
-FIGURES = (f"{SPOA_HEATMAP}.png", f"{TRUST_HEATMAP}.png", f"{FIG7_STEM}.png", "spider_*.png", "visitation_*.png",
+FIGURES = (f"{SPOA_HEATMAP}.png", f"{TRUST_HEATMAP}.png", f"{FIG7_STEM}.png", *(f"{k}_*.png" for k in BEHAVIOUR_KINDS),
            *(f for f in STATES_FILES if f.endswith(".png")))  # fmt: skip
 CURVES = "learning_curves.csv"  # per scenario: every run's learning curve, merged across collections
 
