@@ -1,9 +1,10 @@
 """Run folders ``<log_folder>/<scenario>/<run_name>/seed<k>/``: layout, checkpoints, resume.
 
-Layout: ``game.json`` (cfg.to_dict()), ``config.json`` (the resolved run config), ``model.zip``
-or ``agent{i}.zip`` (SB3), ``policy.json`` + ``policy.safetensors`` (weights-only),
-``tb/`` (TensorBoard), ``checkpoints/step_<agent-steps>/`` (model zips + ``state.json``),
-``summary.json``. ``config.json`` lists every training session of the run (``sessions``:
+Layout: ``game.json`` (cfg.to_dict()), ``config.json`` (the resolved run config), ``model`` or
+``agent{i}`` states (``.safetensors`` + ``.json``: weights, optimiser state, step counts; what
+this toolkit reads back, never unpickling), the same as SB3 zips (``model.zip``, for SB3 users;
+never read here), ``policy.json`` + ``policy.safetensors`` (weights-only), ``tb/`` (TensorBoard),
+``checkpoints/step_<agent-steps>/`` (model states + ``state.json``), ``summary.json``. ``config.json`` lists every training session of the run (``sessions``:
 commit, machine, start, agent-steps at start), since a resume rewrites the rest of it. The
 paper's reductions (mg: separate, mmdp: shared, both PPO, the default network and VecEnv) use
 the bare setting as folder name (``run_name``).

@@ -278,6 +278,7 @@ def _train(args: argparse.Namespace, trainer, cfg, hp: dict, sharing: str, folde
     minutes = (time.time() - t0) / 60
     save_checkpoint(folder, trainer, {"final": True, "stats": trainer.stats.state_dict()})
     trainer.save(folder)
+    trainer.save_sb3_zips(folder)
     trainer.export(folder)
     s = trainer.stats
     summary = {

@@ -1,7 +1,7 @@
 """``python -m evaluation.nashgap``: the Nash gap (exploitability) of an MG run, by learned best responses.
 
 For each agent i: freeze the others' exported policies, train a PPO best response of i on its own
-MG reward (eq. 23), warm-started from ``agent{i}.zip`` (``--from-scratch``: a fresh network),
+MG reward (eq. 23), warm-started from the run's ``agent{i}`` state (``--from-scratch``: a fresh network),
 for ``--timesteps`` agent-steps of agent i; then evaluate i's own discounted return by Monte
 Carlo from every state of S0, before (the run's joint policy) and after (i deviating), with the
 same random streams. ``--backend ray`` runs the agents' best responses side by side as Ray tasks
@@ -12,7 +12,7 @@ and the evaluations' units as tasks too (``wildfire_spoa.backends``). Example::
 Writes ``nashgap.csv`` (per state and agent) and ``nashgap.json`` (per agent gain, CI, relative
 gain; NashConv; verdict) into ``--out``; statistics in ``evaluation.nashgap_stats``. Layout of
 ``--out``: ``settings.json`` (what was asked; a rerun must ask the same), ``agent{i}/``
-(``checkpoints/``, ``tb/``, ``best_response.zip``, the deviation's ``policy.json`` +
+(``checkpoints/``, ``tb/``, ``best_response.safetensors`` + ``.json``, the deviation's ``policy.json`` +
 ``policy.safetensors`` + ``game.json``, ``done.json``), ``agent{i}/eval_before`` and
 ``agent{i}/eval_after`` (evaluation folders). Rerun the same command after a kill: training
 resumes from its last checkpoint and finished evaluation units are kept.
@@ -25,7 +25,6 @@ import copy
 import json
 import sys
 import time
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -97,7 +96,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--out", default=None,
                     help="output folder (none: <run>/nashgap, where the report reads nashgap.json)")  # fmt: skip
-    ap.add_argument("--from-scratch", action="store_true", help="train fresh networks, not agent{i}.zip")
+    ap.add_argument(
+        "--from-scratch",
+        action="store_true",
+        help="train fresh networks, not warm-started from the run's agent{i} state",
+    )
     ap.add_argument("--seed", type=int, default=0,
                     help="evaluation seed; best response of agent i: seed * 1000 + i")  # fmt: skip
     ap.add_argument("--workers", type=int, default=1, help="processes per Monte Carlo evaluation")
@@ -115,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _run_folder(run: Path) -> tuple[GameConfig, dict, dict]:
     """The run's game, resolved config and policy description; ``NashGapError`` if not an MG run."""
     from agents.inference.policy_format import PolicyFileError, load_policy
+    from agents.learners.model_state import ModelStateError, check_state
     from wildfire import config_from_dict
 
     from .policies import check_policy_spec
@@ -140,13 +144,10 @@ def _run_folder(run: Path) -> tuple[GameConfig, dict, dict]:
             "separate PPO learners (sharing 'separate', algo 'ppo')"
         )
     for i in range(cfg.n_agents):
-        z = run / f"agent{i}.zip"
-        if not z.exists():
-            raise NashGapError(
-                f"{where}: it has no agent{i}.zip (agent {i}'s SB3 model; was training finished?)"
-            )
-        if not zipfile.is_zipfile(z):
-            raise NashGapError(f"{where}: agent{i}.zip is not a readable SB3 model zip")
+        try:
+            check_state(run / f"agent{i}")
+        except ModelStateError as e:
+            raise NashGapError(f"{where}: agent {i}'s model state (was training finished?): {e}") from None
     try:
         pol = load_policy(run)
         _, info = check_policy_spec(str(run), None)
@@ -250,7 +251,7 @@ def train_best_response(p: Plan, agent: int, frozen) -> Path:
         say(f"agent {agent}: best response done, skipped ({folder})")
         return folder
     ck = last_checkpoint(folder)
-    warm = None if (p.from_scratch or ck is not None) else p.run / f"agent{agent}.zip"
+    warm = None if (p.from_scratch or ck is not None) else p.run / f"agent{agent}"
     trainer = BestResponseTrainer(p.config, p.hp, frozen, agent, seed=p.seed * 1000 + agent, warm_start=warm,
                                   tensorboard_log=str(folder / "tb"))  # fmt: skip
     if ck is not None:

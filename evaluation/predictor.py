@@ -39,6 +39,7 @@ import torch
 
 from agents.help_format import DefaultsHelpFormatter
 from agents.kernels.threads import limit_threads
+from agents.learners.model_state import has_state
 from wildfire import GameConfig, GameStates
 from wildfire.files import atomic_write_text, check_writable
 
@@ -330,7 +331,7 @@ def fit(args: argparse.Namespace) -> int:
         save_predictor(out, [m[0] for m in members], cfg, config)
     rows = pd.concat(parts, ignore_index=True)
     critic = args.critic or info["settings"]["mmdp"].get("path")
-    if critic and (Path(critic) / "model.zip").exists() and not args.no_critic:
+    if critic and has_state(Path(critic) / "model") and not args.no_critic:
         rows["critic_v_mmdp"] = critic_values(critic, cfg, StateData.concat(tests).states)
     n_fires = sum(len(f) for f in fold_fires)
     metrics = {"heldout_states": int(len(rows)), "heldout_fires": n_fires, "train_states": config["train_rows"],
@@ -382,7 +383,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="evaluation.states folders for training only (few episodes), never scored")  # fmt: skip
     f.add_argument("--initial-mg", help="initial-state evaluation folder of the MG run (with --initial-mmdp)")
     f.add_argument("--initial-mmdp", help="initial-state evaluation folder of the MMDP run")
-    f.add_argument("--critic", help="MMDP run folder with model.zip (default: the states' MMDP run)")
+    f.add_argument(
+        "--critic", help="MMDP run folder with model.safetensors + model.json (default: the states' MMDP run)"
+    )
     f.add_argument("--no-critic", action="store_true", help="skip the critic baseline")
     f.add_argument("--test-fraction", type=float, default=0.2, help="share of initial fires held out")
     f.add_argument("--folds", type=int, default=None,

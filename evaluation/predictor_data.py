@@ -157,12 +157,15 @@ def critic_values(run: str | Path, cfg: GameConfig, states: GameStates) -> np.nd
     """V_MMDP as the MMDP run's own SB3 critic sees it: the mean over agents of V(o_i) (every
     agent's reward is the social reward in the MMDP, so each V(o_i) estimates the social value)."""
     import torch
-    from stable_baselines3 import PPO
 
-    zip_path = Path(run) / "model.zip"
-    if not zip_path.exists():
-        raise FileNotFoundError(f"{run} has no model.zip: the critic baseline needs the MMDP run's SB3 model")
-    model = PPO.load(zip_path, device="cpu")
+    from agents.learners import load_trained
+    from agents.learners.model_state import has_state
+
+    if not has_state(Path(run) / "model"):
+        raise FileNotFoundError(
+            f"{run} has no model.safetensors + model.json: the critic baseline needs the MMDP run's model state"
+        )
+    model = load_trained(run).models[0]
     sim = BatchedWildfire(cfg, batch_size=len(states))
     obs = sim.restore(None, states).reshape(-1, cfg.obs_size).copy()
     with torch.no_grad():

@@ -10,6 +10,7 @@ import torch
 
 from agents.hyperparams import resolve
 from agents.inference.policy_format import load_policy
+from agents.learners.model_state import read_model_state
 from agents.run_folder import checkpoint_dirs
 from agents.train import main
 from wildfire import BatchedWildfire, load_scenario
@@ -34,15 +35,16 @@ def _norm(logits: torch.Tensor, n_actions: int = 5) -> torch.Tensor:
 @pytest.mark.parametrize(
     "setting,sharing,files,folder",
     [
-        ("mmdp", "shared", ["model.zip"], "mmdp"),
-        ("mg", "separate", ["agent0.zip", "agent1.zip"], "mg"),
-        ("mmdp", "central", ["model.zip"], "mmdp-central-ppo"),
+        ("mmdp", "shared", ["model"], "mmdp"),
+        ("mg", "separate", ["agent0", "agent1"], "mg"),
+        ("mmdp", "central", ["model"], "mmdp-central-ppo"),
     ],
 )
 def test_run_artefacts_and_weights_only_loader(tmp_path, setting, sharing, files, folder):
     train_cli(tmp_path, "--setting", setting, "--sharing", sharing, "-n", "512")
     run = tmp_path / "scenario1" / folder / "seed0"
-    for f in [*files, "game.json", "config.json", "summary.json", "policy.json", "policy.safetensors"]:
+    states = [f"{m}{ext}" for m in files for ext in (".safetensors", ".json", ".zip")]
+    for f in [*states, "game.json", "config.json", "summary.json", "policy.json", "policy.safetensors"]:
         assert (run / f).exists(), f
     assert list((run / "tb").rglob("events.out.tfevents*"))
     assert (run / "checkpoints").exists()
@@ -50,9 +52,10 @@ def test_run_artefacts_and_weights_only_loader(tmp_path, setting, sharing, files
     cfg = load_scenario("scenario1", setting=setting)
     assert json.loads((run / "game.json").read_text()) == json.loads(json.dumps(cfg.to_dict()))
     pol = load_policy(run)
-    from agents.learners.algos import algo_class
+    from agents.learners import load_trained
 
-    models = [algo_class("ppo").load(run / f, device="cpu") for f in files]
+    models = load_trained(run).models  # rebuilt from config.json, the states loaded: nothing unpickled
+    assert len(models) == len(files)
     sim = BatchedWildfire(cfg, 5, seed=3)
     for _ in range(3):
         sim.step(np.random.default_rng(0).integers(0, 5, (5, 2)))
@@ -79,16 +82,14 @@ def test_a_checkpoint_holds_weights_updated_on_every_step_it_counts(tmp_path, se
     """Checkpoints are taken between PPO updates: a checkpoint's optimiser has made as many steps
     per counted timestep as the final model's (taken mid-rollout, it would lag one update behind,
     and a resume from it would never learn from that rollout)."""
-    from stable_baselines3 import PPO
-
     rollout = 4 * 16 * load_scenario("scenario1").n_agents  # train_cli's 4 games x n_steps 16, in agent-steps
     train_cli(tmp_path / "run", "--setting", setting, "-n", str(3 * rollout), save_freq=rollout)
     run = tmp_path / "run" / "scenario1" / setting / "seed0"
-    first = "model.zip" if setting == "mmdp" else "agent0.zip"
+    first = "model" if setting == "mmdp" else "agent0"
 
-    def adam_steps_per_timestep(zip_path) -> float:
-        m = PPO.load(zip_path)
-        return m.policy.optimizer.state_dict()["state"][0]["step"].item() / m.num_timesteps
+    def adam_steps_per_timestep(stem) -> float:
+        params, doc = read_model_state(stem)
+        return params["policy.optimizer"]["state"][0]["step"].item() / doc["counters"]["num_timesteps"]
 
     periodic = [c for c in checkpoint_dirs(run) if "final" not in json.loads((c / "state.json").read_text())]
     assert len(periodic) == 2  # at the second and third rollouts' start
@@ -100,12 +101,13 @@ def test_a_checkpoint_holds_weights_updated_on_every_step_it_counts(tmp_path, se
 def test_resume_continues_steps_and_optimiser(tmp_path, setting):
     train_cli(tmp_path, "--setting", setting, "-n", "1024")
     run = tmp_path / "scenario1" / setting / "seed0"
-    first = "model.zip" if setting == "mmdp" else "agent0.zip"
-    from stable_baselines3 import PPO
+    first = "model" if setting == "mmdp" else "agent0"
 
-    before = PPO.load(run / first)
-    step_before = before.num_timesteps
-    adam_before = before.policy.optimizer.state_dict()["state"][0]["step"].item()
+    def steps(stem) -> tuple[int, float]:
+        params, doc = read_model_state(stem)
+        return doc["counters"]["num_timesteps"], params["policy.optimizer"]["state"][0]["step"].item()
+
+    step_before, adam_before = steps(run / first)
     # refuse to overwrite
     assert (
         main(
@@ -126,13 +128,13 @@ def test_resume_continues_steps_and_optimiser(tmp_path, setting):
     )
     first_summary = json.loads((run / "summary.json").read_text())
     train_cli(tmp_path, "--setting", setting, "-n", "2048", "--resume")
-    after = PPO.load(run / first)
+    step_after, adam_after = steps(run / first)
     # the episode statistics windows continue too (saved with the checkpoint)
     second = json.loads((run / "summary.json").read_text())
     assert first_summary["episodes"] > 0
     assert second["episodes"] == first_summary["episodes"] + second["episodes_this_session"]
-    assert after.num_timesteps > step_before
-    assert after.policy.optimizer.state_dict()["state"][0]["step"].item() > adam_before
+    assert step_after > step_before
+    assert adam_after > adam_before
     assert json.loads((run / "summary.json").read_text())["agent_steps"] >= 2048
 
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import math
 import shutil
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +17,7 @@ from agents.envs.best_response import BestResponseVecEnv
 from agents.hyperparams import resolve
 from agents.inference.baselines import make_baseline
 from agents.inference.mlp import MLPActor, MLPJointPolicy
+from agents.learners.model_state import FORMAT as MODEL_STATE_FORMAT
 from agents.train import main as train_main
 from evaluation.montecarlo import evaluate_states
 from evaluation.nashgap import main as nashgap_main
@@ -185,7 +185,13 @@ def test_resume_reuses_what_is_done(tiny_run, tmp_path, capsys):
     a1 = out / "agent1"
     for p in [*sorted((a1 / "checkpoints").iterdir())[1:], a1 / "eval_before", a1 / "eval_after"]:
         shutil.rmtree(p)
-    for f in ["done.json", "best_response.zip", "policy.json", "policy.safetensors"]:
+    for f in [
+        "done.json",
+        "best_response.safetensors",
+        "best_response.json",
+        "policy.json",
+        "policy.safetensors",
+    ]:
         (a1 / f).unlink()
     (out / "nashgap.json").unlink()
     capsys.readouterr()
@@ -239,14 +245,14 @@ def test_tiny_mg_run_is_clearly_exploitable(tiny_run, tmp_path):
 
 # ---- (e) bad input, refused before any work ------------------------------------------------------
 def fake_mg_run(folder: Path, setting: str = "mg") -> Path:
-    """An MG run folder that passes every check (policy files, config, agent zips) without training."""
+    """An MG run folder that passes every check (policy files, config, agent states) without training."""
     fake_run(folder, MG)
     hp = resolve("scenario1", "mg", "quick", ["n_envs:4", "n_steps:32"])
     conf = {"setting": setting, "sharing": "separate", "algo": "ppo", "hyperparams": hp}
     (folder / "config.json").write_text(json.dumps(conf))
     for i in range(2):
-        with zipfile.ZipFile(folder / f"agent{i}.zip", "w") as z:
-            z.writestr("data", "{}")
+        (folder / f"agent{i}.safetensors").write_bytes(b"")  # the input check reads the JSON half only
+        (folder / f"agent{i}.json").write_text(json.dumps({"format": MODEL_STATE_FORMAT}))
     return folder
 
 
@@ -272,7 +278,8 @@ def test_bad_input_is_refused_with_one_line(tmp_path, capsys):
     )
     mmdp = variant("mmdp", lambda f: fake_mg_run(f, setting="mmdp"))
     refused([*ok[:1], str(mmdp), *ok[2:]], "needs an MG run")
-    refused([*ok[:1], str(variant("nozip", lambda f: (f / "agent1.zip").unlink())), *ok[2:]], "no agent1.zip")
+    nostate = variant("nostate", lambda f: (f / "agent1.json").unlink())
+    refused([*ok[:1], str(nostate), *ok[2:]], "agent 1's model state")
     nopol = variant("nopol", lambda f: (f / "policy.safetensors").unlink())
     refused([*ok[:1], str(nopol), *ok[2:]], "policy.json and policy.safetensors")
     refused([*ok[:3], "127", *ok[4:]], "less than one rollout of the best response (128 agent-steps")

@@ -209,11 +209,11 @@ def test_a_checkpoint_deleted_halfway_no_longer_counts(tmp_path, monkeypatch):
     ck = tmp_path / "checkpoints" / "step_512"
     ck.mkdir(parents=True)
     (ck / "state.json").write_text("{}")
-    (ck / "model.zip").write_bytes(b"weights")
+    (ck / "model.safetensors").write_bytes(b"weights")
     monkeypatch.setattr(rf.shutil, "rmtree", killed)
     with pytest.raises(KeyboardInterrupt):
         discard_checkpoint(ck)
-    assert (ck / "model.zip").exists() and last_checkpoint(tmp_path) is None
+    assert (ck / "model.safetensors").exists() and last_checkpoint(tmp_path) is None
 
 
 def test_an_evaluation_of_other_weights_is_not_taken_for_done(tmp_path):

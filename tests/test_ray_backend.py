@@ -91,8 +91,8 @@ def local_resume(ref: Path, tmp: Path, setting: str, checkpoint: str) -> bytes:
     for ck in (dst / "checkpoints").iterdir():
         if ck.name > checkpoint:
             shutil.rmtree(ck)
-    for f in ("summary.json", "progress.json", "policy.json", "policy.safetensors", "model.zip", "agent0.zip",
-              "agent1.zip"):  # fmt: skip
+    models = [f"{m}{ext}" for m in ("model", "agent0", "agent1") for ext in (".safetensors", ".json", ".zip")]
+    for f in ("summary.json", "progress.json", "policy.json", "policy.safetensors", *models):
         (dst / f).unlink(missing_ok=True)
     tiny = load_presets()["tiny"]
     block = setting_blocks(tiny["block"])[setting]

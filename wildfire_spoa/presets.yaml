@@ -27,8 +27,8 @@ quick:
   nashgap_episodes: 100
   train_args: []
 long:
-  description: 1.75 to 2.5 hours on a 2-core machine with native bfloat16 (AVX512-BF16 or AMX), 2.5 to 3.5 hours without, by the machine (MG and MMDP side by side, bfloat16 hidden products, target_kl)
-  block: long
+  description: 1.75 to 2.5 hours on a 2-core machine with native bfloat16 (AVX512-BF16 or AMX), 2.5 to 3.5 hours without, by the machine (MG and MMDP side by side, bfloat16 hidden products, target_kl; the MMDP team warm-started from the greedy firefighter)
+  block: {mg: long, mmdp: warm}
   timesteps: 38000000
   episodes: 1000
   seeds: [0]

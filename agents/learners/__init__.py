@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # importing the package stays light (no SB3, no torch) for its constants in .algos
@@ -31,4 +32,22 @@ def make_trainer(
     )  # fmt: skip
 
 
-__all__ = ["Trainer", "make_trainer"]
+def load_trained(folder: str | Path, n_envs: int = 2) -> Trainer:
+    """A finished run's trainer rebuilt from its ``config.json`` and ``game.json``, its models'
+    final states loaded (safetensors + JSON: nothing unpickled). ``n_envs`` games are enough to
+    read the networks; the run's own count matters only to train on."""
+    import json
+
+    from wildfire import config_from_dict
+
+    folder = Path(folder)
+    conf = json.loads((folder / "config.json").read_text())
+    cfg = config_from_dict(json.loads((folder / "game.json").read_text()))
+    hp = {**conf["hyperparams"], "n_envs": int(n_envs)}
+    trainer = make_trainer(cfg, hp, conf["sharing"], conf.get("algo", "ppo"), int(conf.get("seed", 0)),
+                           vec_env=conf.get("vec_env", "fast"))  # fmt: skip
+    trainer.load(folder)
+    return trainer
+
+
+__all__ = ["Trainer", "load_trained", "make_trainer"]

@@ -21,15 +21,17 @@ from wildfire.files import atomic_write
 from ..inference.export import export_policy, joint_policy
 from .algos import algo_class
 from .callbacks import WildfireStatsCallback
+from .model_state import load_model_state, save_model_state
 
 
-def atomic_save(model, path: Path) -> None:
-    """``model.save`` to a temporary ``.part.zip`` file, then rename."""
+def atomic_save_zip(model, path: Path) -> None:
+    """SB3's own ``model.save`` to a temporary ``.part.zip`` file, then rename (for SB3 users; this
+    toolkit never loads such a zip: SB3's ``load`` unpickles its entries)."""
     atomic_write(path, model.save, suffix=".zip")
 
 
 class Trainer:
-    """Save / load / resume / export for a list of SB3 models (``models``, one zip each)."""
+    """Save / load / resume / export for a list of SB3 models (``models``, one state each)."""
 
     sharing: str  # shared | separate | central: the reduction, and the exported policy's kind
 
@@ -49,29 +51,28 @@ class Trainer:
         """Train until ``total_agent_steps`` (continuing the step count)."""
         raise NotImplementedError
 
-    def model_files(self) -> list[str]:
-        """The zip file name of each model, in ``models`` order."""
-        raise NotImplementedError
-
-    def _load_env(self):
-        """The VecEnv a loaded model is attached to."""
+    def model_names(self) -> list[str]:
+        """The file stem of each model, in ``models`` order (``model``, ``agent{i}``...)."""
         raise NotImplementedError
 
     # --- shared by every reduction ----------------------------------------------------------------
     def save(self, folder: Path) -> None:
-        """The SB3 model zips (weights, optimiser state, step count), each written atomically."""
+        """Each model's state (``<name>.safetensors`` + ``<name>.json``: weights, optimiser state,
+        step counts), each file written atomically."""
         folder.mkdir(parents=True, exist_ok=True)
-        for m, name in zip(self.models, self.model_files(), strict=True):
-            atomic_save(m, folder / name)
+        for m, name in zip(self.models, self.model_names(), strict=True):
+            save_model_state(m, folder / name)
+
+    def save_sb3_zips(self, folder: Path) -> None:
+        """SB3's own ``<name>.zip`` of each model, for SB3 users (never read back here)."""
+        for m, name in zip(self.models, self.model_names(), strict=True):
+            atomic_save_zip(m, folder / f"{name}.zip")
 
     def load(self, folder: Path, device: str = "cpu") -> None:
-        """Replace the models by those saved in ``folder``."""
-        tb = self.models[0].tensorboard_log
-        self.models = [
-            self.cls.load(folder / f, env=self._load_env(), device=device) for f in self.model_files()
-        ]
-        for m in self.models:
-            m.tensorboard_log = tb
+        """Load the states saved in ``folder`` into the models this trainer built from its config
+        (nothing is unpickled: ``model_state``)."""
+        for m, name in zip(self.models, self.model_names(), strict=True):
+            load_model_state(m, folder / name)
 
     def resume(self, checkpoint: Path, device: str = "cpu") -> None:
         """Continue from a checkpoint folder: its models and its episode-statistics windows."""

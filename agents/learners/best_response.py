@@ -1,10 +1,9 @@
 """``BestResponseTrainer``: a PPO best response of one agent to the others' frozen policies.
 
 The learner sees agent i's slots of ``BestResponseVecEnv`` (one per game, its own MG reward) and
-counts agent i's steps only. Warm start: ``PPO.load`` of the run's ``agent{i}.zip`` (its network
-and optimiser state; ``OneHotMlpPolicy`` with its ``OneHotRolloutBuffer``) with the step count
-set to 0 and the hyperparameters of ``hp`` (the run's ``config.json`` ones, with any overrides);
-from scratch: a fresh PPO with ``hp``. Either way the
+counts agent i's steps only. Warm start: a PPO of ``hp`` (the run's ``config.json`` ones, with any
+overrides) given the network and optimiser state of the run's ``agent{i}`` (``model_state``:
+nothing unpickled), its step count left at 0; from scratch: a fresh PPO with ``hp``. Either way the
 run's learning-rate schedule restarts over the best response's budget (progress 1 -> 0 from its
 first to its last step; a saved model's own schedule would sit at its end, where ``lin_``
 schedules give 0). Saving, checkpoints and resuming follow ``Trainer``.
@@ -26,6 +25,7 @@ from ..inference.mlp import MLPJointPolicy
 from .algos import buffer_for, policy_for
 from .base import Trainer
 from .callbacks import WildfireStatsCallback
+from .model_state import load_model_state
 
 
 class BestResponseTrainer(Trainer):
@@ -49,18 +49,13 @@ class BestResponseTrainer(Trainer):
         self.frozen, self.agent = frozen, int(agent)
         self.env = BestResponseVecEnv(config, hp["n_envs"], frozen, agent, seed=seed)
         kw = sb3_kwargs(hp, self.cls, self.env.num_envs)
-        if warm_start is None:
-            policy = policy_for("ppo", hp["policy"], self.sharing)
-            model = self.cls(policy, self.env, seed=seed, device=device, tensorboard_log=tensorboard_log,
-                             verbose=verbose, **kw, **buffer_for("ppo", policy))  # fmt: skip
-        else:
-            # the saved network and optimiser state; the hyperparameters of ``hp`` (the run's, with any
-            # overrides), the learning-rate schedule among them
-            load_kw = {k: v for k, v in kw.items() if k != "policy_kwargs"}
-            model = self.cls.load(warm_start, env=self.env, device=device, seed=seed, tensorboard_log=tensorboard_log,
-                                  verbose=verbose, **load_kw)  # fmt: skip
-            model.num_timesteps = 0  # the budget counts the best response's own steps
-            model._episode_num = 0
+        policy = policy_for("ppo", hp["policy"], self.sharing)
+        model = self.cls(policy, self.env, seed=seed, device=device, tensorboard_log=tensorboard_log,
+                         verbose=verbose, **kw, **buffer_for("ppo", policy))  # fmt: skip
+        if warm_start is not None:
+            # the saved network and optimiser state into a model of ``hp`` (the run's network, with
+            # any overrides): its step counts stay 0, since the budget counts the best response's own
+            load_model_state(model, Path(warm_start), counters=False)
         self.models = [model]
         self.stats = WildfireStatsCallback(1, 1)
 
@@ -83,11 +78,8 @@ class BestResponseTrainer(Trainer):
         self.model.learn(remaining, callback=CallbackList([self.stats, *callbacks]), reset_num_timesteps=False,
                          tb_log_name=f"best_response{self.agent}")  # fmt: skip
 
-    def model_files(self) -> list[str]:
-        return ["best_response.zip"]
-
-    def _load_env(self):
-        return self.env
+    def model_names(self) -> list[str]:
+        return ["best_response"]
 
     def joint_policy(self) -> MLPJointPolicy:
         """The deviation: the frozen joint policy with agent i's actor replaced by the learner's."""

@@ -162,8 +162,5 @@ class SeparateTrainer(Trainer):
         callback.on_rollout_end()
         return True
 
-    def model_files(self) -> list[str]:
-        return [f"agent{i}.zip" for i in range(self.n_agents)]
-
-    def _load_env(self):
-        return self.placeholder
+    def model_names(self) -> list[str]:
+        return [f"agent{i}" for i in range(self.n_agents)]

@@ -91,8 +91,5 @@ class SingleTrainer(Trainer):
             tb_log_name=self.sharing,
         )  # fmt: skip
 
-    def model_files(self) -> list[str]:
-        return ["model.zip"]
-
-    def _load_env(self):
-        return self.env
+    def model_names(self) -> list[str]:
+        return ["model"]
