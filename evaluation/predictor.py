@@ -41,7 +41,7 @@ from agents.help_format import DefaultsHelpFormatter
 from agents.kernels.threads import limit_threads
 from agents.learners.model_state import has_state
 from wildfire import GameConfig, GameStates
-from wildfire.files import atomic_write_text, check_writable
+from wildfire.files import atomic_write_text, check_writable, read_npz
 
 from .hoeffding import return_range
 from .predictor_data import (
@@ -358,8 +358,8 @@ def fit(args: argparse.Namespace) -> int:
 
 def predict(args: argparse.Namespace) -> int:
     model = load_predictor(args.model)
-    with np.load(args.states) as z:
-        states = GameStates(z["trees"], z["positions"], z["t"])
+    z = read_npz(args.states, ("trees", "positions", "t"))
+    states = GameStates(z["trees"], z["positions"], z["t"])
     if states.trees.shape[1] != model.cfg.n or states.positions.shape[1] != model.cfg.n_agents:
         raise ValueError(f"--states {args.states}: states of another game than the predictor's")
     p = model.predict(states)

@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from wildfire import BatchedWildfire, GameConfig, GameStates, config_from_dict
+from wildfire.files import read_npz
 
 from .hoeffding import return_range
 from .state_features import descriptor_names, descriptors
@@ -87,8 +88,7 @@ def load_states_folder(folder: str | Path, scored: bool = True) -> tuple[StateDa
     for f in ("states.npz", "spoa_states.csv", "spoa_states.json"):
         if not (folder / f).exists():
             raise FileNotFoundError(f"{folder} is no finished states evaluation: it has no {f}")
-    with np.load(folder / "states.npz") as z:
-        sampled = from_arrays(z)
+    sampled = from_arrays(read_npz(folder / "states.npz"))
     table = pd.read_csv(folder / "spoa_states.csv")
     info = json.loads((folder / "spoa_states.json").read_text())
     if len(table) != len(sampled):

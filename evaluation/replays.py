@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from wildfire import BatchedWildfire, GameConfig, config_from_dict
+from wildfire.files import read_npz
 from wildfire.layout import BURNT, HEALTHY
 
 from .behaviour import METRICS, Trajectories, episode_metrics
@@ -126,10 +127,10 @@ def load_replays(folder: str | Path) -> Replays:
     path = Path(folder) / REPLAYS_FILE
     if not path.exists():
         raise FileNotFoundError(f"{folder}: no {REPLAYS_FILE} (no replays recorded)")
-    with np.load(path) as z:
-        if str(z["format"]) != REPLAYS_FORMAT:
-            raise ValueError(f"{path}: format = {str(z['format'])!r}, expected {REPLAYS_FORMAT!r}")
-        return Replays(int(z["seed"]), z["centers"], z["length"], z["pos"], z["rewards"], z["changes"])
+    z = read_npz(path, ("format", "seed", "centers", "length", "pos", "rewards", "changes"))
+    if str(z["format"]) != REPLAYS_FORMAT:
+        raise ValueError(f"{path}: format = {str(z['format'])!r}, expected {REPLAYS_FORMAT!r}")
+    return Replays(int(z["seed"]), z["centers"], z["length"], z["pos"], z["rewards"], z["changes"])
 
 
 def has_replays(folder: str | Path, meta: dict) -> bool:

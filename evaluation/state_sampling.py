@@ -51,7 +51,7 @@ class SampledStates:
 
 
 def from_arrays(z) -> SampledStates:
-    """``SampledStates`` from the arrays of ``SampledStates.arrays`` (an ``np.load`` result)."""
+    """``SampledStates`` from the arrays of ``SampledStates.arrays`` (``read_npz``'s dict)."""
     return SampledStates(
         GameStates(z["trees"], z["positions"], z["t"]),
         z["origin"].astype(np.int64), z["source"].astype(np.int64), z["episode"].astype(np.int64),

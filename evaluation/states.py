@@ -29,7 +29,7 @@ import numpy as np
 from agents.help_format import DefaultsHelpFormatter
 from agents.kernels.threads import limit_threads
 from wildfire import GameConfig
-from wildfire.files import atomic_write_text, check_writable
+from wildfire.files import atomic_write_text, check_writable, read_npz
 
 from .policies import build_policy, check_policy_spec
 from .spoa import check_pair, json_safe
@@ -118,8 +118,7 @@ def prepare_states(out: Path, meta: dict, policies: dict, cfg: GameConfig, say=p
                 "differ): choose another --out or delete it"
             )
         if spath.exists():
-            with np.load(spath) as z:
-                sampled = from_arrays(z)
+            sampled = from_arrays(read_npz(spath))
             if sampled.states.sha256() == old.get("states_sha256"):
                 say(f"resuming: {len(sampled)} states from {spath}")
                 return sampled

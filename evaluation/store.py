@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 from wildfire import GameConfig, GameStates, config_from_dict
-from wildfire.files import atomic_write, atomic_write_text
+from wildfire.files import atomic_write, atomic_write_text, read_npz
 
 from .hoeffding import return_range
 from .montecarlo import EpisodeStats, evaluate_unit, plan_units
@@ -259,9 +259,9 @@ def run_evaluation(
         "terminated": np.zeros((s, m), bool),
     }
     for k, u in enumerate(units):
-        with np.load(unit_path(parts, k)) as z:
-            for name, arr in arrays.items():
-                arr[list(u.states), u.e0 : u.e1] = z[name].reshape(len(u.states), u.e1 - u.e0)
+        z = read_npz(unit_path(parts, k), tuple(arrays))
+        for name, arr in arrays.items():
+            arr[list(u.states), u.e0 : u.e1] = z[name].reshape(len(u.states), u.e1 - u.e0)
     _write_final(out, meta, np.asarray(centers), arrays)
     shutil.rmtree(parts, ignore_errors=True)
     _record_replays(policy, cfg, out)
@@ -332,8 +332,7 @@ def load_evaluation(folder: str | Path) -> EvalData:
         raise ValueError(f"{mpath}: format = {meta.get('format')!r}, expected {EVAL_FORMAT!r}")
     if not meta.get("complete") or not (folder / "episodes.npz").exists():
         raise ValueError(f"{folder}: the evaluation is not finished (rerun the same command to resume it)")
-    with np.load(folder / "episodes.npz") as z:
-        arrs = {k: z[k] for k in z.files}
+    arrs = read_npz(folder / "episodes.npz", ("returns", "burnt", "length", "terminated", "centers"))
     values = pd.read_csv(folder / "values.csv")
     return EvalData(
         folder,

@@ -1,6 +1,6 @@
 """Atomic file writes, used by every module that writes results: a temporary ``.part`` file beside
 the target, then one rename, so a killed process never leaves a half-written file under the
-final name."""
+final name. And the one reader of NumPy archives, which never unpickles."""
 
 from __future__ import annotations
 
@@ -10,10 +10,13 @@ import re
 import secrets
 import shutil
 import tempfile
+import zipfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 PART_TOKEN = r"(\d+)-[0-9a-f]{8}"  # part_path's token: the writer's pid, then 8 random hex digits
 
@@ -144,3 +147,29 @@ def check_writable(folder: str | Path, flag: str) -> None:
         raise ValueError(
             f"{flag} = {str(folder)!r} is invalid: the folder is not writable ({e.strerror or e})"
         ) from None
+
+
+def read_npz(path: str | Path, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    """Every array of a NumPy ``.npz`` archive, read with ``allow_pickle=False`` (an object array,
+    whose loading would unpickle, is refused). A missing file, one that is not such an archive, or
+    one without a ``required`` array is an error naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file" + (" (it is a folder)" if path.is_dir() else ""))
+    try:
+        z = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
+        raise ValueError(f"{path}: not a NumPy .npz archive of plain arrays ({type(e).__name__})") from None
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise ValueError(f"{path}: a single NumPy array, not a .npz archive")
+    try:
+        with z:
+            arrays = {k: z[k] for k in z.files}
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:
+        raise ValueError(
+            f"{path}: an array in it cannot be read without unpickling ({type(e).__name__})"
+        ) from None
+    missing = [k for k in required if k not in arrays]
+    if missing:
+        raise ValueError(f"{path}: no array {', '.join(missing)} (it has {', '.join(arrays) or 'none'})")
+    return arrays
