@@ -1,14 +1,18 @@
-"""Every command example of the README runs, with tiny budgets, so the README cannot go stale.
+"""Every command example of the README and of docs/ is valid, so the documentation cannot go stale.
 
-The README's ``bash`` blocks are read line by line (set-up lines that install are CI's own job,
-``tensorboard`` is another program); each command gets flags that shrink its budget (appended,
-so they win over the README's own values) and runs in one scratch folder, in README order, as a
-user would type them. Its ``python`` blocks run too, and its scenario file is written where the
+The ``bash`` blocks are read line by line (set-up lines that install are CI's own job,
+``tensorboard`` is another program). The fast lane parses every command with its own parser (the
+command's ``main``, stopped right after its ``parse_args``), so a renamed flag or subcommand
+fails in seconds. The slow lane runs the README's commands with flags that shrink their budgets
+(appended, so they win over the README's own values) in one scratch folder, in README order, as a
+user would type them; its ``python`` blocks run too, and its scenario file is written where the
 commands expect it. A command this test does not know how to shrink fails the test.
 """
 
 from __future__ import annotations
 
+import argparse
+import importlib
 import re
 import shlex
 import subprocess
@@ -19,7 +23,9 @@ import pytest
 
 from wildfire_spoa.cli import load_presets
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+PAGES = (README, *sorted((ROOT / "docs").glob("*.md")))  # the README and the pages it points to
 TINY_TRAIN = ["-n", "1024", "--n-envs", "4", "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]
 TINY = load_presets()["tiny"]  # its Nash-gap and clone budgets, on the main job's own blocks
 TINY_WARM_START = next(a for a in TINY["train_args"] if a.startswith("warm_start:"))
@@ -40,14 +46,14 @@ SKIPPED = ("tensorboard ",)  # another program
 SET_UP = ("python3 -m venv",)  # the two set-up commands: CI installs and tests exactly so
 
 
-def blocks(lang: str) -> list[str]:
-    return re.findall(rf"```{lang}\n(.*?)```", README.read_text(), flags=re.S)
+def blocks(lang: str, page: Path = README) -> list[str]:
+    return re.findall(rf"```{lang}\n(.*?)```", page.read_text(), flags=re.S)
 
 
-def commands() -> list[str]:
-    """Every command of the README's bash blocks, comments and set-up lines left out."""
+def commands(pages: tuple[Path, ...] = (README,)) -> list[str]:
+    """Every command of the pages' bash blocks, comments and set-up lines left out."""
     out = []
-    for block in blocks("bash"):
+    for block in [b for page in pages for b in blocks("bash", page)]:
         for line in block.splitlines():
             line = line.split(" # ")[0].strip()
             if not line or line.startswith("#") or line.startswith(SET_UP):
@@ -91,22 +97,60 @@ def shrink(cmd: str, k: int) -> list[str] | None:
     raise AssertionError(f"README command {cmd!r}: this test does not know how to shrink {module}")
 
 
-def test_the_readme_has_commands_of_every_kind():
-    cmds = commands()
+def test_the_docs_have_commands_of_every_kind():
+    cmds = commands(PAGES)
     for prefix in ("wildfire-spoa run", "python -m agents.train", "python -m evaluation.evaluate",
                    "python -m evaluation.spoa", "python -m evaluation.report"):  # fmt: skip
         assert any(c.startswith(prefix) for c in cmds), prefix
     assert all(shrink(c, 0) is not None or c.startswith(SKIPPED) for c in cmds)
 
 
+class Parsed(Exception):
+    """Raised right after a command's parser accepted its arguments: nothing else runs."""
+
+
+def entry_point(argv: list[str]):
+    """``(main, args)`` of a documented command line: the function its console script or module runs."""
+    if argv[0] == "wildfire-spoa":
+        from wildfire_spoa.cli import main
+
+        return main, argv[1:]
+    if argv[:2] == ["python", "-m"]:
+        return importlib.import_module(argv[2]).main, argv[3:]
+    if argv[0] == "python" and argv[1].endswith(".py"):
+        return importlib.import_module(argv[1][:-3].replace("/", ".")).main, argv[2:]
+    raise AssertionError(f"documented command {shlex.join(argv)!r}: this test does not know its entry point")
+
+
+def test_every_documented_command_parses(monkeypatch, capsys):
+    real = argparse.ArgumentParser.parse_args
+
+    def parse_then_stop(self, args=None, namespace=None):
+        real(self, args, namespace)
+        raise Parsed
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", parse_then_stop)
+    cmds = [c for c in commands(PAGES) if not c.startswith(SKIPPED)]
+    assert len(cmds) >= 20
+    for cmd in cmds:
+        argv = shlex.split(cmd)
+        if argv[:3] == ["python", "-m", "pytest"] or argv[0] in ("ray", "bash"):
+            continue  # another program's command line
+        main, args = entry_point(argv)
+        with pytest.raises((Parsed, SystemExit)) as stop:
+            main(args)
+        if stop.type is SystemExit:  # --help prints and exits 0; a bad flag exits 2
+            assert stop.value.code == 0, f"documented command {cmd!r} is refused: {capsys.readouterr().err}"
+
+
 @pytest.mark.slow
 def test_every_readme_command_runs(tmp_path):
-    scenario_files = [b for b in blocks("yaml") if b.startswith("# myscenario.yaml")]
-    assert scenario_files, "the README's scenario example is gone"
+    scenario_files = [b for page in PAGES for b in blocks("yaml", page) if b.startswith("# myscenario.yaml")]
+    assert scenario_files, "the docs' scenario example is gone"
     (tmp_path / "myscenario.yaml").write_text(scenario_files[0])
     (tmp_path / "tiny_campaign.yaml").write_text(TINY_CAMPAIGN)
     ran = 0
-    for k, cmd in enumerate(commands()):
+    for k, cmd in enumerate(commands(PAGES)):
         argv = shrink(cmd, k)
         if argv is None:
             continue
@@ -115,7 +159,7 @@ def test_every_readme_command_runs(tmp_path):
             f"README command failed: {cmd}\n{res.stdout[-2000:]}\n{res.stderr[-3000:]}"
         )
         ran += 1
-    for k, code in enumerate(blocks("python")):
+    for k, code in enumerate([b for page in PAGES for b in blocks("python", page)]):
         res = subprocess.run(
             [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300
         )
