@@ -6,6 +6,7 @@
 - ``const``: a zero-variance returns table (every episode equals the state's value).
 - ``fake_run``: a run folder holding a small random weights-only policy and its game.
 - ``TINY_HP``: the smallest hyperparameter overrides that still train (2 games x 16 steps).
+- ``TINY_TRAIN``, ``TINY_JOB``: the tiny preset's training flags and the main job's tiny flags.
 - ``train_cli``: a short ``agents.train`` run of scenario1 into a folder.
 - ``killed``: raises ``KeyboardInterrupt``; monkeypatched in to stop a job midway.
 """
@@ -25,6 +26,9 @@ from agents.train import main as train_main
 from wildfire import BatchedWildfire, GameConfig, load_scenario
 
 TINY_HP = ["n_envs:2", "n_steps:16", "batch_size:16", "n_epochs:1"]
+# agents.train flags of the tiny preset's learners (4 games, rollouts of 32 steps, one epoch)
+TINY_TRAIN = ["--n-envs", "4", "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]
+TINY_JOB = ["--preset", "tiny", "--no-progress"]  # the main job's smoke-test preset
 SMALL_PARAMS = ["n_steps:16", "batch_size:64", "n_epochs:2"]
 
 

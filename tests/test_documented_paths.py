@@ -18,12 +18,11 @@ from evaluation.report import main as report_main
 from evaluation.spoa import main as spoa_main
 from wildfire_spoa.cli import main as job_main
 
-TINY_TRAIN = ["--n-envs", "4", "-n", "1024", "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]
-TINY_JOB = ["--preset", "tiny", "--no-progress"]
+from helpers import TINY_JOB, TINY_TRAIN
 
 
 def _train(root: Path, *extra: str) -> int:
-    return train_main(["-f", str(root), "--block", "quick", *TINY_TRAIN, *extra])
+    return train_main(["-f", str(root), "--block", "quick", "-n", "1024", *TINY_TRAIN, *extra])
 
 
 def _snapshot(folder: Path) -> dict[str, bytes]:
@@ -38,12 +37,10 @@ def _one_line_error(capsys, *needles: str) -> str:
     return err
 
 
-@pytest.fixture(scope="module")
-def job(tmp_path_factory) -> Path:
-    """One finished tiny main job over scenario1 (both runs trained, evaluated, reported)."""
-    runs = tmp_path_factory.mktemp("job") / "runs"
-    assert job_main(["run", "scenario1", *TINY_JOB, "--runs", str(runs)]) == 0
-    return runs
+@pytest.fixture
+def job(tiny_job, tmp_path) -> Path:
+    """A copy of the session's finished tiny main job, for tests that rebuild its report."""
+    return shutil.copytree(tiny_job, tmp_path / "job")
 
 
 # ---- documented paths that used to fail -------------------------------------------------------
@@ -114,6 +111,7 @@ def test_report_alone_writes_the_learning_curves(job):
     assert (job / "report" / "scenario1" / "fig4_learning_curves.png").stat().st_size > 0
 
 
+@pytest.mark.slow  # a whole tiny main job of its own
 def test_main_job_runs_a_scenario_file(tmp_path):
     """The hint used to be `wildfire-spoa train --conf-file`; a .yaml scenario now runs directly."""
     spec = tmp_path / "small.yaml"
@@ -136,9 +134,9 @@ def test_a_typo_with_force_keeps_the_finished_run(tmp_path, capsys):
     assert _snapshot(run) == before
 
 
-def test_corrupt_weights_are_refused_before_any_work(job, tmp_path, capsys):
+def test_corrupt_weights_are_refused_before_any_work(tiny_job, tmp_path, capsys):
     runs = tmp_path / "runs"
-    shutil.copytree(job, runs)
+    shutil.copytree(tiny_job, runs)
     w = runs / "scenario1" / "mg" / "seed0" / "policy.safetensors"
     w.write_bytes(b"\x00" * 64)
     capsys.readouterr()
@@ -153,7 +151,8 @@ def test_corrupt_weights_are_refused_before_any_work(job, tmp_path, capsys):
         load_policy(w.parent)
 
 
-def test_unwritable_or_file_outputs_are_refused(job, tmp_path, capsys):
+def test_unwritable_or_file_outputs_are_refused(tiny_job, tmp_path, capsys):
+    job = tiny_job
     a_file = tmp_path / "a_file"
     a_file.write_text("x")
     assert _train(a_file) == 2
@@ -182,7 +181,8 @@ def test_learning_curves_without_logs(tmp_path, capsys):
     _one_line_error(capsys, "no TensorBoard logs")
 
 
-def test_contradictions_are_refused(job, tmp_path, capsys):
+def test_contradictions_are_refused(tiny_job, tmp_path, capsys):
+    job = tiny_job
     mg = job / "scenario1" / "mg" / "seed0"
     mm = job / "scenario1" / "mmdp" / "seed0"
     assert evaluate_main(["--policy", str(mg), "--episodes", "2", "--epsilon", "1"]) == 2
@@ -207,6 +207,7 @@ def test_a_rebuilt_report_drops_stale_behaviour_files(job):
     assert not (sc / "behaviour.csv").exists()
 
 
+@pytest.mark.slow  # a whole tiny main job of its own
 def test_spoa_json_is_strict_json_with_two_episodes(tmp_path):
     """With M = 2 some statistics are NaN; spoa.json used to hold a bare NaN."""
     runs = tmp_path / "runs"

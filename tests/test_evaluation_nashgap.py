@@ -18,7 +18,6 @@ from agents.hyperparams import resolve
 from agents.inference.baselines import make_baseline
 from agents.inference.mlp import MLPActor, MLPJointPolicy
 from agents.learners.model_state import FORMAT as MODEL_STATE_FORMAT
-from agents.train import main as train_main
 from evaluation.montecarlo import evaluate_states
 from evaluation.nashgap import main as nashgap_main
 from evaluation.nashgap_stats import Z95, gap_statistics, verdict
@@ -29,7 +28,6 @@ from helpers import fake_run
 
 torch.set_num_threads(1)
 MG = load_scenario("scenario1", setting="mg")
-TINY_TRAIN = ["--n-envs", "4", "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]  # the tiny preset's
 
 
 # ---- (a) the statistics, by hand ----------------------------------------------------------------
@@ -145,14 +143,10 @@ def test_best_response_env_others_frozen_rewards_own(scenario, agent):
 
 
 # ---- a tiny MG run, and the Nash gap on it ------------------------------------------------------
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory) -> Path:
-    """The main job's tiny preset MG run of scenario1 (1024 agent-steps; about 20 s)."""
-    runs = tmp_path_factory.mktemp("nashgap") / "runs"
-    args = ["--scenario", "scenario1", "--setting", "mg", "--block", "quick", "-n", "1024", "-f", str(runs),
-            "--save-freq", "512", *TINY_TRAIN]  # fmt: skip
-    assert train_main(args) == 0
-    return runs / "scenario1" / "mg" / "seed0"
+@pytest.fixture
+def tiny_run(tiny_runs) -> Path:
+    """The session's tiny MG run of scenario1 (1024 agent-steps, the tiny preset's learners)."""
+    return tiny_runs / "scenario1" / "mg" / "seed0"
 
 
 def read_result(out: Path) -> tuple[dict, pd.DataFrame]:

@@ -31,7 +31,7 @@ from evaluation.state_sampling import sample_states
 from evaluation.states import main as states_main
 from wildfire import BatchedWildfire, GameStates, load_scenario, parallel_env
 
-from helpers import fake_run, train_cli
+from helpers import fake_run
 
 torch.set_num_threads(1)
 CFG = load_scenario("scenario1")
@@ -370,9 +370,8 @@ def test_predictor_cli_refuses_bad_input(states_folder, tmp_path, capsys, argv, 
     assert message in capsys.readouterr().err
 
 
-def test_critic_baseline_reads_the_sb3_value_of_each_agents_observation(tmp_path):
-    train_cli(tmp_path, "--setting", "mmdp", "-n", "256")
-    run = tmp_path / "scenario1" / "mmdp" / "seed0"
+def test_critic_baseline_reads_the_sb3_value_of_each_agents_observation(tiny_runs):
+    run = tiny_runs / "scenario1" / "mmdp" / "seed0"
     cfg = load_scenario("scenario1", setting="mmdp")
     sim = BatchedWildfire(cfg, batch_size=3, seed=2)
     for _ in range(5):

@@ -24,15 +24,12 @@ from helpers import killed
 TINY = ["--preset", "tiny", "--no-progress"]
 
 
-@pytest.fixture(scope="module")
-def finished(tmp_path_factory) -> Path:
-    """One finished tiny run of scenario1 (trained, evaluated, reported)."""
-    runs = tmp_path_factory.mktemp("main") / "runs"
-    assert main(["run", "scenario1", *TINY, "--runs", str(runs)]) == 0
-    return runs
+@pytest.fixture
+def finished(tiny_job) -> Path:
+    """The session's finished tiny main job over scenario1 (trained, evaluated, reported)."""
+    return tiny_job
 
 
-@pytest.mark.slow  # the module fixture `finished`: about 20 s of training, evaluation, report
 def test_every_promised_file_is_there(finished):
     rep = finished / "report"
     for f in ["report.md", "table3.csv", "table3.md", "table3.tex", "fig5_spoa.png", "fig5_spoa.pdf"]:
@@ -68,7 +65,6 @@ def test_every_promised_file_is_there(finished):
         assert acts.shape == (8, 2) and acts.min() >= 0 and acts.max() <= 4
 
 
-@pytest.mark.slow  # the module fixture `finished`: about 20 s of training, evaluation, report
 def test_report_is_consistent_with_the_evaluations(finished):
     """Table 3 recomputes from the per-state sPoA, and sPoA from the two value tables (eq. 13)."""
     rep = finished / "report"
@@ -88,7 +84,6 @@ def test_report_is_consistent_with_the_evaluations(finished):
     np.testing.assert_allclose(t3.epoa_ratio_of_means, mg["mean"].mean() / mm["mean"].mean(), rtol=1e-6)
 
 
-@pytest.mark.slow  # the module fixture `finished`: about 20 s of training, evaluation, report
 def test_a_second_run_skips_what_is_done(finished, capsys):
     before = {p: p.stat().st_mtime_ns for p in (finished / "scenario1").rglob("policy.safetensors")}
     assert main(["run", "scenario1", *TINY, "--runs", str(finished)]) == 0
@@ -117,7 +112,6 @@ def test_bad_input_fails_before_any_work(tmp_path, capsys, argv, message):
     assert not any(runs.rglob("*.json")) if runs.exists() else True
 
 
-@pytest.mark.slow  # the module fixture `finished`
 def test_the_summary_names_files_that_exist(finished, capsys):
     """The closing summary points the user at the report, the heatmaps' folder and the learning
     curves: every path it prints is there."""
@@ -182,7 +176,6 @@ def test_foreign_run_folder_is_refused_and_left_alone(tmp_path, capsys):
     assert (folder / "notes.txt").read_text() == "someone else's"
 
 
-@pytest.mark.slow  # the module fixture `finished`: about 20 s of training, evaluation, report
 def test_a_run_of_other_length_is_not_silently_reused(finished, capsys):
     assert main(["run", "scenario1", *TINY, "--timesteps", "2048", "--runs", str(finished)]) == 2
     assert "pass --timesteps 1024 to use it" in capsys.readouterr().err

@@ -26,7 +26,7 @@ from evaluation.spoa import main as spoa_main
 from evaluation.store import load_evaluation
 from wildfire import BatchedWildfire, load_scenario
 
-TINY = ["--n-envs", "4", "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]
+from helpers import TINY_TRAIN
 
 
 class _Payload:
@@ -62,17 +62,6 @@ def plant(folder: Path, marker: Path) -> None:
         stem.with_suffix(".pt").write_bytes(pickle.dumps(_Payload(marker)))
 
 
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory) -> Path:
-    """Tiny MG and MMDP runs of scenario1 (512 agent-steps each), checkpoints included."""
-    root = tmp_path_factory.mktemp("crafted") / "runs"
-    for setting in ("mg", "mmdp"):
-        argv = ["--scenario", "scenario1", "--setting", setting, "--block", "quick", "-n", "512", "-f", str(root),
-                "--save-freq", "256", *TINY]  # fmt: skip
-        assert train_main(argv) == 0
-    return root
-
-
 def test_the_crafted_files_are_live(tmp_path):
     """The loaders this toolkit avoids would run each payload: SB3's load, torch.load, np.load."""
     import torch
@@ -97,16 +86,15 @@ def test_the_crafted_files_are_live(tmp_path):
     )
 
 
-def test_no_command_runs_code_from_crafted_files(runs, tmp_path, capsys):
+def test_no_command_runs_code_from_crafted_files(tiny_runs, tmp_path, capsys):
     marker = tmp_path / "ran"
-    work = tmp_path / "runs"
-    shutil.copytree(runs, work)
+    work = shutil.copytree(tiny_runs, tmp_path / "runs")
     mg, mmdp = work / "scenario1" / "mg" / "seed0", work / "scenario1" / "mmdp" / "seed0"
     plant(work, marker)
 
     # training resumes from its checkpoint (crafted zips and .pt files in it)
-    argv = ["--scenario", "scenario1", "--setting", "mg", "--block", "quick", "-n", "768", "-f", str(work),
-            "--save-freq", "256", "--resume", *TINY]  # fmt: skip
+    argv = ["--scenario", "scenario1", "--setting", "mg", "--block", "quick", "-n", "1536", "-f", str(work),
+            "--save-freq", "512", "--resume", *TINY_TRAIN]  # fmt: skip
     assert train_main(argv) == 0
     plant(work, marker)  # the resumed run wrote SB3's own zips again
     # the Nash gap's warm start from the run's agent states

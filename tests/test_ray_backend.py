@@ -228,6 +228,7 @@ def test_driver_killed_then_rerun_resumes(local_ref, cluster, tmp_path):
     assert json.loads((run_folder(tmp_path, "mmdp") / "summary.json").read_text())["agent_steps"] >= STEPS
 
 
+@pytest.mark.slow  # a two-node Ray cluster (about a minute to start)
 def test_a_node_that_cannot_see_runs_is_refused_before_any_work(cluster, tmp_path, monkeypatch, capsys):
     """One node's probe is told another folder (as if it mounted another filesystem at that path):
     it cannot read the driver's token there, so the job stops before training anything."""
@@ -262,6 +263,7 @@ def always_die() -> None:
     os.kill(os.getpid(), signal.SIGKILL)
 
 
+@pytest.mark.slow  # a two-node Ray cluster (about a minute to start)
 def test_a_dead_worker_is_retried_a_bounded_number_of_times_then_named(cluster, tmp_path):
     from wildfire_spoa.backends import Work, WorkFailed
     from wildfire_spoa.backends.ray_backend import RayBackend

@@ -230,6 +230,7 @@ def assert_same_distribution(a: np.ndarray, b: np.ndarray, what: str) -> None:
     assert d <= crit, f"{what}: KS D = {d:.3f} > {crit:.3f}"
 
 
+@pytest.mark.slow  # thousands of episodes of the published env
 @pytest.mark.parametrize(
     ("center", "policy", "episodes"),
     [((7, 7), still_actions, 100), ((9, 8), firefight_actions, 100)],
