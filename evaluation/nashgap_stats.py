@@ -8,12 +8,14 @@ paired differences. Normal-approximation 95% intervals (z = 1.96):
 - per state: ``gain_s = mean_e d[s, e]``, ``se_s = sd_e(d[s, e]) / sqrt(M)`` (ddof 1),
   CI ``gain_s +- z se_s``;
 - over d0 (uniform over S0): ``gain = mean_s gain_s``, ``se = sqrt(sum_s se_s^2) / S``;
-- NashConv (Lanctot et al. 2017), the sum of the agents' gains: the same formulas applied to the
-  per-episode sums ``D[s, e] = sum_i d_i[s, e]`` (which carries the agents' correlation, the
-  ``before`` episodes being the same trajectories for every agent).
+- NashConv (Lanctot et al. 2017; OpenSpiel's ``exploitability.nash_conv``): the sum over agents
+  of ``max(0, gain_i)``, an agent's improvement being at least 0 because it can always keep its
+  policy; so NashConv >= 0 by construction. Its interval maps each agent's interval at level
+  ``1 - 0.05 / N`` (Bonferroni, z = Phi^-1(1 - 0.05 / (2N))) through ``max(0, .)`` and sums the
+  bounds: all N hold together with probability >= 95%, so the sum's interval does too.
 
 ``relative_gain = gain / |V_i|`` with ``V_i`` the d0 value before (None when ``V_i = 0``).
-A learned best response bounds the true gap from below.
+A learned best response bounds the true gap from below, and never proves an equilibrium.
 """
 
 from __future__ import annotations
@@ -26,9 +28,10 @@ import pandas as pd
 Z95 = NormalDist().inv_cdf(0.975)  # 1.959964...
 CSV_COLUMNS = ["x", "y", "agent", "v_before", "v_after", "gain", "ci_low", "ci_high"]
 LOWER_BOUND_NOTE = (
-    "Each gain is that of a learned best response (PPO for a finite budget), not of the best one: "
-    "it estimates a lower bound on agent i's true gain from deviating, and the NashConv a lower bound "
-    "on the true NashConv; an equilibrium verdict holds against the deviations this learner found."
+    "Each gain is that of the best deviation found by learned best responses (PPO for a finite budget), "
+    "not of the best one: it estimates a lower bound on agent i's true gain from deviating, and the "
+    "NashConv a lower bound on the true NashConv. No gain found proves no equilibrium, and a gain "
+    "near 0 does not prove one."
 )
 
 
@@ -73,28 +76,36 @@ def gap_statistics(
             "agent": i, **s, "relative_gain": s["gain"] / abs(vb) if vb != 0 else None,
             "v_before": vb, "v_after": float(va_s.mean()),
         })  # fmt: skip
-    _, _, nc = paired_gain((after - before).sum(axis=0), z)
-    nashconv = {"value": nc["gain"], "se": nc["se"], "ci_low": nc["ci_low"], "ci_high": nc["ci_high"]}
     table = pd.concat(rows, ignore_index=True)[CSV_COLUMNS]
-    return table, {"agents": agents, "nashconv": nashconv, "verdict": verdict(agents)}
+    return table, {"agents": agents, "nashconv": nash_conv(agents), "verdict": verdict(agents)}
+
+
+def nash_conv(agents: list[dict], level: float = 0.95) -> dict[str, float]:
+    """``sum_i max(0, gain_i)`` with its Bonferroni interval (module doc); ``agents`` as in
+    ``gap_statistics``'s summary (``gain`` and ``se`` per agent)."""
+    n = len(agents)
+    z = NormalDist().inv_cdf(1 - (1 - level) / (2 * n))
+    lo = sum(max(0.0, a["gain"] - z * a["se"]) for a in agents)
+    hi = sum(max(0.0, a["gain"] + z * a["se"]) for a in agents)
+    return {"value": sum(max(0.0, a["gain"]) for a in agents), "ci_low": lo, "ci_high": hi,
+            "level": level, "z_per_agent": z}  # fmt: skip
 
 
 def verdict(agents: list[dict]) -> str:
-    """In words: which agents gain significantly by deviating (CI above 0), or else the
-    epsilon of an epsilon-equilibrium at 95% (the largest upper CI bound, floored at 0)."""
-    gainers = [a for a in agents if a["ci_low"] > 0]
+    """In words, only what learned deviations can show: each agent's best deviation found with its
+    CI; "not at equilibrium" where one gains significantly (CI above 0). Never an equilibrium
+    claim: a deviation not found may still exist."""
+    parts = []
+    for a in agents:
+        rel = "" if a["relative_gain"] is None else f", {100 * a['relative_gain']:.1f}% of |V_{a['agent']}|"
+        parts.append(f"agent {a['agent']}: the best deviation found gains {a['gain']:.3f} "
+                     f"[95% CI {a['ci_low']:.3f}, {a['ci_high']:.3f}]{rel}")  # fmt: skip
+    gainers = [str(a["agent"]) for a in agents if a["ci_low"] > 0]
     if gainers:
-        parts = []
-        for a in gainers:
-            rel = (
-                "" if a["relative_gain"] is None else f", {100 * a['relative_gain']:.1f}% of |V_{a['agent']}|"
-            )
-            parts.append(
-                f"agent {a['agent']} gains {a['gain']:.3f} [95% CI {a['ci_low']:.3f}, {a['ci_high']:.3f}]{rel}"
-            )
-        return f"{'; '.join(parts)} by deviating: the MG side is not at equilibrium"
-    eps = max(0.0, max(a["ci_high"] for a in agents))
-    return (
-        f"an epsilon-equilibrium with epsilon = {eps:.3f} at 95% (no agent's gain CI lies above 0; "
-        "against learned deviations, a lower bound on the true gap)"
-    )
+        tail = (
+            f"agent {', '.join(gainers)} gains significantly by deviating: the MG side is not at equilibrium"
+        )
+    else:
+        tail = ("no deviation found gains significantly; a learned best response bounds the gap from below "
+                "and cannot show that the MG side is at equilibrium")  # fmt: skip
+    return f"{'; '.join(parts)}. {tail}"

@@ -8,7 +8,11 @@ better at s shows it is not. Per state s and reference r (``OPTIMALITY_COLUMNS``
   approximation, ``se = std(ddof=1) / sqrt(M)`` of the stored per-episode returns, z the normal
   quantile of the report's level (1.960 at 0.95). Evaluations run with the same seed share
   random streams (common random numbers), which typically makes this CI conservative;
-- ``beaten``: the CI lies above 0 (the reference is significantly better than the MMDP side).
+- ``p_beaten``: the one-sided p-value of H0: ``diff <= 0``, ``1 - Phi(diff / se_diff)``;
+- ``beaten``: the reference is significantly better than the MMDP side, the false discovery rate
+  over the states held at ``poa.FDR`` (Benjamini-Hochberg on ``p_beaten``, per reference), as for
+  the critical states: a 95% test at each of 169 fires would flag about 4 by chance;
+- ``beaten_uncorrected``: the per-state test alone (the CI lies above 0).
 
 References (``collect_references``): the scripted ``greedy`` firefighter
 (``<runs>/<scenario>/baselines/greedy/eval``, evaluated when missing with the MMDP evaluation's
@@ -29,9 +33,11 @@ import pandas as pd
 from wildfire import GameConfig
 from wildfire.files import is_part
 
+from .poa import benjamini_hochberg
 from .store import EvalData, game_key, load_evaluation, run_evaluation
 
-OPTIMALITY_COLUMNS = ["x", "y", "v_mmdp", "reference", "v_reference", "diff", "ci_low", "ci_high", "beaten"]
+OPTIMALITY_COLUMNS = ["x", "y", "v_mmdp", "reference", "v_reference", "diff", "ci_low", "ci_high", "p_beaten",
+                      "beaten", "beaten_uncorrected"]  # fmt: skip
 GREEDY = "greedy"
 SEED_RE = re.compile(r"^seed(\d+)$")
 
@@ -42,6 +48,15 @@ def mean_se(returns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     m = r.shape[1]
     se = r.std(axis=1, ddof=1) / np.sqrt(m) if m > 1 else np.zeros(r.shape[0])
     return r.mean(axis=1), se
+
+
+def one_sided_p(diff: np.ndarray, se: np.ndarray) -> np.ndarray:
+    """``1 - Phi(diff / se)``, the p-value of H0: the true difference is at most 0; with ``se = 0``
+    the difference is exact: 0 when it is positive, else 1."""
+    diff, se = np.asarray(diff, np.float64), np.asarray(se, np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        zs = np.where(se > 0, diff / np.where(se > 0, se, 1.0), np.where(diff > 0, np.inf, -np.inf))
+    return np.array([1.0 - NormalDist().cdf(float(v)) if np.isfinite(v) else float(v < 0) for v in zs])
 
 
 def optimality_table(
@@ -59,7 +74,9 @@ def optimality_table(
             raise ValueError(f"reference {name}: {np.asarray(ret).shape[0]} states, expected {len(centers)}")
         v_r, se_r = mean_se(ret)
         diff = v_r - v_mm
-        half = z * np.sqrt(se_r**2 + se_mm**2)
+        se = np.sqrt(se_r**2 + se_mm**2)
+        half = z * se
+        p_beaten = one_sided_p(diff, se)
         parts.append(
             pd.DataFrame(
                 {
@@ -71,7 +88,9 @@ def optimality_table(
                     "diff": diff,
                     "ci_low": diff - half,
                     "ci_high": diff + half,
-                    "beaten": diff - half > 0,
+                    "p_beaten": p_beaten,
+                    "beaten": benjamini_hochberg(p_beaten),
+                    "beaten_uncorrected": diff - half > 0,
                 }
             )  # fmt: skip
         )

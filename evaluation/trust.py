@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from .nashgap import result_file
+from .poa import FDR
 from .table3_format import fmt
 
 OPTIMA = ("mmdp", "best-of-references")
@@ -129,8 +130,10 @@ def beaten_lines(
     z = NormalDist().inv_cdf(1 - (1 - level) / 2)
     lines = [
         f"- optimality of the MMDP side (optimality.csv) against {', '.join(refs)}: beaten at {n_beaten} of "
-        f"{n_states} states ({beaten_by or 'by none'}); diff = V_ref - V_MMDP, CI diff ± z sqrt(se_ref² + "
-        f"se_MMDP²), independent samples, normal approximation, z = {z:.3f} ({level:.0%})"
+        f"{n_states} states ({beaten_by or 'by none'}), the false discovery rate over the states held at "
+        f"{FDR:.0%} (Benjamini-Hochberg on the one-sided p-values of H0: V_ref <= V_MMDP; `beaten_uncorrected` "
+        f"is the per-state test alone); diff = V_ref - V_MMDP, CI diff ± z sqrt(se_ref² + se_MMDP²), "
+        f"independent samples, normal approximation, z = {z:.3f} ({level:.0%})"
     ]
     warning = beaten_warning(n_beaten, n_states, optimum)
     if warning is not None:

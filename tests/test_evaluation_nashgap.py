@@ -7,6 +7,7 @@ import json
 import math
 import shutil
 from pathlib import Path
+from statistics import NormalDist
 
 import numpy as np
 import pandas as pd
@@ -20,7 +21,7 @@ from agents.inference.mlp import MLPActor, MLPJointPolicy
 from agents.learners.model_state import FORMAT as MODEL_STATE_FORMAT
 from evaluation.montecarlo import evaluate_states
 from evaluation.nashgap import main as nashgap_main
-from evaluation.nashgap_stats import Z95, gap_statistics, verdict
+from evaluation.nashgap_stats import Z95, gap_statistics, nash_conv, verdict
 from wildfire import load_scenario
 from wildfire_spoa.cli import main as cli_main
 
@@ -49,10 +50,14 @@ def test_gap_statistics_by_hand():
     a1 = s["agents"][1]
     assert (a1["gain"], a1["se"], a1["relative_gain"]) == pytest.approx((0.0, 0.5, 0.0))
     assert (a1["ci_low"], a1["ci_high"]) == pytest.approx((-Z95 / 2, Z95 / 2))
-    # NashConv from the per-episode sums D = [[3, 3], [4, 2]]: gains 3, 3; se 0 and 1; d0 se 1 / 2
+    # NashConv = max(0, 3) + max(0, 0); its interval from each agent's at 1 - 0.05 / 2 (z 2.2414):
+    # agent 0 [3 - 1.585, 3 + 1.585], agent 1 [-1.121, 1.121] -> [0, 1.121]
     nc = s["nashconv"]
-    assert (nc["value"], nc["se"]) == pytest.approx((3.0, 0.5))
-    assert (nc["ci_low"], nc["ci_high"]) == pytest.approx((3 - Z95 / 2, 3 + Z95 / 2))
+    zb = NormalDist().inv_cdf(1 - 0.05 / 4)
+    assert nc["value"] == pytest.approx(3.0) and nc["z_per_agent"] == pytest.approx(2.2414, abs=1e-4)
+    assert (nc["ci_low"], nc["ci_high"]) == pytest.approx(
+        (3 - zb * 0.70711, 3 + zb * 0.70711 + zb * 0.5), abs=1e-4
+    )
     # the table: one row per (agent, state), per-state CI gain_s +- z se_s
     assert list(table.columns) == ["x", "y", "agent", "v_before", "v_after", "gain", "ci_low", "ci_high"]
     row = table[(table.agent == 0) & (table.x == 2)].iloc[0]
@@ -60,16 +65,24 @@ def test_gap_statistics_by_hand():
     assert (row.ci_low, row.ci_high) == pytest.approx((3 - Z95, 3 + Z95))
     assert table[table.agent == 1].ci_low.tolist() == pytest.approx([-Z95, 0.0])
     # agent 0's CI lies above 0: not at equilibrium, its numbers named
-    assert s["verdict"].startswith("agent 0 gains 3.000 [95% CI 1.614, 4.386], 19.4% of |V_0|")
-    assert s["verdict"].endswith("the MG side is not at equilibrium")
+    assert s["verdict"].startswith(
+        "agent 0: the best deviation found gains 3.000 [95% CI 1.614, 4.386], 19.4% of |V_0|"
+    )
+    assert s["verdict"].endswith(
+        "agent 0 gains significantly by deviating: the MG side is not at equilibrium"
+    )
 
 
-def test_verdict_epsilon_is_the_largest_upper_bound_floored_at_0():
-    a = [{"agent": 0, "gain": -0.2, "ci_low": -0.5, "ci_high": 0.1, "relative_gain": None},
-         {"agent": 1, "gain": 0.0, "ci_low": -0.25, "ci_high": 0.25, "relative_gain": 0.0}]  # fmt: skip
-    assert verdict(a).startswith("an epsilon-equilibrium with epsilon = 0.250 at 95%")
-    worse = [dict(x, ci_high=-0.01) for x in a]  # every learned deviation significantly worse
-    assert verdict(worse).startswith("an epsilon-equilibrium with epsilon = 0.000 at 95%")
+def test_nashconv_is_never_negative_and_the_verdict_claims_no_equilibrium():
+    a = [{"agent": 0, "gain": -0.2, "se": 0.15, "ci_low": -0.5, "ci_high": 0.1, "relative_gain": None},
+         {"agent": 1, "gain": 0.0, "se": 0.13, "ci_low": -0.25, "ci_high": 0.25, "relative_gain": 0.0}]  # fmt: skip
+    text = verdict(a)
+    assert "no deviation found gains significantly" in text and "equilibrium with" not in text
+    assert "epsilon" not in text and "cannot show that the MG side is at equilibrium" in text
+    worse = [dict(x, gain=-1.0, ci_low=-1.3, ci_high=-0.7) for x in a]  # every deviation found is worse
+    nc = nash_conv(worse)
+    assert (nc["value"], nc["ci_low"], nc["ci_high"]) == (0.0, 0.0, 0.0)
+    assert nash_conv(a)["value"] == 0.0 and nash_conv(a)["ci_high"] > 0  # agent 1's upper bound
     _, s = gap_statistics(np.zeros((1, 1, 3)), np.ones((1, 1, 3)), np.array([[7, 7]]))
     assert s["agents"][0]["relative_gain"] is None  # V_i = 0: no relative gain, and no NaN in the JSON
     json.dumps(s, allow_nan=False)
@@ -230,7 +243,7 @@ def test_tiny_mg_run_is_clearly_exploitable(tiny_run, tmp_path):
     assert gainers, res["agents"]
     assert "not at equilibrium" in res["verdict"] and f"agent {gainers[0]['agent']} gains" in res["verdict"]
     nc = res["nashconv"]
-    assert nc["value"] == pytest.approx(sum(a["gain"] for a in res["agents"]))
+    assert nc["value"] == pytest.approx(sum(max(0.0, a["gain"]) for a in res["agents"]))
     for a in res["agents"]:
         assert a["gain"] == pytest.approx(table[table.agent == a["agent"]].gain.mean())
     assert res["lower_bound_note"] and res["from_scratch"] is False and res["budget"] == 240000

@@ -76,13 +76,33 @@ def test_optimality_table_by_hand():
     half = Z95 * np.array([np.sqrt(2), 1.0, 1.0, 0.0])
     np.testing.assert_allclose(t.ci_low, [4 - half[0], -1 - half[1], -half[2], 1.0])
     np.testing.assert_allclose(t.ci_high, [4 + half[0], -1 + half[1], half[2], 1.0])
-    assert t.beaten.tolist() == [True, False, False, True]  # 4 - 2.77 > 0; 1 - 0 > 0
+    assert t.beaten_uncorrected.tolist() == [True, False, False, True]  # 4 - 2.77 > 0; 1 - 0 > 0
+    # one-sided p of diff / se: 4 / sqrt(2), -1 / 1, 0 / 1, and 1 with se 0 (exact)
+    np.testing.assert_allclose(
+        t.p_beaten, [1 - NormalDist().cdf(4 / np.sqrt(2)), NormalDist().cdf(1.0), 0.5, 0.0]
+    )
+    # BH per reference at 5% over its 2 states: greedy 0.0023 <= 0.025, 0.84 > 0.05; c: 0 <= 0.025, 0.5 > 0.05
+    assert t.beaten.tolist() == [True, False, False, True]
     gap = per_state_gap(t)
     assert gap.gap.tolist() == [4.0, 1.0] and gap.beaten.tolist() == [True, True]
     assert beaten_summary(t) == (2, "greedy:1;c:1")
     # the report's level sets z: at 50%, z = 0.674
     t50 = optimality_table(C2, np.array(MMDP), {"greedy": np.array(GREEDY)}, level=0.5)
     assert t50.ci_high[1] == pytest.approx(-1 + NormalDist().inv_cdf(0.75))
+
+
+def test_beaten_holds_the_false_discovery_rate_over_the_states():
+    """One state of 20 at diff / se = 2 (one-sided p 0.023) passes the per-state test but not
+    Benjamini-Hochberg, whose smallest threshold is 0.05 / 20; 20 such states all pass both."""
+    centers = np.array([[k, k] for k in range(20)])
+    mmdp = np.tile([-1.0, 1.0], (20, 1)) * np.sqrt(2) / 2  # mean 0, sd 1, se 1/sqrt(2) per state
+    lone = np.zeros((20, 2)) + mmdp
+    lone[0] += 2.0  # diff 2, se sqrt(1/2 + 1/2) = 1: z = 2
+    t = optimality_table(centers, mmdp, {"r": lone})
+    assert t.beaten_uncorrected.sum() == 1 and t.beaten.sum() == 0
+    every = mmdp + 2.0
+    t = optimality_table(centers, mmdp, {"r": every})
+    assert t.beaten_uncorrected.all() and t.beaten.all()
 
 
 def test_a_greedy_folder_holding_only_a_killed_write_is_evaluated_again(tmp_path):
