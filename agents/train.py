@@ -13,7 +13,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from wildfire.files import check_writable
+from wildfire.checks import MAX_TIMESTEPS, check_int
+from wildfire.files import check_writable, read_json
 
 from .help_format import DefaultsHelpFormatter
 from .hyperparams import (
@@ -21,6 +22,7 @@ from .hyperparams import (
     HyperparamError,
     block_names,
     get_dotted,
+    load_blocks,
     parse_override,
     resolve,
     validate,
@@ -139,11 +141,11 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
         )
     for flag, v, lo in (("--seed", args.seed, 0), ("--save-freq", args.save_freq, 0), ("--eval-freq", args.eval_freq, 0),
                         ("--threads", args.threads, 1)):  # fmt: skip
-        if v < lo:
-            raise CLIError(f"{flag} = {v} is invalid: an integer >= {lo}")
-    for flag, v in (("--n-timesteps", args.n_timesteps), ("--n-envs", args.n_envs)):
-        if v is not None and v < 1:
-            raise CLIError(f"{flag} = {v} is invalid: an integer >= 1")
+        check_int(flag, v, lo, error=CLIError)
+    if args.n_timesteps is not None:
+        check_int("--n-timesteps", args.n_timesteps, 1, MAX_TIMESTEPS, error=CLIError)
+    if args.n_envs is not None:
+        check_int("--n-envs", args.n_envs, 1, error=CLIError)
     if args.device not in ("cpu", "cuda", "auto"):
         raise CLIError(f"--device = {args.device!r} is invalid: 'cpu', 'cuda' or 'auto'")
     if args.device == "cuda":
@@ -159,6 +161,8 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
             "--" + msg if msg.startswith("scenario = ") else f"--scenario {args.scenario}: {msg}"
         ) from None
     hp = resolve(cfg.name, args.setting, args.block, args.hyperparams, args.conf_file)
+    if not args.resume:
+        check_block_warm_start(args, hp)
     folder = run_dir(args.log_folder, cfg.name, args.setting, sharing, args.algo, args.seed,
                      vec_env=args.vec_env, policy=hp["policy"])  # fmt: skip
     done = 0
@@ -166,7 +170,10 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
         ck = last_checkpoint(folder)
         if ck is None or not (folder / "config.json").exists():
             raise CLIError(f"--resume: {folder} has no checkpoint to resume from")
-        saved = json.loads((folder / "config.json").read_text())
+        try:
+            saved = read_json(folder / "config.json")
+        except (OSError, ValueError) as e:
+            raise CLIError(f"--resume: {e}") from None
         if saved.get("block", args.block) != args.block:
             raise CLIError(
                 f"--block {args.block} contradicts the run's block {saved['block']}: a resumed run keeps it"
@@ -203,12 +210,28 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
             "or smaller n_envs / n_steps"
         )
     try:
-        check_writable(args.log_folder, "--log-folder")
+        check_writable(args.log_folder, "--log-folder", create=False)  # made once training starts
         if args.tensorboard_log:
-            check_writable(args.tensorboard_log, "--tensorboard-log")
+            check_writable(args.tensorboard_log, "--tensorboard-log", create=False)
     except ValueError as e:
         raise CLIError(str(e)) from None
     return {"config": cfg, "hp": hp, "sharing": sharing, "folder": folder}
+
+
+def check_block_warm_start(args: argparse.Namespace, hp: dict[str, Any]) -> None:
+    """Refuse a ``--block`` whose warm start does not apply to ``--setting`` (the ``warm`` block
+    with ``--setting mg``): the run would quietly train from scratch under the block's name."""
+    from .hyperparams.warm_start import applies
+
+    block_ws = load_blocks(args.conf_file).get(args.block, {}).get("warm_start")
+    ws = hp.get("warm_start")
+    if block_ws and ws and not applies(ws, args.setting):
+        settings = ", ".join(ws.get("settings") or []) or "no setting"
+        raise CLIError(
+            f"--block {args.block} is invalid with --setting {args.setting}: its warm start (behaviour cloning "
+            f"of the {ws.get('expert')} expert) applies to {settings} only, since on the MG side a warm start "
+            "would bias which equilibrium is found; give an MG run a block without one (quick or long)"
+        )
 
 
 def build_trainer(args: argparse.Namespace, p: dict[str, Any]):
@@ -231,8 +254,8 @@ def run(args: argparse.Namespace) -> Path:
     nothing in the run folder while another process trains it (``training_lock``)."""
     from .kernels.threads import limit_threads
 
-    limit_threads(args.threads)
     p = plan(args)
+    limit_threads(args.threads)  # after plan, which checks --threads
     cfg, hp, sharing, folder = p["config"], p["hp"], p["sharing"], p["folder"]
     trainer = build_trainer(args, p)
     with training_lock(folder):
@@ -247,8 +270,8 @@ def _train(args: argparse.Namespace, trainer, cfg, hp: dict, sharing: str, folde
 
     from wildfire.provenance import provenance
 
+    from .hyperparams.warm_start import applies
     from .kernels.bf16_layers import effective_hidden_dtype
-    from .learners.warm_start import applies
 
     prepare(folder, args.resume, args.force)
     resolved = {

@@ -45,9 +45,10 @@ def child(spec: dict) -> None:
     from stable_baselines3.common.callbacks import BaseCallback
 
     from agents.hyperparams import resolve, validate
+    from agents.hyperparams.warm_start import applies
     from agents.kernels.threads import limit_threads
     from agents.learners import make_trainer
-    from agents.learners.warm_start import applies, warm_start_run
+    from agents.learners.warm_start import warm_start_run
     from agents.run_folder import write_json
     from wildfire import load_scenario
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from agents.kernels.threads import limit_threads
 from wildfire import load_scenario
+from wildfire.checks import check_episodes, check_int
 from wildfire.files import check_writable
 
 from .hoeffding import DEFAULT_SCOPE, SCOPES, hoeffding_episodes
@@ -91,12 +92,10 @@ def main(argv: list[str] | None = None) -> int:
                 f"--episodes {args.episodes} and --epsilon {args.epsilon} contradict each other: "
                 "give M directly or the error bound Hoeffding's M is computed from, not both"
             )
-        if args.episodes is not None and args.episodes < 1:
-            raise ValueError(f"--episodes = {args.episodes} is invalid: an integer >= 1")
-        if args.batch_size < 1:
-            raise ValueError(f"--batch-size = {args.batch_size} is invalid: an integer >= 1")
-        if args.workers < 1:
-            raise ValueError(f"--workers = {args.workers} is invalid: an integer >= 1")
+        if args.episodes is not None:
+            check_episodes("--episodes", args.episodes)
+        check_int("--batch-size", args.batch_size, 1)
+        check_int("--workers", args.workers, 1)
         if len(args.policy) > 1 and args.combine is None:
             raise ValueError("several --policy given: say --combine best or --combine worst")
         scenario_name = None
@@ -125,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
             n_states = len(states or cfg0.initial_fire_centers())
             plan = hoeffding_episodes(cfg0, args.epsilon, args.delta, args.hoeffding_scope, n_states=n_states)
             m = plan.episodes
+            check_episodes(f"M (Hoeffding's, from --epsilon {args.epsilon:g})", m)
             hinfo = plan.describe()
             hlines = [f"{hinfo} (used)"]
             for other in ("d0-mean", "state"):  # both M's: the paper's scope and per state
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.combine and args.out is None:
             raise ValueError("--combine needs --out")
         out = Path(args.out) if args.out else default_out(args.policy[0], scenario)
-        check_writable(out, "--out")
+        check_writable(out, "--out", create=False)  # made by run_evaluation
         policies = [build_policy(spec, cfg) for spec, (cfg, _) in zip(args.policy, checked, strict=True)]
     except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)

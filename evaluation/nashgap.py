@@ -31,7 +31,8 @@ from typing import Any
 
 from agents.help_format import DefaultsHelpFormatter
 from wildfire import GameConfig
-from wildfire.files import atomic_write_json, atomic_write_text, check_writable
+from wildfire.checks import MAX_TIMESTEPS, check_episodes, check_int
+from wildfire.files import atomic_write_json, atomic_write_text, check_writable, read_json
 
 from .nashgap_stats import LOWER_BOUND_NOTE, gap_statistics
 
@@ -130,10 +131,10 @@ def _run_folder(run: Path) -> tuple[GameConfig, dict, dict]:
         if not (run / f).exists():
             raise NashGapError(f"{where}: not a run folder of agents.train (it has no {f})")
     try:
-        conf = json.loads((run / "config.json").read_text())
-        cfg = config_from_dict(json.loads((run / "game.json").read_text()))
+        conf = read_json(run / "config.json")
+        cfg = config_from_dict(read_json(run / "game.json"))
     except (OSError, ValueError) as e:
-        raise NashGapError(f"{where}: config.json or game.json is unreadable ({e})") from None
+        raise NashGapError(f"{where}: {e}") from None
     if conf.get("setting") != "mg" or cfg.setting != "mg":
         raise NashGapError(
             f"{where}: its setting is {conf.get('setting')!r}, the Nash gap needs an MG run ('mg')"
@@ -163,7 +164,8 @@ def best_response_hyperparams(
     run_hp: dict[str, Any], overrides: list[str], from_scratch: bool
 ) -> dict[str, Any]:
     """The run's resolved hyperparameters with ``-params`` overrides, validated."""
-    from agents.hyperparams import HyperparamError, parse_override, set_dotted, validate
+    from agents.hyperparams import HyperparamError, check_known_keys, parse_override, set_dotted, validate
+    from agents.learners.algos import algo_class
 
     hp = copy.deepcopy(run_hp)
     try:
@@ -177,6 +179,7 @@ def best_response_hyperparams(
             set_dotted(hp, key, value)
         if hp:
             validate(hp)
+        check_known_keys(hp, algo_class("ppo"))  # the best responses are PPO learners, as the run's
     except HyperparamError as e:
         raise NashGapError(str(e)) from None
     return hp
@@ -184,14 +187,10 @@ def best_response_hyperparams(
 
 def plan(args: argparse.Namespace) -> Plan:
     """Validate every flag and the run folder before any work; ``NashGapError`` names what is wrong."""
-    for flag, v, lo in (
-        ("--seed", args.seed, 0),
-        ("--workers", args.workers, 1),
-        ("--episodes", args.episodes, 2),
-    ):
-        if v < lo:
-            extra = " (the confidence intervals need a standard deviation)" if flag == "--episodes" else ""
-            raise NashGapError(f"{flag} = {v} is invalid: an integer >= {lo}{extra}")
+    check_int("--seed", args.seed, 0, error=NashGapError)
+    check_int("--workers", args.workers, 1, error=NashGapError)
+    check_episodes("--episodes", args.episodes, error=NashGapError)
+    check_int("--timesteps", args.timesteps, 1, MAX_TIMESTEPS, error=NashGapError)
     run = Path(args.run)
     cfg, conf, info = _run_folder(run)
     hp = best_response_hyperparams(conf.get("hyperparams") or {}, args.hyperparams, args.from_scratch)
@@ -208,8 +207,7 @@ def plan(args: argparse.Namespace) -> Plan:
         )
     hp["n_timesteps"] = int(args.timesteps)  # the best response's length, not the run's
     save_freq = args.save_freq if args.save_freq is not None else max(rollout, args.timesteps // 10)
-    if save_freq < 1:
-        raise NashGapError(f"--save-freq = {save_freq} is invalid: an integer >= 1")
+    check_int("--save-freq", save_freq, 1, error=NashGapError)
     settings = {
         "format": NASHGAP_FORMAT, "run": str(run.resolve()), "weights_sha256": info["weights_sha256"],
         "timesteps": int(args.timesteps), "episodes": int(args.episodes), "seed": int(args.seed),
@@ -229,7 +227,7 @@ def plan(args: argparse.Namespace) -> Plan:
                 "choose another --out or delete it"
             )
     try:
-        check_writable(out, "--out")
+        check_writable(out, "--out", create=False)  # made by run, once every check has passed
     except ValueError as e:
         raise NashGapError(str(e)) from None
     return Plan(run, cfg, hp, out, int(args.timesteps), int(args.episodes), int(args.seed), int(args.workers),

@@ -68,6 +68,24 @@ def detect_sign(*returns: np.ndarray) -> str:
     )
 
 
+def resolve_sign(sign: str, *returns: np.ndarray, flag: str = "sign") -> str:
+    """The sign convention to use: ``auto`` read off the returns (``detect_sign``), or the one
+    given, refused when the returns contradict it (a non-negative sign with a negative return, or
+    the reverse), since the other convention's ratio, inverted, would be reported as sPoA."""
+    if sign == "auto":
+        return detect_sign(*returns)
+    if sign not in SIGNS:
+        raise ValueError(f"{flag} = {sign!r} is invalid: one of {list(SIGNS)}")
+    lo = min(float(np.min(r)) for r in returns)
+    hi = max(float(np.max(r)) for r in returns)
+    if (sign == "nonnegative" and lo < 0) or (sign == "nonpositive" and hi > 0):
+        raise ValueError(
+            f"{flag} = {sign!r} is invalid for these returns (from {lo:g} to {hi:g}): it would invert sPoA; "
+            "give the sign of the data or 'auto'"
+        )
+    return sign
+
+
 def ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
     """``num / den`` with 0/0 = 1 and x/0 = inf (x != 0)."""
     num, den = np.asarray(num, dtype=np.float64), np.asarray(den, dtype=np.float64)
@@ -193,10 +211,7 @@ def compute_poa(
         raise ValueError(f"level = {level!r} is invalid: in (0, 1)")
     if not 0 < fdr < 1:
         raise ValueError(f"fdr = {fdr!r} is invalid: in (0, 1)")
-    if sign == "auto":
-        sign = detect_sign(mg, mm)
-    elif sign not in SIGNS:
-        raise ValueError(f"sign = {sign!r} is invalid: one of {list(SIGNS)}")
+    sign = resolve_sign(sign, mg, mm)
     s = mg.shape[0]
     v_mg, v_mm = mg.mean(axis=1), mm.mean(axis=1)
     if mg_best_returns is None:

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import hashlib
-import json
 from pathlib import Path
 from typing import Any
 
 from agents.inference.baselines import BASELINES, make_baseline
-from agents.inference.policy_format import load_policy
-from wildfire import GameConfig, config_from_dict, load_scenario
+from agents.inference.policy_format import load_policy, read_policy_meta
+from wildfire import GameConfig, config_from_dict
+from wildfire.files import read_json
+from wildfire.scenario_identity import game_differences, resolve_scenario
 
 BASELINE_NAMES = ("still", "random", "greedy")
 
@@ -57,34 +58,57 @@ def run_config(folder: Path) -> GameConfig:
     gj = folder / "game.json"
     if not gj.exists():
         raise FileNotFoundError(f"{folder} is not a run folder: it has no game.json")
-    return config_from_dict(json.loads(gj.read_text()))
+    return config_from_dict(read_json(gj))
+
+
+def check_exportable(folder: Path) -> None:
+    """Refuse a run whose algorithm exports no weights-only policy (``recurrent_ppo``: an LSTM
+    policy, which ``policy.json`` + ``policy.safetensors`` cannot hold), saying so."""
+    conf = folder / "config.json"
+    if (folder / "policy.json").exists() or not conf.is_file():
+        return
+    try:
+        algo = read_json(conf).get("algo")
+    except (OSError, ValueError, AttributeError):
+        return  # not a run of agents.train: the file checks say what is missing
+    if algo == "recurrent_ppo":
+        raise ValueError(
+            f"{folder} is a recurrent_ppo run: its LSTM policy has no weights-only form (policy.json + "
+            "policy.safetensors, what evaluation reads), so it cannot be evaluated; its SB3 model is model.zip"
+        )
 
 
 def check_policy_spec(
     spec: str, scenario: str | None, scenario_name: str | None = None
 ) -> tuple[GameConfig, dict[str, Any]]:
     """Validate ``spec`` before any work: the game config and a description of the policy.
-    ``scenario`` is a name or a .yaml file, ``scenario_name`` the game's name it gives."""
-    scenario_name = scenario_name or (None if scenario is None else load_scenario(scenario).name)
+    ``scenario`` is a name or a .yaml file (``resolve_scenario``), whose game a run must have been
+    trained on; ``scenario_name`` the game's name when only that is known."""
+    asked = None if scenario is None else resolve_scenario(scenario)
+    scenario_name = scenario_name or (None if asked is None else asked.name)
     if spec in BASELINE_NAMES or spec in BASELINES:
-        if scenario is None:
+        if asked is None:
             raise ValueError(f"policy = {spec!r} is a baseline: --scenario is required")
         if spec not in BASELINES:
             raise ValueError(f"policy = {spec!r} is not available; baselines: {sorted(BASELINES)}")
-        cfg = load_scenario(scenario)
-        return cfg, {"type": "baseline", "name": spec, "setting": "baseline"}
+        return asked, {"type": "baseline", "name": spec, "setting": "baseline"}
     folder = Path(spec)
     if not folder.is_dir():
         raise FileNotFoundError(
             f"policy = {spec!r} is neither a baseline ({', '.join(sorted(BASELINES))}) nor a run folder"
         )
+    check_exportable(folder)
     for f in ("policy.json", "policy.safetensors", "game.json"):
         if not (folder / f).exists():
             raise FileNotFoundError(f"{folder} is not a run folder: it has no {f}")
+    meta = read_policy_meta(folder)
     cfg = run_config(folder)
     if scenario_name is not None and cfg.name != scenario_name:
         raise ValueError(f"{folder} was trained on scenario {cfg.name!r}, not {scenario_name!r}")
-    meta = json.loads((folder / "policy.json").read_text())
+    if asked is not None and (diff := game_differences(cfg, asked)):
+        raise ValueError(
+            f"{folder} was trained on another game than {scenario} gives (the run's -> the asked: {'; '.join(diff)})"
+        )
     info = {
         "type": "run",
         "name": str(folder),

@@ -41,6 +41,7 @@ from agents.help_format import DefaultsHelpFormatter
 from agents.kernels.threads import limit_threads
 from agents.learners.model_state import has_state
 from wildfire import GameConfig, GameStates
+from wildfire.checks import check_int
 from wildfire.files import atomic_write_text, check_writable, read_npz
 
 from .hoeffding import return_range
@@ -54,9 +55,9 @@ from .predictor_data import (
 )  # fmt: skip
 from .predictor_metrics import error_budget, group_folds, group_split, mae, scores, spearman, spearman_ceiling
 from .predictor_model import SpoaPredictor, build_net, flush_denormals, load_predictor, save_predictor
-from .spoa import json_safe
+from .spoa import check_pair, json_safe
 from .state_features import state_planes
-from .store import game_key, load_evaluation
+from .store import EvalData, game_key, load_evaluation
 
 ARCH = {"c1": 16, "c2": 32, "hidden": 64, "dropout": 0.5}
 # AdamW (weight decay decoupled from the gradient) and the dropout above: without them the network
@@ -147,6 +148,16 @@ def train_members(cfg: GameConfig, data: StateData, seeds: list[int], epochs: in
     return out
 
 
+def initial_pair(args: argparse.Namespace) -> tuple[EvalData, EvalData] | None:
+    """The ``--initial-mg`` and ``--initial-mmdp`` evaluations, checked as ``spoa`` checks its pair
+    (one game, the same states, not swapped); None when not given."""
+    if not args.initial_mg:
+        return None
+    mg, mm = load_evaluation(args.initial_mg), load_evaluation(args.initial_mmdp)
+    check_pair(mg, mm)
+    return mg, mm
+
+
 def fit_data(args: argparse.Namespace) -> tuple[GameConfig, dict, StateData, int]:
     """The game, the scored folder's settings, every usable row of the fit's sources, and how many
     rows were dropped as non-finite."""
@@ -157,8 +168,9 @@ def fit_data(args: argparse.Namespace) -> tuple[GameConfig, dict, StateData, int
         if game_key(c.to_dict()) != game_key(cfg.to_dict()):
             raise ValueError("--states/--train-states: the folders hold states of different games")
     parts = [f[0] for f in folders]
-    if args.initial_mg:
-        parts.append(initial_data(cfg, load_evaluation(args.initial_mg), load_evaluation(args.initial_mmdp)))
+    initial = initial_pair(args)
+    if initial is not None:
+        parts.append(initial_data(cfg, *initial))
     data = StateData.concat(parts)
     ok = usable(data)
     return cfg, info, data.take(ok), int((~ok).sum())
@@ -349,19 +361,45 @@ def fit(args: argparse.Namespace) -> int:
     how = f"{args.folds}-fold cross-validated by fire" if args.folds else "held out"
     print(
         f"{how}: {len(rows)} states of {n_fires} initial fires: sPoA MAE {p['mae']:.4f} "
-        f"(linear {b['mae']:.4f}), Spearman {p['spearman']:.3f} (linear {b['spearman']:.3f}), critical "
-        f"recall {p['recall']:.2f} precision {p['precision']:.2f} (linear {b['recall']:.2f} / "
-        f"{b['precision']:.2f}) -> {out}"
+        f"(linear {b['mae']:.4f}), Spearman {p['spearman']:.3f} (linear {b['spearman']:.3f}), "
+        f"{critical_summary(p, b)} -> {out}"
     )
     return 0
 
 
-def predict(args: argparse.Namespace) -> int:
+def critical_summary(p: dict, b: dict) -> str:
+    """The fit's line on critical states: recall and precision of the predictor (and of the linear
+    baseline), or what leaves them undefined (no critical state held out, none called critical)."""
+    if not p["n_critical"]:
+        return "recall: no critical states among the held-out ones"
+
+    def rates(s: dict) -> str:
+        precision = f"{s['precision']:.2f}" if s["n_called"] else "none called critical"
+        return f"recall {s['recall']:.2f} precision {precision}"
+
+    return f"critical {rates(p)} (linear {rates(b)})"
+
+
+def predict_inputs(args: argparse.Namespace) -> tuple[SpoaPredictor, GameStates]:
+    """``predict``'s inputs, every one checked before any work: the CSV path (not a folder, in a
+    writable folder), the predictor and the states of its game."""
+    out = Path(args.out)
+    if out.is_dir():
+        raise ValueError(f"--out = {args.out!r} is invalid: a folder; give the path of the CSV file to write")
+    check_writable(out.parent, "--out", create=False)
     model = load_predictor(args.model)
-    z = read_npz(args.states, ("trees", "positions", "t"))
-    states = GameStates(z["trees"], z["positions"], z["t"])
+    try:
+        z = read_npz(args.states, ("trees", "positions", "t"))
+        states = GameStates(z["trees"], z["positions"], z["t"])
+    except (OSError, ValueError, TypeError) as e:
+        raise ValueError(f"--states = {args.states!r} is invalid: {e}") from None
     if states.trees.shape[1] != model.cfg.n or states.positions.shape[1] != model.cfg.n_agents:
         raise ValueError(f"--states {args.states}: states of another game than the predictor's")
+    return model, states
+
+
+def predict(args: argparse.Namespace) -> int:
+    model, states = predict_inputs(args)
     p = model.predict(states)
     table = pd.DataFrame({"id": np.arange(len(states)), "t": states.t, **p})
     table["critical"] = table.spoa > model.epoa
@@ -421,15 +459,12 @@ def main(argv: list[str] | None = None) -> int:
             if not 0 < args.train_fire_fraction <= 1:
                 raise ValueError(f"--train-fire-fraction = {args.train_fire_fraction} is invalid: in (0, 1]")
             for flag in ("epochs", "ensemble", "workers"):
-                if getattr(args, flag) < 1:
-                    raise ValueError(f"--{flag} = {getattr(args, flag)} is invalid: an integer >= 1")
-            if args.folds is not None and args.folds < 2:
-                raise ValueError(f"--folds = {args.folds} is invalid: an integer >= 2")
-            check_writable(args.out, "--out")
+                check_int(f"--{flag}", getattr(args, flag), 1)
+            if args.folds is not None:
+                check_int("--folds", args.folds, 2)
+            initial_pair(args)
+            check_writable(args.out, "--out", create=False)  # made once the fit has data to save
             return fit(args)
-        if not Path(args.states).exists():
-            raise FileNotFoundError(f"--states {args.states}: no such file")
-        check_writable(Path(args.out).parent, "--out")
         return predict(args)
     except (ValueError, FileNotFoundError) as e:
         print(f"error: {e}", file=sys.stderr)

@@ -8,7 +8,6 @@ Targets are in the network's units (``predictor_model``): ``V / R`` (R the retur
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from wildfire import BatchedWildfire, GameConfig, GameStates, config_from_dict
-from wildfire.files import read_npz
+from wildfire.files import read_json, read_npz
 
 from .hoeffding import return_range
 from .state_features import descriptor_names, descriptors
@@ -90,7 +89,7 @@ def load_states_folder(folder: str | Path, scored: bool = True) -> tuple[StateDa
             raise FileNotFoundError(f"{folder} is no finished states evaluation: it has no {f}")
     sampled = from_arrays(read_npz(folder / "states.npz"))
     table = pd.read_csv(folder / "spoa_states.csv")
-    info = json.loads((folder / "spoa_states.json").read_text())
+    info = read_json(folder / "spoa_states.json")
     if len(table) != len(sampled):
         raise ValueError(f"{folder}: {len(table)} rows in spoa_states.csv for {len(sampled)} states")
     cfg = config_from_dict(info["settings"]["game"])

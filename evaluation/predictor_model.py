@@ -19,7 +19,7 @@ import torch
 from torch import nn
 
 from wildfire import GameConfig, GameStates, config_from_dict
-from wildfire.files import atomic_write, atomic_write_text
+from wildfire.files import atomic_write, atomic_write_text, read_json
 
 from .hoeffding import return_range
 from .state_features import n_planes, state_planes
@@ -124,27 +124,43 @@ def build_net(cfg: GameConfig, arch: dict) -> SpoaNet:
 
 def load_predictor(folder: str | Path) -> SpoaPredictor:
     """A predictor from ``save_predictor``'s files (safetensors: tensors only, nothing unpickled)."""
-    from safetensors.torch import load_file
-
     folder = Path(folder)
     for f in (CONFIG, WEIGHTS):
         if not (folder / f).exists():
             raise FileNotFoundError(f"{folder} is not a predictor folder: it has no {f}")
-    config = json.loads((folder / CONFIG).read_text())
-    if config.get("format") != PREDICTOR_FORMAT:
-        raise ValueError(
-            f"{folder / CONFIG}: format = {config.get('format')!r}, expected {PREDICTOR_FORMAT!r}"
-        )
+    config = read_json(folder / CONFIG)
+    if not isinstance(config, dict) or config.get("format") != PREDICTOR_FORMAT:
+        got = config.get("format") if isinstance(config, dict) else type(config).__name__
+        raise ValueError(f"{folder / CONFIG}: format = {got!r}, expected {PREDICTOR_FORMAT!r}")
     cfg = config_from_dict(config["game"])
-    tensors = load_file(str(folder / WEIGHTS))
+    return SpoaPredictor(_members(folder / WEIGHTS, cfg, config), cfg, config)
+
+
+def _members(path: Path, cfg: GameConfig, config: dict) -> list[SpoaNet]:
+    """The ensemble's networks from ``predictor.safetensors``; a folder, a truncated or foreign
+    file, or tensors of other shapes than ``predictor.json``'s arch is an error naming the file."""
+    from safetensors.torch import load_file
+
+    if not path.is_file():
+        raise ValueError(f"{path} is a folder, not the predictor's weights file")
+    try:
+        tensors = load_file(str(path))
+    except Exception as e:  # safetensors raises its own error type for corrupt files
+        raise ValueError(f"{path} is corrupt ({type(e).__name__}: {e})") from None
     nets = []
     for k in range(int(config["ensemble"])):
         net = build_net(cfg, config["arch"])
-        net.load_state_dict(
-            {name[len(f"{k}.") :]: v for name, v in tensors.items() if name.startswith(f"{k}.")}
-        )
+        try:
+            net.load_state_dict(
+                {name[len(f"{k}.") :]: v for name, v in tensors.items() if name.startswith(f"{k}.")}
+            )
+        except RuntimeError as e:
+            first = str(e).strip().splitlines()[1:2] or [str(e)]
+            raise ValueError(
+                f"{path}: member {k} does not fit predictor.json's arch ({first[0].strip()})"
+            ) from None
         nets.append(net)
-    return SpoaPredictor(nets, cfg, config)
+    return nets
 
 
 def predict_spoa(folder: str | Path, states: GameStates) -> np.ndarray:

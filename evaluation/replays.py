@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from wildfire import BatchedWildfire, GameConfig, config_from_dict
-from wildfire.files import read_npz
+from wildfire.files import atomic_save_npz, read_npz
 from wildfire.layout import BURNT, HEALTHY
 
 from .behaviour import METRICS, Trajectories, episode_metrics
@@ -112,7 +112,6 @@ def record_replays(
 
 def save_replays(folder: str | Path, rep: Replays) -> Path:
     """Write ``replays.npz`` into ``folder`` atomically."""
-    from .store import atomic_save_npz
 
     path = Path(folder) / REPLAYS_FILE
     atomic_save_npz(

@@ -32,7 +32,8 @@ from pathlib import Path
 import pandas as pd
 
 from agents.kernels.threads import limit_threads
-from wildfire.files import atomic_write_text, check_writable
+from wildfire.checks import MAX_BOOTSTRAP, check_int
+from wildfire.files import atomic_folder, atomic_write_text, check_writable, is_part
 
 from .behaviour_section import behaviour_section, remove_behaviour_files
 from .figure_names import FIG7_STEM, TRUST_HEATMAP, fig8_stem
@@ -46,15 +47,43 @@ from .store import combine_evaluations, game_key, load_evaluation
 from .table3_format import both_conventions_line, fmt, table3_latex, table3_markdown
 from .trust import OPTIMA, TRUST_COLUMNS, beaten_lines, nashgap_table, read_nashgap
 
+REBASED = (".json", ".md", ".csv", ".html", ".tex")  # the report's text files, which may name its folder
+
 
 class NothingToReport(ValueError):
     """No scenario of the runs folder has finished MG and MMDP evaluations (any other
     ``ValueError`` of the report is a fault in what it found)."""
 
 
-def build_report(
+def build_report(runs: Path, out: Path | None = None, *args, **kwargs) -> Path:
+    """Write the report (``report_into``'s arguments) into a copy beside its folder (``<runs>/report``
+    by default) and swap it in at the end, so a killed report leaves the previous one whole; returns
+    its folder."""
+    final = Path(out or runs / "report")
+    with atomic_folder(final) as stage:
+        report_into(runs, stage, *args, **kwargs)
+        rebase_paths(stage, final)
+    return final
+
+
+def rebase_paths(stage: Path, final: Path) -> None:
+    """The paths of ``stage`` that the report's text files name (a merged evaluation's folder in
+    ``spoa.json``), named as they will be once it is moved to ``final``."""
+    pairs = [(str(stage.resolve()), str(final.resolve())), (str(stage), str(final))]
+    for f in stage.rglob("*"):
+        if f.suffix not in REBASED or not f.is_file():
+            continue
+        text = f.read_text(encoding="utf-8")
+        new = text
+        for a, b in pairs:
+            new = new.replace(a, b)
+        if new != text:
+            atomic_write_text(f, new)
+
+
+def report_into(
     runs: Path,
-    out: Path | None = None,
+    out: Path,
     single: bool = False,
     ci: str = "bootstrap",
     n_boot: int = 1000,
@@ -66,8 +95,8 @@ def build_report(
     level: float = 0.95,
     workers: int = 1,
     behaviour_states: dict[str, list[tuple[int, int]]] | None = None,
-) -> Path:
-    """Write the report; returns its folder. Raises ``NothingToReport`` when nothing is evaluated.
+) -> None:
+    """Write the report into ``out``. Raises ``NothingToReport`` when nothing is evaluated.
 
     ``references``: evaluate the greedy reference when it is missing (one more evaluation per
     scenario, ``workers`` processes); references already evaluated are compared either way.
@@ -78,8 +107,7 @@ def build_report(
     are computed besides those of the highest- and lowest-sPoA states."""
     if optimum not in OPTIMA:
         raise ValueError(f"optimum = {optimum!r} is invalid: one of {list(OPTIMA)}")
-    out = out or runs / "report"
-    scenarios = sorted(d.name for d in runs.iterdir() if d.is_dir() and d.name != "report")
+    scenarios = sorted(d.name for d in runs.iterdir() if d.is_dir() and d.name != "report" and not is_part(d))
     rows, panels, text = [], [], []
     for sc in scenarios:
         mg_ev = find_evaluations(runs, sc, "mg")
@@ -217,7 +245,6 @@ def build_report(
         fig8 += ["", *report_explorer(runs, out), ""]
     md = ["# sPoA report\n", table3_markdown(t3), *fig8, "", *text]
     atomic_write_text(out / "report.md", "\n".join(md))
-    return out
 
 
 def altruism_families(rows: list[dict], configs: list) -> dict[str, list[tuple[float, dict]]]:
@@ -269,8 +296,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(
                 f"--behaviour-episodes = {args.behaviour_episodes} is invalid: an integer >= 0 (0: skip)"
             )
-        if args.bootstrap < 1:
-            raise ValueError(f"--bootstrap = {args.bootstrap} is invalid: an integer >= 1")
+        check_int("--bootstrap", args.bootstrap, 1, MAX_BOOTSTRAP)
         if not 0 < args.level < 1:
             raise ValueError(f"--level = {args.level} is invalid: in (0, 1)")
         if args.workers < 1:

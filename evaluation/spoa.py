@@ -19,10 +19,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from wildfire.checks import MAX_BOOTSTRAP, check_int
 from wildfire.files import atomic_write_text, check_writable
 
 from .figure_names import SPOA_HEATMAP
-from .poa import CI_METHODS, SIGNS, TABLE3_COLUMNS, PoAResult, compute_poa, walled_grid_cells
+from .poa import CI_METHODS, SIGNS, TABLE3_COLUMNS, PoAResult, compute_poa, resolve_sign, walled_grid_cells
 from .store import EvalData, game_key, load_evaluation
 
 
@@ -35,8 +36,14 @@ def check_pair(mg: EvalData, mmdp: EvalData, ignore: tuple[str, ...] = ()) -> No
         )
     if not np.array_equal(mg.centers, mmdp.centers):
         raise ValueError(f"{mg.folder} and {mmdp.folder} were evaluated on different states")
-    if mg.meta["policy"].get("setting") == "mmdp":
+    mg_setting = mg.meta["policy"].get("setting")
+    if mg_setting == "mmdp":
         raise ValueError(f"--mg {mg.folder} holds an MMDP-trained policy: did you swap --mg and --mmdp?")
+    if mg_setting not in ("mg", None):  # None: a policy object of the Python API, no record to check
+        raise ValueError(
+            f"--mg {mg.folder} is an evaluation of {mg.meta['policy'].get('name')!r} (setting {mg_setting!r}): "
+            "the equilibrium side of sPoA must be an MG-setting run's evaluation"
+        )
     if mmdp.meta["policy"].get("setting") == "mg":
         raise ValueError(f"--mmdp {mmdp.folder} holds an MG-trained policy: did you swap --mg and --mmdp?")
     if mg.meta["gamma"] != mmdp.meta["gamma"]:
@@ -102,15 +109,15 @@ def main(argv: list[str] | None = None) -> int:
     """Console entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
     try:
-        if args.bootstrap < 1:
-            raise ValueError(f"--bootstrap = {args.bootstrap} is invalid: >= 1")
+        check_int("--bootstrap", args.bootstrap, 1, MAX_BOOTSTRAP)
         if not 0 < args.level < 1:
             raise ValueError(f"--level = {args.level} is invalid: in (0, 1)")
         mg, mmdp = load_evaluation(args.mg), load_evaluation(args.mmdp)
         check_pair(mg, mmdp)
-        check_writable(args.out, "--out")
+        sign = resolve_sign(args.sign, mg.returns, mmdp.returns, flag="--sign")
+        check_writable(args.out, "--out", create=False)  # made by write_spoa
         res = compute_poa(
-            mg.returns, mmdp.returns, mg.centers, scenario=mg.scenario, sign=args.sign, ci=args.ci,
+            mg.returns, mmdp.returns, mg.centers, scenario=mg.scenario, sign=sign, ci=args.ci,
             n_boot=args.bootstrap, level=args.level, seed=args.seed,
             grid_cells=walled_grid_cells(mg.config.n),
         )  # fmt: skip

@@ -29,14 +29,15 @@ import numpy as np
 from agents.help_format import DefaultsHelpFormatter
 from agents.kernels.threads import limit_threads
 from wildfire import GameConfig
-from wildfire.files import atomic_write_text, check_writable, read_npz
+from wildfire.checks import MAX_BOOTSTRAP, check_episodes, check_int
+from wildfire.files import atomic_save_npz, atomic_write_text, check_writable, read_json, read_npz
 
 from .policies import build_policy, check_policy_spec
 from .spoa import check_pair, json_safe
 from .state_features import descriptor_names, descriptors
 from .state_poa import state_spoa
 from .state_sampling import SOURCES, SampledStates, from_arrays, sample_states
-from .store import EvalData, atomic_save_npz, game_key, load_evaluation, run_evaluation
+from .store import EvalData, game_key, load_evaluation, run_evaluation
 
 STATES_FORMAT = "wildfire-spoa/states-v1"
 REFERENCES = ("auto", "initial", "step0")
@@ -110,7 +111,7 @@ def prepare_states(out: Path, meta: dict, policies: dict, cfg: GameConfig, say=p
     """The sampled states of ``out`` (loaded on a resume, else sampled and written)."""
     mpath, spath = out / "states.json", out / "states.npz"
     if mpath.exists():
-        old = json.loads(mpath.read_text())
+        old = read_json(mpath)
         diff = [k for k in _SETTINGS if old.get(k) != meta.get(k)]
         if old.get("format") != STATES_FORMAT or diff:
             raise ValueError(
@@ -182,10 +183,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def check_args(args: argparse.Namespace) -> tuple:
     """Every flag checked before work: the run pair, the config, and the ePoA reference."""
-    for flag in ("states", "episodes", "batch_size", "workers", "bootstrap"):
-        v = getattr(args, flag)
-        if v < 1:
-            raise ValueError(f"--{flag.replace('_', '-')} = {v} is invalid: an integer >= 1")
+    for flag in ("states", "batch_size", "workers"):
+        check_int(f"--{flag.replace('_', '-')}", getattr(args, flag), 1)
+    check_episodes("--episodes", args.episodes)
+    check_int("--bootstrap", args.bootstrap, 1, MAX_BOOTSTRAP)
     if not 0 < args.level < 1:
         raise ValueError(f"--level = {args.level} is invalid: in (0, 1)")
     args.sources = parse_sources(args.sources)
@@ -202,7 +203,7 @@ def check_args(args: argparse.Namespace) -> tuple:
             f"--steps = {args.steps} has no step 0: the ePoA reference needs states from d0 "
             "(add 0) or finished initial-state evaluations (--reference initial)"
         )
-    check_writable(args.out, "--out")
+    check_writable(args.out, "--out", create=False)  # made by prepare_states
     return mg, mm, ref
 
 

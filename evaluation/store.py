@@ -35,7 +35,8 @@ import numpy as np
 import pandas as pd
 
 from wildfire import GameConfig, GameStates, config_from_dict
-from wildfire.files import atomic_write, atomic_write_text, read_npz
+from wildfire.files import atomic_save_npz, atomic_write_text, read_json, read_npz
+from wildfire.scenario_identity import NOT_THE_GAME
 
 from .hoeffding import return_range
 from .montecarlo import EpisodeStats, evaluate_unit, plan_units
@@ -46,11 +47,6 @@ _RESUME_KEYS = (
     "game", "policy", "episodes", "seed", "batch_size", "deterministic", "states", "reward", "start",
     "states_sha256",
 )  # fmt: skip
-
-
-def atomic_save_npz(path: Path, **arrays: np.ndarray) -> None:
-    """``np.savez_compressed`` written atomically."""
-    atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays), suffix=".npz")
 
 
 def unit_path(parts: Path, k: int) -> Path:
@@ -201,7 +197,7 @@ def run_evaluation(
     if mpath.exists():
         from .policies import policy_identity
 
-        old = json.loads(mpath.read_text())
+        old = read_json(mpath)
         same = lambda k, a, b: policy_identity(a or {}) == policy_identity(b) if k == "policy" else a == b  # noqa: E731
         diff = [k for k in _RESUME_KEYS if not same(k, old.get(k), meta.get(k))]
         if old.get("format") != EVAL_FORMAT or diff:
@@ -327,9 +323,10 @@ def load_evaluation(folder: str | Path) -> EvalData:
         raise FileNotFoundError(f"{folder}: no such evaluation folder")
     if not mpath.exists():
         raise FileNotFoundError(f"{folder} is not an evaluation folder: it has no eval.json")
-    meta = json.loads(mpath.read_text())
-    if meta.get("format") != EVAL_FORMAT:
-        raise ValueError(f"{mpath}: format = {meta.get('format')!r}, expected {EVAL_FORMAT!r}")
+    meta = read_json(mpath)
+    if not isinstance(meta, dict) or meta.get("format") != EVAL_FORMAT:
+        got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+        raise ValueError(f"{mpath}: format = {got!r}, expected {EVAL_FORMAT!r}")
     if not meta.get("complete") or not (folder / "episodes.npz").exists():
         raise ValueError(f"{folder}: the evaluation is not finished (rerun the same command to resume it)")
     arrs = read_npz(folder / "episodes.npz", ("returns", "burnt", "length", "terminated", "centers"))
@@ -350,7 +347,7 @@ def game_key(meta_game: dict, ignore: Sequence[str] = ()) -> dict:
     """The game's dynamics and layout, without its reward setting (social returns ignore it) and
     without the fields named in ``ignore`` (e.g. ``name`` and ``altruism_weight`` for an MMDP run
     shared by every altruism weight)."""
-    drop = ("setting", "description", *ignore)
+    drop = (*NOT_THE_GAME, *ignore)
     return {k: v for k, v in meta_game.items() if k not in drop}
 
 

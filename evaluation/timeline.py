@@ -24,13 +24,14 @@ import torch
 from agents.help_format import DefaultsHelpFormatter
 from agents.kernels.threads import limit_threads
 from wildfire import BatchedWildfire, GameConfig, GameStates, render_frame, save_gif
+from wildfire.checks import MAX_BOOTSTRAP, check_episodes, check_int
 from wildfire.config import fire_center_error
-from wildfire.files import atomic_write, atomic_write_text, check_writable
+from wildfire.files import atomic_save_npz, atomic_write, atomic_write_text, check_writable
 
 from .spoa import json_safe
 from .state_poa import state_spoa
 from .states import initial_reference, load_pair
-from .store import atomic_save_npz, load_evaluation, run_evaluation
+from .store import load_evaluation, run_evaluation
 
 TIMELINE_FORMAT = "wildfire-spoa/timeline-v1"
 EPISODE_TAG = 0x71AE
@@ -150,16 +151,15 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     limit_threads(1)
     try:
-        for flag in ("every", "episodes", "batch_size", "workers", "bootstrap", "fps"):
-            if getattr(args, flag) < 1:
-                raise ValueError(
-                    f"--{flag.replace('_', '-')} = {getattr(args, flag)} is invalid: an integer >= 1"
-                )
+        for flag in ("every", "batch_size", "workers", "fps"):
+            check_int(f"--{flag.replace('_', '-')}", getattr(args, flag), 1)
+        check_episodes("--episodes", args.episodes)
+        check_int("--bootstrap", args.bootstrap, 1, MAX_BOOTSTRAP)
         (mg_cfg, mg_info), (mm_cfg, mm_info) = load_pair(args.mg, args.mmdp)
         err = fire_center_error(mg_cfg, tuple(args.fire))
         if err:
             raise ValueError(f"--fire: {err}")
-        check_writable(args.out, "--out")
+        check_writable(args.out, "--out", create=False)  # made by the first file written
         from .policies import build_policy
 
         policies = {"mg": build_policy(args.mg, mg_cfg), "mmdp": build_policy(args.mmdp, mm_cfg)}

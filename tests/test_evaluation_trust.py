@@ -16,8 +16,9 @@ from evaluation.hoeffding import return_range
 from evaluation.optimality import OPTIMALITY_COLUMNS, beaten_summary, optimality_table, per_state_gap
 from evaluation.poa import benjamini_hochberg, compute_poa
 from evaluation.report import build_report
-from evaluation.store import EVAL_FORMAT, atomic_save_npz, load_evaluation, value_table
+from evaluation.store import EVAL_FORMAT, load_evaluation, value_table
 from wildfire import GameConfig, load_scenario
+from wildfire.files import atomic_save_npz
 from wildfire_spoa.cli import main as job_main
 
 from helpers import const

@@ -570,14 +570,10 @@ def test_the_readme_names_the_machines_of_trained_runs_only():
                "machine": machine, "train_minutes": None, "eval_minutes": None}  # fmt: skip
     exp = {"id": "table3", "title": "T", "status": "not started", "runs": [started], "files": [],
            "behaviour_states_paper": {}, "behaviour_states_forest": {}}  # fmt: skip
-    row = next(
-        line for line in readme(CAMP, [exp], "", "long", "", 0.0).splitlines() if line.startswith("| table3")
-    )
+    row = next(line for line in readme(CAMP, [exp], "", "", 0.0).splitlines() if line.startswith("| table3"))
     assert "| not started | 0/1 | — | — |" in row
     exp["runs"] = [started | {"trained": True}]
-    row = next(
-        line for line in readme(CAMP, [exp], "", "long", "", 0.0).splitlines() if line.startswith("| table3")
-    )
+    row = next(line for line in readme(CAMP, [exp], "", "", 0.0).splitlines() if line.startswith("| table3"))
     assert "2 CPUs, x86_64" in row
 
 
@@ -597,7 +593,5 @@ def test_the_readme_names_every_commit_and_machine_that_trained_a_run(tmp_path):
     assert rec["commit"] == "aaaa" and rec["commits"] == ["aaaa", "bbbb"] and rec["machines"] == [a, b]
     exp = {"id": "table3", "title": "T", "status": "partial", "runs": [rec], "files": [],
            "behaviour_states_paper": {}, "behaviour_states_forest": {}}  # fmt: skip
-    row = next(
-        line for line in readme(CAMP, [exp], "", "long", "", 0.0).splitlines() if line.startswith("| table3")
-    )
+    row = next(line for line in readme(CAMP, [exp], "", "", 0.0).splitlines() if line.startswith("| table3"))
     assert "| aaaa, bbbb |" in row and "2 CPUs, x86_64; 8 CPUs, arm64" in row

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from agents.hyperparams import HyperparamError, resolve, validate
+from agents.hyperparams.warm_start import check_warm_start
 from agents.inference.baselines import make_baseline
 from agents.learners import make_trainer
-from agents.learners.warm_start import check_warm_start, clone, record, warm_start
+from agents.learners.warm_start import clone, record, warm_start
 from agents.train import main as train_main
 from wildfire import BatchedWildfire, load_scenario
 

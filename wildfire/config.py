@@ -11,10 +11,15 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from .checks import check_int
 from .layout import obs_planes
 
 Setting = Literal["mg", "mmdp"]
 SETTINGS: tuple[str, ...] = ("mg", "mmdp")
+# The largest forest: an agent's observation is C x (n + 1)^2 values, the input of the first layer
+# (n = 64, 2 agents: 21,126 inputs, 5.4M weights of a 256-unit layer per net); beyond it the networks
+# and the batched games no longer fit a machine's memory (the shipped forests are 15 x 15 and 20 x 20).
+MAX_N = 64
 
 
 class ConfigError(ValueError):
@@ -162,8 +167,7 @@ def _check_prob(name: str, p: Any) -> None:
 
 
 def _check_int(name: str, v: Any, lo: int) -> None:
-    if not isinstance(v, int) or isinstance(v, bool) or v < lo:
-        _fail(name, v, f"an integer >= {lo}")
+    check_int(name, v, lo, error=ConfigError)
 
 
 def _check_cell(name: str, cell: Any, n: int) -> None:
@@ -180,7 +184,8 @@ def _check_cell(name: str, cell: Any, n: int) -> None:
 
 def validate(cfg: GameConfig) -> None:
     """Raise ``ConfigError`` naming the first invalid field; called on construction."""
-    _check_int("n", cfg.n, 2)
+    why = "the observation and the first layer grow as (n + 1)^2"
+    check_int("n", cfg.n, 2, MAX_N, why=why, error=ConfigError)
     _check_int("n_agents", cfg.n_agents, 1)
     _check_int("horizon", cfg.horizon, 1)
     _check_int("fire_size", cfg.fire_size, 1)

@@ -1,9 +1,11 @@
 """Atomic file writes, used by every module that writes results: a temporary ``.part`` file beside
 the target, then one rename, so a killed process never leaves a half-written file under the
-final name. And the one reader of NumPy archives, which never unpickles."""
+final name. And the readers of input files (NumPy archives, which are never unpickled, JSON and
+YAML), whose errors name the file."""
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import re
@@ -135,13 +137,19 @@ def atomic_folder(path: str | Path) -> Iterator[Path]:
             shutil.rmtree(stage)
 
 
-def check_writable(folder: str | Path, flag: str) -> None:
-    """Fail before any work, naming ``flag``, when ``folder`` cannot be created and written."""
+def check_writable(folder: str | Path, flag: str, create: bool = True) -> None:
+    """Fail before any work, naming ``flag``, when ``folder`` cannot be created and written. With
+    ``create=False`` a missing folder is left uncreated (its nearest existing parent is probed), for
+    a command that makes it only once every other check has passed."""
     folder = Path(folder)
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        if create:
+            folder.mkdir(parents=True, exist_ok=True)
+        probe = folder if create else _nearest_existing(folder)
+        if not probe.is_dir():
+            raise NotADirectoryError(errno.ENOTDIR, f"{probe} is a file")
         # a probe of this process's own: runs that start side by side check the same folder
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-probe-"):
+        with tempfile.NamedTemporaryFile(dir=probe, prefix=".write-probe-"):
             pass
     except OSError as e:
         raise ValueError(
@@ -149,13 +157,69 @@ def check_writable(folder: str | Path, flag: str) -> None:
         ) from None
 
 
+def _nearest_existing(folder: Path) -> Path:
+    """``folder`` if it exists, else its nearest parent that does."""
+    for p in (folder, *folder.absolute().parents):
+        if p.exists():
+            return p
+    return Path("/")
+
+
+def first_missing(folder: str | Path) -> Path | None:
+    """The outermost folder on ``folder``'s path that does not exist yet (None when ``folder``
+    exists): what a command that makes ``folder`` and is then refused must remove again."""
+    folder = Path(folder).absolute()
+    missing = [p for p in (folder, *folder.parents) if not p.exists()]
+    return missing[-1] if missing else None
+
+
+def _need_file(path: Path) -> None:
+    """Raise ``FileNotFoundError`` naming ``path`` unless it is a file."""
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file" + (" (it is a folder)" if path.is_dir() else ""))
+
+
+def read_json(path: str | Path) -> Any:
+    """The JSON value in ``path``. A missing file, a folder, or text that is not JSON is an error
+    naming the file (the parser's own message names none)."""
+    path = Path(path)
+    _need_file(path)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise ValueError(f"{path} is not valid JSON: not UTF-8 text") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path} is not valid JSON: {e.msg} (line {e.lineno}, column {e.colno})") from None
+
+
+def read_yaml(path: str | Path) -> Any:
+    """The YAML value in ``path`` (None for an empty file), read safely. A missing file, a folder,
+    or text that is not YAML is a one-line error naming the file and the place."""
+    import yaml
+
+    path = Path(path)
+    _need_file(path)
+    try:
+        return yaml.safe_load(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise ValueError(f"{path} is not valid YAML: not UTF-8 text") from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+        raise ValueError(f"{path} is not valid YAML: {getattr(e, 'problem', None) or e}{where}") from None
+
+
+def atomic_save_npz(path: str | Path, **arrays: np.ndarray) -> None:
+    """``np.savez_compressed`` written atomically."""
+    atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays), suffix=".npz")
+
+
 def read_npz(path: str | Path, required: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     """Every array of a NumPy ``.npz`` archive, read with ``allow_pickle=False`` (an object array,
     whose loading would unpickle, is refused). A missing file, one that is not such an archive, or
     one without a ``required`` array is an error naming the file."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such file" + (" (it is a folder)" if path.is_dir() else ""))
+    _need_file(path)
     try:
         z = np.load(path, allow_pickle=False)
     except (ValueError, OSError, EOFError, zipfile.BadZipFile) as e:

@@ -1,7 +1,7 @@
 """Named scenarios: YAML data files shipped in ``wildfire/scenarios/``, loaded into ``GameConfig``.
 
 A file holds any ``GameConfig`` field except ``name`` (the file's stem); missing fields take the
-paper's defaults. ``load_scenario`` also takes a path to a user's own ``.yaml`` file.
+paper's defaults (an empty file is refused: write ``{}`` for the default game). ``load_scenario`` also takes a path to a user's own ``.yaml`` file.
 """
 
 from __future__ import annotations
@@ -11,9 +11,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from .config import CONFIG_KEYS, ConfigError, GameConfig, Region, Wind
+from .files import read_yaml
 
 _FILE_KEYS = tuple(k for k in CONFIG_KEYS if k != "name")
 
@@ -84,6 +83,21 @@ def config_from_dict(data: dict[str, Any], name: str = "custom") -> GameConfig:
     return GameConfig(**kw)
 
 
+def _read_file(path: Path, name: str | Path) -> Any:
+    """A scenario file's data; a folder, a file that is not YAML or an empty one (which would run
+    the default game unnoticed) is a ``ConfigError``."""
+    try:
+        data = read_yaml(path)
+    except (OSError, ValueError) as e:
+        raise ConfigError(f"scenario = {str(name)!r} is invalid: {e}") from None
+    if data is None:
+        raise ConfigError(
+            f"scenario = {str(name)!r} is invalid: {path} is empty; a scenario file holds the config keys "
+            "that differ from the defaults (write {} for the default game)"
+        )
+    return data
+
+
 def load_scenario(name: str | Path, **overrides: Any) -> GameConfig:
     """The config of a shipped scenario (by name) or of a ``.yaml`` file (by path), with overrides.
 
@@ -104,8 +118,7 @@ def load_scenario(name: str | Path, **overrides: Any) -> GameConfig:
                 f"scenario = {str(name)!r} is invalid: not a shipped scenario nor a .yaml file.{hint} "
                 f"Shipped scenarios: {', '.join(names)}"
             )
-    with open(path, encoding="utf-8") as fh:
-        data = yaml.safe_load(fh) or {}
+    data = _read_file(path, name)
     if not isinstance(data, dict):
         raise ConfigError(
             f"scenario file {path} must hold a mapping of config keys, not {type(data).__name__}"

@@ -29,6 +29,7 @@ _EXPERIMENT_KEYS = {
     "heatmaps",
 }
 TABLE3_KEYS = ("epoa", "dpoa_mean", "dpoa_std", "dpoa_max")
+DEFAULT_PRESET = "long"  # reproduce's preset unless told: the least a reproduction should use
 HEATMAPS_RE = re.compile(r"fig\w+")  # a figure's stem: results/ lists figures/fig*.png
 
 

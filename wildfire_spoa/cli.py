@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 import time
+from contextlib import ExitStack
 from importlib import resources
 from pathlib import Path
 
@@ -25,10 +27,11 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 from agents.help_format import DefaultsHelpFormatter  # noqa: E402
-from wildfire.files import check_writable  # noqa: E402
+from wildfire.checks import MAX_TIMESTEPS, check_episodes, check_int  # noqa: E402
+from wildfire.files import check_writable, first_missing  # noqa: E402
 
 from .backends import add_backend_args, check_backend_args, make_backend  # noqa: E402
-from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob  # noqa: E402
+from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob, job_lock  # noqa: E402
 from .phases import guarded, run_evaluations, run_nashgaps, run_report, run_training, say  # noqa: E402
 
 SUBCOMMANDS = {
@@ -177,26 +180,23 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict
             p[key] = v
     if args.timesteps is not None:
         p.pop("game_steps", None)  # --timesteps counts agent-steps and wins over the preset's unit
-    for key in ("timesteps", "game_steps", "episodes", "save_freq"):
-        if key not in p:
-            continue
-        if int(p[key]) < 1:
-            raise JobError(f"--{key.replace('_', '-')} = {p[key]} is invalid: an integer >= 1")
+    for key in ("timesteps", "game_steps"):
+        if key in p:
+            check_int(f"--{key.replace('_', '-')}", p[key], 1, MAX_TIMESTEPS, error=JobError)
+    if "save_freq" in p:
+        check_int("--save-freq", p["save_freq"], 1, error=JobError)
+    check_episodes("--episodes", p["episodes"], error=JobError)
     p.setdefault("nashgap_timesteps", 0)
     p.setdefault("nashgap_episodes", 2)
-    if int(p["nashgap_timesteps"]) < 0:
-        raise JobError(
-            f"--nashgap-timesteps = {p['nashgap_timesteps']} is invalid: an integer >= 0 (0: no Nash gap)"
-        )
-    if int(p["nashgap_episodes"]) < 2:
-        raise JobError(f"--nashgap-episodes = {p['nashgap_episodes']} is invalid: an integer >= 2")
-    if int(p["behaviour_episodes"]) < 0:
-        raise JobError(f"--behaviour-episodes = {p['behaviour_episodes']} is invalid: an integer >= 0")
+    check_int(
+        "--nashgap-timesteps", p["nashgap_timesteps"], 0, MAX_TIMESTEPS, why="0: no Nash gap", error=JobError
+    )
+    check_episodes("--nashgap-episodes", p["nashgap_episodes"], error=JobError)
+    check_int("--behaviour-episodes", p["behaviour_episodes"], 0, error=JobError)
     if any(s < 0 for s in p["seeds"]) or len(set(p["seeds"])) != len(p["seeds"]):
         raise JobError(f"--seeds = {p['seeds']} is invalid: distinct integers >= 0")
     for key in ("jobs", "eval_workers"):
-        if getattr(args, key) < 1:
-            raise JobError(f"--{key.replace('_', '-')} = {getattr(args, key)} is invalid: an integer >= 1")
+        check_int(f"--{key.replace('_', '-')}", getattr(args, key), 1, error=JobError)
     from agents.hyperparams import block_names
 
     p["block"] = setting_blocks(p["block"])
@@ -223,13 +223,14 @@ def setting_blocks(block: str | dict) -> dict[str, str]:
 def plan_jobs(args: argparse.Namespace, p: dict) -> tuple[list[TrainJob], list[EvalJob]]:
     """Every training and evaluation job, checked against what is on disk and, for the runs still
     to train, by ``agents.train``'s own checks (and its learners built once), before any work."""
-    from wildfire import ConfigError, load_scenario
+    from wildfire import ConfigError
+    from wildfire.scenario_identity import resolve_scenario
 
     runs = Path(args.runs)
     train, evals, names = [], [], {}
     for sc in args.scenarios:
         try:
-            cfg = load_scenario(sc)
+            cfg = resolve_scenario(sc)
         except ConfigError as e:
             raise JobError(str(e)) from None
         if cfg.name in names:
@@ -240,7 +241,7 @@ def plan_jobs(args: argparse.Namespace, p: dict) -> tuple[list[TrainJob], list[E
         for seed in p["seeds"]:
             for setting in (s for s in TRAIN_ORDER if s in args.settings):
                 tj = TrainJob(cfg.name, setting, seed, runs, agent_steps(p, cfg.n_agents), p["block"][setting], int(p["save_freq"]),
-                              list(p.get("train_args", [])), p["overrides"], source=str(sc))  # fmt: skip
+                              list(p.get("train_args", [])), p["overrides"], source=str(sc), game=cfg.to_dict())  # fmt: skip
                 train.append(tj)
                 evals.append(EvalJob(tj, int(p["episodes"]), args.eval_seed))
     states = {id(j): ("force" if args.force else j.state()) for j in train}  # raises for folders in the way
@@ -306,24 +307,30 @@ def summarise(report: Path, scenarios: list[str]) -> None:
 
 
 def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
+    """The main job, holding its runs folder (``job_lock``) from its plan to its end."""
     from agents.kernels.threads import limit_threads
 
-    try:
-        p = resolve_settings(args, presets)
+    with ExitStack() as held:
+        made = first_missing(args.runs)  # what a refusal below removes again: it must leave nothing
         try:
-            check_writable(args.runs, "--runs")
-        except ValueError as e:
-            raise JobError(str(e)) from None
-        train, evals = plan_jobs(args, p)
-        backend = make_backend(args, parallel=args.jobs)
-    except JobError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    limit_threads(1)  # after the checks, which are quick without torch
-    try:
-        return _run_phases(args, p, train, evals, backend)
-    finally:
-        backend.close()
+            p = resolve_settings(args, presets)
+            try:
+                check_writable(args.runs, "--runs")
+            except ValueError as e:
+                raise JobError(str(e)) from None
+            held.enter_context(job_lock(Path(args.runs)))
+            train, evals = plan_jobs(args, p)
+            backend = make_backend(args, parallel=args.jobs)
+        except JobError as e:
+            if made is not None:  # made by this job, which holds its lock: no other job is in it
+                shutil.rmtree(made, ignore_errors=True)
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        limit_threads(1)  # after the checks, which are quick without torch
+        try:
+            return _run_phases(args, p, train, evals, backend)
+        finally:
+            backend.close()
 
 
 def _run_phases(

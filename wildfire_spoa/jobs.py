@@ -7,13 +7,18 @@ or corrupt folder: refuse before any work, never overwrite).
 
 from __future__ import annotations
 
+import fcntl
 import json
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents.learners.algos import DEFAULT_SHARING
 from agents.run_folder import is_trained, last_checkpoint, run_dir
 from wildfire.config import SETTINGS
+from wildfire.scenario_identity import game_differences
 
 TRAIN_ORDER = tuple(sorted(SETTINGS, key=lambda s: s != "mmdp"))  # the MMDP run first, then MG
 
@@ -34,11 +39,39 @@ class JobError(RuntimeError):
     """A job cannot run as asked; the message says why and what to do."""
 
 
+JOB_LOCK = ".wildfire-spoa.lock"  # in the runs folder: held by the one job using it, naming its pid
+
+
+@contextmanager
+def job_lock(runs: Path) -> Iterator[None]:
+    """Hold the runs folder (which must exist) for this job: a second job on it is refused at its
+    start, naming the first one's pid, instead of failing halfway on a run that job trains. An OS
+    lock (``fcntl``), released however the process ends."""
+    fh = open(Path(runs) / JOB_LOCK, "a+")  # noqa: SIM115
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        fh.seek(0)
+        pid = fh.read().strip() or "unknown"
+        fh.close()
+        raise JobError(
+            f"another wildfire-spoa job is using {runs} (pid {pid}): let it finish, or stop it first"
+        ) from None
+    try:
+        fh.truncate(0)
+        fh.write(str(os.getpid()))
+        fh.flush()
+        yield
+    finally:
+        fh.close()
+
+
 @dataclass
 class TrainJob:
     """One ``agents.train`` run: scenario, setting (with its default reduction) and seed.
     ``scenario`` is the game's name (its folder); ``source`` what ``--scenario`` is given
-    (the same name, or a .yaml file)."""
+    (the same name, or a .yaml file); ``game`` the game it gives (``GameConfig.to_dict()``): a run
+    folder of another game is never reused (none: not checked)."""
 
     scenario: str
     setting: str
@@ -50,6 +83,7 @@ class TrainJob:
     extra: list[str] = field(default_factory=list)
     overrides: list[str] = field(default_factory=list)
     source: str = ""
+    game: dict = field(default_factory=dict)
 
     @property
     def key(self) -> str:
@@ -83,6 +117,11 @@ class TrainJob:
             raise JobError(
                 f"{f} holds a run of {game.get('name')!r}/{conf.get('setting')!r}, not "
                 f"{self.scenario!r}/{self.setting!r}: move it away or pass --force"
+            )
+        if self.game and (diff := game_differences(game, self.game)):
+            raise JobError(
+                f"{f} holds a run of another game than {self.source or self.scenario} gives (the run's -> the "
+                f"asked: {'; '.join(diff)}): move it away or pass --force"
             )
         if conf.get("block", self.block) != self.block:
             raise JobError(
@@ -153,6 +192,11 @@ class EvalJob:
             m = json.loads(meta.read_text())
         except (OSError, json.JSONDecodeError):
             raise JobError(f"{meta} is unreadable: move {self.folder} away or pass --force") from None
+        if self.train.game and m.get("game") and (diff := game_differences(m["game"], self.train.game)):
+            raise JobError(
+                f"{self.folder} holds an evaluation of another game than {self.train.source or self.train.scenario} "
+                f"gives (the evaluation's -> the asked: {'; '.join(diff)}): move {self.folder} away or pass --force"
+            )
         if m.get("episodes") != self.episodes or m.get("seed") != self.seed:
             raise JobError(
                 f"{self.folder} holds an evaluation with {m.get('episodes')} episodes and seed {m.get('seed')}, "

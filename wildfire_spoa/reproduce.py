@@ -12,20 +12,22 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 import time
 from collections.abc import Iterator
-from contextlib import closing
+from contextlib import ExitStack, closing
 from pathlib import Path
 
 from agents.help_format import DefaultsHelpFormatter
 from agents.run_folder import is_trained
-from wildfire.files import check_writable, recover_folder
+from wildfire.checks import check_int
+from wildfire.files import check_writable, first_missing, recover_folder
 from wildfire.provenance import provenance
 
 from .backends import Backend, add_backend_args, check_backend_args, make_backend
-from .campaign import Campaign, Experiment, load_campaign
-from .jobs import EvalJob, JobError, TrainJob
+from .campaign import DEFAULT_PRESET, Campaign, Experiment, load_campaign
+from .jobs import EvalJob, JobError, TrainJob, job_lock
 from .phases import guarded, run_evaluations, run_nashgaps, run_report, say, training_stream
 
 LEDGER = "reproduce.jsonl"
@@ -35,8 +37,8 @@ def add_parser(sub: argparse._SubParsersAction, presets: dict[str, dict]) -> Non
     """The ``reproduce`` subcommand's flags."""
     ap = sub.add_parser("reproduce", help="the paper's whole campaign, resumable, and results/",
                         description=__doc__.split("\n\n")[1], formatter_class=DefaultsHelpFormatter)  # fmt: skip
-    ap.add_argument("--preset", default="long", choices=sorted(presets),
-                    help="the main job's preset for every run (long: the least a reproduction should use)")  # fmt: skip
+    ap.add_argument("--preset", default=DEFAULT_PRESET, choices=sorted(presets),
+                    help=f"the main job's preset for every run ({DEFAULT_PRESET}: the least a reproduction should use)")  # fmt: skip
     ap.add_argument(
         "--only", nargs="+", metavar="ID", help="run only these experiments (and those they need)"
     )
@@ -56,6 +58,9 @@ def add_parser(sub: argparse._SubParsersAction, presets: dict[str, dict]) -> Non
     ap.add_argument("--eval-seed", type=int, default=0, help="seed of the Monte Carlo evaluations")
     ap.add_argument("--retrain-collected", action="store_true",
                     help="train again the runs that results/ records as done on another machine")  # fmt: skip
+    ap.add_argument("--replace-kept", action="store_true",
+                    help="let runs of another preset, or of fewer agent-steps or episodes per fire, replace the "
+                         "rows results/ keeps (refused otherwise)")  # fmt: skip
     ap.add_argument("--collect-only", action="store_true",
                     help="train and evaluate nothing: rebuild the report and results/ from what is done")  # fmt: skip
     ap.add_argument("--no-progress", action="store_true", help="no progress bars (log lines instead)")
@@ -76,14 +81,14 @@ def run_args(exp: Experiment, args: argparse.Namespace, presets: dict[str, dict]
     return build_parser(presets).parse_args(argv)
 
 
-def plan(args: argparse.Namespace, presets: dict[str, dict]):
+def plan(args: argparse.Namespace, presets: dict[str, dict], hold: ExitStack | None = None):
     """Every experiment's jobs, checked before any work: ``(campaign, [(experiment, run args,
-    settings, train jobs, eval jobs)])``."""
+    settings, train jobs, eval jobs)])``. ``hold``: where the job's lock on --runs (``job_lock``) is
+    kept, taken once the folders are checked, before the runs are read."""
     from .cli import plan_jobs, resolve_settings
 
     for key in ("jobs", "eval_workers"):
-        if getattr(args, key) < 1:
-            raise JobError(f"--{key.replace('_', '-')} = {getattr(args, key)} is invalid: an integer >= 1")
+        check_int(f"--{key.replace('_', '-')}", getattr(args, key), 1, error=JobError)
     check_backend_args(args)
     camp = load_campaign(args.campaign)
     preset_seeds = tuple(presets[args.preset]["seeds"])
@@ -94,6 +99,8 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
             check_writable(folder, flag)
         except ValueError as e:
             raise JobError(str(e)) from None
+    if hold is not None:
+        hold.enter_context(job_lock(Path(args.runs)))
     planned = []
     for exp in chosen:
         a = run_args(exp, args, presets)
@@ -116,7 +123,54 @@ def plan(args: argparse.Namespace, presets: dict[str, dict]):
             [e for e in evals if e.train.key not in skip]) for exp, a, p, train, evals in planned]  # fmt: skip
     out = deferred_to_borrowers(out, collected, still_open)
     check_partners(out, Path(args.runs))
+    if not args.replace_kept:
+        check_kept_rows(out, args, presets)
     return camp, out
+
+
+def incoming_runs(planned: list, args: argparse.Namespace, presets: dict[str, dict]) -> dict[str, dict]:
+    """The runs a collection here may put into results/, by run key, as records with their preset
+    and measures: each planned run as this command makes it, and each one trained and evaluated in
+    --runs as it is (``run_records.preset_of``, from this machine's ledger)."""
+    from .run_records import ledger_for_results, preset_of, read_json, run_measures
+
+    runs = Path(args.runs)
+    ledger = [ledger_for_results(le) for le in read_ledger(runs)]
+    out = {}
+    for d in sorted({p.parent.parent for p in runs.glob("*/*/seed*/eval/eval.json")}):
+        key = d.relative_to(runs).as_posix()
+        if is_trained(d) and read_json(d / "eval" / "eval.json").get("complete"):
+            rec = {"folder": key, "scenario": d.parts[-3], **run_measures(d)}
+            out[key] = rec | {"preset": preset_of(rec, ledger, presets)}
+    episodes = {e.train.key: e.episodes for *_, evals in planned for e in evals}
+    for *_, train, _ in planned:
+        for j in train:
+            out[j.key] = {"folder": j.key, "scenario": j.scenario, "preset": args.preset,
+                          "agent_steps": j.timesteps, "episodes": episodes.get(j.key)}  # fmt: skip
+    return out
+
+
+def check_kept_rows(planned: list, args: argparse.Namespace, presets: dict[str, dict]) -> None:
+    """Refuse, before any work, in one line naming the row, a collection that would replace a row
+    results/ keeps with a run of another preset, or of fewer agent-steps or episodes per fire
+    (``run_records.kept_row_conflict``); ``--replace-kept`` lets it."""
+    from .run_records import describe_run, is_collected, kept_row_conflict, preset_of, read_json
+
+    meta = read_json(Path(args.results) / "campaign.json")
+    exps = meta.get("experiments", [])
+    ledger = [le for e in exps for le in e.get("ledger", [])]
+    incoming = incoming_runs(planned, args, presets)
+    for e in exps:
+        for kept in [r for r in e.get("runs", []) if is_collected(r) and r["folder"] in incoming]:
+            kept = kept | {"preset": preset_of(kept, ledger, presets)}
+            new = incoming[kept["folder"]]
+            why = kept_row_conflict(kept, new)
+            if why:
+                raise JobError(
+                    f"{args.results} keeps {e.get('id')}'s row {kept['folder']}, made with {describe_run(kept)}; "
+                    f"{Path(args.runs) / kept['folder']}, of {describe_run(new)}, would replace it ({why}): "
+                    "pass --replace-kept to replace it, or collect into another --results"
+                )
 
 
 def deferred_to_borrowers(planned: list, collected: set[str], still_open: list[list[set[str]]]) -> list:
@@ -318,17 +372,21 @@ def behaviour_states(camp: Campaign) -> dict[str, list[tuple[int, int]]]:
 def cmd_reproduce(args: argparse.Namespace, presets: dict[str, dict]) -> int:
     from agents.kernels.threads import limit_threads
 
-    try:
-        camp, planned = plan(args, presets)
-        backend = make_backend(args, parallel=args.jobs)
-    except JobError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    limit_threads(1)  # after the checks, which are quick without torch
-    try:
-        return _reproduce(args, camp, planned, backend)
-    finally:
-        backend.close()
+    with ExitStack() as held:  # the job's lock on --runs, from its plan to its end
+        made = [f for f in (first_missing(args.runs), first_missing(args.results)) if f is not None]
+        try:
+            camp, planned = plan(args, presets, held)
+            backend = make_backend(args, parallel=args.jobs)
+        except JobError as e:
+            for f in made:  # made by this job's checks, which hold the lock: a refusal leaves nothing
+                shutil.rmtree(f, ignore_errors=True)
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        limit_threads(1)  # after the checks, which are quick without torch
+        try:
+            return _reproduce(args, camp, planned, backend)
+        finally:
+            backend.close()
 
 
 def _reproduce(args: argparse.Namespace, camp: Campaign, planned: list, backend: Backend) -> int:

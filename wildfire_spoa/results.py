@@ -11,7 +11,9 @@ experiment's ``heatmaps`` figure, Fig. 5 and 6, and Fig. 8 drawn from every scen
 
 ``results/`` outlives the run folders: a scenario collected earlier (perhaps on another machine,
 whose ``runs/`` is gone) keeps its rows, files and run records until a newer collection of the same
-scenario or run replaces them, so a campaign can advance one scenario per machine. Learning curves
+scenario or run replaces them, so a campaign can advance one scenario per machine (``reproduce``
+refuses a replacement of another preset, or of fewer agent-steps or episodes per fire, unless
+``--replace-kept``). Learning curves
 are merged run by run, so Fig. 4's seeds can be trained on different machines. The run records
 and their minutes come from ``run_records``, the README's text and tables from ``results_readme``.
 """
@@ -49,6 +51,7 @@ from .run_records import (
     ledger_for_results,
     merge_ledger,
     merge_records,
+    preset_of,
     read_json,
     status,
 )
@@ -270,7 +273,8 @@ def write_results(
     """Write ``dest`` (results/) from the report and the run folders, keeping what an earlier
     collection put there for scenarios and runs this machine lacks (all of it with no report: a
     machine that has finished no scenario rebuilds the README and tables from ``dest``); returns
-    ``dest``. One change: a collection killed midway leaves ``dest`` as it was."""
+    ``dest``. One change: a collection killed midway leaves ``dest`` as it was. ``preset``: the
+    command's, whose seeds an experiment lists; each run's own preset is in its record (``preset_of``)."""
     with atomic_folder(dest) as stage:
         _write_results(camp, runs, report, stage, preset, ledger)
     return Path(dest)
@@ -281,7 +285,8 @@ def _write_results(
 ) -> None:
     from .cli import load_presets
 
-    seeds = list(load_presets()[preset]["seeds"])
+    presets = load_presets()
+    seeds = list(presets[preset]["seeds"])
     t3 = pd.read_csv(report / "table3.csv") if report is not None else pd.DataFrame(columns=TABLE3_COLUMNS)
     dest.mkdir(parents=True, exist_ok=True)
     before = read_json(dest / "campaign.json")
@@ -330,8 +335,9 @@ def _write_results(
         for r in here:
             r["collected"] = r["trained"] and r["evaluated"] and r["folder"] in used
         recs = merge_records(here, old_recs)
-        for r in recs:  # a kept record keeps the CPU-minutes its own machine's ledger gave it
+        for r in recs:  # a kept record keeps the CPU-minutes its own machine's ledger gave it, and its preset
             r.setdefault("cpu_minutes", cpu_minutes(r, ledger))
+            r["preset"] = preset_of(r, ledger, presets)
         every_record += recs
         exps.append({
             "id": exp.id, "title": exp.title, "status": status(recs), "runs": recs,
@@ -342,10 +348,10 @@ def _write_results(
             "ledger": [le for le in ledger if le.get("experiment") == exp.id],
         })  # fmt: skip
     total = campaign_cpu_minutes(every_record) / 60  # each run once, though experiments share runs
-    atomic_write_json(dest / "campaign.json", {"preset": preset, "cpu_hours": total, "experiments": exps,
+    atomic_write_json(dest / "campaign.json", {"cpu_hours": total, "experiments": exps,
                                                "paper_table3": camp.paper_table3})  # fmt: skip
     notes = (dest / NOTES).read_text(encoding="utf-8") if (dest / NOTES).exists() else ""
     from .figure_numbers import figure_numbers_markdown  # it formats numbers as this module does
 
     beyond = figure_numbers_markdown(camp, dest)
-    atomic_write_text(dest / "README.md", readme(camp, exps, table_md, preset, notes, total, beyond))
+    atomic_write_text(dest / "README.md", readme(camp, exps, table_md, notes, total, beyond))

@@ -3,6 +3,7 @@ experiments' table with their status, commits, machines, minutes and commands.""
 
 from __future__ import annotations
 
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,7 @@ import pandas as pd
 
 from evaluation.figure_names import behaviour_stem
 
-from .campaign import TABLE3_KEYS, Campaign
+from .campaign import DEFAULT_PRESET, TABLE3_KEYS, Campaign
 from .run_records import is_collected
 
 
@@ -73,17 +74,31 @@ def _gap_minutes(records: list[dict]) -> str:
     return f"{_minutes(records, 'nashgap_train_minutes') + _minutes(records, 'nashgap_eval_minutes'):.0f}"
 
 
+def row_presets(records: list[dict]) -> list[str]:
+    """The presets an experiment's trained runs were made with, from each run's own record."""
+    return sorted({r.get("preset") or "not recorded" for r in records if r["trained"]})
+
+
+def main_preset(exps: list[dict]) -> str:
+    """The preset most collected runs were made with (``DEFAULT_PRESET`` while none is collected)."""
+    counts = Counter(r["preset"] for e in exps for r in e["runs"] if is_collected(r) and r.get("preset"))
+    return max(sorted(counts), key=counts.__getitem__) if counts else DEFAULT_PRESET
+
+
 def readme(
-    camp: Campaign, exps: list[dict], table_md: str, preset: str, notes: str, cpu_h: float, beyond: str = ""
+    camp: Campaign, exps: list[dict], table_md: str, notes: str, cpu_h: float, beyond: str = ""
 ) -> str:
-    """``results/README.md``; ``beyond``: the section on the experiments beyond Table 3 (``figure_numbers``)."""
+    """``results/README.md``; ``beyond``: the section on the experiments beyond Table 3 (``figure_numbers``).
+    Each row's preset is its runs' own (``run_records.preset_of``), never the collecting command's."""
+    preset = main_preset(exps)
     out = [
         "# The paper, reproduced with wildfire-spoa",
         "",
         "Made by `wildfire-spoa reproduce` (this folder is rewritten by it; a scenario collected earlier, "
         "perhaps on another machine, is kept until it is collected again; `notes.md` is written by hand).",
-        f"Every run uses the `{preset}` preset unless a row says otherwise; sPoA is taken from one MG/MMDP pair "
-        "(seed 0), the paper's protocol. Re-run or continue the whole campaign with",
+        f"Each row names the preset its runs were made with, from each run's own record (most use `{preset}`); "
+        "sPoA is taken from one MG/MMDP pair (seed 0), the paper's protocol. Re-run or continue the whole "
+        "campaign with",
         "",
         "```bash",
         f"wildfire-spoa reproduce --preset {preset}",
@@ -96,8 +111,9 @@ def readme(
         "",
         "## Experiments",
         "",
-        "| id | experiment | status | runs done | commit | machine | training min | evaluation min | Nash gap min | command |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| id | experiment | status | runs done | commit | machine | training min | evaluation min | Nash gap min | "
+        "preset | command |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for e in exps:
         recs = e["runs"]
@@ -114,11 +130,13 @@ def readme(
             }
         ) or (["not recorded"] if trained else ["—"])
         done = sum(is_collected(r) for r in recs)
+        presets = row_presets(recs)
+        again = presets[0] if len(presets) == 1 and presets[0] != "not recorded" else preset
         out.append(
             f"| {e['id']} | {e['title']} | {e['status']} | {done}/{len(recs)} | {', '.join(c[:12] for c in commits)} | "
             f"{'; '.join(machines)} | {_minutes(recs, 'train_minutes'):.0f} | {_minutes(recs, 'eval_minutes'):.0f} | "
-            f"{_gap_minutes(recs)} | "
-            f"`wildfire-spoa reproduce --only {e['id']} --preset {preset}` |"
+            f"{_gap_minutes(recs)} | {', '.join(presets) or '—'} | "
+            f"`wildfire-spoa reproduce --only {e['id']} --preset {again}` |"
         )
     out += ["", "## Table 3", "", "Each cell: the paper's value / ours by eq. 18 over S0 (the primary convention) / "
             "ours as the authors' code computes it (ePoA as the ratio of means, dPoA over the walled grid with "

@@ -15,6 +15,7 @@ import numpy as np
 
 from agents.run_folder import is_trained, listed_sessions
 from evaluation import nashgap
+from wildfire.scenario_identity import game_hash
 
 from .campaign import Experiment
 from .jobs import TRAIN_ORDER, run_key, run_key_parts
@@ -78,6 +79,18 @@ def _distinct(items: list) -> list:
     return [x for k, x in enumerate(items) if x not in items[:k]]
 
 
+def run_measures(folder: Path) -> dict:
+    """What a kept row is compared by: the run's agent-steps (``config.json``), its evaluation's
+    episodes per fire (``eval.json``) and its game (``game.json``, ``game_hash``); None where absent."""
+    conf = read_json(folder / "config.json")
+    game = read_json(folder / "game.json")
+    return {
+        "agent_steps": int(conf.get("hyperparams", {}).get("n_timesteps", 0)) or None,
+        "episodes": read_json(folder / "eval" / "eval.json").get("episodes"),
+        "game_hash": game_hash(game) if game else None,
+    }
+
+
 def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
     """One run's state and provenance: trained, evaluated, commit, machine, minutes."""
     folder = runs / run_key(scenario, setting, seed)
@@ -86,12 +99,12 @@ def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
     prov = conf.get("provenance", {})
     sessions = listed_sessions(conf)
     trained = is_trained(folder)
+    measures = run_measures(folder)
     return {
         "scenario": scenario, "setting": setting, "seed": seed, "folder": str(folder.relative_to(runs)),
         "trained": trained, "evaluated": bool(ev.get("complete")),
-        "agent_steps": int(conf.get("hyperparams", {}).get("n_timesteps", 0)) or None,
-        "block": conf.get("block"), "episodes": ev.get("episodes"),
-        "commit": prov.get("git_commit"), "machine": prov.get("machine"),
+        "agent_steps": measures["agent_steps"], "block": conf.get("block"), "episodes": measures["episodes"],
+        "game_hash": measures["game_hash"], "commit": prov.get("git_commit"), "machine": prov.get("machine"),
         # every session's, oldest first: a run resumed by later code was trained by each commit
         "commits": _distinct([s.get("git_commit") for s in sessions]),
         "machines": _distinct([s.get("machine") for s in sessions]),
@@ -114,6 +127,59 @@ def is_collected(rec: dict) -> bool:
     """Whether a run record is trained, evaluated and in results/: a report used it (``collected``;
     records written before that flag existed were collected by construction)."""
     return bool(rec.get("trained") and rec.get("evaluated") and rec.get("collected", True))
+
+
+def preset_of(rec: dict, ledger: list[dict], presets: dict[str, dict]) -> str | None:
+    """The preset a run record was made with: the one it records, else the one preset whose agent-steps
+    and episodes per fire it has, else that of the newest ``ledger`` entry (results/ naming) that
+    trained it; None when nothing says."""
+    if rec.get("preset"):
+        return rec["preset"]
+    fits = matching_presets(rec, presets)
+    if len(fits) == 1:
+        return fits[0]
+    if not rec.get("trained", True):  # a run not trained (here) was made with no preset yet
+        return None
+    folder = f"runs/{rec['folder']}"
+    return next((le.get("preset") for le in reversed(ledger) if folder in le.get("trained", [])), None)
+
+
+def matching_presets(rec: dict, presets: dict[str, dict]) -> list[str]:
+    """The presets whose agent-steps a trained run record has, and whose episodes per fire, where it
+    records them."""
+    from wildfire import ConfigError, load_scenario
+
+    from .cli import agent_steps
+
+    if not rec.get("agent_steps"):
+        return []
+    try:
+        n_agents = load_scenario(rec.get("scenario") or run_key_parts(rec["folder"])[0]).n_agents
+    except ConfigError:  # a scenario no longer shipped: no preset's length can be told
+        return []
+    return [name for name, p in presets.items() if agent_steps(p, n_agents) == rec["agent_steps"]
+            and rec.get("episodes") in (None, int(p["episodes"]))]  # fmt: skip
+
+
+MEASURES = (("agent_steps", "agent-steps"), ("episodes", "episodes per fire"))  # a kept row's, at least
+
+
+def kept_row_conflict(kept: dict, new: dict) -> str | None:
+    """Why run record ``new`` may not replace ``kept``, a row results/ keeps (both with their
+    ``preset``): another preset than the kept row's, or fewer agent-steps or episodes per fire;
+    None when it may. What the kept row does not record is not compared."""
+    if kept.get("preset") and new.get("preset") != kept["preset"]:
+        return "another preset"
+    for key, what in MEASURES:
+        if kept.get(key) and (new.get(key) or 0) < kept[key]:
+            return f"fewer {what}"
+    return None
+
+
+def describe_run(rec: dict) -> str:
+    """A record's preset and measures, as a refusal names them."""
+    what = ", ".join(f"{rec.get(key) or 'unrecorded'} {name}" for key, name in MEASURES)
+    return f"the {rec.get('preset') or 'no known'} preset ({what})"
 
 
 def status(records: list[dict]) -> str:

@@ -8,6 +8,11 @@ from typing import Any
 
 import yaml
 
+from wildfire.checks import MAX_TIMESTEPS, check_int
+from wildfire.files import read_yaml
+
+from .errors import HyperparamError
+
 DEFAULT_FILE = Path(__file__).parent / "ppo.yml"
 ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU"}  # name -> torch.nn class (torch loads only to train)
 EXTRA_KEYS = ("n_timesteps", "n_envs", "policy", "warm_start")
@@ -15,16 +20,15 @@ POLICIES = ("MlpPolicy", "OneHotMlpPolicy", "TorusCnnPolicy")
 HIDDEN_DTYPES = ("float32", "bfloat16")  # OneHotMlpPolicy's hidden_dtype (agents.bf16_layers)
 
 
-class HyperparamError(ValueError):
-    """A hyperparameter file, block or override is invalid; the message says which and why."""
-
-
 def load_blocks(path: str | Path = DEFAULT_FILE) -> dict[str, dict]:
     """All blocks of a YAML hyperparameter file."""
     path = Path(path)
     if not path.exists():
         raise HyperparamError(f"--conf-file = {str(path)!r} is invalid: no such file")
-    blocks = yaml.safe_load(path.read_text()) or {}
+    try:
+        blocks = read_yaml(path) or {}
+    except (OSError, ValueError) as e:
+        raise HyperparamError(f"--conf-file = {str(path)!r} is invalid: {e}") from None
     if not isinstance(blocks, dict) or "default" not in blocks:
         raise HyperparamError(f"{path}: needs a mapping with a 'default' block")
     return blocks
@@ -119,22 +123,33 @@ def parse_schedule(key: str, value: Any):
     raise HyperparamError(f"{key} = {value!r} is invalid: a number > 0 or 'lin_<number>' (linear decay to 0)")
 
 
+PPO_ONLY_KEYS = ("clip_range", "clip_range_vf", "ent_coef", "vf_coef", "n_epochs", "max_grad_norm")
+
+
+def check_known_keys(hp: dict[str, Any], algo_cls: type) -> None:
+    """Refuse a hyperparameter that is neither one of ours nor an argument of ``algo_cls`` (a
+    typo such as ``n_epochz`` would otherwise be dropped or fail inside SB3)."""
+    import inspect
+
+    accepted = set(inspect.signature(algo_cls.__init__).parameters)
+    for k in hp:
+        if k not in EXTRA_KEYS and k not in accepted and k not in PPO_ONLY_KEYS:
+            raise HyperparamError(f"hyperparameter {k!r} is not an argument of {algo_cls.__name__}")
+
+
 def sb3_kwargs(hp: dict[str, Any], algo_cls: type, n_slots: int) -> dict[str, Any]:
     """Keyword arguments for ``algo_cls`` from resolved hyperparameters: drops our extra keys and
     those the algorithm does not take, turns ``batch_size: full`` and activation names into values."""
     import inspect
 
+    check_known_keys(hp, algo_cls)
     accepted = set(inspect.signature(algo_cls.__init__).parameters)
     out: dict[str, Any] = {}
     for k, v in hp.items():
-        if k in EXTRA_KEYS:
-            continue
+        if k in EXTRA_KEYS or k not in accepted:
+            continue  # our own keys, and PPO-specific ones dropped for e.g. TRPO (check_known_keys)
         if v is None and algo_cls.__name__ == "TRPO":
             continue  # e.g. target_kl: TRPO's trust-region size must be a number; keep its default
-        if k not in accepted:
-            if k in ("clip_range", "clip_range_vf", "ent_coef", "vf_coef", "n_epochs", "max_grad_norm"):
-                continue  # PPO-specific, dropped for e.g. TRPO
-            raise HyperparamError(f"hyperparameter {k!r} is not an argument of {algo_cls.__name__}")
         out[k] = copy.deepcopy(v)
     for k in SCHEDULED_KEYS:
         if isinstance(out.get(k), str):
@@ -157,13 +172,12 @@ def sb3_kwargs(hp: dict[str, Any], algo_cls: type, n_slots: int) -> dict[str, An
 
 def validate(hp: dict[str, Any]) -> None:
     """Check the values that would otherwise fail deep inside SB3."""
-    from ..learners.warm_start import check_warm_start
+    from .warm_start import check_warm_start
 
     check_warm_start(hp.get("warm_start"))
-    for k in ("n_timesteps", "n_envs", "n_steps"):
-        v = hp.get(k)
-        if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-            raise HyperparamError(f"{k} = {v!r} is invalid: an integer >= 1")
+    check_int("n_timesteps", hp.get("n_timesteps"), 1, MAX_TIMESTEPS, error=HyperparamError)
+    for k in ("n_envs", "n_steps"):
+        check_int(k, hp.get(k), 1, error=HyperparamError)
     b = hp.get("batch_size")
     if b != "full" and (not isinstance(b, int) or b < 2):
         raise HyperparamError(f"batch_size = {b!r} is invalid: an integer >= 2 or 'full'")

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import torch
 
-from wildfire.files import atomic_write, atomic_write_text
+from wildfire.files import atomic_write, atomic_write_text, read_json
 from wildfire.layout import N_ACTIONS
 
 from .mlp import MLPActor, MLPJointPolicy
@@ -93,33 +93,89 @@ def save_policy(
     return folder
 
 
-def load_policy(folder: str | Path) -> MLPJointPolicy:
-    """Load a joint policy from ``policy.json`` + ``policy.safetensors``; no unpickling.
-    Missing, foreign or corrupt files raise ``PolicyFileError`` naming the file."""
-    from safetensors.torch import load_file
-
+def read_policy_meta(folder: str | Path) -> dict:
+    """``policy.json`` of a policy folder, checked: both files there (as files), the JSON readable
+    and of this format. ``PolicyFileError`` names the file otherwise."""
     folder = Path(folder)
     meta_path, w_path = folder / "policy.json", folder / "policy.safetensors"
+    for f in (meta_path, w_path):
+        if f.is_dir():
+            raise PolicyFileError(f"{f} is a folder, not the policy's file")
     if not meta_path.exists() or not w_path.exists():
         raise PolicyFileError(f"{folder} is not a policy folder: needs policy.json and policy.safetensors")
     try:
-        meta = json.loads(meta_path.read_text())
+        meta = read_json(meta_path)
     except (OSError, ValueError) as e:
-        raise PolicyFileError(f"{meta_path} is not readable JSON ({e})") from None
+        raise PolicyFileError(str(e)) from None
     if not isinstance(meta, dict) or meta.get("format") != POLICY_FORMAT:
         got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
         raise PolicyFileError(f"{meta_path}: format = {got!r}, expected {POLICY_FORMAT!r}")
+    return meta
+
+
+def load_policy(folder: str | Path) -> MLPJointPolicy:
+    """Load a joint policy from ``policy.json`` + ``policy.safetensors``; no unpickling.
+    Missing, foreign or corrupt files, or weights of other shapes than ``policy.json`` describes,
+    raise ``PolicyFileError`` naming the file."""
+    from safetensors.torch import load_file
+
+    folder = Path(folder)
+    meta = read_policy_meta(folder)
+    w_path = folder / "policy.safetensors"
     try:
         tensors = load_file(str(w_path))
     except Exception as e:  # safetensors raises its own error type for corrupt files
         raise PolicyFileError(f"{w_path} is corrupt ({type(e).__name__}: {e})") from None
     try:
+        for name in meta["nets"]:
+            check_shapes(meta, tensors, name)
         actors = [_actor(meta, tensors, name) for name in meta["nets"]]
     except KeyError as e:
         raise PolicyFileError(f"{folder}: policy.json names {e} but the weights file lacks it") from None
+    except ShapeError as e:
+        raise PolicyFileError(f"{folder / 'policy.json'} does not describe {w_path.name}: {e}") from None
     if meta["kind"] == "separate" and len(actors) != meta["n_agents"]:
-        raise PolicyFileError(f"{meta_path}: kind 'separate' needs one net per agent, found {len(actors)}")
+        raise PolicyFileError(
+            f"{folder / 'policy.json'}: kind 'separate' needs one net per agent, found {len(actors)}"
+        )
     return MLPJointPolicy(meta, actors)
+
+
+def expected_shapes(meta: dict, name: str) -> dict[str, tuple[int, ...]]:
+    """The shape of every Linear tensor of net ``name`` that ``policy.json`` implies: hidden layer
+    k maps ``net_arch[k - 1]`` (the input for k = 0; unknown behind a feature extractor) to
+    ``net_arch[k]``, the action layer ``net_arch[-1]`` to the logits."""
+    arch = [int(h) for h in meta["net_arch"]]
+    n_out = int(meta.get("n_actions", N_ACTIONS)) * (
+        int(meta["n_agents"]) if meta["kind"] == "central" else 1
+    )
+    first_in = None if meta.get("extractor") or "obs_size" not in meta else int(meta["obs_size"])
+    ins = [first_in, *arch]
+    shapes: dict[str, tuple[int, ...]] = {}
+    for k, (h, i) in enumerate(zip([*arch, n_out], ins, strict=True)):
+        key = f"{name}.{k}" if k < len(arch) else f"{name}.action"
+        shapes[f"{key}.weight"] = (h, -1 if i is None else i)
+        shapes[f"{key}.bias"] = (h,)
+    return shapes
+
+
+class ShapeError(ValueError):
+    """A weights file's tensors are not the shapes its ``policy.json`` implies."""
+
+
+def check_shapes(meta: dict, tensors: dict[str, torch.Tensor], name: str) -> None:
+    """Raise ``ShapeError`` when net ``name``'s tensors are not those ``expected_shapes`` gives
+    (another ``net_arch``, a layer more or less), naming the first that differs."""
+    want = expected_shapes(meta, name)
+    have = {k for k in tensors if k.startswith(f"{name}.") and not k.startswith(f"{name}.extractor.")}
+    extra = sorted(have - set(want))
+    if extra:
+        raise ShapeError(f"net_arch {meta['net_arch']} has no layer for {extra[0]}")
+    for key, shape in want.items():
+        got = tuple(tensors[key].shape)
+        if len(got) != len(shape) or any(w not in (-1, g) for w, g in zip(shape, got, strict=False)):
+            spelled = tuple("any" if w == -1 else w for w in shape)
+            raise ShapeError(f"{key} has shape {got}, net_arch {meta['net_arch']} implies {spelled}")
 
 
 def _actor(meta: dict, tensors: dict[str, torch.Tensor], name: str) -> MLPActor:
