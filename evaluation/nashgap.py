@@ -1,4 +1,5 @@
-"""``python -m evaluation.nashgap``: the Nash gap (exploitability) of an MG run, by learned best responses.
+"""The Nash gap (exploitability) of an MG run, by learned best responses: ``plan`` checks a job,
+``run`` does it on a ``scheduling.Scheduler`` (the command: ``wildfire-spoa nashgap``).
 
 For each agent i: freeze the others' exported policies, train a PPO best response of i on its own
 MG reward (eq. 23), warm-started from the run's ``agent{i}`` state (``--from-scratch``: a fresh network),
@@ -7,7 +8,7 @@ Carlo from every state of S0, before (the run's joint policy) and after (i devia
 same random streams. ``--backend ray`` runs the agents' best responses side by side as Ray tasks
 and the evaluations' units as tasks too (``wildfire_spoa.backends``). Example::
 
-    python -m evaluation.nashgap --run runs/scenario1/mg/seed0 --timesteps 500000 --episodes 100 --out out/nashgap
+    wildfire-spoa nashgap --run runs/scenario1/mg/seed0 --timesteps 500000 --episodes 100 --out out/nashgap
 
 Writes ``nashgap.csv`` (per state and agent) and ``nashgap.json`` (per agent gain, CI, relative
 gain; NashConv; verdict) into ``--out``; statistics in ``evaluation.nashgap_stats``. Layout of
@@ -20,21 +21,20 @@ resumes from its last checkpoint and finished evaluation units are kept.
 
 from __future__ import annotations
 
-import argparse
 import copy
 import json
-import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from agents.help_format import DefaultsHelpFormatter
 from wildfire import GameConfig
 from wildfire.checks import MAX_TIMESTEPS, check_episodes, check_int
 from wildfire.files import atomic_write_json, atomic_write_text, check_writable, read_json
 
 from .nashgap_stats import LOWER_BOUND_NOTE, gap_statistics
+from .scheduling import Scheduler, Serial, Work
 
 NASHGAP_FORMAT = "wildfire-spoa/nashgap-v1"
 RESULT, TABLE = "nashgap.json", "nashgap.csv"  # in the Nash gap's folder: the summary and per-fire gains
@@ -83,37 +83,6 @@ class Plan:
     @property
     def n_agents(self) -> int:
         return self.config.n_agents
-
-
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m evaluation.nashgap", description=__doc__.split("\n\n")[0],
-                                 formatter_class=DefaultsHelpFormatter)  # fmt: skip
-    ap.add_argument("--run", required=True, help="an MG run folder, runs/<scenario>/mg/seed<k>")
-    ap.add_argument(
-        "--timesteps", type=int, required=True, help="best-response budget, agent-steps of agent i"
-    )
-    ap.add_argument(
-        "--episodes", type=int, required=True, help="Monte Carlo episodes per initial fire (>= 2)"
-    )
-    ap.add_argument("--out", default=None,
-                    help="output folder (none: <run>/nashgap, where the report reads nashgap.json)")  # fmt: skip
-    ap.add_argument(
-        "--from-scratch",
-        action="store_true",
-        help="train fresh networks, not warm-started from the run's agent{i} state",
-    )
-    ap.add_argument("--seed", type=int, default=0,
-                    help="evaluation seed; best response of agent i: seed * 1000 + i")  # fmt: skip
-    ap.add_argument("--workers", type=int, default=1, help="processes per Monte Carlo evaluation")
-    ap.add_argument("-params", "--hyperparams", nargs="+", action="extend", default=[], metavar="KEY:VALUE",
-                    help="overrides of the run's hyperparameters for the best responses (as agents.train -params; "
-                         "a warm start keeps the run's network)")  # fmt: skip
-    from wildfire_spoa.backends import add_backend_args
-
-    add_backend_args(ap)
-    ap.add_argument("--save-freq", type=int, default=None,
-                    help="checkpoint every this many agent-steps (none: a tenth of --timesteps)")  # fmt: skip
-    return ap
 
 
 def _run_folder(run: Path) -> tuple[GameConfig, dict, dict]:
@@ -185,35 +154,40 @@ def best_response_hyperparams(
     return hp
 
 
-def plan(args: argparse.Namespace) -> Plan:
-    """Validate every flag and the run folder before any work; ``NashGapError`` names what is wrong."""
-    check_int("--seed", args.seed, 0, error=NashGapError)
-    check_int("--workers", args.workers, 1, error=NashGapError)
-    check_episodes("--episodes", args.episodes, error=NashGapError)
-    check_int("--timesteps", args.timesteps, 1, MAX_TIMESTEPS, error=NashGapError)
-    run = Path(args.run)
+def plan(
+    run: str | Path, timesteps: int, episodes: int, out: str | Path | None = None, seed: int = 0,
+    workers: int = 1, from_scratch: bool = False, save_freq: int | None = None, hyperparams: Sequence[str] = (),
+) -> Plan:  # fmt: skip
+    """The Nash gap of MG run ``run`` with best responses of ``timesteps`` agent-steps and
+    ``episodes`` per fire, every input and the run folder checked before any work
+    (``NashGapError`` names what is wrong, as the command's flag)."""
+    check_int("--seed", seed, 0, error=NashGapError)
+    check_int("--workers", workers, 1, error=NashGapError)
+    check_episodes("--episodes", episodes, error=NashGapError)
+    check_int("--timesteps", timesteps, 1, MAX_TIMESTEPS, error=NashGapError)
+    run = Path(run)
     cfg, conf, info = _run_folder(run)
-    hp = best_response_hyperparams(conf.get("hyperparams") or {}, args.hyperparams, args.from_scratch)
+    hp = best_response_hyperparams(conf.get("hyperparams") or {}, list(hyperparams), from_scratch)
     try:
         rollout = int(hp["n_envs"]) * int(hp["n_steps"])
     except (KeyError, TypeError, ValueError):
         raise NashGapError(
             f"--run = {str(run)!r} is invalid: config.json lacks hyperparams n_envs / n_steps"
         ) from None
-    if args.timesteps < rollout:
+    if timesteps < rollout:
         raise NashGapError(
-            f"--timesteps = {args.timesteps} is invalid: less than one rollout of the best response ({rollout} "
+            f"--timesteps = {timesteps} is invalid: less than one rollout of the best response ({rollout} "
             f"agent-steps of agent i = n_envs {hp['n_envs']} x n_steps {hp['n_steps']}); give at least {rollout}"
         )
-    hp["n_timesteps"] = int(args.timesteps)  # the best response's length, not the run's
-    save_freq = args.save_freq if args.save_freq is not None else max(rollout, args.timesteps // 10)
+    hp["n_timesteps"] = int(timesteps)  # the best response's length, not the run's
+    save_freq = save_freq if save_freq is not None else max(rollout, timesteps // 10)
     check_int("--save-freq", save_freq, 1, error=NashGapError)
     settings = {
         "format": NASHGAP_FORMAT, "run": str(run.resolve()), "weights_sha256": info["weights_sha256"],
-        "timesteps": int(args.timesteps), "episodes": int(args.episodes), "seed": int(args.seed),
-        "from_scratch": bool(args.from_scratch), "hyperparams": hp,
+        "timesteps": int(timesteps), "episodes": int(episodes), "seed": int(seed),
+        "from_scratch": bool(from_scratch), "hyperparams": hp,
     }  # fmt: skip
-    out = Path(args.out) if args.out else default_out(args.run)
+    out = Path(out) if out else default_out(run)
     sp = out / "settings.json"
     if sp.exists():
         try:
@@ -230,8 +204,8 @@ def plan(args: argparse.Namespace) -> Plan:
         check_writable(out, "--out", create=False)  # made by run, once every check has passed
     except ValueError as e:
         raise NashGapError(str(e)) from None
-    return Plan(run, cfg, hp, out, int(args.timesteps), int(args.episodes), int(args.seed), int(args.workers),
-                bool(args.from_scratch), int(save_freq), settings, info)  # fmt: skip
+    return Plan(run, cfg, hp, out, int(timesteps), int(episodes), int(seed), int(workers),
+                bool(from_scratch), int(save_freq), settings, info)  # fmt: skip
 
 
 def say(msg: str) -> None:
@@ -293,16 +267,15 @@ def evaluate_own(p: Plan, agent: int, spec: Path, dest: Path, units=None):
     return ev.returns, ev.centers
 
 
-def run(p: Plan, backend=None) -> dict[str, Any]:
-    """Every agent's best response (pieces of work on ``backend``, none: one after another here)
-    and evaluations (skipping what is done), then the files."""
+def run(p: Plan, scheduler: Scheduler | None = None) -> dict[str, Any]:
+    """Every agent's best response (pieces of work on ``scheduler``; none: ``Serial``, one after
+    another here) and evaluations (skipping what is done), then the files; returns the summary
+    that ``nashgap.json`` holds."""
     import numpy as np
 
     from agents.inference.policy_format import load_policy
-    from wildfire_spoa.backends import Work
-    from wildfire_spoa.backends.local import LocalBackend
 
-    backend = backend or LocalBackend()
+    backend = scheduler or Serial()
     atomic_write_json(p.out / "settings.json", p.settings)
     frozen = load_policy(p.run)
     works = [
@@ -330,43 +303,3 @@ def run(p: Plan, backend=None) -> dict[str, Any]:
     atomic_write_text(p.out / TABLE, table.to_csv(index=False, float_format="%.6f"))
     atomic_write_json(p.out / RESULT, result)
     return result
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Console entry point; returns the exit status (2 for invalid input)."""
-    from agents.kernels.threads import limit_threads
-    from wildfire_spoa.backends import check_backend_args, make_backend
-    from wildfire_spoa.jobs import JobError
-    from wildfire_spoa.phases import guarded
-
-    args = build_parser().parse_args(argv)
-    limit_threads(1)
-    try:
-        p = plan(args)
-        check_backend_args(args)
-        backend = make_backend(args)
-    except (NashGapError, JobError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-
-    def work() -> int:
-        backend.check_shared(p.out)
-        res = run(p, backend)
-        for a in res["agents"]:
-            rel = "" if a["relative_gain"] is None else f" ({100 * a['relative_gain']:.1f}% of |V|)"
-            say(f"agent {a['agent']}: V {a['v_before']:.3f} -> {a['v_after']:.3f}, gain {a['gain']:.3f} "
-                f"[{a['ci_low']:.3f}, {a['ci_high']:.3f}]{rel}")  # fmt: skip
-        nc = res["nashconv"]
-        say(f"NashConv {nc['value']:.3f} [{nc['ci_low']:.3f}, {nc['ci_high']:.3f}]")
-        say(res["verdict"])
-        say(f"wrote {p.out / 'nashgap.csv'} and {p.out / 'nashgap.json'}")
-        return 0
-
-    try:
-        return guarded(work)
-    finally:
-        backend.close()
-
-
-if __name__ == "__main__":
-    sys.exit(main())

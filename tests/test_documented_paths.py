@@ -246,7 +246,7 @@ def test_no_traceback_for_a_missing_scenario_file(capsys, tmp_path, monkeypatch)
 def test_paper_preset_counts_game_steps_and_pairs_one_seed():
     """The paper's 20M steps are RLlib's environment steps: 20M game-steps, i.e. 20M x N
     agent-steps; its sPoA comes from one trained pair (the lowest seed)."""
-    from wildfire_spoa.cli import agent_steps, load_presets
+    from wildfire_spoa.settings import agent_steps, load_presets
 
     paper = load_presets()["paper"]
     assert paper["game_steps"] == 20_000_000 and paper["pairing"] == "single"

@@ -20,10 +20,10 @@ from agents.inference.baselines import make_baseline
 from agents.inference.mlp import MLPActor, MLPJointPolicy
 from agents.learners.model_state import FORMAT as MODEL_STATE_FORMAT
 from evaluation.montecarlo import evaluate_states
-from evaluation.nashgap import main as nashgap_main
 from evaluation.nashgap_stats import Z95, gap_statistics, nash_conv, verdict
 from wildfire import load_scenario
 from wildfire_spoa.cli import main as cli_main
+from wildfire_spoa.nashgap_command import main as nashgap_main
 
 from helpers import fake_run
 

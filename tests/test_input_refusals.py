@@ -16,11 +16,11 @@ import torch
 import agents.train as agents_train
 import evaluation.spoa as spoa_module
 import wildfire_spoa.cli as cli
+import wildfire_spoa.main_job as main_job
 from agents.hyperparams import resolve
 from agents.inference.policy_format import PolicyFileError, load_policy
 from agents.learners.model_state import FORMAT as MODEL_STATE_FORMAT
 from evaluation.evaluate import main as evaluate_main
-from evaluation.nashgap import main as nashgap_main
 from evaluation.poa import compute_poa
 from evaluation.predictor import ARCH
 from evaluation.predictor import main as predictor_main
@@ -30,6 +30,7 @@ from evaluation.spoa import main as spoa_main
 from evaluation.states import main as states_main
 from wildfire import BatchedWildfire, ConfigError, GameConfig, load_scenario
 from wildfire.config import MAX_N
+from wildfire_spoa.nashgap_command import main as nashgap_main
 
 from helpers import const, fake_run
 
@@ -205,7 +206,7 @@ def test_timesteps_have_an_upper_bound(tmp_path, capsys, monkeypatch):
     refused(
         capsys, train(tmp_path / "runs", "-n", huge), f"--n-timesteps = {huge} is invalid", "10,000,000,000"
     )
-    monkeypatch.setattr(cli, "_run_phases", no_work)
+    monkeypatch.setattr(main_job, "_run_phases", no_work)
     rc = cli.main(
         ["run", "scenario1", "--timesteps", huge, "--runs", str(tmp_path / "runs"), "--no-progress"]
     )
@@ -320,7 +321,7 @@ def test_a_fit_without_critical_states_says_so(states_folder, tmp_path, capsys):
 
 
 def test_refused_commands_leave_no_runs_folder(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(cli, "_run_phases", no_work)
+    monkeypatch.setattr(main_job, "_run_phases", no_work)
     runs = tmp_path / "new" / "runs"
     refused(capsys, train(runs, "-params", "bogus_key:1"), "'bogus_key' is not an argument")
     assert not (tmp_path / "new").exists()
@@ -339,7 +340,7 @@ def test_refused_commands_leave_no_runs_folder(tmp_path, capsys, monkeypatch):
 
 
 def test_at_least_two_episodes_where_a_ci_is_computed(runs, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(cli, "_run_phases", no_work)
+    monkeypatch.setattr(main_job, "_run_phases", no_work)
     needle = "--episodes = 1 is invalid: an integer >= 2"
     out = tmp_path / "out"
     refused(

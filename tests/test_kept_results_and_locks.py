@@ -15,8 +15,9 @@ import yaml
 from evaluation.poa import TABLE3_COLUMNS
 from wildfire import load_scenario
 from wildfire_spoa.campaign import parse_campaign
-from wildfire_spoa.cli import build_parser, load_presets, main
+from wildfire_spoa.cli import build_parser, main
 from wildfire_spoa.jobs import JobError
+from wildfire_spoa.settings import load_presets
 
 from helpers import fake_run, killed
 
@@ -139,11 +140,11 @@ def _other_scenario1(folder: Path, **changes) -> Path:
 
 
 def test_a_file_named_like_a_shipped_scenario_but_another_game_is_refused(tmp_path, monkeypatch, capsys):
-    import wildfire_spoa.cli as cli
+    import wildfire_spoa.main_job as main_job
     from evaluation.evaluate import main as evaluate_main
 
     other = _other_scenario1(tmp_path / "other", alpha=0.3)
-    monkeypatch.setattr(cli, "_run_phases", lambda *a: 99)  # the work, never reached
+    monkeypatch.setattr(main_job, "_run_phases", lambda *a: 99)  # the work, never reached
     assert (
         main(["run", str(other), "--preset", "tiny", "--no-progress", "--runs", str(tmp_path / "runs")]) == 2
     )
@@ -163,8 +164,9 @@ def test_a_run_of_another_game_is_never_reused_nor_evaluated_as_it(tmp_path):
     (it is neither done nor resumed), as it refuses an evaluation of another game and ``evaluate``
     refuses to evaluate that run as the new game."""
     from evaluation.evaluate import main as evaluate_main
-    from wildfire_spoa.cli import plan_jobs, resolve_settings
     from wildfire_spoa.jobs import EvalJob, TrainJob
+    from wildfire_spoa.planning import plan_jobs
+    from wildfire_spoa.settings import resolve_settings
 
     path = tmp_path / "mygame.yaml"
     path.write_text("alpha: 0.15\n")
@@ -217,7 +219,7 @@ def test_a_second_job_on_the_same_runs_folder_is_refused_at_its_start(
     first one's pid (not halfway, on a run the first trains); once the first ends, a job may start."""
     import os
 
-    import wildfire_spoa.cli as cli
+    import wildfire_spoa.main_job as main_job
     import wildfire_spoa.reproduce as rp
 
     entered, release = threading.Event(), threading.Event()
@@ -229,7 +231,7 @@ def test_a_second_job_on_the_same_runs_folder_is_refused_at_its_start(
         release.wait(120)
         return 0
 
-    monkeypatch.setattr(cli if work == "_run_phases" else rp, work, first_work)
+    monkeypatch.setattr(main_job if work == "_run_phases" else rp, work, first_work)
     argv = [*argv, "--runs", str(tmp_path / "runs")]
     if argv[0] == "reproduce":
         argv += ["--results", str(tmp_path / "results")]
@@ -246,7 +248,7 @@ def test_a_second_job_on_the_same_runs_folder_is_refused_at_its_start(
         release.set()
         first.join(120)
     assert got == [0]
-    monkeypatch.setattr(cli if work == "_run_phases" else rp, work, lambda *a: 0)
+    monkeypatch.setattr(main_job if work == "_run_phases" else rp, work, lambda *a: 0)
     assert main(argv) == 0  # the lock went with the first job
 
 

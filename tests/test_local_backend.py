@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from wildfire_spoa.backends import Work
+from evaluation.scheduling import Work
 from wildfire_spoa.backends.local import LocalBackend
 
 

@@ -117,7 +117,7 @@ def test_the_summary_names_files_that_exist(finished, capsys):
     curves: every path it prints is there."""
     import re
 
-    from wildfire_spoa.cli import summarise
+    from wildfire_spoa.main_job import summarise
 
     summarise(finished / "report", ["scenario1"])
     out = capsys.readouterr().out
@@ -270,8 +270,8 @@ def test_sigkill_during_training_then_rerun_resumes(tmp_path):
 
 
 def test_a_preset_names_one_block_or_one_per_setting():
-    from wildfire_spoa.cli import setting_blocks
     from wildfire_spoa.jobs import JobError
+    from wildfire_spoa.settings import setting_blocks
 
     assert setting_blocks("long") == {"mg": "long", "mmdp": "long"}
     assert setting_blocks({"mmdp": "warm", "mg": "long"}) == {"mmdp": "warm", "mg": "long"}

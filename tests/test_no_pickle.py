@@ -20,11 +20,11 @@ import pytest
 from agents.learners.model_state import has_state
 from agents.train import main as train_main
 from evaluation.evaluate import main as evaluate_main
-from evaluation.nashgap import main as nashgap_main
 from evaluation.predictor_data import critic_values
 from evaluation.spoa import main as spoa_main
 from evaluation.store import load_evaluation
 from wildfire import BatchedWildfire, load_scenario
+from wildfire_spoa.nashgap_command import main as nashgap_main
 
 from helpers import TINY_TRAIN
 

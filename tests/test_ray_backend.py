@@ -27,8 +27,8 @@ ray = pytest.importorskip("ray")
 
 from agents.run_folder import last_checkpoint  # noqa: E402
 from wildfire_spoa.backends.child import child_env  # noqa: E402
-from wildfire_spoa.cli import load_presets, setting_blocks  # noqa: E402
 from wildfire_spoa.jobs import TrainJob  # noqa: E402
+from wildfire_spoa.settings import load_presets, setting_blocks  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 STEPS, SAVE = 3072, 1024  # three checkpoints per run: room to kill between the first and the end
@@ -265,7 +265,8 @@ def always_die() -> None:
 
 @pytest.mark.slow  # a two-node Ray cluster (about a minute to start)
 def test_a_dead_worker_is_retried_a_bounded_number_of_times_then_named(cluster, tmp_path):
-    from wildfire_spoa.backends import Work, WorkFailed
+    from evaluation.scheduling import Work
+    from wildfire_spoa.backends.base import WorkFailed
     from wildfire_spoa.backends.ray_backend import RayBackend
 
     b = RayBackend(cluster, max_retries=1)
@@ -315,7 +316,7 @@ def test_nashgap_best_responses_on_ray_give_the_local_numbers(local_ref, cluster
     outs = {}
     for name, extra in (("local", []), ("ray", ["--backend", "ray", "--address", cluster])):
         out = f"ng-{name}"
-        res = subprocess.run([sys.executable, "-m", "evaluation.nashgap", *args, "--out", out, *extra],
+        res = subprocess.run([sys.executable, "-m", "wildfire_spoa.nashgap_command", *args, "--out", out, *extra],
                              cwd=local_ref, env=env(), capture_output=True, text=True, timeout=300)  # fmt: skip
         assert res.returncode == 0, res.stderr[-3000:]
         outs[name] = local_ref / out

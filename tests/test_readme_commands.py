@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from wildfire_spoa.cli import load_presets
+from wildfire_spoa.settings import load_presets
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -75,6 +75,8 @@ def shrink(cmd: str, k: int) -> list[str] | None:
             return [*argv, *TINY_REPRODUCE]
         if argv[3:4] == ["timeline"]:
             return [*argv, "--episodes", "2", "--every", "50", "--bootstrap", "20"]
+        if argv[3:4] == ["nashgap"]:
+            return [*argv, "--timesteps", "128", "--episodes", "2"]
         return argv
     if argv[:2] != ["python", "-m"]:
         raise AssertionError(f"README command {cmd!r}: this test does not know how to run it")
@@ -86,8 +88,6 @@ def shrink(cmd: str, k: int) -> list[str] | None:
         return [*argv, "--states", "7,7"] if "--epsilon" in argv else [*argv, "--episodes", "2"]
     if module == "evaluation.report":
         return [*argv, "--behaviour-episodes", "2"]
-    if module == "evaluation.nashgap":
-        return [*argv, "--timesteps", "128", "--episodes", "2"]
     if module == "evaluation.states":
         return [*argv, "--states", "12", "--episodes", "2", "--bootstrap", "20"]
     if module == "evaluation.predictor":

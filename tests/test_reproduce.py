@@ -223,8 +223,9 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
 
 
 def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(tmp_path, capsys):
-    from wildfire_spoa.cli import build_parser, load_presets
+    from wildfire_spoa.cli import build_parser
     from wildfire_spoa.reproduce import open_units, plan, skipped_runs
+    from wildfire_spoa.settings import load_presets
 
     camp = load_campaign()
     done = {"scenario1/mg/seed0", "scenario1/mmdp/seed0", "scenario2/mg/seed0"}
@@ -283,8 +284,9 @@ def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(t
 def test_a_collection_killed_mid_swap_does_not_make_the_next_plan_retrain_what_it_holds(tmp_path):
     """A kill between ``atomic_folder``'s two renames leaves results/ aside as ``.old``: the next
     campaign's plan reads it back first, so it skips the runs results/ records as collected."""
-    from wildfire_spoa.cli import build_parser, load_presets
+    from wildfire_spoa.cli import build_parser
     from wildfire_spoa.reproduce import plan
+    from wildfire_spoa.settings import load_presets
 
     aside = tmp_path / "results.999999999-0123abcd.old"  # the swap's first rename, by a dead pid
     aside.mkdir()
@@ -305,8 +307,9 @@ def test_a_collected_run_kept_for_a_later_experiment_trains_in_that_experiments_
     so it trains (and is evaluated) in Fig. 8's turn, after Fig. 7's pair and Fig. 4's new seeds,
     not first in Table 3's, and ahead of the w-runs that pair with it; in Fig. 4's turn instead
     where Fig. 4 still needs seed 0's curves."""
-    from wildfire_spoa.cli import build_parser, load_presets
+    from wildfire_spoa.cli import build_parser
     from wildfire_spoa.reproduce import plan
+    from wildfire_spoa.settings import load_presets
 
     results = tmp_path / "results"
     results.mkdir()
@@ -499,7 +502,7 @@ def test_nothing_to_report_reaches_the_campaign_on_a_backend_that_wraps_errors(m
     nothing goes on from results/), while any other fault stays the backend's failure."""
     import evaluation.report as report
     from evaluation.report import NothingToReport
-    from wildfire_spoa.backends import WorkFailed
+    from wildfire_spoa.backends.base import WorkFailed
     from wildfire_spoa.phases import run_report
 
     class Wrapping:
@@ -530,8 +533,9 @@ def test_nothing_to_report_reaches_the_campaign_on_a_backend_that_wraps_errors(m
 def test_a_share_whose_runs_would_have_no_partner_is_refused_before_any_work(tmp_path):
     """Fig. 8's variant alone on a machine without scenario 1's MMDP run: no report could use its
     MG run, so the plan is refused (naming the missing run) instead of training it for nothing."""
-    from wildfire_spoa.cli import build_parser, load_presets
+    from wildfire_spoa.cli import build_parser
     from wildfire_spoa.reproduce import plan
+    from wildfire_spoa.settings import load_presets
 
     presets = load_presets()
     argv = ["reproduce", "--preset", "tiny", "--runs", str(tmp_path / "runs"), "--results", str(tmp_path / "res"),
@@ -551,8 +555,9 @@ def test_fig8s_mmdp_run_is_trained_where_table3s_pair_is_done_elsewhere(tmp_path
     """Fig. 8 needs Table 3, whose scenario 1 pair results/ records as collected on another machine:
     the MG run is skipped, the MMDP run is trained again for Fig. 8 (sPoA pairs evaluations made on
     one machine), and the plan is not refused for the MMDP run's Table 3 partner being elsewhere."""
-    from wildfire_spoa.cli import build_parser, load_presets
+    from wildfire_spoa.cli import build_parser
     from wildfire_spoa.reproduce import plan
+    from wildfire_spoa.settings import load_presets
 
     results = tmp_path / "res"
     results.mkdir()

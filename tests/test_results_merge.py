@@ -242,7 +242,7 @@ def test_cpu_minutes_count_the_nash_gap(tmp_path):
     events) and its evaluations' minutes times the workers its nashgap.json names."""
     from torch.utils.tensorboard import SummaryWriter
 
-    from wildfire_spoa.cli import DEFAULT_EVAL_WORKERS
+    from wildfire_spoa.settings import DEFAULT_EVAL_WORKERS
 
     runs = tmp_path / "runs"
     for setting in ("mg", "mmdp"):
@@ -524,7 +524,7 @@ def test_fig8s_own_mmdp_run_leaves_table3s_record_of_that_folder_alone(tmp_path)
     Fig. 8 variant (sPoA pairs evaluations of one machine) and reports only that variant. Table 3's
     record of scenario1/mmdp/seed0 stays A's (its row is A's pair), Fig. 8's names B's, and the
     CPU-hours count both runs."""
-    from wildfire_spoa.cli import DEFAULT_EVAL_WORKERS
+    from wildfire_spoa.settings import DEFAULT_EVAL_WORKERS
 
     camp = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]},
                                            {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.4"],

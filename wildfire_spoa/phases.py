@@ -4,38 +4,23 @@ handed to a backend (``backends``: this machine's cores, or a Ray cluster)."""
 
 from __future__ import annotations
 
-import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import closing
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .backends import Backend, Work
+from evaluation.scheduling import Work
+
+from .backends.base import Backend
+from .console import say
 from .jobs import EvalJob, JobError, TrainJob
 
 if TYPE_CHECKING:
     from evaluation.report import NothingToReport
 
 
-def say(msg: str) -> None:
-    """A line of the main job's log."""
-    print(f"[wildfire-spoa] {msg}", flush=True)
-
-
 # ---- training, side by side ---------------------------------------------------------------
-def guarded(work: Callable[[], int]) -> int:
-    """``work()``'s exit status; a ``JobError`` is printed (1), an interrupt says how to resume (130)."""
-    try:
-        return work()
-    except JobError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("\ninterrupted: run the same command again to resume where it stopped", file=sys.stderr)
-        return 130
-
-
 def run_training(jobs: list[TrainJob], backend: Backend, force: bool, progress: bool) -> None:
     """Run the training jobs that are not done on ``backend``, with progress bars."""
     for _ in training_stream(jobs, backend, force, progress):
@@ -143,12 +128,8 @@ def run_nashgaps(
         if nashgap.result_file(j.folder).exists():
             say(f"Nash gap {j.label}: done, skipped ({out})")
             continue
-        args = nashgap.build_parser().parse_args(
-            ["--run", str(j.folder), "--timesteps", str(timesteps), "--episodes", str(episodes),
-             "--workers", str(workers), "--seed", str(seed)]
-        )  # fmt: skip
         try:
-            plan = nashgap.plan(args)
+            plan = nashgap.plan(j.folder, timesteps, episodes, seed=seed, workers=workers)
         except nashgap.NashGapError as e:
             raise JobError(f"Nash gap {j.label}: {e}") from None
         say(

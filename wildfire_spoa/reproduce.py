@@ -25,10 +25,15 @@ from wildfire.checks import check_int
 from wildfire.files import check_writable, first_missing, recover_folder
 from wildfire.provenance import provenance
 
-from .backends import Backend, add_backend_args, check_backend_args, make_backend
+from .backends import add_backend_args, check_backend_args, make_backend
+from .backends.base import Backend
 from .campaign import DEFAULT_PRESET, Campaign, Experiment, load_campaign
+from .console import guarded, say
 from .jobs import EvalJob, JobError, TrainJob, job_lock
-from .phases import guarded, run_evaluations, run_nashgaps, run_report, say, training_stream
+from .main_job import run_parser
+from .phases import run_evaluations, run_nashgaps, run_report, training_stream
+from .planning import plan_jobs
+from .settings import resolve_settings
 
 LEDGER = "reproduce.jsonl"
 
@@ -69,7 +74,6 @@ def add_parser(sub: argparse._SubParsersAction, presets: dict[str, dict]) -> Non
 
 def run_args(exp: Experiment, args: argparse.Namespace, presets: dict[str, dict]) -> argparse.Namespace:
     """The ``wildfire-spoa run`` arguments of one experiment, parsed by the main job's own parser."""
-    from .cli import build_parser
 
     argv = ["run", *exp.scenarios, "--preset", args.preset, "--runs", args.runs, "--pairing", args.pairing,
             "--jobs", str(args.jobs), "--eval-workers", str(args.eval_workers), "--eval-seed", str(args.eval_seed),
@@ -78,15 +82,13 @@ def run_args(exp: Experiment, args: argparse.Namespace, presets: dict[str, dict]
         argv += ["--seeds", *map(str, exp.seeds)]
     if args.no_progress:
         argv.append("--no-progress")
-    return build_parser(presets).parse_args(argv)
+    return run_parser(presets).parse_args(argv)
 
 
 def plan(args: argparse.Namespace, presets: dict[str, dict], hold: ExitStack | None = None):
     """Every experiment's jobs, checked before any work: ``(campaign, [(experiment, run args,
     settings, train jobs, eval jobs)])``. ``hold``: where the job's lock on --runs (``job_lock``) is
     kept, taken once the folders are checked, before the runs are read."""
-    from .cli import plan_jobs, resolve_settings
-
     for key in ("jobs", "eval_workers"):
         check_int(f"--{key.replace('_', '-')}", getattr(args, key), 1, error=JobError)
     check_backend_args(args)

@@ -283,7 +283,7 @@ def write_results(
 def _write_results(
     camp: Campaign, runs: Path, report: Path | None, dest: Path, preset: str, ledger: list[dict]
 ) -> None:
-    from .cli import load_presets
+    from .settings import load_presets
 
     presets = load_presets()
     seeds = list(presets[preset]["seeds"])

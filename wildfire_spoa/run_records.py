@@ -149,7 +149,7 @@ def matching_presets(rec: dict, presets: dict[str, dict]) -> list[str]:
     records them."""
     from wildfire import ConfigError, load_scenario
 
-    from .cli import agent_steps
+    from .settings import agent_steps
 
     if not rec.get("agent_steps"):
         return []
@@ -232,7 +232,7 @@ def cpu_minutes(rec: dict, ledger: list[dict]) -> float:
     evaluation workers the ledger's newest entry for it names (the main job's default when none
     does; a run evaluated again here takes this machine's entry, which comes last), plus its
     Nash gap's: best-response minutes (one core each) and evaluation minutes times its workers."""
-    from .cli import DEFAULT_EVAL_WORKERS
+    from .settings import DEFAULT_EVAL_WORKERS
 
     folder = f"runs/{rec['folder']}/eval"  # as ledger_for_results names it
     workers = next((int(le.get("eval_workers", DEFAULT_EVAL_WORKERS)) for le in reversed(ledger)

@@ -1,8 +1,9 @@
 """Where the main job's work runs: this machine's cores (``local``, the default) or a Ray cluster (``ray``).
 
-The phases hand a backend named pieces of work (``Work``: a training run, a best-response run,
-the report) and get their completions back; Monte Carlo evaluation units go through
-``unit_runner`` into ``evaluation.store.run_evaluation``. Every backend writes the same files
+The phases hand a backend named pieces of work (``evaluation.scheduling.Work``: a training run,
+a best-response run, the report) and get their completions back; Monte Carlo evaluation units go
+through ``unit_runner`` into ``evaluation.store.run_evaluation``. A backend is an
+``evaluation.scheduling.Scheduler`` (``base.Backend``) that also trains. Every backend writes the same files
 under ``--runs``, which stay the one truth: a killed job resumes from them whichever backend
 ran it.
 """
@@ -11,63 +12,12 @@ from __future__ import annotations
 
 import argparse
 import os
-from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
 
-from ..jobs import JobError, TrainJob
+from ..jobs import JobError
+from .base import Backend
 
 BACKENDS = ("local", "ray")
 RAY_EXTRA = 'pip install -e ".[ray]"'
-
-
-@dataclass
-class Work:
-    """A named piece of work: ``fn(*args)`` (a module-level function, so it can travel to another
-    machine), needing ``cpus`` CPUs and run with ``threads`` torch/BLAS threads."""
-
-    name: str
-    fn: Callable[..., Any]
-    args: tuple = ()
-    cpus: int = 1
-    threads: int = 1
-    meta: dict[str, Any] = field(default_factory=dict)
-
-
-class WorkFailed(JobError):
-    """A piece of work failed for good (after its retries); the message names it."""
-
-
-class Backend:
-    """The interface the phases use; ``local.LocalBackend`` and ``ray_backend.RayBackend`` implement it."""
-
-    name = "base"
-
-    def check_shared(self, folder: Path) -> None:
-        """Refuse (``JobError``) when a machine that may run work cannot see ``folder``."""
-
-    def train(self, todo: list[tuple[TrainJob, str]], poll: Callable[[], None]) -> Iterator[TrainJob]:
-        """Run the training jobs ``(job, state)``; yield each as it finishes; ``poll()`` about
-        once a second (progress bars). ``JobError`` names a run that failed."""
-        raise NotImplementedError
-
-    def map(
-        self, works: Iterable[Work], poll: Callable[[], None] | None = None
-    ) -> Iterator[tuple[Work, Any]]:
-        """Run ``works``; yield ``(work, result)`` as each finishes. ``WorkFailed`` names a failure."""
-        raise NotImplementedError
-
-    def call(self, work: Work) -> Any:
-        """Run one piece of work and return its result."""
-        return next(iter(self.map([work])))[1]
-
-    def unit_runner(self, workers: int):
-        """What ``run_evaluation(workers=...)`` gets: a process count, or a ``UnitRunner``."""
-        raise NotImplementedError
-
-    def close(self) -> None:
-        """Release what the backend holds (a Ray connection)."""
 
 
 def add_backend_args(ap: argparse.ArgumentParser, cluster_help: str = "") -> None:

@@ -9,16 +9,12 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
+from evaluation.scheduling import Work
+
+from ..console import say
 from ..jobs import JobError, TrainJob
-from . import Backend, Work
+from .base import Backend
 from .child import VERBS, failure, log_path, start_training
-
-
-def say(msg: str) -> None:
-    """A line of the main job's log (as ``phases.say``; imported late there to avoid a cycle)."""
-    from ..phases import say as _say
-
-    _say(msg)
 
 
 def _limited(threads: int, fn: Callable[..., Any], args: tuple) -> Any:

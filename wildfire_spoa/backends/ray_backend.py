@@ -25,8 +25,11 @@ from typing import Any
 import ray
 from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
+from evaluation.scheduling import Work
+
+from ..console import say
 from ..jobs import JobError, TrainJob
-from . import Backend, Work, WorkFailed
+from .base import Backend, WorkFailed
 from .child import VERBS, failure, log_path, start_training
 
 # a local instance: a small object store (the objects are policies and small results), no dashboard
@@ -264,7 +267,6 @@ class RayBackend(Backend):
         yield from completions(refs, poll, self.max_retries + 1)
 
     def train(self, todo: list[tuple[TrainJob, str]], poll: Callable[[], None]) -> Iterator[TrainJob]:
-        from ..phases import say
 
         works = []
         for j, st in todo:

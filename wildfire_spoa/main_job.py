@@ -1,0 +1,220 @@
+"""``wildfire-spoa run``, the main job: its flags, then one phase sequence (``main_job``) from a
+plan to the report: training side by side, the Monte Carlo evaluations, the Nash gap of the MG
+runs, the report and its summary. ``reproduce`` runs it per experiment."""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import time
+from contextlib import ExitStack
+from pathlib import Path
+
+from agents.help_format import DefaultsHelpFormatter
+from wildfire.files import check_writable, first_missing
+
+from .backends import add_backend_args, make_backend
+from .console import guarded, say
+from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob, job_lock
+from .phases import run_evaluations, run_nashgaps, run_report, run_training
+from .planning import plan_jobs
+from .settings import DEFAULT_EVAL_WORKERS, PAIRINGS, resolve_settings
+
+DESCRIPTION = """``wildfire-spoa run scenario1`` trains MG agents (separate learners) and MMDP agents
+(one shared learner) side by side on the two cores, evaluates both by Monte Carlo from every
+initial fire, and writes the report (Table 3, sPoA heatmaps, learning curves, behaviour metrics
+at the states of highest and lowest sPoA) under ``runs/``. Run again, it resumes what was
+interrupted and skips what is done; ``--force`` starts over."""
+
+RAY_EPILOG = (
+    "Many machines (--backend ray): start a cluster with `ray start --head --port 6379 --num-cpus N` on one "
+    "machine and `ray start --address HEAD:6379 --num-cpus N` on each other one (the project installed on each, "
+    "the same versions); then `wildfire-spoa run ... --backend ray --address HEAD:6379` from any of them. --runs "
+    "(for a relative one, the folder the job is started from too) must be one filesystem that every node mounts at "
+    "the same path: the job checks and refuses otherwise. --jobs and --eval-workers are for the local backend; on "
+    "Ray each task declares --task-cpus CPUs. `ray stop` on each machine stops the cluster."
+)
+
+
+def add_run_parser(sub, presets: dict[str, dict]) -> argparse.ArgumentParser:
+    """The ``run`` subcommand and its flags, on ``sub`` (an ``add_subparsers`` result)."""
+    run = sub.add_parser(
+        "run",
+        help="train, evaluate and report one or more scenarios (the main job)",
+        description=DESCRIPTION,
+        epilog=RAY_EPILOG,
+        formatter_class=DefaultsHelpFormatter,
+    )
+    run.add_argument(
+        "scenarios",
+        nargs="+",
+        metavar="SCENARIO",
+        help="scenario names (wildfire-spoa scenarios) or .yaml files",
+    )
+    run.add_argument(
+        "--preset",
+        default="quick",
+        choices=sorted(presets),
+        help="; ".join(f"{k}: {v['description']}" for k, v in presets.items()),
+    )
+    run.add_argument("--timesteps", type=int, help="agent-steps of training per run (none: the preset's)")
+    run.add_argument(
+        "--episodes", type=int, help="Monte Carlo episodes per initial fire (none: the preset's)"
+    )
+    run.add_argument("--seeds", type=int, nargs="+", help="training seeds per setting (none: the preset's)")
+    run.add_argument("--settings", nargs="+", choices=TRAIN_ORDER, default=list(TRAIN_ORDER),
+                     help="settings to train and evaluate (mg alone: a scenario <base>-w<w> borrows the MMDP "
+                          "run of <base>, whose reward does not read w)")  # fmt: skip
+    run.add_argument(
+        "--behaviour-episodes", type=int, help="episodes for the behaviour metrics (none: the preset's)"
+    )
+    run.add_argument("--save-freq", type=int, help="checkpoint interval in agent-steps (none: the preset's)")
+    run.add_argument(
+        "--nashgap-timesteps",
+        type=int,
+        help="agent-steps of each best response of the MG runs' Nash gap (0: none; none: the preset's)",
+    )
+    run.add_argument(
+        "--nashgap-episodes",
+        type=int,
+        help="Monte Carlo episodes per fire of the Nash gap's evaluations (none: the preset's)",
+    )
+    run.add_argument("--pairing", choices=PAIRINGS,
+                     help="single: sPoA from the lowest seed's MG and MMDP runs (the paper's one pair); pooled: the "
+                          "per-state worst MG and best MMDP over seeds (none: the preset's)")  # fmt: skip
+    run.add_argument(
+        "--block", help="hyperparameter block of agents/hyperparams/ppo.yml (none: the preset's)"
+    )
+    run.add_argument(
+        "-params",
+        "--hyperparams",
+        nargs="+",
+        default=[],
+        metavar="KEY:VALUE",
+        help="hyperparameter overrides passed to every training run (as agents.train -params)",
+    )
+    run.add_argument("--runs", default="runs", help="folder for runs, evaluations and the report")
+    run.add_argument(
+        "--jobs",
+        type=int,
+        default=2,
+        help="training runs side by side, one per core (1 on a one-core machine)",
+    )
+    run.add_argument("--eval-workers", type=int, default=DEFAULT_EVAL_WORKERS,
+                     help="processes per Monte Carlo evaluation, one per core (1 on a one-core machine)")  # fmt: skip
+    run.add_argument("--eval-seed", type=int, default=0, help="seed of the Monte Carlo evaluation")
+    run.add_argument(
+        "--force", action="store_true", help="train and evaluate again, replacing earlier results"
+    )
+    run.add_argument("--no-progress", action="store_true", help="no progress bars (log lines instead)")
+    add_backend_args(run, " (see below)")
+    return run
+
+
+def run_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
+    """A parser of ``wildfire-spoa run``'s flags alone (``reproduce`` reads each experiment's with it)."""
+    ap = argparse.ArgumentParser(prog="wildfire-spoa", formatter_class=DefaultsHelpFormatter)
+    add_run_parser(ap.add_subparsers(dest="command", required=True), presets)
+    return ap
+
+
+def summarise(report: Path, scenarios: list[str]) -> None:
+    """ePoA, max dPoA, critical states, whether the report can be trusted, and where everything is."""
+    import pandas as pd
+
+    from evaluation.figure_names import FIG4_STEM, SPOA_HEATMAP, TRUST_HEATMAP
+    from evaluation.trust import beaten_warning
+
+    t3 = pd.read_csv(report / "table3.csv")
+    for sc in scenarios:
+        row = t3[t3.scenario == sc]
+        if row.empty:
+            continue
+        r = row.iloc[0]
+        spoa = pd.read_csv(report / sc / "spoa.csv")
+        crit = spoa[spoa.critical.astype(bool)]
+        cs = ", ".join(f"({x}, {y})" for x, y in zip(crit.x, crit.y, strict=True)) or "none"
+        hi = spoa.loc[spoa.spoa.idxmax()]
+        say(f"{sc}: ePoA {r.epoa:.3f} [{r.epoa_ci_low:.3f}, {r.epoa_ci_high:.3f}] "
+            f"(ratio of means {r.epoa_ratio_of_means:.3f}); dPoA mean {r.dpoa_mean:.3f}, std {r.dpoa_std:.3f}, "
+            f"max {r.dpoa_max:.3f}")  # fmt: skip
+        say(f"  highest sPoA {hi.spoa:.3f} at fire ({hi.x}, {hi.y}); critical states (FDR 5%): {cs}")
+        n_beaten = r.get("n_beaten", float("nan"))
+        if pd.notna(n_beaten):
+            by = r.get("beaten_by", "")
+            by = "" if pd.isna(by) else str(by)
+            say(f"  MMDP team beaten by a cooperative reference at {int(n_beaten)} of {r.n_states} states"
+                + (f" ({by})" if by else ""))  # fmt: skip
+            warning = beaten_warning(int(n_beaten), int(r.n_states))
+            if warning is not None:
+                say(f"  WARNING: {warning[0]}: {warning[1]} (optimality.csv)")
+        if pd.notna(r.get("nashconv", float("nan"))):
+            say(f"  Nash gap: NashConv {r.nashconv:.3f} (CI high {r.nashconv_ci_high:.3f}), "
+                f"largest gain by agent {r.nash_gap_max_agent}")  # fmt: skip
+        say(f"  heatmaps: {report / sc} ({SPOA_HEATMAP}, {TRUST_HEATMAP}); learning curves: "
+            f"{report / sc / FIG4_STEM}.png")  # fmt: skip
+    say(f"report: {report / 'report.md'} (Table 3: table3.csv, .md, .tex)")
+
+
+def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
+    """The main job, holding its runs folder (``job_lock``) from its plan to its end."""
+    from agents.kernels.threads import limit_threads
+
+    with ExitStack() as held:
+        made = first_missing(args.runs)  # what a refusal below removes again: it must leave nothing
+        try:
+            p = resolve_settings(args, presets)
+            try:
+                check_writable(args.runs, "--runs")
+            except ValueError as e:
+                raise JobError(str(e)) from None
+            held.enter_context(job_lock(Path(args.runs)))
+            train, evals = plan_jobs(args, p)
+            backend = make_backend(args, parallel=args.jobs)
+        except JobError as e:
+            if made is not None:  # made by this job, which holds its lock: no other job is in it
+                shutil.rmtree(made, ignore_errors=True)
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        limit_threads(1)  # after the checks, which are quick without torch
+        try:
+            return _run_phases(args, p, train, evals, backend)
+        finally:
+            backend.close()
+
+
+def _run_phases(
+    args: argparse.Namespace, p: dict, train: list[TrainJob], evals: list[EvalJob], backend
+) -> int:
+    """Training, evaluation and the report on ``backend`` (after the shared-folder check)."""
+    try:
+        backend.check_shared(Path(args.runs))
+    except JobError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    runs = Path(args.runs)
+    progress = not args.no_progress
+    length = (f"{p['game_steps']} game-steps (x agents = agent-steps)" if "game_steps" in p
+              else f"{p['timesteps']} agent-steps")  # fmt: skip
+    say(f"preset {args.preset}: {length} per run, {p['episodes']} episodes per fire, seeds {p['seeds']} "
+        f"({p['pairing']} pairing); outputs under {runs}/")  # fmt: skip
+    t0 = time.time()
+
+    def work() -> int:
+        run_training(train, backend, args.force, progress)
+        if args.force:
+            for e in evals:  # training --force removed the old evaluations with the run folders
+                assert e.state() == "new" or not e.folder.exists()
+        run_evaluations(evals, args.eval_workers, progress, backend)
+        if int(p["nashgap_timesteps"]):
+            run_nashgaps(train, int(p["nashgap_timesteps"]), int(p["nashgap_episodes"]), args.eval_workers,
+                         args.eval_seed, backend)  # fmt: skip
+        say("writing the report (first evaluating the greedy reference, if missing)")
+        report = run_report(runs, backend, args.eval_workers, single=p["pairing"] == "single",
+                            behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed, references=True)  # fmt: skip
+        summarise(report, list(dict.fromkeys(j.scenario for j in train)))
+        say(f"done in {(time.time() - t0) / 60:.1f} min")
+        return 0
+
+    return guarded(work)

@@ -1,0 +1,58 @@
+"""The main job's plan: every training and evaluation job of its scenarios and seeds, checked
+against what is on disk before any work."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob
+from .settings import agent_steps
+
+
+def plan_jobs(args: argparse.Namespace, p: dict) -> tuple[list[TrainJob], list[EvalJob]]:
+    """Every training and evaluation job, checked against what is on disk and, for the runs still
+    to train, by ``agents.train``'s own checks (and its learners built once), before any work."""
+    from wildfire import ConfigError
+    from wildfire.scenario_identity import resolve_scenario
+
+    runs = Path(args.runs)
+    train, evals, names = [], [], {}
+    for sc in args.scenarios:
+        try:
+            cfg = resolve_scenario(sc)
+        except ConfigError as e:
+            raise JobError(str(e)) from None
+        if cfg.name in names:
+            raise JobError(
+                f"scenario {sc!r} is given twice (as {names[cfg.name]!r} too): name each scenario once"
+            )
+        names[cfg.name] = sc
+        for seed in p["seeds"]:
+            for setting in (s for s in TRAIN_ORDER if s in args.settings):
+                tj = TrainJob(cfg.name, setting, seed, runs, agent_steps(p, cfg.n_agents), p["block"][setting], int(p["save_freq"]),
+                              list(p.get("train_args", [])), p["overrides"], source=str(sc), game=cfg.to_dict())  # fmt: skip
+                train.append(tj)
+                evals.append(EvalJob(tj, int(p["episodes"]), args.eval_seed))
+    states = {id(j): ("force" if args.force else j.state()) for j in train}  # raises for folders in the way
+    for j in train:
+        if states[id(j)] != "done":
+            check_train_job(j, states[id(j)])
+    if not args.force:
+        for e in evals:
+            if states[id(e.train)] == "done":
+                e.state()
+    return train, evals
+
+
+def check_train_job(job: TrainJob, state: str) -> None:
+    """``agents.train``'s checks of the job's command, and its learners built (not trained), so a
+    bad block or override fails here rather than in a child process after other work began."""
+    from agents import train as agents_train
+
+    args = agents_train.build_parser().parse_args(job.command(state))
+    try:
+        plan = agents_train.plan(args)
+        agents_train.build_trainer(args, plan)
+    except (agents_train.CLIError, ValueError) as e:
+        raise JobError(f"training {job.label}: {e}") from None
