@@ -28,7 +28,33 @@ from wildfire.files import atomic_write_json
 from .learners.algos import DEFAULT_SHARING
 
 DEFAULT_POLICY = "OneHotMlpPolicy"
+
+# the files and folders of a run folder
+GAME = "game.json"  # the game, cfg.to_dict()
+CONFIG = "config.json"  # the resolved run config and its training sessions
 SUMMARY = "summary.json"  # written last by a training session: a run folder with it finished training
+PROGRESS = "progress.json"  # agent-steps done so far and in all
+POLICY_META = "policy.json"  # the exported policy's description
+POLICY_WEIGHTS = "policy.safetensors"  # the exported policy's weights
+CHECKPOINTS = "checkpoints"  # one folder step_<agent-steps> per checkpoint
+CHECKPOINT_STATE = "state.json"  # a checkpoint's step counts, written last: it marks one complete
+TENSORBOARD = "tb"  # the default TensorBoard folder
+EVAL_DIR = "eval"  # the run's evaluation folder (``evaluation.montecarlo.store``)
+
+SEED_NAME = re.compile(r"seed(\d+)")  # a seed's folder, seed<k>: match with fullmatch
+SEED_GLOB = "seed*"
+
+
+def seed_folder(seed: int) -> str:
+    """The folder name of training seed ``seed``: ``seed<k>``."""
+    return f"seed{seed}"
+
+
+def seed_folders(base: Path) -> list[tuple[int, Path]]:
+    """The folders ``seed<k>`` in ``base`` (none when it is not a folder) as ``(k, folder)``, by seed."""
+    if not base.is_dir():
+        return []
+    return sorted((int(m.group(1)), d) for d in base.glob(SEED_GLOB) if (m := SEED_NAME.fullmatch(d.name)))
 
 
 def is_trained(folder: Path) -> bool:
@@ -56,10 +82,18 @@ def run_name(
     return "-".join(parts)
 
 
-def run_dir(log_folder: str | Path, scenario: str, setting: str, sharing: str, algo: str, seed: int,
-            vec_env: str = "fast", policy: str = DEFAULT_POLICY) -> Path:  # fmt: skip
+def run_dir(
+    log_folder: str | Path,
+    scenario: str,
+    setting: str,
+    sharing: str,
+    algo: str,
+    seed: int,
+    vec_env: str = "fast",
+    policy: str = DEFAULT_POLICY,
+) -> Path:
     """Where a run lives: ``<log_folder>/<scenario>/<run_name>/seed<k>``."""
-    return Path(log_folder) / scenario / run_name(setting, sharing, algo, vec_env, policy) / f"seed{seed}"
+    return Path(log_folder) / scenario / run_name(setting, sharing, algo, vec_env, policy) / seed_folder(seed)
 
 
 def write_json(path: Path, obj: Any) -> None:
@@ -122,12 +156,15 @@ def training_sessions(folder: Path, resume: bool, provenance: dict, agent_steps:
     """The run's training sessions, ending with this one (``provenance``, started now at
     ``agent_steps``): a resumed run keeps those its ``config.json`` lists, read while this trainer
     holds the folder (``training_lock``), so a session that ended meanwhile is not lost."""
-    now = {**provenance, "started": datetime.now(UTC).isoformat(timespec="seconds"),
-           "from_agent_steps": int(agent_steps)}  # fmt: skip
+    now = {
+        **provenance,
+        "started": datetime.now(UTC).isoformat(timespec="seconds"),
+        "from_agent_steps": int(agent_steps),
+    }
     if not resume:
         return [now]
     try:
-        old = json.loads((folder / "config.json").read_text())
+        old = json.loads((folder / CONFIG).read_text())
     except (OSError, json.JSONDecodeError):
         old = {}
     return [*listed_sessions(old), now]
@@ -136,13 +173,13 @@ def training_sessions(folder: Path, resume: bool, provenance: dict, agent_steps:
 def checkpoint_dirs(folder: Path) -> list[Path]:
     """Complete checkpoints, oldest first: renamed from ``.part`` (so not one being written, nor one
     a kill left half-renamed), with their ``state.json``."""
-    root = folder / "checkpoints"
+    root = folder / CHECKPOINTS
     if not root.exists():
         return []
     done = [
         (int(m.group(1)), p)
         for p in root.iterdir()
-        if (m := CHECKPOINT_NAME.fullmatch(p.name)) and p.is_dir() and (p / "state.json").exists()
+        if (m := CHECKPOINT_NAME.fullmatch(p.name)) and p.is_dir() and (p / CHECKPOINT_STATE).exists()
     ]
     return [p for _, p in sorted(done)]
 
@@ -155,12 +192,12 @@ def last_checkpoint(folder: Path) -> Path | None:
 def save_checkpoint(folder: Path, trainer, state: dict[str, Any], keep: int = 3) -> Path:
     """Models + ``state.json`` into ``checkpoints/step_<n>`` (written aside, then renamed), keeping the last ``keep``."""
     steps = trainer.agent_steps
-    final = folder / "checkpoints" / f"step_{steps:012d}"
+    final = folder / CHECKPOINTS / f"step_{steps:012d}"
     tmp = final.with_name(final.name + ".part")
     if tmp.exists():
         shutil.rmtree(tmp)
     trainer.save(tmp)
-    write_json(tmp / "state.json", {"agent_steps": steps, **state})
+    write_json(tmp / CHECKPOINT_STATE, {"agent_steps": steps, **state})
     if final.exists():
         discard_checkpoint(final)
     os.replace(tmp, final)
@@ -172,5 +209,5 @@ def save_checkpoint(folder: Path, trainer, state: dict[str, Any], keep: int = 3)
 def discard_checkpoint(path: Path) -> None:
     """Delete a checkpoint, its ``state.json`` first: a kill midway leaves a folder that no longer
     counts as complete, never one that does with its models half gone."""
-    (path / "state.json").unlink(missing_ok=True)
+    (path / CHECKPOINT_STATE).unlink(missing_ok=True)
     shutil.rmtree(path)

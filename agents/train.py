@@ -11,9 +11,9 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from wildfire.checks import MAX_TIMESTEPS, check_int
+from wildfire.checks import MAX_TIMESTEPS, check_int, seed_arg
 from wildfire.files import check_writable, read_json
 
 from .help_format import DefaultsHelpFormatter
@@ -29,7 +29,12 @@ from .hyperparams import (
 )
 from .learners.algos import ALGOS, DEFAULT_SHARING, VEC_ENVS, AlgoError, check_combination, check_policy
 from .run_folder import (
+    CHECKPOINT_STATE,
+    CONFIG,
+    GAME,
+    PROGRESS,
     SUMMARY,
+    TENSORBOARD,
     RunFolderError,
     last_checkpoint,
     prepare,
@@ -40,6 +45,9 @@ from .run_folder import (
     write_json,
 )
 
+if TYPE_CHECKING:
+    from wildfire import GameConfig
+
 
 class CLIError(ValueError):
     """A command-line value is invalid."""
@@ -47,9 +55,10 @@ class CLIError(ValueError):
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="agents.train", description=__doc__.split("\n\n")[0],
+        prog="agents.train",
+        description=__doc__.split("\n\n")[0],
         formatter_class=DefaultsHelpFormatter,
-    )  # fmt: skip
+    )
     p.add_argument(
         "--scenario", default="scenario1", help="scenario name (wildfire-spoa scenarios) or .yaml file"
     )
@@ -66,7 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="fast | supersuit (SuperSuit over the PettingZoo env; --sharing shared)",
     )
     p.add_argument(
-        "--seed", type=int, default=0, help="training seed (learner i of a separate run: seed * 1000 + i)"
+        "--seed",
+        type=seed_arg,
+        default=0,
+        help="training seed (learner i of a separate run: seed * 1000 + i)",
     )
     p.add_argument(
         "-n",
@@ -115,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--force", action="store_true", help="replace an existing run (removed once the new one can start)"
     )
     p.add_argument("-v", "--verbose", type=int, default=0)
-    return p  # fmt: skip
+    return p
 
 
 def rollout_agent_steps(hp: dict[str, Any], n_agents: int) -> int:
@@ -125,8 +137,34 @@ def rollout_agent_steps(hp: dict[str, Any], n_agents: int) -> int:
 
 def plan(args: argparse.Namespace) -> dict[str, Any]:
     """Validate every flag and resolve the run; raises with a clear message before any training."""
-    from wildfire import ConfigError, load_scenario
+    sharing = _check_flags(args)
+    cfg = _load_config(args)
+    hp = resolve(cfg.name, args.setting, args.block, args.hyperparams, args.conf_file)
+    if not args.resume:
+        check_block_warm_start(args, hp)
+    folder = run_dir(
+        args.log_folder,
+        cfg.name,
+        args.setting,
+        sharing,
+        args.algo,
+        args.seed,
+        vec_env=args.vec_env,
+        policy=hp["policy"],
+    )
+    done = 0
+    if args.resume:
+        hp, done = _resumed_hyperparams(args, folder)
+    _apply_budget(args, hp, done)
+    validate(hp)
+    check_policy(args.algo, sharing, hp["policy"])
+    _check_rollout(hp, cfg.n_agents)
+    _check_folders(args)
+    return {"config": cfg, "hp": hp, "sharing": sharing, "folder": folder}
 
+
+def _check_flags(args: argparse.Namespace) -> str:
+    """Refuse an invalid flag or combination of flags; returns the sharing."""
     if args.setting not in DEFAULT_SHARING:
         raise CLIError(f"--setting = {args.setting!r} is invalid: 'mg' or 'mmdp'")
     if args.resume and args.force:
@@ -139,58 +177,82 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
         raise CLIError(
             "--vec-env supersuit is invalid here: it serves --sharing shared with ppo, trpo or recurrent_ppo"
         )
-    for flag, v, lo in (("--seed", args.seed, 0), ("--save-freq", args.save_freq, 0), ("--eval-freq", args.eval_freq, 0),
-                        ("--threads", args.threads, 1)):  # fmt: skip
+    _check_numbers(args)
+    _check_device(args.device)
+    return sharing
+
+
+def _check_numbers(args: argparse.Namespace) -> None:
+    """The integer flags are in range."""
+    for flag, v, lo in (
+        ("--seed", args.seed, 0),
+        ("--save-freq", args.save_freq, 0),
+        ("--eval-freq", args.eval_freq, 0),
+        ("--threads", args.threads, 1),
+    ):
         check_int(flag, v, lo, error=CLIError)
     if args.n_timesteps is not None:
         check_int("--n-timesteps", args.n_timesteps, 1, MAX_TIMESTEPS, error=CLIError)
     if args.n_envs is not None:
         check_int("--n-envs", args.n_envs, 1, error=CLIError)
-    if args.device not in ("cpu", "cuda", "auto"):
-        raise CLIError(f"--device = {args.device!r} is invalid: 'cpu', 'cuda' or 'auto'")
-    if args.device == "cuda":
+
+
+def _check_device(device: str) -> None:
+    """``--device`` is known, and CUDA is there when asked for."""
+    if device not in ("cpu", "cuda", "auto"):
+        raise CLIError(f"--device = {device!r} is invalid: 'cpu', 'cuda' or 'auto'")
+    if device == "cuda":
         import torch
 
         if not torch.cuda.is_available():
             raise CLIError("--device = 'cuda' is invalid here: no CUDA device is available")
+
+
+def _load_config(args: argparse.Namespace) -> GameConfig:
+    """The game of ``--scenario`` and ``--setting``; a scenario error is a ``CLIError`` naming the flag."""
+    from wildfire import ConfigError, load_scenario
+
     try:
-        cfg = load_scenario(args.scenario, setting=args.setting)
+        return load_scenario(args.scenario, setting=args.setting)
     except ConfigError as e:
         msg = str(e)
         raise CLIError(
             "--" + msg if msg.startswith("scenario = ") else f"--scenario {args.scenario}: {msg}"
         ) from None
-    hp = resolve(cfg.name, args.setting, args.block, args.hyperparams, args.conf_file)
-    if not args.resume:
-        check_block_warm_start(args, hp)
-    folder = run_dir(args.log_folder, cfg.name, args.setting, sharing, args.algo, args.seed,
-                     vec_env=args.vec_env, policy=hp["policy"])  # fmt: skip
-    done = 0
-    if args.resume:
-        ck = last_checkpoint(folder)
-        if ck is None or not (folder / "config.json").exists():
-            raise CLIError(f"--resume: {folder} has no checkpoint to resume from")
-        try:
-            saved = read_json(folder / "config.json")
-        except (OSError, ValueError) as e:
-            raise CLIError(f"--resume: {e}") from None
-        if saved.get("block", args.block) != args.block:
+
+
+def _resumed_hyperparams(args: argparse.Namespace, folder: Path) -> tuple[dict[str, Any], int]:
+    """The saved hyperparameters of the run to resume and its agent-steps so far; refuses flags that
+    contradict them."""
+    ck = last_checkpoint(folder)
+    if ck is None or not (folder / CONFIG).exists():
+        raise CLIError(f"--resume: {folder} has no checkpoint to resume from")
+    try:
+        saved = read_json(folder / CONFIG)
+    except (OSError, ValueError) as e:
+        raise CLIError(f"--resume: {e}") from None
+    if saved.get("block", args.block) != args.block:
+        raise CLIError(
+            f"--block {args.block} contradicts the run's block {saved['block']}: a resumed run keeps it"
+        )
+    for item in args.hyperparams:
+        key, value = parse_override(item)
+        if get_dotted(saved["hyperparams"], key) != value:
             raise CLIError(
-                f"--block {args.block} contradicts the run's block {saved['block']}: a resumed run keeps it"
+                f"-params {item} contradicts the resumed run's {key} = "
+                f"{get_dotted(saved['hyperparams'], key)!r}: a resumed run keeps its hyperparameters"
             )
-        for item in args.hyperparams:
-            key, value = parse_override(item)
-            if get_dotted(saved["hyperparams"], key) != value:
-                raise CLIError(
-                    f"-params {item} contradicts the resumed run's {key} = "
-                    f"{get_dotted(saved['hyperparams'], key)!r}: a resumed run keeps its hyperparameters"
-                )
-        hp = saved["hyperparams"]
-        done = int(json.loads((ck / "state.json").read_text())["agent_steps"])
-        if args.n_envs is not None and args.n_envs != hp["n_envs"]:
-            raise CLIError(
-                f"--n-envs = {args.n_envs} contradicts the run's {hp['n_envs']} games: a resumed run keeps them"
-            )
+    hp = saved["hyperparams"]
+    done = int(json.loads((ck / CHECKPOINT_STATE).read_text())["agent_steps"])
+    if args.n_envs is not None and args.n_envs != hp["n_envs"]:
+        raise CLIError(
+            f"--n-envs = {args.n_envs} contradicts the run's {hp['n_envs']} games: a resumed run keeps them"
+        )
+    return hp, done
+
+
+def _apply_budget(args: argparse.Namespace, hp: dict[str, Any], done: int) -> None:
+    """Set ``-n`` and ``--n-envs`` in ``hp``; ``-n`` may not undercut the ``done`` agent-steps."""
     if args.n_timesteps is not None:
         if args.n_timesteps < done:
             raise CLIError(
@@ -200,22 +262,27 @@ def plan(args: argparse.Namespace) -> dict[str, Any]:
         hp["n_timesteps"] = args.n_timesteps
     if args.n_envs is not None:
         hp["n_envs"] = args.n_envs
-    validate(hp)
-    check_policy(args.algo, sharing, hp["policy"])
-    rollout = rollout_agent_steps(hp, cfg.n_agents)
+
+
+def _check_rollout(hp: dict[str, Any], n_agents: int) -> None:
+    """The budget holds at least one rollout."""
+    rollout = rollout_agent_steps(hp, n_agents)
     if hp["n_timesteps"] < rollout:
         raise CLIError(
             f"--n-timesteps = {hp['n_timesteps']} is invalid: less than one rollout ({rollout} agent-steps = "
-            f"n_envs {hp['n_envs']} x n_steps {hp['n_steps']} x {cfg.n_agents} agents); give at least {rollout} "
+            f"n_envs {hp['n_envs']} x n_steps {hp['n_steps']} x {n_agents} agents); give at least {rollout} "
             "or smaller n_envs / n_steps"
         )
+
+
+def _check_folders(args: argparse.Namespace) -> None:
+    """The log and TensorBoard folders can be written (they are made once training starts)."""
     try:
-        check_writable(args.log_folder, "--log-folder", create=False)  # made once training starts
+        check_writable(args.log_folder, "--log-folder", create=False)
         if args.tensorboard_log:
             check_writable(args.tensorboard_log, "--tensorboard-log", create=False)
     except ValueError as e:
         raise CLIError(str(e)) from None
-    return {"config": cfg, "hp": hp, "sharing": sharing, "folder": folder}
 
 
 def check_block_warm_start(args: argparse.Namespace, hp: dict[str, Any]) -> None:
@@ -238,10 +305,19 @@ def build_trainer(args: argparse.Namespace, p: dict[str, Any]):
     """The trainer of the run; a block or override SB3 or the policy refuses is a ``CLIError``."""
     from .learners import make_trainer
 
-    tb = args.tensorboard_log or str(p["folder"] / "tb")
+    tb = args.tensorboard_log or str(p["folder"] / TENSORBOARD)
     try:
-        return make_trainer(p["config"], p["hp"], p["sharing"], args.algo, args.seed, args.device, tb,
-                            args.verbose, vec_env=args.vec_env)  # fmt: skip
+        return make_trainer(
+            p["config"],
+            p["hp"],
+            p["sharing"],
+            args.algo,
+            args.seed,
+            args.device,
+            tb,
+            args.verbose,
+            vec_env=args.vec_env,
+        )
     except (TypeError, ValueError) as e:
         raise CLIError(
             f"the hyperparameters (--block {args.block} and -params) are invalid for SB3: {e}"
@@ -275,14 +351,26 @@ def _train(args: argparse.Namespace, trainer, cfg, hp: dict, sharing: str, folde
 
     prepare(folder, args.resume, args.force)
     resolved = {
-        "scenario": cfg.name, "scenario_source": str(args.scenario), "setting": args.setting, "sharing": sharing,
-        "algo": args.algo, "vec_env": args.vec_env, "seed": args.seed, "device": args.device, "threads": args.threads,
-        "block": args.block, "hyperparams": hp,
+        "scenario": cfg.name,
+        "scenario_source": str(args.scenario),
+        "setting": args.setting,
+        "sharing": sharing,
+        "algo": args.algo,
+        "vec_env": args.vec_env,
+        "seed": args.seed,
+        "device": args.device,
+        "threads": args.threads,
+        "block": args.block,
+        "hyperparams": hp,
         # the arithmetic this CPU gave the run (a bfloat16 request stays float32 without native products)
         "hidden_dtype": effective_hidden_dtype((hp.get("policy_kwargs") or {}).get("hidden_dtype")),
-        "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__, "numpy": np.__version__},
+        "versions": {
+            "stable_baselines3": stable_baselines3.__version__,
+            "torch": torch.__version__,
+            "numpy": np.__version__,
+        },
         "provenance": provenance(),
-    }  # fmt: skip
+    }
     if args.resume:
         ck = last_checkpoint(folder)
         trainer.resume(ck, device=args.device)
@@ -290,8 +378,8 @@ def _train(args: argparse.Namespace, trainer, cfg, hp: dict, sharing: str, folde
         print(f"resuming {folder} from {ck.name} ({trainer.agent_steps} agent-steps)", file=sys.stderr)
     # read before config.json is rewritten: it holds the sessions before this one
     resolved["sessions"] = training_sessions(folder, args.resume, resolved["provenance"], trainer.agent_steps)
-    write_json(folder / "game.json", cfg.to_dict())
-    write_json(folder / "config.json", resolved)
+    write_json(folder / GAME, cfg.to_dict())
+    write_json(folder / CONFIG, resolved)
     t0 = time.time()
     if not args.resume and applies(hp.get("warm_start"), args.setting):
         _warm_start(trainer, hp, folder, args.seed)
@@ -305,21 +393,21 @@ def _train(args: argparse.Namespace, trainer, cfg, hp: dict, sharing: str, folde
     trainer.export(folder)
     s = trainer.stats
     summary = {
-        "agent_steps": trainer.agent_steps, "train_minutes_this_session": round(minutes, 3),
-        "episodes_this_session": s.n_episodes - episodes0, "episodes": s.n_episodes,
+        "agent_steps": trainer.agent_steps,
+        "train_minutes_this_session": round(minutes, 3),
+        "episodes_this_session": s.n_episodes - episodes0,
+        "episodes": s.n_episodes,
         "healthy_fraction_last100": float(np.mean(s.healthy)) if s.healthy else None,
         "return_last100": [float(np.mean(q)) if q else None for q in s.returns],
         "burnt_last100": float(np.mean(s.burnt)) if s.burnt else None,
-    }  # fmt: skip
+    }
     pol = trainer.joint_policy()
     if pol is not None:
         from .learners.callbacks import evaluate_healthy
 
         summary["eval_64_games"] = evaluate_healthy(pol, cfg, 64, seed=12345)
     write_json(folder / SUMMARY, summary)
-    write_json(
-        folder / "progress.json", {"agent_steps": int(trainer.agent_steps), "total": int(hp["n_timesteps"])}
-    )
+    write_json(folder / PROGRESS, {"agent_steps": int(trainer.agent_steps), "total": int(hp["n_timesteps"])})
     return folder
 
 
@@ -328,8 +416,11 @@ def _warm_start(trainer, hp: dict[str, Any], folder: Path, seed: int) -> None:
     from .learners.warm_start import warm_start_run
 
     last = warm_start_run(trainer, hp, folder, seed)[-1]
-    print(f"warm start ({hp['warm_start']['expert']}): {last['samples']} samples, accuracy {last['accuracy']:.3f}, "
-          f"clone's healthy fraction {last['healthy_fraction_64']:.3f} (64 games)", file=sys.stderr)  # fmt: skip
+    print(
+        f"warm start ({hp['warm_start']['expert']}): {last['samples']} samples, accuracy {last['accuracy']:.3f}, "
+        f"clone's healthy fraction {last['healthy_fraction_64']:.3f} (64 games)",
+        file=sys.stderr,
+    )
 
 
 def _callbacks(args, trainer, folder: Path, cfg, total: int) -> list:
@@ -340,7 +431,7 @@ def _callbacks(args, trainer, folder: Path, cfg, total: int) -> list:
         cbs.append(ProgressBarCallback(total, lambda: trainer.agent_steps, desc=folder.parent.name))
 
     def _progress(steps: int) -> None:
-        write_json(folder / "progress.json", {"agent_steps": int(trainer.agent_steps), "total": total})
+        write_json(folder / PROGRESS, {"agent_steps": int(trainer.agent_steps), "total": total})
 
     # a small progress file for whoever watches the run from outside (the main job's progress bars)
     cbs.append(PeriodicCallback(max(1, total // 200), lambda: trainer.agent_steps, _progress))

@@ -36,13 +36,23 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from agents.run_folder import SUMMARY, seed_folder  # noqa: E402
 from benchmarks.results import add_record_options, record_lines  # noqa: E402
+from wildfire.checks import int_error  # noqa: E402
 from wildfire_spoa.jobs import TRAIN_ORDER  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CPUS = (2, 16, 64, 256)
-CAMPAIGN = {"scenarios": 5, "settings": TRAIN_ORDER, "seeds": 3, "game_steps": 20_000_000, "n_agents": 2,
-            "states": 169, "episodes": 5000, "batch_size": 4096}  # fmt: skip
+CAMPAIGN = {
+    "scenarios": 5,
+    "settings": TRAIN_ORDER,
+    "seeds": 3,
+    "game_steps": 20_000_000,
+    "n_agents": 2,
+    "states": 169,
+    "episodes": 5000,
+    "batch_size": 4096,
+}
 LINES: list[dict] = []
 
 
@@ -53,8 +63,19 @@ def emit(line: dict) -> None:
 
 def run_job(cwd: Path, preset: str, extra: list[str]) -> float:
     """Wall seconds of one main job in ``cwd``."""
-    cmd = [sys.executable, "-m", "wildfire_spoa", "run", "scenario1", "--preset", preset, "--no-progress",
-           "--runs", "runs", *extra]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "wildfire_spoa",
+        "run",
+        "scenario1",
+        "--preset",
+        preset,
+        "--no-progress",
+        "--runs",
+        "runs",
+        *extra,
+    ]
     env = {**os.environ, "PYTHONPATH": str(ROOT), "RAY_USAGE_STATS_ENABLED": "0", "OMP_NUM_THREADS": "1"}
     t0 = time.perf_counter()
     res = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
@@ -67,7 +88,7 @@ def train_cost(runs: Path) -> dict[str, float]:
     """Seconds per agent-step of each setting's run (its summary.json)."""
     out = {}
     for setting in CAMPAIGN["settings"]:
-        s = json.loads((runs / "scenario1" / setting / "seed0" / "summary.json").read_text())
+        s = json.loads((runs / "scenario1" / setting / seed_folder(0) / SUMMARY).read_text())
         out[setting] = 60 * float(s["train_minutes_this_session"]) / int(s["agent_steps"])
     return out
 
@@ -75,8 +96,8 @@ def train_cost(runs: Path) -> dict[str, float]:
 def episode_cost(runs: Path, episodes: int) -> dict[str, float]:
     """Seconds per Monte Carlo episode of each trained policy and of the greedy reference."""
     from agents.kernels.threads import limit_threads
-    from evaluation.montecarlo import Unit, evaluate_unit
-    from evaluation.policies import build_policy
+    from evaluation.montecarlo.episodes import Unit, evaluate_unit
+    from evaluation.montecarlo.policies import build_policy
     from wildfire import load_scenario
 
     limit_threads(1)
@@ -98,8 +119,12 @@ def report_seconds(runs: Path) -> float:
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1"}
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "evaluation.report", "--runs", str(runs), "--out", out],
-                       env=env, check=True, capture_output=True)  # fmt: skip
+        subprocess.run(
+            [sys.executable, "-m", "evaluation.report.build", "--runs", str(runs), "--out", out],
+            env=env,
+            check=True,
+            capture_output=True,
+        )
         return time.perf_counter() - t0
 
 
@@ -116,7 +141,7 @@ def campaign_phases(
 ) -> list[list[list[float]]]:
     """The campaign's phases as the main job runs them, each a list of stages (one barrier after
     each), each stage a list of task durations in seconds."""
-    from evaluation.montecarlo import plan_units
+    from evaluation.montecarlo.episodes import plan_units
 
     c = CAMPAIGN
     agent_steps = c["game_steps"] * c["n_agents"]
@@ -151,8 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     add_record_options(ap, "backend_overhead")
     args = ap.parse_args(argv)
     LINES.clear()
-    if args.repeats < 1:
-        ap.error(f"--repeats = {args.repeats} is invalid: an integer >= 1")
+    if msg := int_error("--repeats", args.repeats, 1):
+        ap.error(msg)
     extra = [] if args.timesteps is None else ["--timesteps", str(args.timesteps)]
     extra += [] if args.block is None else ["--block", args.block]
     with tempfile.TemporaryDirectory() as tmp:
@@ -163,15 +188,27 @@ def main(argv: list[str] | None = None) -> int:
                 cwd.mkdir()
                 walls[backend].append(run_job(cwd, args.preset, [*extra, "--backend", backend]))
         t_local, t_ray = min(walls["local"]), min(walls["ray"])
-        emit({"what": f"main job scenario1 --preset {args.preset} {' '.join(extra)}, wall s (fastest of "
-              f"{args.repeats})", "local": round(t_local, 2), "ray": round(t_ray, 2),
-              "ratio_ray_over_local": round(t_ray / t_local, 3)})  # fmt: skip
+        emit(
+            {
+                "what": f"main job scenario1 --preset {args.preset} {' '.join(extra)}, wall s (fastest of "
+                f"{args.repeats})",
+                "local": round(t_local, 2),
+                "ray": round(t_ray, 2),
+                "ratio_ray_over_local": round(t_ray / t_local, 3),
+            }
+        )
         local = Path(tmp) / "local0"
         train = train_cost(local / "runs")
         episode = episode_cost(local / "runs", args.unit_episodes)
         report_s = report_seconds(local / "runs")
-    emit({"what": "measured task costs", "train_s_per_agent_step": train, "eval_s_per_episode": episode,
-          "report_s": round(report_s, 2)})  # fmt: skip
+    emit(
+        {
+            "what": "measured task costs",
+            "train_s_per_agent_step": train,
+            "eval_s_per_episode": episode,
+            "report_s": round(report_s, 2),
+        }
+    )
     phases = campaign_phases(train, episode, report_s)
     n_tasks = sum(len(stage) for phase in phases for stage in phase)
     base = None
@@ -179,10 +216,22 @@ def main(argv: list[str] | None = None) -> int:
         per_phase = [sum(list_schedule(stage, cpus) for stage in phase) for phase in phases]
         hours = sum(per_phase) / 3600
         base = base or hours
-        emit({"what": "paper campaign, projected wall h", "cpus": cpus, "hours": round(hours, 2),
-              "speedup_vs_2": round(base / hours, 2), "tasks": n_tasks,
-              "phases_h": dict(zip(("train", "evaluate", "report", "best_responses", "nashgap_eval"),
-                                   (round(p / 3600, 2) for p in per_phase), strict=True))})  # fmt: skip
+        emit(
+            {
+                "what": "paper campaign, projected wall h",
+                "cpus": cpus,
+                "hours": round(hours, 2),
+                "speedup_vs_2": round(base / hours, 2),
+                "tasks": n_tasks,
+                "phases_h": dict(
+                    zip(
+                        ("train", "evaluate", "report", "best_responses", "nashgap_eval"),
+                        (round(p / 3600, 2) for p in per_phase),
+                        strict=True,
+                    )
+                ),
+            }
+        )
     print("\n| CPUs | projected wall time (h) | speed-up vs 2 |\n|---:|---:|---:|")
     for line in LINES[2:]:
         print(f"| {line['cpus']} | {line['hours']} | {line['speedup_vs_2']} |")

@@ -49,7 +49,7 @@ def child(spec: dict) -> None:
     from agents.kernels.threads import limit_threads
     from agents.learners import make_trainer
     from agents.learners.warm_start import warm_start_run
-    from agents.run_folder import write_json
+    from agents.run_folder import TENSORBOARD, write_json
     from wildfire import load_scenario
 
     limit_threads(1)
@@ -59,7 +59,7 @@ def child(spec: dict) -> None:
     hp["n_timesteps"] = 10**10  # stopped by the clock
     validate(hp)
     sharing = "shared" if spec["setting"] == "mmdp" else "separate"
-    trainer = make_trainer(cfg, hp, sharing, "ppo", spec["seed"], "cpu", str(out / "tb"), 0)
+    trainer = make_trainer(cfg, hp, sharing, "ppo", spec["seed"], "cpu", str(out / TENSORBOARD), 0)
     budget = 60 * marks[-1]
     t0 = time.time()
 
@@ -133,12 +133,24 @@ def main(argv: list[str] | None = None) -> int:
         while queue and len(running) < a.parallel:
             name = queue.pop(0)
             block, overrides = VARIANTS[name]
-            spec = {"out": str(out / name), "minutes": a.minutes, "scenario": a.scenario, "setting": a.setting,
-                    "block": block, "overrides": overrides, "seed": a.seed}  # fmt: skip
+            spec = {
+                "out": str(out / name),
+                "minutes": a.minutes,
+                "scenario": a.scenario,
+                "setting": a.setting,
+                "block": block,
+                "overrides": overrides,
+                "seed": a.seed,
+            }
             out.mkdir(parents=True, exist_ok=True)
             log = open(out / f"{name}.log", "w")  # noqa: SIM115 (the child's, closed with it)
-            running.append(subprocess.Popen([sys.executable, __file__, "--child", json.dumps(spec)],
-                                            stdout=log, stderr=subprocess.STDOUT))  # fmt: skip
+            running.append(
+                subprocess.Popen(
+                    [sys.executable, __file__, "--child", json.dumps(spec)],
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                )
+            )
         time.sleep(5)
         for p in [p for p in running if p.poll() is not None]:
             if p.returncode != 0:
@@ -152,9 +164,16 @@ def main(argv: list[str] | None = None) -> int:
         for snap_name in names:
             folder = out / name / snap_name
             snap = json.loads((folder / "snapshot.json").read_text())
-            line = {"variant": name, "block": block, "overrides": overrides, "setting": a.setting,
-                    "snapshot": snap_name, "minutes": round(snap["minutes"], 2), "agent_steps": snap["agent_steps"],
-                    **measure(folder, a.scenario, a.episodes, a.seed)}  # fmt: skip
+            line = {
+                "variant": name,
+                "block": block,
+                "overrides": overrides,
+                "setting": a.setting,
+                "snapshot": snap_name,
+                "minutes": round(snap["minutes"], 2),
+                "agent_steps": snap["agent_steps"],
+                **measure(folder, a.scenario, a.episodes, a.seed),
+            }
             line["vs_greedy"] = round(line["healthy_fraction"] - lines[0]["healthy_fraction"], 4)
             print(json.dumps(line), flush=True)
             lines.append(line)

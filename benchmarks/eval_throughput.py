@@ -25,7 +25,7 @@ from agents.inference.mlp import sample_categorical  # noqa: E402
 from agents.inference.policy_format import load_policy, save_policy  # noqa: E402
 from agents.kernels.threads import limit_threads  # noqa: E402
 from benchmarks.results import add_record_options, record_lines  # noqa: E402
-from evaluation.montecarlo import Unit, evaluate_unit  # noqa: E402
+from evaluation.montecarlo.episodes import Unit, evaluate_unit  # noqa: E402
 from wildfire import BatchedWildfire, load_scenario  # noqa: E402
 
 PROTOCOL = 169 * 5000 * 2
@@ -100,8 +100,13 @@ def measure(pol, cfg, batch: int, episodes: int, compact: bool) -> dict:
         k += 1
     dt = time.perf_counter() - t0
     eps = done / dt
-    return {"episodes": done, "seconds": round(dt, 2), "episodes_per_s": round(eps, 1),
-            "mean_length": round(steps / done, 1), "projected_protocol_min": round(PROTOCOL / eps / 60, 1)}  # fmt: skip
+    return {
+        "episodes": done,
+        "seconds": round(dt, 2),
+        "episodes_per_s": round(eps, 1),
+        "mean_length": round(steps / done, 1),
+        "projected_protocol_min": round(PROTOCOL / eps / 60, 1),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -135,8 +140,8 @@ def main(argv: list[str] | None = None) -> int:
             emit(r)
             if best is None or r["episodes_per_s"] > best["episodes_per_s"]:
                 best = r
-    # both cores: the same units in two forked worker processes (evaluation.store workers=2)
-    from evaluation.store import run_evaluation
+    # both cores: the same units in two forked worker processes (evaluation.montecarlo.store workers=2)
+    from evaluation.montecarlo.store import run_evaluation
 
     # as the protocol runs: 5000 episodes per state (one unit per state), on --protocol-states states
     k = args.protocol_states
@@ -144,14 +149,27 @@ def main(argv: list[str] | None = None) -> int:
     per_state = 5000
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        run_evaluation(pol, cfg, Path(tmp) / "ev", per_state, seed=0, batch_size=best["batch"],
-                       centers=centers, workers=2)  # fmt: skip
+        run_evaluation(
+            pol,
+            cfg,
+            Path(tmp) / "ev",
+            per_state,
+            seed=0,
+            batch_size=best["batch"],
+            centers=centers,
+            workers=2,
+        )
         dt = time.perf_counter() - t0
     eps2 = per_state * len(centers) / dt
-    r2 = {"config": "state first layer, 2 worker processes", "batch": best["batch"],
-          "episodes": per_state * len(centers), "seconds": round(dt, 2), "episodes_per_s": round(eps2, 1),
-          "projected_protocol_min": round(PROTOCOL / eps2 / 60, 1),
-          "speedup_vs_baseline": round(eps2 / base["episodes_per_s"], 2)}  # fmt: skip
+    r2 = {
+        "config": "state first layer, 2 worker processes",
+        "batch": best["batch"],
+        "episodes": per_state * len(centers),
+        "seconds": round(dt, 2),
+        "episodes_per_s": round(eps2, 1),
+        "projected_protocol_min": round(PROTOCOL / eps2 / 60, 1),
+        "speedup_vs_baseline": round(eps2 / base["episodes_per_s"], 2),
+    }
     emit(r2)
     if r2["episodes_per_s"] > best["episodes_per_s"]:
         best = {**r2, "compact": True}
@@ -164,19 +182,41 @@ def main(argv: list[str] | None = None) -> int:
             states = cfg.initial_fire_centers()[::7]
             with tempfile.TemporaryDirectory() as tmp:
                 t0 = time.perf_counter()
-                run_evaluation(_load(run), cfg, Path(tmp) / "ev", 500, seed=0, batch_size=best["batch"],
-                               centers=states, workers=2)  # fmt: skip
+                run_evaluation(
+                    _load(run),
+                    cfg,
+                    Path(tmp) / "ev",
+                    500,
+                    seed=0,
+                    batch_size=best["batch"],
+                    centers=states,
+                    workers=2,
+                )
                 dt = time.perf_counter() - t0
             per[setting] = len(states) * 500 / dt
-            emit({"config": f"trained {setting} run, state first layer, 2 workers", "run": str(run),
-                  "episodes": len(states) * 500, "seconds": round(dt, 2),
-                  "episodes_per_s": round(per[setting], 1)})  # fmt: skip
+            emit(
+                {
+                    "config": f"trained {setting} run, state first layer, 2 workers",
+                    "run": str(run),
+                    "episodes": len(states) * 500,
+                    "seconds": round(dt, 2),
+                    "episodes_per_s": round(per[setting], 1),
+                }
+            )
         minutes = (169 * 5000 / per["mg"] + 169 * 5000 / per["mmdp"]) / 60
         emit({"summary": "trained runs", "projected_protocol_min": round(minutes, 1), "target_min": 20})
-    emit({"summary": "best", "batch": best["batch"], "compact": best["compact"],
-          "episodes_per_s": best["episodes_per_s"], "projected_protocol_min": best["projected_protocol_min"],
-          "speedup_vs_baseline": best["speedup_vs_baseline"], "target_min": 20,
-          "note": "random-weight policies; trained ones end episodes sooner or later"})  # fmt: skip
+    emit(
+        {
+            "summary": "best",
+            "batch": best["batch"],
+            "compact": best["compact"],
+            "episodes_per_s": best["episodes_per_s"],
+            "projected_protocol_min": best["projected_protocol_min"],
+            "speedup_vs_baseline": best["speedup_vs_baseline"],
+            "target_min": 20,
+            "note": "random-weight policies; trained ones end episodes sooner or later",
+        }
+    )
     record_lines(args, LINES)
     return 0
 

@@ -9,7 +9,7 @@ JSON object per line (seconds of each, the ratio, the best validation losses of 
 should agree) and appends them as one record to ``benchmarks/results.jsonl`` (``--no-record``: not).
 
 Usage: ``python benchmarks/predictor_fit_speed.py --states DIR [DIR ...] [--epochs 8]
-[--no-record]``, the ``DIR`` being ``python -m evaluation.states`` output folders of one game.
+[--no-record]``, the ``DIR`` being ``wildfire-spoa states`` output folders of one game.
 """
 
 from __future__ import annotations
@@ -31,19 +31,20 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.kernels.threads import limit_threads  # noqa: E402
 from benchmarks.results import add_record_options, record_lines  # noqa: E402
-from evaluation.predictor import _train_net, train_net  # noqa: E402
-from evaluation.predictor_data import StateData, load_states_folder, usable  # noqa: E402
+from evaluation.predictor.command import _train_net, train_net  # noqa: E402
+from evaluation.predictor.data import StateData, load_states_folder, usable  # noqa: E402
+from wildfire.checks import int_error  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--states", nargs="+", required=True, help="evaluation.states output folders")
+    ap.add_argument("--states", nargs="+", required=True, help="evaluation.states.evaluate output folders")
     ap.add_argument("--epochs", type=int, default=8, help="training epochs of each variant")
     ap.add_argument("--seed", type=int, default=0)
     add_record_options(ap, "predictor_fit_speed")
     args = ap.parse_args(argv)
-    if args.epochs < 1:
-        ap.error(f"--epochs = {args.epochs} is invalid: an integer >= 1")
+    if msg := int_error("--epochs", args.epochs, 1):
+        ap.error(msg)
     limit_threads(1)
     loaded = [load_states_folder(f, scored=False) for f in args.states]
     cfg = loaded[0][1]
@@ -62,8 +63,15 @@ def main(argv: list[str] | None = None) -> None:
         t0 = time.perf_counter()
         _, log = fn(cfg, data, args.seed, args.epochs)
         seconds[name] = time.perf_counter() - t0
-        emit({"what": name, "states": len(data), "epochs": log["epochs_run"],
-              "seconds": round(seconds[name], 1), "best_val_loss": round(log["val_loss"], 5)})  # fmt: skip
+        emit(
+            {
+                "what": name,
+                "states": len(data),
+                "epochs": log["epochs_run"],
+                "seconds": round(seconds[name], 1),
+                "best_val_loss": round(log["val_loss"], 5),
+            }
+        )
     emit({"ratio_default_over_flushed": round(seconds["torch default"] / seconds[variants[0][0]], 2)})
     record_lines(args, lines)
 

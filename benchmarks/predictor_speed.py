@@ -6,7 +6,7 @@ run, best of ``--repeats``), the networks alone with subnormal floats flushed (a
 runs them) and computed (torch's default: fitted weights can be subnormal), the descriptor-only
 linear model's seconds on the same states, the seconds of a Monte Carlo sPoA of *one* state
 (``--episodes`` episodes of each team, what the predictor replaces), and the ratios. States come
-from random play at several steps. The network is ``--model``'s (a ``python -m evaluation.predictor
+from random play at several steps. The network is ``--model``'s (a ``wildfire-spoa predictor
 fit`` folder) or, without it, one of the same architecture with fresh weights (no subnormal ones:
 fitted weights are what shows the flushing's effect); the teams are ``--mg`` / ``--mmdp`` run
 folders or, without them, the random baseline. The lines are appended as
@@ -36,13 +36,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from agents.inference.baselines import make_baseline  # noqa: E402
 from benchmarks.results import add_record_options, record_lines  # noqa: E402
-from evaluation.montecarlo import Unit, evaluate_unit  # noqa: E402
-from evaluation.predictor import ARCH  # noqa: E402
-from evaluation.predictor_data import DescriptorLinear  # noqa: E402
-from evaluation.predictor_model import SpoaPredictor, build_net, load_predictor  # noqa: E402
-from evaluation.state_features import state_planes  # noqa: E402
-from evaluation.state_sampling import sample_states  # noqa: E402
-from evaluation.states import load_pair  # noqa: E402
+from evaluation.montecarlo.episodes import Unit, evaluate_unit  # noqa: E402
+from evaluation.predictor.command import ARCH  # noqa: E402
+from evaluation.predictor.data import DescriptorLinear  # noqa: E402
+from evaluation.predictor.model import SpoaPredictor, build_net, load_predictor  # noqa: E402
+from evaluation.states.evaluate import load_pair  # noqa: E402
+from evaluation.states.features import state_planes  # noqa: E402
+from evaluation.states.sampling import sample_states  # noqa: E402
 from wildfire import load_scenario  # noqa: E402
 
 
@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> None:
         ap.error("--mg and --mmdp go together")
     torch.set_num_threads(1)
     if args.mg:
-        from evaluation.policies import build_policy
+        from evaluation.montecarlo.policies import build_policy
 
         (mg_cfg, _), (mm_cfg, _) = load_pair(args.mg, args.mmdp)
         teams = [(build_policy(args.mg, mg_cfg), mg_cfg), (build_policy(args.mmdp, mm_cfg), mm_cfg)]
@@ -97,15 +97,27 @@ def main(argv: list[str] | None = None) -> None:
 
     model.predict(states.take([0]))  # first-call set-up outside the timing
     t_pred = best_of(lambda: model.predict(states), args.repeats)
-    emit({"what": "predictor, K states", "states": len(states), "seconds": round(t_pred, 4),
-          "weights": "fitted" if args.model else "fresh"})  # fmt: skip
+    emit(
+        {
+            "what": "predictor, K states",
+            "states": len(states),
+            "seconds": round(t_pred, 4),
+            "weights": "fitted" if args.model else "fresh",
+        }
+    )
     planes = state_planes(cfg, states)
 
     t_raw = best_of(lambda: model.raw(planes), args.repeats)
     t_unflushed = best_of(lambda: model._raw(planes, 4096), args.repeats)  # subnormals computed
-    emit({"what": "networks only, subnormals flushed (predictor) / computed (torch default)",
-          "states": len(states), "seconds_flushed": round(t_raw, 4), "seconds_default": round(t_unflushed, 4),
-          "ratio_default_over_flushed": round(t_unflushed / t_raw, 1)})  # fmt: skip
+    emit(
+        {
+            "what": "networks only, subnormals flushed (predictor) / computed (torch default)",
+            "states": len(states),
+            "seconds_flushed": round(t_raw, 4),
+            "seconds_default": round(t_unflushed, 4),
+            "ratio_default_over_flushed": round(t_unflushed / t_raw, 1),
+        }
+    )
     lin = DescriptorLinear(cfg).fit(states, np.zeros((len(states), 3)))
     t_lin = best_of(lambda: lin.predict(states), args.repeats)
     emit({"what": "descriptor linear model, K states", "states": len(states), "seconds": round(t_lin, 4)})
@@ -116,10 +128,20 @@ def main(argv: list[str] | None = None) -> None:
             evaluate_unit(policy, c, one, Unit((0,), 0, args.episodes, 0), seed=0)
 
     t_mc = best_of(monte_carlo, max(1, args.repeats // 2))
-    emit({"what": "Monte Carlo sPoA of one state", "episodes_per_team": args.episodes, "teams": team_note,
-          "seconds": round(t_mc, 4)})  # fmt: skip
-    emit({"ratio_mc_one_state_over_predictor_k_states": round(t_mc / t_pred, 1),
-          "ratio_predictor_over_linear": round(t_pred / t_lin, 1)})  # fmt: skip
+    emit(
+        {
+            "what": "Monte Carlo sPoA of one state",
+            "episodes_per_team": args.episodes,
+            "teams": team_note,
+            "seconds": round(t_mc, 4),
+        }
+    )
+    emit(
+        {
+            "ratio_mc_one_state_over_predictor_k_states": round(t_mc / t_pred, 1),
+            "ratio_predictor_over_linear": round(t_pred / t_lin, 1),
+        }
+    )
     record_lines(args, lines)
 
 

@@ -121,10 +121,12 @@ def add_record_options(ap: argparse.ArgumentParser, name: str) -> None:
     """A benchmark's ``--no-record`` and ``--record-as NAME`` options."""
     ap.add_argument("--no-record", action="store_true", help=f"do not append the figures to {RESULTS.name}")
     ap.add_argument(
-        "--record-as", default=name, metavar="NAME",
+        "--record-as",
+        default=name,
+        metavar="NAME",
         help="benchmark name of the record (default: %(default)s); the page shows the latest record "
         "per name, so give a variant (another preset, other policies) its own",
-    )  # fmt: skip
+    )
 
 
 def record_lines(
@@ -136,8 +138,11 @@ def record_lines(
         return None
     options = {k: v for k, v in vars(args).items() if k not in ("no_record", "record_as")}
     rec = record(args.record_as, figures, path, args=options)
-    print(f"recorded as {args.record_as!r} in {path}; `python -m benchmarks.results` rebuilds "
-          f"{PAGE.relative_to(ROOT)}", file=sys.stderr)  # fmt: skip
+    print(
+        f"recorded as {args.record_as!r} in {path}; `python -m benchmarks.results` rebuilds "
+        f"{PAGE.relative_to(ROOT)}",
+        file=sys.stderr,
+    )
     return rec
 
 

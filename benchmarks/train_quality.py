@@ -30,8 +30,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from agents.inference.baselines import make_baseline  # noqa: E402
 from agents.inference.policy_format import load_policy  # noqa: E402
 from agents.kernels.threads import limit_threads  # noqa: E402
+from agents.run_folder import POLICY_META, SEED_GLOB, SUMMARY  # noqa: E402
 from benchmarks.results import add_record_options, record_lines  # noqa: E402
-from evaluation.montecarlo import needs_dense_obs  # noqa: E402
+from evaluation.montecarlo.episodes import needs_dense_obs  # noqa: E402
+from evaluation.poa.intervals import standard_error  # noqa: E402
 from wildfire import BatchedWildfire, GameConfig, load_scenario  # noqa: E402
 
 
@@ -54,7 +56,7 @@ def mean_se(h: np.ndarray) -> dict[str, float]:
     """``healthy_fraction`` (mean) and ``se`` (std / sqrt(n)) of final healthy fractions."""
     return {
         "healthy_fraction": round(float(h.mean()), 4),
-        "se": round(float(h.std(ddof=1) / np.sqrt(h.size)), 4),
+        "se": round(float(standard_error(h, one_episode=np.nan)), 4),
     }
 
 
@@ -64,8 +66,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scenario", default="scenario1")
     ap.add_argument("--episodes", type=int, default=20, help="episodes per fire of S0")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--settings", nargs="+", default=["mmdp", "mg"],
-                    help="run folders <runs>/<scenario>/<setting>/seed* to measure (e.g. mmdp-conv)")  # fmt: skip
+    ap.add_argument(
+        "--settings",
+        nargs="+",
+        default=["mmdp", "mg"],
+        help="run folders <runs>/<scenario>/<setting>/seed* to measure (e.g. mmdp-conv)",
+    )
     ap.add_argument("--argmax", action="store_true", help="also measure trained runs with argmax actions")
     add_record_options(ap, "train_quality")
     a = ap.parse_args(argv)
@@ -75,11 +81,9 @@ def main(argv: list[str] | None = None) -> int:
         (b, make_baseline(b, cfg), {}) for b in ("still", "random", "greedy")
     ]
     for setting in a.settings:
-        for run in sorted((Path(a.runs) / a.scenario / setting).glob("seed*")):
-            if (run / "policy.json").exists():
-                summary = (
-                    json.loads((run / "summary.json").read_text()) if (run / "summary.json").exists() else {}
-                )
+        for run in sorted((Path(a.runs) / a.scenario / setting).glob(SEED_GLOB)):
+            if (run / POLICY_META).exists():
+                summary = json.loads((run / SUMMARY).read_text()) if (run / SUMMARY).exists() else {}
                 policies.append((f"{setting}/{run.name}", load_policy(run), summary))
     random_mean = None
     modes = [False, True] if a.argmax else [False]
@@ -88,8 +92,12 @@ def main(argv: list[str] | None = None) -> int:
         if argmax and not summary:
             continue  # baselines: argmax of still / random / greedy says nothing new
         h = healthy_fractions(pol, cfg, a.episodes, a.seed, deterministic=argmax)
-        line = {"policy": name, **mean_se(h), "episodes": int(h.size),
-                "actions": "argmax" if argmax else "sampled"}  # fmt: skip
+        line = {
+            "policy": name,
+            **mean_se(h),
+            "episodes": int(h.size),
+            "actions": "argmax" if argmax else "sampled",
+        }
         if name == "random":
             random_mean = float(h.mean())
         if summary:

@@ -1,8 +1,8 @@
 """Training throughput (agent-steps/s, rollout + update, `quick` preset) of shared-fast,
 shared-SuperSuit and separate learners, with SB3's dense ``MlpPolicy`` and the exact one-hot
-first layer ``OneHotMlpPolicy`` (``agents.onehot_linear``, hidden layers in numpy), on 1 and 2
+first layer ``OneHotMlpPolicy`` (``agents.kernels.onehot_linear``, hidden layers in numpy), on 1 and 2
 torch + BLAS threads; ``OneHotMlpPolicy:bfloat16`` names the same policy with bfloat16 hidden
-products (``policy_kwargs.hidden_dtype``, ``agents.bf16_layers``).
+products (``policy_kwargs.hidden_dtype``, ``agents.kernels.bf16_layers``).
 
 Each (threads, path) measures the baseline and every other policy back to back in the same
 process and prints their ratios, so a busy machine shifts all numbers alike. Usage:
@@ -73,8 +73,16 @@ def main(argv: list[str] | None = None) -> None:
                 r1 = measure(path, p, th, a.steps)
                 r0 = r0 or r1
                 print(f"{path},{th},{a.steps},{p},{r1:.0f},{r1 / r0:.2f}", flush=True)
-                rows.append({"path": path, "threads": th, "steps": a.steps, "policy": p,
-                             "agent_steps_per_s": round(r1), f"ratio_to_{base}": round(r1 / r0, 2)})  # fmt: skip
+                rows.append(
+                    {
+                        "path": path,
+                        "threads": th,
+                        "steps": a.steps,
+                        "policy": p,
+                        "agent_steps_per_s": round(r1),
+                        f"ratio_to_{base}": round(r1 / r0, 2),
+                    }
+                )
     record_lines(a, rows)
 
 

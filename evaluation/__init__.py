@@ -1,11 +1,11 @@
 """Monte Carlo evaluation of joint policies, sPoA/ePoA (paper Sec. IV.B, V.C-V.D), figures and reports.
 
-Modules: ``hoeffding`` (episode counts), ``montecarlo`` (Algorithm 1 in the batched simulator),
-``store`` (evaluation folders on disk), ``policies`` (what ``--policy`` names), ``poa`` (sPoA,
-ePoA, dPoA, confidence intervals, FDR-controlled critical states, sPoS), ``optimality`` (the MMDP
-side against cooperative references), ``nashgap_stats`` (the Nash gap's statistics),
-``behaviour`` (Sec. V.C metrics), ``replays`` (seeded episodes kept for the explorer), ``plots``
-(figures), and the commands ``evaluate``, ``spoa``, ``report``, ``nashgap``, ``explorer``.
+By job: ``montecarlo`` (the Monte Carlo engine: Algorithm 1, evaluation folders, policies,
+replays, Hoeffding), ``poa`` (sPoA, ePoA, dPoA and their intervals, pairing), ``trust`` (the Nash
+gap, the MMDP side against cooperative references), ``states`` (sPoA at states sampled
+mid-fire), ``predictor`` (the learned sPoA predictor), ``report`` (Table 3, figures, sections,
+the explorer); ``scheduling`` is the protocol that runs their pieces of work. This face exports
+the few names most callers need.
 """
 
 from __future__ import annotations
@@ -13,21 +13,21 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-# name -> module: imported on first use, so that ``from evaluation import nashgap`` (the main job's
-# command-line parsing) does not load torch and pandas through montecarlo and poa
+# name -> module: imported on first use, so that importing the package (the main job's
+# command-line parsing) does not load torch and pandas
 _EXPORTS = {
-    "hoeffding_episodes": "hoeffding",
-    "return_range": "hoeffding",
-    "EpisodeStats": "montecarlo",
-    "evaluate_states": "montecarlo",
-    "PoAResult": "poa",
-    "compute_poa": "poa",
-    "spoa_values": "poa",
-    "EVAL_FORMAT": "store",
-    "EvalData": "store",
-    "combine_evaluations": "store",
-    "load_evaluation": "store",
-    "run_evaluation": "store",
+    "hoeffding_episodes": "montecarlo.hoeffding",
+    "return_range": "montecarlo.hoeffding",
+    "EpisodeStats": "montecarlo.episodes",
+    "evaluate_states": "montecarlo.episodes",
+    "PoAResult": "poa.metrics",
+    "compute_poa": "poa.metrics",
+    "spoa_values": "poa.metrics",
+    "EVAL_FORMAT": "montecarlo.store",
+    "EvalData": "montecarlo.store",
+    "combine_evaluations": "montecarlo.store",
+    "load_evaluation": "montecarlo.store",
+    "run_evaluation": "montecarlo.store",
 }
 __all__ = sorted(_EXPORTS)
 

@@ -1,7 +1,7 @@
 """How an evaluation's pieces of work run: a small protocol, ``Scheduler``, with a serial default.
 
 The Nash gap hands a scheduler its best responses as ``Work`` and gets the results back; Monte
-Carlo units go through ``unit_runner`` into ``store.run_evaluation``. ``Serial`` runs everything
+Carlo units go through ``unit_runner`` into ``evaluation.montecarlo.store.run_evaluation``. ``Serial`` runs everything
 here, one piece after another; the main job's backends (this machine's cores, a Ray cluster)
 implement the same two methods, so the library never imports the job that runs it.
 """

@@ -34,8 +34,21 @@ def tiny_runs(tmp_path_factory) -> Path:
 
     runs = tmp_path_factory.mktemp("tiny_runs") / "runs"
     for setting in ("mg", "mmdp"):
-        argv = ["--scenario", "scenario1", "--setting", setting, "--block", "quick", "-n", "1024",
-                "-f", str(runs), "--save-freq", "512", *TINY_TRAIN]  # fmt: skip
+        argv = [
+            "--scenario",
+            "scenario1",
+            "--setting",
+            setting,
+            "--block",
+            "quick",
+            "-n",
+            "1024",
+            "-f",
+            str(runs),
+            "--save-freq",
+            "512",
+            *TINY_TRAIN,
+        ]
         assert train_main(argv) == 0
     return runs
 

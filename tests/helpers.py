@@ -22,6 +22,7 @@ import torch
 from torch import nn
 
 from agents.inference.policy_format import save_policy
+from agents.run_folder import GAME
 from agents.train import main as train_main
 from wildfire import BatchedWildfire, GameConfig, load_scenario
 
@@ -80,14 +81,25 @@ def fake_run(folder: Path, cfg: GameConfig, seed: int = 0, kind: str = "separate
         for name in names
     }
     save_policy(folder, kind, nets, cfg.n_agents, cfg.obs_size, [16, 16])
-    (folder / "game.json").write_text(json.dumps(cfg.to_dict()))
+    (folder / GAME).write_text(json.dumps(cfg.to_dict()))
     return folder
 
 
 def train_cli(folder: Path, *extra: str, save_freq: int = 256, params: list[str] = SMALL_PARAMS) -> None:
     """``python -m agents.train`` on scenario1 with 4 games into ``folder``; must succeed."""
-    args = ["--scenario", "scenario1", "-f", str(folder), "--n-envs", "4", "--save-freq", str(save_freq),
-            *extra, "-params", *params]  # fmt: skip
+    args = [
+        "--scenario",
+        "scenario1",
+        "-f",
+        str(folder),
+        "--n-envs",
+        "4",
+        "--save-freq",
+        str(save_freq),
+        *extra,
+        "-params",
+        *params,
+    ]
     assert train_main(args) == 0
 
 

@@ -1,4 +1,4 @@
-"""bfloat16 hidden products (``agents.bf16_layers``, ``policy_kwargs.hidden_dtype``).
+"""bfloat16 hidden products (``agents.kernels.bf16_layers``, ``policy_kwargs.hidden_dtype``).
 
 Tolerance, derived from bfloat16's unit roundoff u = 2^-8 (8 significant bits): each product
 term x_i w_i has both factors rounded (relative error <= 2u + u^2) and the float32-accumulated

@@ -1,5 +1,5 @@
-"""The numpy-kernel layers (``agents.blas_layers``) equal torch's, to every derivative order used;
-the once-per-rollout CSR buffer (``agents.onehot_buffer``) hands out exactly SB3's samples.
+"""The numpy-kernel layers (``agents.kernels.blas_layers``) equal torch's, to every derivative order used;
+the once-per-rollout CSR buffer (``agents.kernels.rollout_buffer``) hands out exactly SB3's samples.
 
 Tolerance for float32 comparisons: rounding relative to the compared tensor's scale,
 ``|a - b| <= 1e-5 * max|b|`` (the two libraries sum the same products in different orders);
@@ -194,10 +194,12 @@ def test_buffer_without_dense_obs_gives_the_same_policy_outputs():
         with torch.no_grad():
             pairs = [
                 (pol.evaluate_actions(sb.observations, act), pol.evaluate_actions(sa.observations, act)),
-                ((pol.get_distribution(sb.observations).distribution.logits,),
-                 (pol.get_distribution(sa.observations).distribution.logits,)),
+                (
+                    (pol.get_distribution(sb.observations).distribution.logits,),
+                    (pol.get_distribution(sa.observations).distribution.logits,),
+                ),
                 ((pol.predict_values(sb.observations),), (pol.predict_values(sa.observations),)),
-            ]  # fmt: skip
+            ]
         for xs, ys in pairs:
             for x, y in zip(xs, ys, strict=True):
                 torch.testing.assert_close(x, y, rtol=0, atol=0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from agents.run_folder import SUMMARY
 from agents.train import main
 
 
@@ -43,8 +44,23 @@ def test_a_second_trainer_of_one_run_folder_is_refused(tmp_path, capsys):
     from agents.run_folder import RunFolderError, training_lock
 
     folder = tmp_path / "scenario1" / "mmdp" / "seed0"
-    argv = ["-f", str(tmp_path), "--setting", "mmdp", "--block", "quick", "--force", "--n-envs", "4", "-n", "1024",
-            "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]  # fmt: skip
+    argv = [
+        "-f",
+        str(tmp_path),
+        "--setting",
+        "mmdp",
+        "--block",
+        "quick",
+        "--force",
+        "--n-envs",
+        "4",
+        "-n",
+        "1024",
+        "-params",
+        "n_steps:32",
+        "batch_size:64",
+        "n_epochs:1",
+    ]
     with training_lock(folder):
         (folder / "keep").parent.mkdir(parents=True)
         (folder / "keep").write_text("the first trainer's")
@@ -54,4 +70,4 @@ def test_a_second_trainer_of_one_run_folder_is_refused(tmp_path, capsys):
         assert f"{folder} is being trained by another process" in capsys.readouterr().err
         assert (folder / "keep").read_text() == "the first trainer's"
     assert main(argv) == 0  # the lock ends with its holder
-    assert not (folder / "keep").exists() and (folder / "summary.json").exists()
+    assert not (folder / "keep").exists() and (folder / SUMMARY).exists()

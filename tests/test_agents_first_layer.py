@@ -1,4 +1,4 @@
-"""The first layer computed from the game state (agents.first_layer) equals the dense layer."""
+"""The first layer computed from the game state (``agents.inference.first_layer``) equals the dense layer."""
 
 import numpy as np
 import pytest

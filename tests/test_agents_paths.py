@@ -18,7 +18,7 @@ from agents.inference.baselines import make_baseline
 from agents.inference.policy_format import load_policy
 from agents.learners import make_trainer
 from agents.learners.callbacks import evaluate_healthy
-from agents.run_folder import run_dir
+from agents.run_folder import CONFIG, POLICY_META, SUMMARY, run_dir
 from wildfire import BatchedWildfire, GameConfig, Region, load_scenario
 
 from helpers import TINY_HP, train_cli
@@ -41,13 +41,13 @@ def assert_supersuit_env(env, n_games: int, n_agents: int) -> None:
 def check_run(run, algo: str, agent_steps: int) -> None:
     """A finished CLI run trained exactly ``agent_steps`` (every rollout here fits -n exactly),
     and its exported policy loads and plays the game with valid actions."""
-    summary = json.loads((run / "summary.json").read_text())
+    summary = json.loads((run / SUMMARY).read_text())
     assert summary["agent_steps"] == agent_steps
-    conf = json.loads((run / "config.json").read_text())
+    conf = json.loads((run / CONFIG).read_text())
     assert conf["algo"] == algo and conf["hyperparams"]["n_timesteps"] == agent_steps
     assert conf["hidden_dtype"] in ("float32", "bfloat16")
     if algo == "recurrent_ppo":  # the weights-only format holds no recurrent policy: not exported
-        assert not (run / "policy.json").exists() and "eval_64_games" not in summary
+        assert not (run / POLICY_META).exists() and "eval_64_games" not in summary
         return
     assert 0.0 <= summary["eval_64_games"]["healthy_fraction"] <= 1.0
     cfg = load_scenario(conf["scenario"], setting=conf["setting"])
@@ -124,7 +124,7 @@ def test_make_trainer_builds_the_asked_vec_env():
 
 
 def test_cli_vec_env_supersuit_trains_on_supersuit(tmp_path, monkeypatch):
-    """``--vec-env supersuit`` reaches the trainer (it used to be dropped): the trainer the CLI
+    """``--vec-env supersuit`` reaches the trainer (it is not dropped on the way): the trainer the CLI
     built holds the SuperSuit chain, the run lands in ``mmdp-supersuit`` and records the flag."""
     built = []
     real = agents.learners.make_trainer
@@ -140,16 +140,23 @@ def test_cli_vec_env_supersuit_trains_on_supersuit(tmp_path, monkeypatch):
     (tr,) = built
     assert_supersuit_env(tr.env, 4, 2)
     run = tmp_path / "scenario1" / "mmdp-supersuit" / "seed0"
-    assert {p.parent for p in tmp_path.rglob("config.json")} == {run}
-    conf = json.loads((run / "config.json").read_text())
+    assert {p.parent for p in tmp_path.rglob(CONFIG)} == {run}
+    conf = json.loads((run / CONFIG).read_text())
     assert (conf["vec_env"], conf["sharing"], conf["setting"]) == ("supersuit", "shared", "mmdp")
     check_run(run, "ppo", 256)
 
 
 # A 5 x 5 forest, one burning tree, 20 steps: PPO learns it in seconds (0.57 healthy at the end
 # for random play, about 0.8 after 32k agent-steps, 0.85 for the greedy baseline).
-SMALL_GAME = GameConfig(n=5, regions=(Region((3, 1), 1, 1), Region((3, 3), 1, 1)), agent_starts=((3, 1), (3, 3)),
-                        fire_size=1, horizon=20, setting="mmdp", name="small5")  # fmt: skip
+SMALL_GAME = GameConfig(
+    n=5,
+    regions=(Region((3, 1), 1, 1), Region((3, 3), 1, 1)),
+    agent_starts=((3, 1), (3, 3)),
+    fire_size=1,
+    horizon=20,
+    setting="mmdp",
+    name="small5",
+)
 
 
 @pytest.mark.slow
@@ -174,8 +181,12 @@ def test_supersuit_path_learns_like_the_fast_path():
     together: family-wise false alarm rate at most 0.003 (Bonferroni).
     """
     cfg, k_runs, games, steps = SMALL_GAME, 4, 2048, 32768
-    hp = resolve("scenario1", "mmdp", "quick",
-                 ["n_envs:16", "n_steps:32", "batch_size:256", "n_epochs:4", "learning_rate:1.0e-3"])  # fmt: skip
+    hp = resolve(
+        "scenario1",
+        "mmdp",
+        "quick",
+        ["n_envs:16", "n_steps:32", "batch_size:256", "n_epochs:4", "learning_rate:1.0e-3"],
+    )
     first = [make_trainer(cfg, hp, "shared", seed=0, vec_env=v).env.reset() for v in ("fast", "supersuit")]
     assert first[0].shape == first[1].shape and not np.array_equal(*first)  # so: no bit-identity test
     scores = {}
@@ -211,11 +222,22 @@ def test_supersuit_path_learns_like_the_fast_path():
 def test_other_paths_train(tmp_path, setting, sharing, algo):
     """Each algorithm and reduction trains through the CLI into its own run folder, for exactly
     the asked agent-steps, and (but the recurrent one) exports a policy that plays the game."""
-    train_cli(tmp_path, "-n", "256", "--setting", setting, "--sharing", sharing, "--algo", algo,
-              save_freq=0, params=PARAMS)  # fmt: skip
+    train_cli(
+        tmp_path,
+        "-n",
+        "256",
+        "--setting",
+        setting,
+        "--sharing",
+        sharing,
+        "--algo",
+        algo,
+        save_freq=0,
+        params=PARAMS,
+    )
     run = run_dir(tmp_path, "scenario1", setting, sharing, algo, 0)
-    assert {p.parent for p in tmp_path.rglob("config.json")} == {run}
-    conf = json.loads((run / "config.json").read_text())
+    assert {p.parent for p in tmp_path.rglob(CONFIG)} == {run}
+    conf = json.loads((run / CONFIG).read_text())
     assert (conf["setting"], conf["sharing"], conf["vec_env"]) == (setting, sharing, "fast")
     check_run(run, algo, 256)
 
@@ -228,7 +250,7 @@ def test_maskable_export_keeps_the_wall_mask(tmp_path):
     train_cli(
         tmp_path, "-n", "128", "--setting", "mmdp", "--algo", "maskable_ppo", save_freq=0, params=PARAMS
     )
-    (folder,) = {p.parent for p in tmp_path.rglob("policy.json")}
+    (folder,) = {p.parent for p in tmp_path.rglob(POLICY_META)}
     pol = load_policy(folder)
     assert pol.meta["action_mask"] == "walls"
     cfg = load_scenario("scenario1", setting="mmdp")

@@ -1,4 +1,4 @@
-"""The one-hot first layer (``agents.onehot_linear``) equals the dense layer, forward and backward.
+"""The one-hot first layer (``agents.kernels.onehot_linear``) equals the dense layer, forward and backward.
 
 Tolerance: float32 rounding relative to the scale of the compared tensor,
 ``|a - b| <= 1e-5 * max|b| + 1e-5 * |b|`` (the two sum the same terms in different orders).

@@ -1,4 +1,4 @@
-"""The torus convolution option (``agents.torus_cnn``): wraps on the cell grid, trains, exports
+"""The torus convolution option (``agents.networks.torus_cnn``): wraps on the cell grid, trains, exports
 exactly to the weights-only format, evaluates, and refuses the combinations it cannot serve."""
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ from agents.learners.separate import SeparateTrainer
 from agents.learners.single import SingleTrainer
 from agents.networks.torus_cnn import TorusCnnExtractor, torus_cnn_features
 from agents.train import main
-from evaluation.store import run_evaluation
+from evaluation.montecarlo.folder_names import VALUES_FILE
+from evaluation.montecarlo.store import run_evaluation
 from wildfire import BatchedWildfire, load_scenario
 
 from helpers import TINY_HP, observations
@@ -42,8 +43,9 @@ def test_convolutions_wrap_on_the_torus():
         torch.testing.assert_close(torus_cnn_features(obs, spec, tensors), ext(obs), rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.parametrize("kw,needle", [({"channels": []}, "channels"), ({"kernel": 2}, "kernel"),
-                                       ({"strides": [1]}, "strides")])  # fmt: skip
+@pytest.mark.parametrize(
+    "kw,needle", [({"channels": []}, "channels"), ({"kernel": 2}, "kernel"), ({"strides": [1]}, "strides")]
+)
 def test_bad_extractor_arguments(kw, needle):
     space = gym.spaces.Box(0.0, 1.0, (1281,), np.float32)
     with pytest.raises(ValueError, match=needle):
@@ -72,7 +74,7 @@ def test_trains_and_exports_exactly(tmp_path, sharing):
         got = torch.from_numpy(actor.logits_from_state(sim, np.array([i]))[:, 0])
         torch.testing.assert_close(torch.log_softmax(got, 1), want, rtol=1e-5, atol=1e-5)
     run_evaluation(pol, cfg, tmp_path / "ev", 3, seed=0, batch_size=8, centers=[(7, 7), (3, 4)])
-    assert (tmp_path / "ev" / "values.csv").exists()
+    assert (tmp_path / "ev" / VALUES_FILE).exists()
 
 
 def test_refused_where_it_cannot_serve(tmp_path, capsys):

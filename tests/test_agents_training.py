@@ -11,8 +11,19 @@ import torch
 from agents.hyperparams import resolve
 from agents.inference.policy_format import load_policy
 from agents.learners.model_state import read_model_state
-from agents.run_folder import checkpoint_dirs
+from agents.run_folder import (
+    CHECKPOINT_STATE,
+    CHECKPOINTS,
+    CONFIG,
+    GAME,
+    POLICY_META,
+    POLICY_WEIGHTS,
+    SUMMARY,
+    TENSORBOARD,
+    checkpoint_dirs,
+)
 from agents.train import main
+from evaluation.report.figure_names import FIG4_STEM
 from wildfire import BatchedWildfire, load_scenario
 
 from helpers import train_cli
@@ -44,13 +55,13 @@ def test_run_artefacts_and_weights_only_loader(tmp_path, setting, sharing, files
     train_cli(tmp_path, "--setting", setting, "--sharing", sharing, "-n", "512")
     run = tmp_path / "scenario1" / folder / "seed0"
     states = [f"{m}{ext}" for m in files for ext in (".safetensors", ".json", ".zip")]
-    for f in [*states, "game.json", "config.json", "summary.json", "policy.json", "policy.safetensors"]:
+    for f in [*states, GAME, CONFIG, SUMMARY, POLICY_META, POLICY_WEIGHTS]:
         assert (run / f).exists(), f
-    assert list((run / "tb").rglob("events.out.tfevents*"))
-    assert (run / "checkpoints").exists()
-    assert json.loads((run / "summary.json").read_text())["agent_steps"] >= 512
+    assert list((run / TENSORBOARD).rglob("events.out.tfevents*"))
+    assert (run / CHECKPOINTS).exists()
+    assert json.loads((run / SUMMARY).read_text())["agent_steps"] >= 512
     cfg = load_scenario("scenario1", setting=setting)
-    assert json.loads((run / "game.json").read_text()) == json.loads(json.dumps(cfg.to_dict()))
+    assert json.loads((run / GAME).read_text()) == json.loads(json.dumps(cfg.to_dict()))
     pol = load_policy(run)
     from agents.learners import load_trained
 
@@ -91,7 +102,9 @@ def test_a_checkpoint_holds_weights_updated_on_every_step_it_counts(tmp_path, se
         params, doc = read_model_state(stem)
         return params["policy.optimizer"]["state"][0]["step"].item() / doc["counters"]["num_timesteps"]
 
-    periodic = [c for c in checkpoint_dirs(run) if "final" not in json.loads((c / "state.json").read_text())]
+    periodic = [
+        c for c in checkpoint_dirs(run) if "final" not in json.loads((c / CHECKPOINT_STATE).read_text())
+    ]
     assert len(periodic) == 2  # at the second and third rollouts' start
     for c in periodic:
         assert adam_steps_per_timestep(c / first) == pytest.approx(adam_steps_per_timestep(run / first))
@@ -126,16 +139,16 @@ def test_resume_continues_steps_and_optimiser(tmp_path, setting):
         )
         == 2
     )
-    first_summary = json.loads((run / "summary.json").read_text())
+    first_summary = json.loads((run / SUMMARY).read_text())
     train_cli(tmp_path, "--setting", setting, "-n", "2048", "--resume")
     step_after, adam_after = steps(run / first)
     # the episode statistics windows continue too (saved with the checkpoint)
-    second = json.loads((run / "summary.json").read_text())
+    second = json.loads((run / SUMMARY).read_text())
     assert first_summary["episodes"] > 0
     assert second["episodes"] == first_summary["episodes"] + second["episodes_this_session"]
     assert step_after > step_before
     assert adam_after > adam_before
-    assert json.loads((run / "summary.json").read_text())["agent_steps"] >= 2048
+    assert json.loads((run / SUMMARY).read_text())["agent_steps"] >= 2048
 
 
 def test_a_resumed_run_lists_every_training_session(tmp_path):
@@ -144,7 +157,7 @@ def test_a_resumed_run_lists_every_training_session(tmp_path):
     from wildfire.provenance import git_commit
 
     train_cli(tmp_path, "--setting", "mmdp", "-n", "512")
-    conf = tmp_path / "scenario1" / "mmdp" / "seed0" / "config.json"
+    conf = tmp_path / "scenario1" / "mmdp" / "seed0" / CONFIG
     (first,) = json.loads(conf.read_text())["sessions"]
     assert first["from_agent_steps"] == 0 and first["git_commit"] == git_commit() and first["machine"]["cpus"]
     train_cli(tmp_path, "--setting", "mmdp", "-n", "1024", "--resume")
@@ -162,10 +175,16 @@ def test_callbacks_write_tags(tmp_path):
     train_cli(tmp_path, "--setting", "mmdp", "-n", "1536", "--eval-freq", "512")
     from tbparse import SummaryReader
 
-    df = SummaryReader(str(tmp_path / "scenario1" / "mmdp" / "seed0" / "tb")).scalars
+    df = SummaryReader(str(tmp_path / "scenario1" / "mmdp" / "seed0" / TENSORBOARD)).scalars
     tags = set(df["tag"])
-    for t in ["wildfire/healthy_fraction", "wildfire/burnt", "wildfire/ep_length", "wildfire/return_agent0",
-              "wildfire/return_agent1", "eval/healthy_fraction"]:  # fmt: skip
+    for t in [
+        "wildfire/healthy_fraction",
+        "wildfire/burnt",
+        "wildfire/ep_length",
+        "wildfire/return_agent0",
+        "wildfire/return_agent1",
+        "eval/healthy_fraction",
+    ]:
         assert t in tags, (t, tags)
 
 
@@ -298,23 +317,23 @@ def test_shared_env_reports_truncation_with_terminal_obs():
 
 
 def test_fig4_plot_reads_all_seeds(tmp_path):
-    from evaluation.learning_curves import main as plot_main
+    from evaluation.report.learning_curves import main as plot_main
 
     for setting in ("mg", "mmdp"):
         for seed in ("0", "1"):
             train_cli(tmp_path, "--setting", setting, "--seed", seed, "-n", "1024")
     assert plot_main(["-f", str(tmp_path), "--out", str(tmp_path / "fig")]) == 0
-    assert (tmp_path / "fig" / "fig4_learning_curves.png").stat().st_size > 0
+    assert (tmp_path / "fig" / f"{FIG4_STEM}.png").stat().st_size > 0
     import pandas as pd
 
-    df = pd.read_csv(tmp_path / "fig" / "fig4_learning_curves.csv")
+    df = pd.read_csv(tmp_path / "fig" / f"{FIG4_STEM}.csv")
     assert set(df.setting) == {"mg", "mmdp"} and df.seed.nunique() == 2
 
 
 def test_curves_are_in_agent_steps(tmp_path):
     """SB3 counts a central learner's and separate learners' steps in game-steps; the curves put
     them on agent-steps like the shared run trained for the same -n."""
-    from evaluation.learning_curves import read_curves
+    from evaluation.report.learning_curves import read_curves
 
     train_cli(tmp_path, "--setting", "mmdp", "-n", "1024")
     train_cli(tmp_path, "--setting", "mmdp", "--sharing", "central", "-n", "1024")

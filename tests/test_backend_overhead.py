@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from benchmarks.backend_overhead import CAMPAIGN, campaign_phases, list_schedule
-from evaluation.montecarlo import plan_units
+from evaluation.montecarlo.episodes import plan_units
 
 
 def test_list_schedule_puts_each_task_on_the_cpu_free_first():

@@ -46,8 +46,13 @@ def test_page_shows_only_the_latest_record_of_each_benchmark(tmp_path):
     path = tmp_path / "results.jsonl"
     record("bench_a", [{"what": "old figure", "ours": 111}], path, date="2026-01-01T00:00:00+00:00")
     record("bench_b", {"what": "other bench", "ours": 333}, path, date="2026-01-01T00:00:00+00:00")
-    record("bench_a", [{"what": "new figure", "ours": 222}], path, date="2026-02-01T00:00:00+00:00",
-           commit="feed123")  # fmt: skip
+    record(
+        "bench_a",
+        [{"what": "new figure", "ours": 222}],
+        path,
+        date="2026-02-01T00:00:00+00:00",
+        commit="feed123",
+    )
     # an older measurement appended later (a transcription) does not replace the newer one
     record("bench_a", [{"what": "older figure", "ours": 444}], path, date="2025-12-01T00:00:00+00:00")
     page = render(load(path))
@@ -59,8 +64,13 @@ def test_page_shows_only_the_latest_record_of_each_benchmark(tmp_path):
 
 
 def test_page_table_flattens_nested_figures_and_takes_every_column():
-    rec = {"date": "2026-01-01T00:00:00+00:00", "commit": "x", "cpu": "c", "benchmark": "b",
-           "figures": [{"impl": "batched", "rate": 1234567}, {"peak_memory": {"mib": 1.5}}]}  # fmt: skip
+    rec = {
+        "date": "2026-01-01T00:00:00+00:00",
+        "commit": "x",
+        "cpu": "c",
+        "benchmark": "b",
+        "figures": [{"impl": "batched", "rate": 1234567}, {"peak_memory": {"mib": 1.5}}],
+    }
     page = render([rec])
     assert "| impl | rate | peak_memory.mib |" in page
     assert "| batched | 1,234,567 |  |" in page and "|  |  | 1.5 |" in page

@@ -10,12 +10,21 @@ from pathlib import Path
 import pytest
 
 from agents.inference.policy_format import load_policy
-from agents.run_folder import run_dir
+from agents.run_folder import CONFIG, EVAL_DIR, GAME, POLICY_META, POLICY_WEIGHTS, SUMMARY, run_dir
 from agents.train import main as train_main
-from evaluation.evaluate import main as evaluate_main
-from evaluation.learning_curves import main as curves_main
-from evaluation.report import main as report_main
-from evaluation.spoa import main as spoa_main
+from evaluation.montecarlo.evaluate import main as evaluate_main
+from evaluation.montecarlo.folder_names import EVAL_FILE
+from evaluation.poa.spoa import main as spoa_main
+from evaluation.report.build import main as report_main
+from evaluation.report.figure_names import (
+    BEHAVIOUR_CSV,
+    FIG4_STEM,
+    REPORT_DIR,
+    SPOA_CSV,
+    SPOA_JSON,
+    TABLE3_CSV,
+)
+from evaluation.report.learning_curves import main as curves_main
 from wildfire_spoa.cli import main as job_main
 
 from helpers import TINY_JOB, TINY_TRAIN
@@ -43,24 +52,37 @@ def job(tiny_job, tmp_path) -> Path:
     return shutil.copytree(tiny_job, tmp_path / "job")
 
 
-# ---- documented paths that used to fail -------------------------------------------------------
+# ---- documented paths -------------------------------------------------------------------------
 @pytest.mark.slow
 def test_paper_preset_trains_the_default_block(tmp_path):
-    """--preset paper names the 'default' block, which training used to refuse after the start."""
+    """--preset paper names the 'default' block, which training accepts from the start."""
     runs = tmp_path / "runs"
-    tiny = ["--timesteps", "1024", "--episodes", "2", "--seeds", "0", "--behaviour-episodes", "0",
-            "-params", "n_envs:4", "n_steps:32", "batch_size:64", "n_epochs:1"]  # fmt: skip
+    tiny = [
+        "--timesteps",
+        "1024",
+        "--episodes",
+        "2",
+        "--seeds",
+        "0",
+        "--behaviour-episodes",
+        "0",
+        "-params",
+        "n_envs:4",
+        "n_steps:32",
+        "batch_size:64",
+        "n_epochs:1",
+    ]
     assert (
         job_main(["run", "scenario1", "--preset", "paper", "--no-progress", "--runs", str(runs), *tiny]) == 0
     )
-    conf = json.loads((runs / "scenario1" / "mg" / "seed0" / "config.json").read_text())
+    conf = json.loads((runs / "scenario1" / "mg" / "seed0" / CONFIG).read_text())
     assert conf["block"] == "default" and conf["hyperparams"]["n_envs"] == 4
-    assert (runs / "report" / "table3.csv").exists()
+    assert (runs / REPORT_DIR / TABLE3_CSV).exists()
 
 
 def test_progress_bar_needs_no_rich(tmp_path, capsys):
     assert _train(tmp_path, "-P") == 0
-    summary = json.loads(next(tmp_path.rglob("summary.json")).read_text())
+    summary = json.loads(next(tmp_path.rglob(SUMMARY)).read_text())
     assert summary["agent_steps"] >= 1024
     assert "rich" not in capsys.readouterr().err
 
@@ -69,20 +91,20 @@ def test_recurrent_runs_say_they_export_no_policy(tmp_path, capsys):
     """recurrent_ppo trains and saves its SB3 model; the weights-only format cannot hold it, as
     documented, and evaluating it is refused with a message, not a traceback."""
     assert _train(tmp_path, "--algo", "recurrent_ppo") == 0
-    (run,) = [p.parent for p in tmp_path.rglob("summary.json")]
-    assert (run / "model.zip").exists() and not (run / "policy.json").exists()
+    (run,) = [p.parent for p in tmp_path.rglob(SUMMARY)]
+    assert (run / "model.zip").exists() and not (run / POLICY_META).exists()
     capsys.readouterr()
     assert evaluate_main(["--policy", str(run), "--episodes", "2"]) == 2
-    _one_line_error(capsys, "policy.json")
+    _one_line_error(capsys, POLICY_META)
 
 
 def test_variants_get_their_own_run_folders(tmp_path):
-    """SuperSuit and conv runs used to land in mmdp/seed0 beside the default run."""
+    """SuperSuit and conv runs get folders of their own, not mmdp/seed0 beside the default run."""
     assert _train(tmp_path, "--setting", "mmdp") == 0
     assert _train(tmp_path, "--setting", "mmdp", "--vec-env", "supersuit") == 0
-    names = sorted(p.parent.parent.name for p in tmp_path.rglob("summary.json"))
+    names = sorted(p.parent.parent.name for p in tmp_path.rglob(SUMMARY))
     assert names == ["mmdp", "mmdp-supersuit"]
-    sup = json.loads((tmp_path / "scenario1" / "mmdp-supersuit" / "seed0" / "config.json").read_text())
+    sup = json.loads((tmp_path / "scenario1" / "mmdp-supersuit" / "seed0" / CONFIG).read_text())
     assert sup["vec_env"] == "supersuit"
     assert (
         run_dir("r", "s", "mmdp", "shared", "ppo", 0, policy="TorusCnnPolicy").parent.name
@@ -98,33 +120,35 @@ def test_main_job_refuses_less_than_a_rollout_and_repeated_scenarios(tmp_path, c
     _one_line_error(capsys, "less than one rollout", "25600")
     assert job_main(["run", "scenario1", "scenario1", *TINY_JOB, "--runs", str(runs)]) == 2
     _one_line_error(capsys, "given twice")
-    assert not list(runs.rglob("config.json"))  # nothing started
+    assert not list(runs.rglob(CONFIG))  # nothing started
 
 
 def test_report_alone_writes_the_learning_curves(job):
-    shutil.rmtree(job / "report")
+    shutil.rmtree(job / REPORT_DIR)
     assert report_main(["--runs", str(job)]) == 0
     import pandas as pd
 
-    curves = pd.read_csv(job / "report" / "scenario1" / "fig4_learning_curves.csv")
+    curves = pd.read_csv(job / REPORT_DIR / "scenario1" / f"{FIG4_STEM}.csv")
     assert set(curves.setting) == {"mg", "mmdp"}
-    assert (job / "report" / "scenario1" / "fig4_learning_curves.png").stat().st_size > 0
+    assert (job / REPORT_DIR / "scenario1" / f"{FIG4_STEM}.png").stat().st_size > 0
 
 
 @pytest.mark.slow  # a whole tiny main job of its own
 def test_main_job_runs_a_scenario_file(tmp_path):
-    """The hint used to be `wildfire-spoa train --conf-file`; a .yaml scenario now runs directly."""
+    """A .yaml scenario runs directly in the main job."""
     spec = tmp_path / "small.yaml"
-    spec.write_text("n: 9\nteams: [[0], [1]]\nregions:\n  - {center: [2, 2], size: [3, 3]}\n"
-                    "  - {center: [6, 6], size: [3, 3]}\nagent_starts: [[2, 2], [6, 6]]\n")  # fmt: skip
+    spec.write_text(
+        "n: 9\nteams: [[0], [1]]\nregions:\n  - {center: [2, 2], size: [3, 3]}\n"
+        "  - {center: [6, 6], size: [3, 3]}\nagent_starts: [[2, 2], [6, 6]]\n"
+    )
     runs = tmp_path / "runs"
     assert job_main(["run", str(spec), *TINY_JOB, "--runs", str(runs)]) == 0
-    game = json.loads((runs / "small" / "mg" / "seed0" / "game.json").read_text())
+    game = json.loads((runs / "small" / "mg" / "seed0" / GAME).read_text())
     assert game["n"] == 9 and game["name"] == "small"
-    assert (runs / "report" / "small" / "spoa.csv").exists()
+    assert (runs / REPORT_DIR / "small" / SPOA_CSV).exists()
 
 
-# ---- bad input that used to cost work or end in a traceback -----------------------------------
+# ---- bad input that could cost work or end in a traceback -------------------------------------
 def test_a_typo_with_force_keeps_the_finished_run(tmp_path, capsys):
     assert _train(tmp_path) == 0
     run = tmp_path / "scenario1" / "mmdp" / "seed0"
@@ -137,16 +161,16 @@ def test_a_typo_with_force_keeps_the_finished_run(tmp_path, capsys):
 def test_corrupt_weights_are_refused_before_any_work(tiny_job, tmp_path, capsys):
     runs = tmp_path / "runs"
     shutil.copytree(tiny_job, runs)
-    w = runs / "scenario1" / "mg" / "seed0" / "policy.safetensors"
+    w = runs / "scenario1" / "mg" / "seed0" / POLICY_WEIGHTS
     w.write_bytes(b"\x00" * 64)
     capsys.readouterr()
     assert evaluate_main(["--policy", str(w.parent), "--episodes", "2", "--out", str(tmp_path / "ev")]) == 2
-    _one_line_error(capsys, "policy.safetensors", "corrupt")
-    assert not (tmp_path / "ev" / "eval.json").exists()
-    before = _snapshot(runs / "report")
+    _one_line_error(capsys, POLICY_WEIGHTS, "corrupt")
+    assert not (tmp_path / "ev" / EVAL_FILE).exists()
+    before = _snapshot(runs / REPORT_DIR)
     assert job_main(["run", "scenario1", *TINY_JOB, "--runs", str(runs)]) == 2
     _one_line_error(capsys, "cannot be loaded")
-    assert _snapshot(runs / "report") == before
+    assert _snapshot(runs / REPORT_DIR) == before
     with pytest.raises(ValueError, match="corrupt"):
         load_policy(w.parent)
 
@@ -160,15 +184,32 @@ def test_unwritable_or_file_outputs_are_refused(tiny_job, tmp_path, capsys):
     run = job / "scenario1" / "mg" / "seed0"
     assert evaluate_main(["--policy", str(run), "--episodes", "2", "--out", str(a_file)]) == 2
     _one_line_error(capsys, "--out", "not writable")
-    mg, mm = run / "eval", job / "scenario1" / "mmdp" / "seed0" / "eval"
+    mg, mm = run / EVAL_DIR, job / "scenario1" / "mmdp" / "seed0" / EVAL_DIR
     assert spoa_main(["--mg", str(mg), "--mmdp", str(mm), "--out", str(a_file / "sub")]) == 2
     _one_line_error(capsys, "--out", "not writable")
 
 
 def test_resume_with_fewer_steps_keeps_the_config(tmp_path, capsys):
-    assert train_main(["-f", str(tmp_path), "--block", "quick", "--n-envs", "4", "-n", "3072",
-                       "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]) == 0  # fmt: skip
-    conf = tmp_path / "scenario1" / "mmdp" / "seed0" / "config.json"
+    assert (
+        train_main(
+            [
+                "-f",
+                str(tmp_path),
+                "--block",
+                "quick",
+                "--n-envs",
+                "4",
+                "-n",
+                "3072",
+                "-params",
+                "n_steps:32",
+                "batch_size:64",
+                "n_epochs:1",
+            ]
+        )
+        == 0
+    )
+    conf = tmp_path / "scenario1" / "mmdp" / "seed0" / CONFIG
     before = conf.read_bytes()
     capsys.readouterr()
     assert train_main(["-f", str(tmp_path), "--block", "quick", "--resume", "-n", "1024"]) == 2
@@ -187,11 +228,27 @@ def test_contradictions_are_refused(tiny_job, tmp_path, capsys):
     mm = job / "scenario1" / "mmdp" / "seed0"
     assert evaluate_main(["--policy", str(mg), "--episodes", "2", "--epsilon", "1"]) == 2
     _one_line_error(capsys, "contradict")
-    assert evaluate_main(["--policy", str(mg), "--policy", str(mm), "--combine", "worst", "--episodes", "2",
-                          "--out", str(tmp_path / "c")]) == 2  # fmt: skip
+    assert (
+        evaluate_main(
+            [
+                "--policy",
+                str(mg),
+                "--policy",
+                str(mm),
+                "--combine",
+                "worst",
+                "--episodes",
+                "2",
+                "--out",
+                str(tmp_path / "c"),
+            ]
+        )
+        == 2
+    )
     _one_line_error(capsys, "different settings")
     assert (
-        spoa_main(["--mg", str(mm / "eval"), "--mmdp", str(mg / "eval"), "--out", str(tmp_path / "s")]) == 2
+        spoa_main(["--mg", str(mm / EVAL_DIR), "--mmdp", str(mg / EVAL_DIR), "--out", str(tmp_path / "s")])
+        == 2
     )
     _one_line_error(capsys, "swap")
     assert report_main(["--runs", str(job), "--behaviour-episodes", "-1"]) == 2
@@ -199,29 +256,43 @@ def test_contradictions_are_refused(tiny_job, tmp_path, capsys):
 
 
 def test_a_rebuilt_report_drops_stale_behaviour_files(job):
-    sc = job / "report" / "scenario1"
+    sc = job / REPORT_DIR / "scenario1"
     assert report_main(["--runs", str(job), "--behaviour-episodes", "2"]) == 0
-    assert list(sc.glob("spider_*")) and (sc / "behaviour.csv").exists()
+    assert list(sc.glob("spider_*")) and (sc / BEHAVIOUR_CSV).exists()
     assert report_main(["--runs", str(job)]) == 0
     assert not list(sc.glob("spider_*")) and not list(sc.glob("visitation_*"))
-    assert not (sc / "behaviour.csv").exists()
+    assert not (sc / BEHAVIOUR_CSV).exists()
 
 
 @pytest.mark.slow  # a whole tiny main job of its own
 def test_spoa_json_is_strict_json_with_two_episodes(tmp_path):
-    """With M = 2 some statistics are NaN; spoa.json used to hold a bare NaN."""
+    """With M = 2 some statistics are NaN; spoa.json holds no bare NaN."""
     runs = tmp_path / "runs"
-    assert job_main(["run", "scenario1", *TINY_JOB, "--episodes", "2", "--behaviour-episodes", "0",
-                     "--runs", str(runs)]) == 0  # fmt: skip
+    assert (
+        job_main(
+            [
+                "run",
+                "scenario1",
+                *TINY_JOB,
+                "--episodes",
+                "2",
+                "--behaviour-episodes",
+                "0",
+                "--runs",
+                str(runs),
+            ]
+        )
+        == 0
+    )
 
     def refuse(token: str):
         raise AssertionError(f"{token} in spoa.json")
 
-    text = (runs / "report" / "scenario1" / "spoa.json").read_text()
+    text = (runs / REPORT_DIR / "scenario1" / SPOA_JSON).read_text()
     json.loads(text, parse_constant=refuse)
 
 
-# ---- help that used to be stale -----------------------------------------------------------------
+# ---- help that stays current ------------------------------------------------------------------
 def test_help_is_current(capsys):
     from agents.hyperparams import block_names
 

@@ -9,8 +9,10 @@ import pandas as pd
 import pytest
 import torch
 
-from evaluation.evaluate import main as evaluate_main
-from evaluation.poa import (
+from agents.run_folder import EVAL_DIR
+from evaluation.montecarlo.evaluate import main as evaluate_main
+from evaluation.montecarlo.store import load_evaluation
+from evaluation.poa.metrics import (
     AUTHORS_COLUMNS,
     TABLE3_COLUMNS,
     authors_stats,
@@ -18,9 +20,9 @@ from evaluation.poa import (
     dpoa_stats,
     walled_grid_cells,
 )
-from evaluation.report import build_report
-from evaluation.store import load_evaluation
-from evaluation.trust import TRUST_COLUMNS
+from evaluation.report.build import build_report
+from evaluation.report.figure_names import REPORT_MD, TABLE3_CSV, TABLE3_MD, TABLE3_TEX
+from evaluation.trust.summary import TRUST_COLUMNS
 from wildfire import load_scenario
 
 from helpers import const, fake_run
@@ -37,10 +39,26 @@ NONNEG = (-V_MMDP, -V_MG)
 TRUST3 = ["epos", "n_critical_uncorrected"]
 
 OLD_COLUMNS = [
-    "scenario", "epoa", "epoa_ci_low", "epoa_ci_high", "epoa_ratio_of_means", "ratio_ci_low",
-    "ratio_ci_high", "dpoa_mean", "dpoa_std", "dpoa_max", "n_states", "n_critical", "n_below_one",
-    "n_infinite", "sign", "ci_method", "ci_level", "episodes_mg", "episodes_mmdp",
-]  # fmt: skip
+    "scenario",
+    "epoa",
+    "epoa_ci_low",
+    "epoa_ci_high",
+    "epoa_ratio_of_means",
+    "ratio_ci_low",
+    "ratio_ci_high",
+    "dpoa_mean",
+    "dpoa_std",
+    "dpoa_max",
+    "n_states",
+    "n_critical",
+    "n_below_one",
+    "n_infinite",
+    "sign",
+    "ci_method",
+    "ci_level",
+    "episodes_mg",
+    "episodes_mmdp",
+]
 
 
 def test_walled_grid_comes_from_the_config():
@@ -120,22 +138,22 @@ def test_report_carries_the_authors_columns(tmp_path):
         args = ["--policy", str(run), "--episodes", "6", "--states", "7,7;10,8;2,2", "--quiet"]
         assert evaluate_main(args) == 0
     rep = build_report(runs, n_boot=20, plots=False)
-    t3 = pd.read_csv(rep / "table3.csv")
-    # issue 13 appended sPoS / FDR columns to TABLE3_COLUMNS and the report's trust columns
+    t3 = pd.read_csv(rep / TABLE3_CSV)
+    # after the authors' columns: the sPoS / FDR columns of TABLE3_COLUMNS, then the report's trust columns
     report_columns = [*TRUST_COLUMNS, "mg_runs", "mmdp_runs"]
     assert list(t3.columns) == [*OLD_COLUMNS, *AUTHORS_COLUMNS, *TRUST3, *report_columns]
     assert TABLE3_COLUMNS == [*OLD_COLUMNS, *AUTHORS_COLUMNS, *TRUST3]
-    mg = load_evaluation(runs / "scenario1" / "mg" / "seed0" / "eval")
-    mm = load_evaluation(runs / "scenario1" / "mmdp" / "seed0" / "eval")
+    mg = load_evaluation(runs / "scenario1" / "mg" / "seed0" / EVAL_DIR)
+    mm = load_evaluation(runs / "scenario1" / "mmdp" / "seed0" / EVAL_DIR)
     want = authors_stats(mg.returns.mean(1), mm.returns.mean(1), walled_grid_cells(mg.config.n), t3.sign[0])
     assert want["authors_grid_cells"] == 289 and t3.authors_grid_cells[0] == 289
     got = {k: float(t3.loc[0, k]) for k in AUTHORS_COLUMNS}
     assert got == pytest.approx(want, rel=1e-5, abs=1e-6, nan_ok=True)
     assert t3.authors_epoa[0] == pytest.approx(t3.epoa_ratio_of_means[0], rel=1e-5)
-    md = (rep / "table3.md").read_text()
+    md = (rep / TABLE3_MD).read_text()
     assert (
         md.index("| ePoA [CI] |") < md.index("As the authors' code computes it") < md.index("| grid cells |")
     )
-    assert (rep / "table3.tex").read_text().count(r"\begin{tabular}") == 2
-    line = [x for x in (rep / "report.md").read_text().splitlines() if x.startswith("- eq. 18 over")]
+    assert (rep / TABLE3_TEX).read_text().count(r"\begin{tabular}") == 2
+    line = [x for x in (rep / REPORT_MD).read_text().splitlines() if x.startswith("- eq. 18 over")]
     assert len(line) == 1 and "17 x 17 = 289-cell walled grid" in line[0] and "286 cells" in line[0]

@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from agents.inference.baselines import make_baseline
-from evaluation.behaviour import (
+from agents.run_folder import EVAL_DIR, seed_folder
+from evaluation.report.behaviour import (
     METRICS,
     Trajectories,
     behaviour_table,
@@ -15,15 +16,22 @@ from evaluation.behaviour import (
     record_trajectories,
     visitation,
 )
+from evaluation.report.figure_names import REPORT_DIR
 from wildfire import GameConfig, Region, load_scenario
 
 from helpers import fake_run
 
 torch.set_num_threads(1)
 CFG = GameConfig(
-    n=5, n_agents=2, teams=((0,), (1,)), regions=(Region((1, 1), 1, 1), Region((3, 3), 3, 3)),
-    agent_starts=((0, 0), (4, 4)), fire_size=1, horizon=4, gamma=0.5,
-)  # fmt: skip
+    n=5,
+    n_agents=2,
+    teams=((0,), (1,)),
+    regions=(Region((1, 1), 1, 1), Region((3, 3), 3, 3)),
+    agent_starts=((0, 0), (4, 4)),
+    fire_size=1,
+    horizon=4,
+    gamma=0.5,
+)
 
 
 def hand_trajectory() -> Trajectories:
@@ -83,9 +91,9 @@ def test_the_run_behind_a_state_of_a_merge_of_merges_is_found_after_a_move(tmp_p
     that won a state, and finds it where it lies now, not at the absolute folder the merge recorded."""
     import shutil
 
-    from evaluation.behaviour_section import _policy_for_state
-    from evaluation.policies import build_policy, check_policy_spec
-    from evaluation.store import combine_evaluations, load_evaluation, run_evaluation
+    from evaluation.montecarlo.policies import build_policy, check_policy_spec
+    from evaluation.montecarlo.store import combine_evaluations, load_evaluation, run_evaluation
+    from evaluation.report.behaviour_section import _policy_for_state
 
     cfg = load_scenario("scenario1")
     centers = [(7, 7), (2, 2), (11, 4)]
@@ -96,12 +104,19 @@ def test_the_run_behind_a_state_of_a_merge_of_merges_is_found_after_a_move(tmp_p
         return run_evaluation(pol, cfg, folder, 8, seed=1, policy_info=info, batch_size=8, centers=centers)
 
     runs = tmp_path / "a" / "runs"
-    evals = [evaluate(fake_run(runs / f"s1/mmdp/seed{k}", cfg, seed=k, kind="shared"), runs / f"s1/mmdp/seed{k}/eval")
-             for k in range(2)]  # fmt: skip
+    evals = [
+        evaluate(
+            fake_run(runs / "s1/mmdp" / seed_folder(k), cfg, seed=k, kind="shared"),
+            runs / "s1/mmdp" / seed_folder(k) / EVAL_DIR,
+        )
+        for k in range(2)
+    ]
     evals.append(evaluate("still", runs / "s1/still/eval"))
     seeds = combine_evaluations(evals[:2], "best", runs / "report/mmdp_best")
     combine_evaluations([seeds, evals[2]], "best", runs / "report/optimum_best")
-    outer, inner = (load_evaluation(runs / "report" / f).values.source for f in ("optimum_best", "mmdp_best"))
+    outer, inner = (
+        load_evaluation(runs / REPORT_DIR / f).values.source for f in ("optimum_best", "mmdp_best")
+    )
     assert set(outer) == {0, 1}  # a run wins one state, the baseline another (fixed seeds)
     shutil.move(tmp_path / "a", tmp_path / "b")
     moved = tmp_path / "b" / "runs"
@@ -111,5 +126,5 @@ def test_the_run_behind_a_state_of_a_merge_of_merges_is_found_after_a_move(tmp_p
         if outer[row] == 1:
             assert pol is None and src == "still"
         else:
-            assert src == str((moved / f"s1/mmdp/seed{inner[row]}").resolve())
+            assert src == str((moved / "s1/mmdp" / seed_folder(inner[row])).resolve())
             assert pol is not None

@@ -10,10 +10,12 @@ import pytest
 import torch
 
 from agents.inference.baselines import make_baseline
-from evaluation.evaluate import main as evaluate_main
-from evaluation.hoeffding import hoeffding_episodes, return_range
-from evaluation.montecarlo import evaluate_states, plan_units
-from evaluation.store import combine_evaluations, load_evaluation, run_evaluation
+from agents.run_folder import EVAL_DIR
+from evaluation.montecarlo.episodes import evaluate_states, plan_units
+from evaluation.montecarlo.evaluate import main as evaluate_main
+from evaluation.montecarlo.folder_names import EVAL_FILE, PARTS_DIR
+from evaluation.montecarlo.hoeffding import hoeffding_episodes, return_range
+from evaluation.montecarlo.store import combine_evaluations, load_evaluation, run_evaluation
 from wildfire import load_scenario, parallel_env
 
 from helpers import fake_run
@@ -91,8 +93,8 @@ def test_resume_gives_identical_numbers(tmp_path):
     full = run_evaluation(pol, CFG, tmp_path / "full", 30, seed=4, batch_size=64, centers=centers)
     part = tmp_path / "part"
     run_evaluation(pol, CFG, part, 30, seed=4, batch_size=64, centers=centers, stop_after_units=1)
-    assert not json.loads((part / "eval.json").read_text())["complete"]
-    assert len(list((part / "parts").glob("unit_*.npz"))) == 1
+    assert not json.loads((part / EVAL_FILE).read_text())["complete"]
+    assert len(list((part / PARTS_DIR).glob("unit_*.npz"))) == 1
     with pytest.raises(ValueError, match="not finished"):
         load_evaluation(part)
     run_evaluation(pol, CFG, part, 30, seed=4, batch_size=64, centers=centers)
@@ -115,12 +117,12 @@ def test_cli_run_folder_baseline_combine_and_errors(tmp_path, capsys):
     run = fake_run(tmp_path / "runs" / "scenario1" / "mg" / "seed0", CFG)
     args = ["--scenario", "scenario1", "--episodes", "8", "--states", "7,7;2,2", "--quiet"]
     assert evaluate_main([*args, "--policy", str(run)]) == 0
-    ev = load_evaluation(run / "eval")
+    ev = load_evaluation(run / EVAL_DIR)
     assert list(ev.values.columns[:5]) == ["x", "y", "mean", "std", "n"]
     assert ev.returns.shape == (2, 8) and ev.meta["policy"]["type"] == "run"
     out = tmp_path / "still"
     assert evaluate_main([*args, "--policy", "still", "--out", str(out)]) == 0
-    best = combine_evaluations([run / "eval", out], "best", tmp_path / "best")
+    best = combine_evaluations([run / EVAL_DIR, out], "best", tmp_path / "best")
     b = load_evaluation(best)
     m = np.maximum(ev.returns.mean(1), load_evaluation(out).returns.mean(1))
     np.testing.assert_allclose(b.returns.mean(1), m)
@@ -152,13 +154,22 @@ def test_a_moved_runs_folder_resumes_its_evaluation_and_is_found_again(tmp_path)
     find the run where it lies now, by its weights. Another policy in the folder is still refused."""
     import shutil
 
-    from evaluation.policies import build_policy, check_policy_spec, recorded_run
+    from evaluation.montecarlo.policies import build_policy, check_policy_spec, recorded_run
 
     def evaluate(run, **kw):
         _, info = check_policy_spec(str(run), None)
         pol = build_policy(str(run), CFG)
-        return run_evaluation(pol, CFG, run / "eval", 8, seed=1, policy_info=info, batch_size=8,
-                              centers=[(7, 7), (2, 2)], **kw)  # fmt: skip
+        return run_evaluation(
+            pol,
+            CFG,
+            run / EVAL_DIR,
+            8,
+            seed=1,
+            policy_info=info,
+            batch_size=8,
+            centers=[(7, 7), (2, 2)],
+            **kw,
+        )
 
     rel = "runs/scenario1/mg/seed0"
     first = fake_run(tmp_path / "a" / rel, CFG)
@@ -167,17 +178,17 @@ def test_a_moved_runs_folder_resumes_its_evaluation_and_is_found_again(tmp_path)
     shutil.move(tmp_path / "a", tmp_path / "b")
     moved = tmp_path / "b" / rel
     evaluate(moved)  # resumes rather than refusing a changed path
-    ev = load_evaluation(moved / "eval")
+    ev = load_evaluation(moved / EVAL_DIR)
     assert ev.meta["complete"] and ev.meta["policy"]["path"] == str(moved.resolve())
     shutil.move(tmp_path / "b", tmp_path / "c")
     again = tmp_path / "c" / rel
-    assert recorded_run(load_evaluation(again / "eval").meta["policy"], again / "eval") == again.resolve()
+    assert recorded_run(load_evaluation(again / EVAL_DIR).meta["policy"], again / EVAL_DIR) == again.resolve()
     evaluate(again)  # finished: nothing to do but record where the run lies now
-    assert load_evaluation(again / "eval").meta["policy"]["path"] == str(again.resolve())
-    np.testing.assert_array_equal(load_evaluation(again / "eval").returns, ev.returns)
+    assert load_evaluation(again / EVAL_DIR).meta["policy"]["path"] == str(again.resolve())
+    np.testing.assert_array_equal(load_evaluation(again / EVAL_DIR).returns, ev.returns)
     # other weights in the folder: not the evaluated policy, neither to resume nor to read back
     fake_run(again, CFG, seed=5)
     with pytest.raises(ValueError, match="policy differ"):
         evaluate(again)
     with pytest.raises(FileNotFoundError, match="holds the weights"):
-        recorded_run(load_evaluation(again / "eval").meta["policy"], again / "eval")
+        recorded_run(load_evaluation(again / EVAL_DIR).meta["policy"], again / EVAL_DIR)

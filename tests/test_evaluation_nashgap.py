@@ -19,8 +19,10 @@ from agents.hyperparams import resolve
 from agents.inference.baselines import make_baseline
 from agents.inference.mlp import MLPActor, MLPJointPolicy
 from agents.learners.model_state import FORMAT as MODEL_STATE_FORMAT
-from evaluation.montecarlo import evaluate_states
-from evaluation.nashgap_stats import Z95, gap_statistics, nash_conv, verdict
+from agents.run_folder import CHECKPOINTS, CONFIG, POLICY_META, POLICY_WEIGHTS
+from evaluation.montecarlo.episodes import evaluate_states
+from evaluation.montecarlo.folder_names import EVAL_FILE
+from evaluation.trust.nashgap_stats import Z95, gap_statistics, nash_conv, verdict
 from wildfire import load_scenario
 from wildfire_spoa.cli import main as cli_main
 from wildfire_spoa.nashgap_command import main as nashgap_main
@@ -74,8 +76,10 @@ def test_gap_statistics_by_hand():
 
 
 def test_nashconv_is_never_negative_and_the_verdict_claims_no_equilibrium():
-    a = [{"agent": 0, "gain": -0.2, "se": 0.15, "ci_low": -0.5, "ci_high": 0.1, "relative_gain": None},
-         {"agent": 1, "gain": 0.0, "se": 0.13, "ci_low": -0.25, "ci_high": 0.25, "relative_gain": 0.0}]  # fmt: skip
+    a = [
+        {"agent": 0, "gain": -0.2, "se": 0.15, "ci_low": -0.5, "ci_high": 0.1, "relative_gain": None},
+        {"agent": 1, "gain": 0.0, "se": 0.13, "ci_low": -0.25, "ci_high": 0.25, "relative_gain": 0.0},
+    ]
     text = verdict(a)
     assert "no deviation found gains significantly" in text and "equilibrium with" not in text
     assert "epsilon" not in text and "cannot show that the MG side is at equilibrium" in text
@@ -105,8 +109,10 @@ def test_own_return_option_of_the_monte_carlo_evaluation():
 # ---- (b) the best-response env ---------------------------------------------------------------
 def still_policy(cfg, bias_still: float = 30.0) -> MLPJointPolicy:
     """A separate joint policy whose every actor plays 'still' (logits: bias only)."""
-    layers = [(torch.zeros(8, cfg.obs_size), torch.zeros(8)),
-              (torch.zeros(5, 8), torch.tensor([bias_still, 0.0, 0.0, 0.0, 0.0]))]  # fmt: skip
+    layers = [
+        (torch.zeros(8, cfg.obs_size), torch.zeros(8)),
+        (torch.zeros(5, 8), torch.tensor([bias_still, 0.0, 0.0, 0.0, 0.0])),
+    ]
     names = [f"agent{i}" for i in range(cfg.n_agents)]
     meta = {"kind": "separate", "n_agents": cfg.n_agents, "nets": names, "activation": "tanh"}
     return MLPJointPolicy(meta, [MLPActor(layers) for _ in names])
@@ -187,17 +193,17 @@ def test_resume_reuses_what_is_done(tiny_run, tmp_path, capsys):
     assert first["agent_steps_trained"] == [384, 384] and first["budget"] == 384 and first["episodes"] == 2
     for i in range(2):
         assert first["agents"][i]["v_before"] == pytest.approx(table[table.agent == i].v_before.mean())
-    before0 = (out / "agent0" / "eval_before" / "eval.json").read_text()
+    before0 = (out / "agent0" / "eval_before" / EVAL_FILE).read_text()
     # a kill during agent 1's training: its later checkpoints, the final files and the results gone
     a1 = out / "agent1"
-    for p in [*sorted((a1 / "checkpoints").iterdir())[1:], a1 / "eval_before", a1 / "eval_after"]:
+    for p in [*sorted((a1 / CHECKPOINTS).iterdir())[1:], a1 / "eval_before", a1 / "eval_after"]:
         shutil.rmtree(p)
     for f in [
         "done.json",
         "best_response.safetensors",
         "best_response.json",
-        "policy.json",
-        "policy.safetensors",
+        POLICY_META,
+        POLICY_WEIGHTS,
     ]:
         (a1 / f).unlink()
     (out / "nashgap.json").unlink()
@@ -208,7 +214,7 @@ def test_resume_reuses_what_is_done(tiny_run, tmp_path, capsys):
     assert "agent 1: resuming the best response from step_000000000128 (128 agent-steps)" in said
     second, _ = read_result(out)
     assert second["agent_steps_trained"] == [384, 384]
-    assert (out / "agent0" / "eval_before" / "eval.json").read_text() == before0  # kept, not redone
+    assert (out / "agent0" / "eval_before" / EVAL_FILE).read_text() == before0  # kept, not redone
     assert second["agents"][0] == first["agents"][0]  # agent 0's numbers come from the same files
     # a rerun of a finished job redoes nothing and gives the same files
     assert nashgap_main(args) == 0
@@ -225,8 +231,15 @@ def test_resume_reuses_what_is_done(tiny_run, tmp_path, capsys):
 # block's (lin_5e-4, gae_lambda 0.95) learn too slowly for a test: no gain within 200k agent-steps
 # with the former, 0.245 +- 0.061 after 400k with the latter (agent 0). These overrides, measured on
 # the same run, reach 0.18 +- 0.05 at 100k and 0.28 +- 0.06 at 120k (agent 0, 8 episodes per fire).
-FAST_BR = ["-params", "n_envs:64", "n_steps:64", "batch_size:2048", "n_epochs:10", "learning_rate:0.002",
-           "gae_lambda:0.8"]  # fmt: skip
+FAST_BR = [
+    "-params",
+    "n_envs:64",
+    "n_steps:64",
+    "batch_size:2048",
+    "n_epochs:10",
+    "learning_rate:0.002",
+    "gae_lambda:0.8",
+]
 
 
 @pytest.mark.slow  # the tiny run (20 s), then 2 x 242k agent-steps of best responses and 4 evaluations
@@ -256,7 +269,7 @@ def fake_mg_run(folder: Path, setting: str = "mg") -> Path:
     fake_run(folder, MG)
     hp = resolve("scenario1", "mg", "quick", ["n_envs:4", "n_steps:32"])
     conf = {"setting": setting, "sharing": "separate", "algo": "ppo", "hyperparams": hp}
-    (folder / "config.json").write_text(json.dumps(conf))
+    (folder / CONFIG).write_text(json.dumps(conf))
     for i in range(2):
         (folder / f"agent{i}.safetensors").write_bytes(b"")  # the input check reads the JSON half only
         (folder / f"agent{i}.json").write_text(json.dumps({"format": MODEL_STATE_FORMAT}))
@@ -280,14 +293,12 @@ def test_bad_input_is_refused_with_one_line(tmp_path, capsys):
         return f
 
     refused([*ok[:1], str(tmp_path / "nope"), *ok[2:]], "no such folder")
-    refused(
-        [*ok[:1], str(variant("noconf", lambda f: (f / "config.json").unlink())), *ok[2:]], "no config.json"
-    )
+    refused([*ok[:1], str(variant("noconf", lambda f: (f / CONFIG).unlink())), *ok[2:]], "no config.json")
     mmdp = variant("mmdp", lambda f: fake_mg_run(f, setting="mmdp"))
     refused([*ok[:1], str(mmdp), *ok[2:]], "needs an MG run")
     nostate = variant("nostate", lambda f: (f / "agent1.json").unlink())
     refused([*ok[:1], str(nostate), *ok[2:]], "agent 1's model state")
-    nopol = variant("nopol", lambda f: (f / "policy.safetensors").unlink())
+    nopol = variant("nopol", lambda f: (f / POLICY_WEIGHTS).unlink())
     refused([*ok[:1], str(nopol), *ok[2:]], "policy.json and policy.safetensors")
     refused([*ok[:3], "127", *ok[4:]], "less than one rollout of the best response (128 agent-steps")
     refused([*ok[:5], "1", *ok[6:]], "--episodes = 1 is invalid")

@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 
-from evaluation.plots import wind_panels
+from evaluation.report.plots import wind_panels
 from wildfire import load_scenario
 
 

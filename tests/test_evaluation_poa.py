@@ -8,9 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from evaluation.poa import compute_poa, detect_sign, ratio, spoa_values
-from evaluation.spoa import main as spoa_main
-from evaluation.store import run_evaluation
+from evaluation.montecarlo.store import run_evaluation
+from evaluation.poa.metrics import compute_poa, detect_sign, ratio, spoa_values
+from evaluation.poa.spoa import main as spoa_main
+from evaluation.report.figure_names import SPOA_CSV, SPOA_HEATMAP, SPOA_JSON, TABLE3_CSV
 from wildfire import load_scenario
 
 from helpers import const
@@ -99,12 +100,14 @@ def test_spoa_cli_and_mismatch_errors(tmp_path, capsys):
     assert (
         spoa_main(["--mg", str(a), "--mmdp", str(b), "--out", str(tmp_path / "s"), "--bootstrap", "50"]) == 0
     )
-    sp = pd.read_csv(tmp_path / "s" / "spoa.csv")
+    sp = pd.read_csv(tmp_path / "s" / SPOA_CSV)
     assert list(sp.columns[:5]) == ["x", "y", "spoa", "ci_low", "ci_high"]
-    t3 = pd.read_csv(tmp_path / "s" / "table3.csv")
+    t3 = pd.read_csv(tmp_path / "s" / TABLE3_CSV)
     assert t3.loc[0, "epoa"] == pytest.approx(sp.spoa.mean(), rel=1e-5)
-    assert (tmp_path / "s" / "spoa_heatmap.png").exists() and (tmp_path / "s" / "spoa_heatmap.pdf").exists()
-    assert json.loads((tmp_path / "s" / "spoa.json").read_text())["mg"]["folder"] == str(a)
+    assert (tmp_path / "s" / f"{SPOA_HEATMAP}.png").exists() and (
+        tmp_path / "s" / f"{SPOA_HEATMAP}.pdf"
+    ).exists()
+    assert json.loads((tmp_path / "s" / SPOA_JSON).read_text())["mg"]["folder"] == str(a)
     cfg2 = load_scenario("scenario2")
     c = run_evaluation(make_baseline("still", cfg2), cfg2, tmp_path / "c", 12, seed=0, centers=centers)
     out = str(tmp_path / "x")

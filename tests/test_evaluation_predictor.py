@@ -14,10 +14,10 @@ import pytest
 import torch
 
 from agents.inference.baselines import make_baseline
-from evaluation.predictor import main as predictor_main
-from evaluation.predictor import train_net
-from evaluation.predictor_data import DescriptorLinear, StateData, critic_values
-from evaluation.predictor_metrics import (
+from evaluation.predictor.command import main as predictor_main
+from evaluation.predictor.command import train_net
+from evaluation.predictor.data import DescriptorLinear, StateData, critic_values
+from evaluation.predictor.metrics import (
     critical_scores,
     error_budget,
     group_folds,
@@ -26,9 +26,9 @@ from evaluation.predictor_metrics import (
     spearman,
     spearman_ceiling,
 )
-from evaluation.predictor_model import flush_denormals, predict_spoa
-from evaluation.state_sampling import sample_states
-from evaluation.states import main as states_main
+from evaluation.predictor.model import flush_denormals, predict_spoa
+from evaluation.states.evaluate import main as states_main
+from evaluation.states.sampling import sample_states
 from wildfire import BatchedWildfire, GameStates, load_scenario, parallel_env
 
 from helpers import fake_run
@@ -95,17 +95,27 @@ def test_error_budget_is_the_error_at_which_the_ranking_falls_to_the_target():
 
 
 def test_heldout_metrics_report_the_ceiling_overall_and_by_step():
-    from evaluation.predictor import heldout_metrics
+    from evaluation.predictor.command import heldout_metrics
 
     rng = np.random.default_rng(1)
     n = 400
     truth, se = 0.4 * rng.standard_normal(n), rng.uniform(0.05, 0.3, n)
     log_spoa = truth + se * rng.standard_normal(n)
-    rows = pd.DataFrame({
-        "t": np.repeat([0, 10], n // 2), "spoa": np.exp(log_spoa), "se_log_spoa": se, "critical": False,
-        "pred_spoa": np.exp(truth), "linear_spoa": 1.0, "v_mg": -1.0, "v_mmdp": -1.0, "pred_v_mg": -1.0,
-        "pred_v_mmdp": -1.0, "linear_v_mmdp": -1.0,
-    })  # fmt: skip
+    rows = pd.DataFrame(
+        {
+            "t": np.repeat([0, 10], n // 2),
+            "spoa": np.exp(log_spoa),
+            "se_log_spoa": se,
+            "critical": False,
+            "pred_spoa": np.exp(truth),
+            "linear_spoa": 1.0,
+            "v_mg": -1.0,
+            "v_mmdp": -1.0,
+            "pred_v_mg": -1.0,
+            "pred_v_mmdp": -1.0,
+            "linear_v_mmdp": -1.0,
+        }
+    )
     m = heldout_metrics(rows, epoa=1.2)
     assert m["spoa_spearman_ceiling"] == spearman_ceiling(log_spoa, se)
     budget = m["spoa_error_budget"]
@@ -174,7 +184,7 @@ def test_the_network_learns_a_known_signal_on_held_out_fires():
     held = group_split(data.origin, 0.25, seed=0)
     tr, te = data.take(~held), data.take(held)
     net, log = train_net(CFG, tr, seed=0, epochs=60)
-    from evaluation.predictor_model import SpoaPredictor
+    from evaluation.predictor.model import SpoaPredictor
 
     pred = SpoaPredictor([net], CFG, {"epoa": 1.4}).predict(te.states)
     # a Spearman of 0.9 on ~60 states is far above chance (its null std is 1/sqrt(n - 1) ~ 0.13)
@@ -185,8 +195,25 @@ def test_the_network_learns_a_known_signal_on_held_out_fires():
 
 
 def _states(mg, mm, out, n: int, seed: int):
-    argv = ["--mg", str(mg), "--mmdp", str(mm), "--states", str(n), "--episodes", "4", "--steps", "0,4,8",
-            "--bootstrap", "50", "--seed", str(seed), "--quiet", "--out", str(out)]  # fmt: skip
+    argv = [
+        "--mg",
+        str(mg),
+        "--mmdp",
+        str(mm),
+        "--states",
+        str(n),
+        "--episodes",
+        "4",
+        "--steps",
+        "0,4,8",
+        "--bootstrap",
+        "50",
+        "--seed",
+        str(seed),
+        "--quiet",
+        "--out",
+        str(out),
+    ]
     assert states_main(argv) == 0
     return out
 
@@ -209,8 +236,20 @@ def test_training_only_states_are_trained_on_but_never_scored(pair, states_folde
     root, mg, mm = pair
     extra = _states(mg, mm, root / "extra", 40, 7)
     model = tmp_path / "model"
-    argv = ["fit", "--states", str(states_folder), "--train-states", str(extra), "--epochs", "2", "--ensemble", "1",
-            "--no-critic", "--out", str(model)]  # fmt: skip
+    argv = [
+        "fit",
+        "--states",
+        str(states_folder),
+        "--train-states",
+        str(extra),
+        "--epochs",
+        "2",
+        "--ensemble",
+        "1",
+        "--no-critic",
+        "--out",
+        str(model),
+    ]
     assert predictor_main(argv) == 0
     conf = json.loads((model / "predictor.json").read_text())
     metrics = json.loads((model / "metrics.json").read_text())
@@ -234,8 +273,20 @@ def test_a_learning_curve_point_trains_on_a_share_of_the_fires_and_scores_the_sa
     runs = {}
     for share in (1.0, 0.5):
         model = tmp_path / f"share{share}"
-        argv = ["fit", "--states", str(states_folder), "--epochs", "2", "--ensemble", "1", "--no-critic",
-                "--train-fire-fraction", str(share), "--out", str(model)]  # fmt: skip
+        argv = [
+            "fit",
+            "--states",
+            str(states_folder),
+            "--epochs",
+            "2",
+            "--ensemble",
+            "1",
+            "--no-critic",
+            "--train-fire-fraction",
+            str(share),
+            "--out",
+            str(model),
+        ]
         assert predictor_main(argv) == 0
         conf = json.loads((model / "predictor.json").read_text())
         runs[share] = conf, pd.read_csv(model / "heldout.csv")
@@ -243,13 +294,14 @@ def test_a_learning_curve_point_trains_on_a_share_of_the_fires_and_scores_the_sa
     (full, full_rows), (half, half_rows) = runs[1.0], runs[0.5]
     assert half["held_out_fires"] == full["held_out_fires"] and len(half_rows) == len(full_rows)
     # the same held-out states, scored against the same answers; fewer (whole) fires trained on
-    pd.testing.assert_frame_equal(half_rows[["origin_x", "origin_y", "t", "spoa"]],
-                                  full_rows[["origin_x", "origin_y", "t", "spoa"]])  # fmt: skip
+    pd.testing.assert_frame_equal(
+        half_rows[["origin_x", "origin_y", "t", "spoa"]], full_rows[["origin_x", "origin_y", "t", "spoa"]]
+    )
     assert 0 < half["train_rows"] < full["train_rows"]
 
 
 def test_thin_fires_keeps_whole_fires_and_nests_the_shares():
-    from evaluation.predictor import thin_fires
+    from evaluation.predictor.command import thin_fires
 
     data = _synthetic(400)
     rows = np.ones(len(data), bool)
@@ -269,8 +321,20 @@ def test_thin_fires_keeps_whole_fires_and_nests_the_shares():
 
 def test_cross_validation_scores_every_scored_state_once(states_folder, tmp_path):
     model = tmp_path / "model"
-    argv = ["fit", "--states", str(states_folder), "--folds", "3", "--epochs", "2", "--ensemble", "1",
-            "--no-critic", "--out", str(model)]  # fmt: skip
+    argv = [
+        "fit",
+        "--states",
+        str(states_folder),
+        "--folds",
+        "3",
+        "--epochs",
+        "2",
+        "--ensemble",
+        "1",
+        "--no-critic",
+        "--out",
+        str(model),
+    ]
     assert predictor_main(argv) == 0
     conf = json.loads((model / "predictor.json").read_text())
     metrics = json.loads((model / "metrics.json").read_text())
@@ -297,7 +361,7 @@ def test_cross_validation_scores_every_scored_state_once(states_folder, tmp_path
     with np.load(states_folder / "states.npz") as z:
         states = GameStates(z["trees"], z["positions"], z["t"])
     assert np.isfinite(predict_spoa(model, states)).all()
-    from evaluation.states_section import predictor_lines
+    from evaluation.report.states_section import predictor_lines
 
     lines = predictor_lines(metrics)
     assert any(x.startswith("- Spearman ceiling ") for x in lines)
@@ -340,8 +404,20 @@ def test_fit_predict_round_trip_without_pickle(states_folder, tmp_path, monkeypa
     direct = predict_spoa(model, states)
     assert direct.shape == (len(states),) and np.isfinite(direct).all() and (direct > 0).all()
     out = tmp_path / "pred.csv"
-    assert predictor_main(["predict", "--model", str(model), "--states", str(states_folder / "states.npz"),
-                           "--out", str(out)]) == 0  # fmt: skip
+    assert (
+        predictor_main(
+            [
+                "predict",
+                "--model",
+                str(model),
+                "--states",
+                str(states_folder / "states.npz"),
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     np.testing.assert_allclose(pd.read_csv(out).spoa, direct, rtol=1e-5, atol=1e-6)
 
 
@@ -364,8 +440,12 @@ def test_fit_predict_round_trip_without_pickle(states_folder, tmp_path, monkeypa
     ],
 )
 def test_predictor_cli_refuses_bad_input(states_folder, tmp_path, capsys, argv, message):
-    argv = [a.replace("OUT", str(tmp_path / "o")).replace("S", str(states_folder)) if a in ("OUT", "S")
-            or a.startswith(("OUT/", "S/")) else a for a in argv]  # fmt: skip
+    argv = [
+        a.replace("OUT", str(tmp_path / "o")).replace("S", str(states_folder))
+        if a in ("OUT", "S") or a.startswith(("OUT/", "S/"))
+        else a
+        for a in argv
+    ]
     assert predictor_main(argv) == 2
     assert message in capsys.readouterr().err
 
@@ -394,7 +474,7 @@ def test_critic_baseline_reads_the_sb3_value_of_each_agents_observation(tiny_run
 
 
 def test_ensemble_members_trained_in_processes_equal_the_serial_ones():
-    from evaluation.predictor import train_members
+    from evaluation.predictor.command import train_members
 
     data = _synthetic(80)
     serial = train_members(CFG, data, [0, 1000], epochs=3, workers=1)
@@ -406,11 +486,15 @@ def test_ensemble_members_trained_in_processes_equal_the_serial_ones():
 
 
 def test_noise_weights_of_the_spoa_loss():
-    from evaluation.predictor import spoa_weights
-    from evaluation.predictor_data import se_log_ratio
+    from evaluation.predictor.command import spoa_weights
+    from evaluation.predictor.data import se_log_ratio
 
-    se = se_log_ratio(np.array([-10.0, -4.0, -1.0]), np.array([-5.0, -2.0, 0.0]), np.array([1.0, 0.4, 0.1]),
-                      np.array([0.5, 0.2, 0.1]))  # fmt: skip
+    se = se_log_ratio(
+        np.array([-10.0, -4.0, -1.0]),
+        np.array([-5.0, -2.0, 0.0]),
+        np.array([1.0, 0.4, 0.1]),
+        np.array([0.5, 0.2, 0.1]),
+    )
     np.testing.assert_allclose(se[:2], [math.sqrt(0.02), math.sqrt(0.02)])
     assert se[2] == np.inf  # V_MMDP = 0: no finite log sPoA
     d = _synthetic(14)
@@ -422,11 +506,23 @@ def test_noise_weights_of_the_spoa_loss():
 
 
 def test_a_killed_cross_validation_resumes_from_its_finished_folds(states_folder, tmp_path, monkeypatch):
-    import evaluation.predictor as predictor
+    import evaluation.predictor.command as predictor
 
     model = tmp_path / "model"
-    argv = ["fit", "--states", str(states_folder), "--folds", "3", "--epochs", "2", "--ensemble", "1",
-            "--no-critic", "--out", str(model)]  # fmt: skip
+    argv = [
+        "fit",
+        "--states",
+        str(states_folder),
+        "--folds",
+        "3",
+        "--epochs",
+        "2",
+        "--ensemble",
+        "1",
+        "--no-critic",
+        "--out",
+        str(model),
+    ]
     assert predictor_main(argv) == 0
     first = json.loads((model / "metrics.json").read_text())
     calls = []
@@ -447,7 +543,7 @@ def test_a_killed_cross_validation_resumes_from_its_finished_folds(states_folder
 
 
 def test_a_fold_key_never_vouches_for_rows_of_another_fit(tmp_path, monkeypatch):
-    import evaluation.predictor as predictor
+    import evaluation.predictor.command as predictor
 
     first = pd.DataFrame({"spoa": [1.0, 1.5, 2.0]})
     predictor.keep_fold(tmp_path, 0, "K1", first)

@@ -9,10 +9,9 @@ import pytest
 import torch
 
 from agents.inference.policy_format import load_policy
-from evaluation.behaviour import Trajectories, episode_metrics
-from evaluation.montecarlo import evaluate_states, simulate
-from evaluation.replays import (
-    REPLAYS_FILE,
+from evaluation.montecarlo.episodes import evaluate_states, simulate
+from evaluation.montecarlo.folder_names import EPISODES_FILE, EVAL_FILE, REPLAYS_FILE, VALUES_FILE
+from evaluation.montecarlo.replays import (
     episode_summary,
     has_replays,
     load_replays,
@@ -20,7 +19,8 @@ from evaluation.replays import (
     replay_streams,
     trajectory,
 )
-from evaluation.store import run_evaluation
+from evaluation.montecarlo.store import run_evaluation
+from evaluation.report.behaviour import Trajectories, episode_metrics
 from wildfire import BatchedWildfire, load_scenario
 
 from helpers import fake_run
@@ -83,17 +83,17 @@ def test_replays_reproduce_the_simulator(setup):
 def test_evaluation_values_do_not_depend_on_replays(setup, tmp_path):
     cfg, policy = setup
     out = run_evaluation(policy, cfg, tmp_path / "ev", 6, seed=2, centers=STATES, batch_size=8)
-    assert (out / REPLAYS_FILE).exists() and has_replays(out, json.loads((out / "eval.json").read_text()))
+    assert (out / REPLAYS_FILE).exists() and has_replays(out, json.loads((out / EVAL_FILE).read_text()))
     mem = evaluate_states(policy, cfg, 6, seed=2, centers=STATES, batch_size=8)
-    with np.load(out / "episodes.npz") as z:
+    with np.load(out / EPISODES_FILE) as z:
         np.testing.assert_array_equal(z["returns"], mem.returns.astype(np.float32))
     rep = load_replays(out)
     assert rep.seed == 2 and rep.centers.tolist() == [list(c) for c in STATES]
     # a finished evaluation without replays gets them, and nothing else changes
-    before = (out / "episodes.npz").read_bytes(), (out / "values.csv").read_bytes()
+    before = (out / EPISODES_FILE).read_bytes(), (out / VALUES_FILE).read_bytes()
     (out / REPLAYS_FILE).unlink()
     run_evaluation(policy, cfg, out, 6, seed=2, centers=STATES, batch_size=8)
-    assert ((out / "episodes.npz").read_bytes(), (out / "values.csv").read_bytes()) == before
+    assert ((out / EPISODES_FILE).read_bytes(), (out / VALUES_FILE).read_bytes()) == before
     again = load_replays(out)
     np.testing.assert_array_equal(again.changes, rep.changes)
     np.testing.assert_array_equal(again.pos, rep.pos)

@@ -7,10 +7,20 @@ import pandas as pd
 import pytest
 import torch
 
-from evaluation.evaluate import main as evaluate_main
-from evaluation.poa import compute_poa
-from evaluation.report import main as report_main
-from evaluation.store import load_evaluation
+from agents.run_folder import EVAL_DIR, seed_folder
+from evaluation.montecarlo.evaluate import main as evaluate_main
+from evaluation.montecarlo.store import load_evaluation
+from evaluation.poa.metrics import compute_poa
+from evaluation.report.build import main as report_main
+from evaluation.report.figure_names import (
+    BEHAVIOUR_CSV,
+    FIG5_STEM,
+    REPORT_DIR,
+    REPORT_MD,
+    TABLE3_CSV,
+    TABLE3_MD,
+    TABLE3_TEX,
+)
 from wildfire import load_scenario
 
 from helpers import fake_run
@@ -24,23 +34,23 @@ def test_report_end_to_end(tmp_path):
     for setting, seeds in (("mg", (0, 1)), ("mmdp", (0,))):
         cfg = load_scenario("scenario1", setting=setting)
         for s in seeds:
-            run = fake_run(runs / "scenario1" / setting / f"seed{s}", cfg, seed=10 * s + len(setting))
+            run = fake_run(runs / "scenario1" / setting / seed_folder(s), cfg, seed=10 * s + len(setting))
             args = ["--policy", str(run), "--episodes", "10", "--states", states, "--seed", str(s), "--quiet"]
             assert evaluate_main(args) == 0
     assert report_main(["--runs", str(runs), "--bootstrap", "100", "--behaviour-episodes", "4"]) == 0
-    rep = runs / "report"
-    for f in ("table3.csv", "table3.md", "table3.tex", "report.md", "fig5_spoa.png", "fig5_spoa.pdf"):
+    rep = runs / REPORT_DIR
+    for f in (TABLE3_CSV, TABLE3_MD, TABLE3_TEX, REPORT_MD, f"{FIG5_STEM}.png", f"{FIG5_STEM}.pdf"):
         assert (rep / f).stat().st_size > 0, f
-    t3 = pd.read_csv(rep / "table3.csv")
+    t3 = pd.read_csv(rep / TABLE3_CSV)
     assert t3.scenario.tolist() == ["scenario1"] and "seed1" in t3.mg_runs[0]
-    assert "| scenario1 |" in (rep / "table3.md").read_text()
-    assert r"\begin{tabular}" in (rep / "table3.tex").read_text()
-    assert "critical states" in (rep / "report.md").read_text()
-    assert (rep / "scenario1" / "behaviour.csv").exists()
+    assert "| scenario1 |" in (rep / TABLE3_MD).read_text()
+    assert r"\begin{tabular}" in (rep / TABLE3_TEX).read_text()
+    assert "critical states" in (rep / REPORT_MD).read_text()
+    assert (rep / "scenario1" / BEHAVIOUR_CSV).exists()
     assert list((rep / "scenario1").glob("spider_high_*.png"))
     # recompute from the stored per-episode returns: worst of the MG seeds, per state
-    mg = [load_evaluation(runs / "scenario1" / "mg" / f"seed{s}" / "eval") for s in (0, 1)]
-    mm = load_evaluation(runs / "scenario1" / "mmdp" / "seed0" / "eval")
+    mg = [load_evaluation(runs / "scenario1" / "mg" / seed_folder(s) / EVAL_DIR) for s in (0, 1)]
+    mm = load_evaluation(runs / "scenario1" / "mmdp" / "seed0" / EVAL_DIR)
     pick = np.stack([e.returns.mean(1) for e in mg]).argmin(0)
     worst = np.stack([e.returns for e in mg])[pick, np.arange(3)]
     res = compute_poa(worst, mm.returns, mm.centers, ci="bootstrap", n_boot=100)

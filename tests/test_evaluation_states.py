@@ -11,11 +11,13 @@ import pytest
 import torch
 
 from agents.inference.baselines import make_baseline
-from evaluation.state_features import descriptors, n_planes, state_planes
-from evaluation.state_poa import state_spoa
-from evaluation.state_sampling import sample_states
-from evaluation.states import main as states_main
-from evaluation.store import load_evaluation, run_evaluation
+from evaluation.montecarlo.folder_names import PARTS_DIR, VALUES_FILE
+from evaluation.montecarlo.store import load_evaluation, run_evaluation
+from evaluation.report.figure_names import REPORT_DIR, REPORT_MD
+from evaluation.states.evaluate import main as states_main
+from evaluation.states.features import descriptors, n_planes, state_planes
+from evaluation.states.poa import state_spoa
+from evaluation.states.sampling import sample_states
 from wildfire import BatchedWildfire, GameStates, load_scenario
 
 from helpers import const, fake_run
@@ -81,7 +83,7 @@ def test_values_from_initial_states_equal_the_initial_state_evaluation(tmp_path)
     ea, eb = load_evaluation(a), load_evaluation(b)
     np.testing.assert_array_equal(ea.returns, eb.returns)
     np.testing.assert_array_equal(ea.length, eb.length)
-    assert (a / "values.csv").read_bytes() == (b / "values.csv").read_bytes()
+    assert (a / VALUES_FILE).read_bytes() == (b / VALUES_FILE).read_bytes()
     assert eb.meta["start"] == "states" and "start" not in ea.meta
 
 
@@ -175,11 +177,26 @@ def _files(out):
 
 def test_states_cli_resumes_to_identical_files(pair, tmp_path):
     mg, mm = pair
-    args = ["--mg", str(mg), "--mmdp", str(mm), "--states", "12", "--episodes", "5", "--steps", "0,3",
-            "--batch-size", "10", "--bootstrap", "50", "--quiet"]  # fmt: skip
+    args = [
+        "--mg",
+        str(mg),
+        "--mmdp",
+        str(mm),
+        "--states",
+        "12",
+        "--episodes",
+        "5",
+        "--steps",
+        "0,3",
+        "--batch-size",
+        "10",
+        "--bootstrap",
+        "50",
+        "--quiet",
+    ]
     assert states_main([*args, "--out", str(tmp_path / "a")]) == 0
     assert states_main([*args, "--out", str(tmp_path / "b")], stop_after_units=2) == 1
-    assert (tmp_path / "b" / "mg" / "parts").is_dir() and not (tmp_path / "b" / "spoa_states.csv").exists()
+    assert (tmp_path / "b" / "mg" / PARTS_DIR).is_dir() and not (tmp_path / "b" / "spoa_states.csv").exists()
     assert states_main([*args, "--out", str(tmp_path / "b")]) == 0
     csv_a, arr_a = _files(tmp_path / "a")
     csv_b, arr_b = _files(tmp_path / "b")
@@ -225,12 +242,30 @@ def test_states_cli_refuses_bad_flags_before_work(pair, tmp_path, capsys, change
 def test_timeline_writes_the_episode_its_sposa_and_figures(pair, tmp_path):
     import imageio.v3 as iio
 
-    from evaluation.timeline import main as timeline_main
+    from evaluation.states.timeline import main as timeline_main
 
     mg, mm = pair
     out = tmp_path / "tl"
-    argv = ["--mg", str(mg), "--mmdp", str(mm), "--team", "mmdp", "--fire", "7", "7", "--every", "20",
-            "--episodes", "4", "--bootstrap", "20", "--quiet", "--out", str(out)]  # fmt: skip
+    argv = [
+        "--mg",
+        str(mg),
+        "--mmdp",
+        str(mm),
+        "--team",
+        "mmdp",
+        "--fire",
+        "7",
+        "7",
+        "--every",
+        "20",
+        "--episodes",
+        "4",
+        "--bootstrap",
+        "20",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
     assert timeline_main(argv) == 0
     with np.load(out / "episode.npz") as z:
         t = z["t"]
@@ -249,7 +284,7 @@ def test_timeline_writes_the_episode_its_sposa_and_figures(pair, tmp_path):
     "change, message", [(["--fire", "0", "0"], "--fire"), (["--every", "0"], "--every = 0")]
 )
 def test_timeline_refuses_bad_flags_before_work(pair, tmp_path, capsys, change, message):
-    from evaluation.timeline import main as timeline_main
+    from evaluation.states.timeline import main as timeline_main
 
     mg, mm = pair
     base = {"--mg": str(mg), "--mmdp": str(mm), "--fire": ["7", "7"], "--every": "5", "--episodes": "2"}
@@ -262,33 +297,52 @@ def test_timeline_refuses_bad_flags_before_work(pair, tmp_path, capsys, change, 
 
 
 def test_report_shows_the_mid_fire_section(tmp_path):
-    from evaluation.evaluate import main as evaluate_main
-    from evaluation.predictor import main as predictor_main
-    from evaluation.report import main as report_main
+    from evaluation.montecarlo.evaluate import main as evaluate_main
+    from evaluation.predictor.command import main as predictor_main
+    from evaluation.report.build import main as report_main
 
     runs = tmp_path / "runs"
     for setting in ("mg", "mmdp"):
         run = runs / "scenario1" / setting / "seed0"
-        fake_run(run, load_scenario("scenario1", setting=setting), seed=len(setting),
-                 kind="separate" if setting == "mg" else "shared")  # fmt: skip
+        fake_run(
+            run,
+            load_scenario("scenario1", setting=setting),
+            seed=len(setting),
+            kind="separate" if setting == "mg" else "shared",
+        )
         assert (
             evaluate_main(["--policy", str(run), "--episodes", "6", "--states", "7,7;10,8;3,3", "--quiet"])
             == 0
         )
     sd = runs / "scenario1" / "states"
     mg, mm = runs / "scenario1" / "mg" / "seed0", runs / "scenario1" / "mmdp" / "seed0"
-    argv = ["--mg", str(mg), "--mmdp", str(mm), "--states", "40", "--episodes", "4", "--steps", "0,4",
-            "--bootstrap", "50", "--quiet", "--out", str(sd)]  # fmt: skip
+    argv = [
+        "--mg",
+        str(mg),
+        "--mmdp",
+        str(mm),
+        "--states",
+        "40",
+        "--episodes",
+        "4",
+        "--steps",
+        "0,4",
+        "--bootstrap",
+        "50",
+        "--quiet",
+        "--out",
+        str(sd),
+    ]
     assert states_main(argv) == 0
     assert "initial-state evaluations" in (sd / "spoa_states.json").read_text()  # <run>/eval found
     assert predictor_main(["fit", "--states", str(sd), "--epochs", "2", "--out", str(sd / "predictor")]) == 0
     assert report_main(["--runs", str(runs), "--bootstrap", "50", "--no-references"]) == 0
-    md = (runs / "report" / "report.md").read_text()
+    md = (runs / REPORT_DIR / REPORT_MD).read_text()
     assert "### sPoA mid-fire" in md and "| CNN predictor |" in md and "| descriptor linear |" in md
-    steps = pd.read_csv(runs / "report" / "scenario1" / "spoa_by_step.csv")
+    steps = pd.read_csv(runs / REPORT_DIR / "scenario1" / "spoa_by_step.csv")
     assert steps.t.tolist() == [0, 4] and steps.states.sum() <= 40
-    assert (runs / "report" / "scenario1" / "spoa_vs_fire.png").stat().st_size > 0
-    kept = json.loads((runs / "report" / "scenario1" / "predictor_metrics.json").read_text())
+    assert (runs / REPORT_DIR / "scenario1" / "spoa_vs_fire.png").stat().st_size > 0
+    kept = json.loads((runs / REPORT_DIR / "scenario1" / "predictor_metrics.json").read_text())
     assert kept == json.loads((sd / "predictor" / "metrics.json").read_text())
 
 

@@ -1,4 +1,4 @@
-"""sPoA you can trust (issue 13): the MMDP side's optimality gap, BH-controlled critical states,
+"""sPoA you can trust: the MMDP side's optimality gap, BH-controlled critical states,
 sPoS beside sPoA, Fig. 8 with one MMDP run, the Nash-gap hook and the main job's warning."""
 
 from __future__ import annotations
@@ -12,11 +12,26 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from evaluation.hoeffding import return_range
-from evaluation.optimality import OPTIMALITY_COLUMNS, beaten_summary, optimality_table, per_state_gap
-from evaluation.poa import benjamini_hochberg, compute_poa
-from evaluation.report import build_report
-from evaluation.store import EVAL_FORMAT, load_evaluation, value_table
+from agents.run_folder import EVAL_DIR, seed_folder
+from evaluation.montecarlo.folder_names import BASELINES_DIR, EPISODES_FILE, EVAL_FILE, VALUES_FILE
+from evaluation.montecarlo.hoeffding import return_range
+from evaluation.montecarlo.store import EVAL_FORMAT, load_evaluation, value_table
+from evaluation.poa.metrics import benjamini_hochberg, compute_poa
+from evaluation.report.build import build_report
+from evaluation.report.figure_names import (
+    NASHGAP_AGENTS_CSV,
+    OPTIMALITY_CSV,
+    REPORT_DIR,
+    REPORT_MD,
+    SPOA_CSV,
+    TABLE3_CSV,
+)
+from evaluation.trust.optimality import (
+    OPTIMALITY_COLUMNS,
+    beaten_summary,
+    optimality_table,
+    per_state_gap,
+)
 from wildfire import GameConfig, load_scenario
 from wildfire.files import atomic_save_npz
 from wildfire_spoa.cli import main as job_main
@@ -34,27 +49,43 @@ def fake_eval(folder: Path, cfg: GameConfig, returns, policy: dict, seed: int = 
     folder.mkdir(parents=True, exist_ok=True)
     zeros = np.zeros(r.shape, np.int16)
     term = np.ones(r.shape, bool)
-    atomic_save_npz(folder / "episodes.npz", returns=r, burnt=zeros, length=zeros, terminated=term,
-                    centers=centers.astype(np.int16))  # fmt: skip
-    value_table(centers, r, zeros, zeros, term).to_csv(folder / "values.csv", index=False)
-    meta = {"format": EVAL_FORMAT, "scenario": cfg.name, "game": cfg.to_dict(), "policy": policy,
-            "episodes": r.shape[1], "seed": seed, "batch_size": 4096, "deterministic": False,
-            "gamma": cfg.gamma, "return_range": return_range(cfg), "states": centers.tolist(),
-            "complete": True}  # fmt: skip
-    (folder / "eval.json").write_text(json.dumps(meta))
+    atomic_save_npz(
+        folder / EPISODES_FILE,
+        returns=r,
+        burnt=zeros,
+        length=zeros,
+        terminated=term,
+        centers=centers.astype(np.int16),
+    )
+    value_table(centers, r, zeros, zeros, term).to_csv(folder / VALUES_FILE, index=False)
+    meta = {
+        "format": EVAL_FORMAT,
+        "scenario": cfg.name,
+        "game": cfg.to_dict(),
+        "policy": policy,
+        "episodes": r.shape[1],
+        "seed": seed,
+        "batch_size": 4096,
+        "deterministic": False,
+        "gamma": cfg.gamma,
+        "return_range": return_range(cfg),
+        "states": centers.tolist(),
+        "complete": True,
+    }
+    (folder / EVAL_FILE).write_text(json.dumps(meta))
     return folder
 
 
 def run_eval(runs: Path, scenario: str, setting: str, seed: int, returns, **cfg_changes) -> Path:
     cfg = load_scenario(scenario, setting=setting.split("-")[0], **cfg_changes)
     policy = {"type": "run", "name": f"{setting}/seed{seed}", "setting": setting.split("-")[0]}
-    return fake_eval(runs / scenario / setting / f"seed{seed}" / "eval", cfg, returns, policy)
+    return fake_eval(runs / scenario / setting / seed_folder(seed) / EVAL_DIR, cfg, returns, policy)
 
 
 def greedy_eval(runs: Path, scenario: str, returns) -> Path:
     policy = {"type": "baseline", "name": "greedy", "setting": "baseline"}
     return fake_eval(
-        runs / scenario / "baselines" / "greedy" / "eval", load_scenario(scenario), returns, policy
+        runs / scenario / BASELINES_DIR / "greedy" / EVAL_DIR, load_scenario(scenario), returns, policy
     )
 
 
@@ -109,11 +140,11 @@ def test_beaten_holds_the_false_discovery_rate_over_the_states():
 def test_a_greedy_folder_holding_only_a_killed_write_is_evaluated_again(tmp_path):
     """A kill while ``eval.json`` was first written leaves its ``.part`` alone in the folder: that
     is no evaluation to keep, so the greedy reference is evaluated, not skipped for ever."""
-    from evaluation.optimality import collect_references
+    from evaluation.trust.optimality import collect_references
 
     runs = tmp_path / "runs"
     mm = load_evaluation(run_eval(runs, "scenario1", "mmdp", 0, MMDP))
-    greedy = runs / "scenario1" / "baselines" / "greedy" / "eval"
+    greedy = runs / "scenario1" / BASELINES_DIR / "greedy" / EVAL_DIR
     greedy.mkdir(parents=True)
     (greedy / "eval.json.part").write_text('{"format": ')
     refs, notes = collect_references(runs, "scenario1", mm, [], evaluate=True)
@@ -128,21 +159,21 @@ def test_report_writes_optimality_and_best_of_references(tmp_path):
     run_eval(runs, "scenario1", "mmdp-central-ppo", 0, CENTRAL)
     greedy_eval(runs, "scenario1", GREEDY)
     rep = build_report(runs, n_boot=20, plots=False)
-    opt = pd.read_csv(rep / "scenario1" / "optimality.csv")
+    opt = pd.read_csv(rep / "scenario1" / OPTIMALITY_CSV)
     assert opt.reference.tolist() == ["greedy"] * 2 + ["mmdp-central-ppo/seed0"] * 2
     assert opt.beaten.tolist() == [True, False, False, True]
-    t3 = pd.read_csv(rep / "table3.csv").iloc[0]
+    t3 = pd.read_csv(rep / TABLE3_CSV).iloc[0]
     assert (t3.n_beaten, t3.beaten_by, t3.optimum) == (2, "greedy:1;mmdp-central-ppo/seed0:1", "mmdp")
-    md = (rep / "report.md").read_text()
+    md = (rep / REPORT_MD).read_text()
     assert "loses to a cooperative reference at 2 of 2 initial fires" in md and "--preset long" in md
-    np.testing.assert_allclose(pd.read_csv(rep / "scenario1" / "spoa.csv").v_mmdp, [-11, -5])
+    np.testing.assert_allclose(pd.read_csv(rep / "scenario1" / SPOA_CSV).v_mmdp, [-11, -5])
     # the optimum as the per-state best cooperative value: max(-11, -7, -11) = -7, max(-5, -6, -4) = -4
     rep = build_report(runs, n_boot=20, plots=False, optimum="best-of-references")
-    sp = pd.read_csv(rep / "scenario1" / "spoa.csv")
+    sp = pd.read_csv(rep / "scenario1" / SPOA_CSV)
     np.testing.assert_allclose(sp.v_mmdp, [-7, -4])
     np.testing.assert_allclose(sp.spoa, [21 / 7, 10 / 4])
-    assert pd.read_csv(rep / "table3.csv").optimum[0] == "best-of-references"
-    md = (rep / "report.md").read_text()  # the warning no longer asks for the option it was made with
+    assert pd.read_csv(rep / TABLE3_CSV).optimum[0] == "best-of-references"
+    md = (rep / REPORT_MD).read_text()  # the warning does not ask for the option it was made with
     assert "loses to a cooperative reference at 2 of 2 initial fires" in md
     assert "divides by the reference" in md
     assert "take the per-state best cooperative policy as the optimum" not in md
@@ -153,14 +184,14 @@ def test_report_evaluates_a_missing_greedy_reference_like_the_mmdp_side(tmp_path
     run_eval(runs, "scenario1", "mg", 0, [[-20.0, -22.0, -21.0]])
     mm = run_eval(runs, "scenario1", "mmdp", 0, [[-10.0, -12.0, -11.0]])
     build_report(runs, n_boot=20, plots=False, references=False)
-    assert not (runs / "scenario1" / "baselines").exists()
-    assert not (runs / "report" / "scenario1" / "optimality.csv").exists()
+    assert not (runs / "scenario1" / BASELINES_DIR).exists()
+    assert not (runs / REPORT_DIR / "scenario1" / OPTIMALITY_CSV).exists()
     build_report(runs, n_boot=20, plots=False)
-    g = load_evaluation(runs / "scenario1" / "baselines" / "greedy" / "eval")
+    g = load_evaluation(runs / "scenario1" / BASELINES_DIR / "greedy" / EVAL_DIR)
     m = load_evaluation(mm)
     assert (g.meta["episodes"], g.meta["seed"], g.meta["states"]) == (3, 0, m.meta["states"])
     assert g.meta["policy"]["name"] == "greedy"
-    opt = pd.read_csv(runs / "report" / "scenario1" / "optimality.csv")
+    opt = pd.read_csv(runs / REPORT_DIR / "scenario1" / OPTIMALITY_CSV)
     assert opt["diff"][0] == pytest.approx(g.returns.mean() - m.returns.mean(), rel=1e-5)
 
 
@@ -200,17 +231,17 @@ def test_spos_from_two_fake_mg_seeds(tmp_path):
     run_eval(runs, "scenario1", "mg", 1, const([-2.0, -6.0]))
     run_eval(runs, "scenario1", "mmdp", 0, const([-2.0, -4.0]))
     rep = build_report(runs, n_boot=20, plots=True, references=False)
-    sp = pd.read_csv(rep / "scenario1" / "spoa.csv")
+    sp = pd.read_csv(rep / "scenario1" / SPOA_CSV)
     np.testing.assert_allclose(sp.spoa, [2.0, 1.5])
     np.testing.assert_allclose(sp.spos, [1.0, 1.25])
     np.testing.assert_allclose(sp.v_mg_best, [-2.0, -5.0])
-    assert pd.read_csv(rep / "table3.csv").epos[0] == pytest.approx(1.125)
+    assert pd.read_csv(rep / TABLE3_CSV).epos[0] == pytest.approx(1.125)
     assert (rep / "scenario1" / "trust_heatmap.png").stat().st_size > 0
     # one MG seed: sPoS = sPoA, and the report says so
     rep = build_report(runs, n_boot=20, plots=False, references=False, single=True)
-    sp = pd.read_csv(rep / "scenario1" / "spoa.csv")
+    sp = pd.read_csv(rep / "scenario1" / SPOA_CSV)
     np.testing.assert_allclose(sp.spos, sp.spoa)
-    assert "one MG seed, so sPoS = sPoA" in (rep / "report.md").read_text()
+    assert "one MG seed, so sPoS = sPoA" in (rep / REPORT_MD).read_text()
 
 
 # ---- 6. Fig. 8 with one MMDP run ----------------------------------------------------------
@@ -221,12 +252,12 @@ def test_fig8_pairs_every_w_with_the_one_mmdp_run(tmp_path):
     run_eval(runs, "scenario1-w0.4", "mg", 0, const([-3.0, -8.0]))
     run_eval(runs, "scenario1-w0.6", "mg", 0, const([-3.0, -8.0]), alpha=0.3)  # another game: unpaired
     rep = build_report(runs, n_boot=20, plots=True, references=False)
-    t3 = pd.read_csv(rep / "table3.csv").set_index("scenario")
+    t3 = pd.read_csv(rep / TABLE3_CSV).set_index("scenario")
     assert sorted(t3.index) == ["scenario1-w0.0", "scenario1-w0.4"]
     assert set(t3.mmdp_runs) == {str(mm.parent)}
     assert t3.loc["scenario1-w0.4", "epoa"] == pytest.approx((1.5 + 2.0) / 2)
     assert (rep / "fig8_dpoa_vs_w.png").stat().st_size > 0
-    md = (rep / "report.md").read_text()
+    md = (rep / REPORT_MD).read_text()
     assert "MMDP side from scenario1: the MMDP reward (eq. 17) does not depend on the altruism weight" in md
     assert "pairing rule" in md
 
@@ -237,36 +268,47 @@ def test_nashgap_json_fills_table3_and_warns(tmp_path):
     mg = run_eval(runs, "scenario1", "mg", 0, const([-4.0, -5.0]))
     run_eval(runs, "scenario1", "mmdp", 0, const([-2.0, -4.0]))
     rep = build_report(runs, n_boot=20, plots=False, references=False)
-    t3 = pd.read_csv(rep / "table3.csv").iloc[0]
+    t3 = pd.read_csv(rep / TABLE3_CSV).iloc[0]
     assert np.isnan(t3.nashconv) and np.isnan(t3.nashconv_ci_high) and pd.isna(t3.nash_gap_max_agent)
-    assert "exploitable" not in (rep / "report.md").read_text()
-    assert not (rep / "scenario1" / "nashgap_agents.csv").exists()
+    assert "exploitable" not in (rep / REPORT_MD).read_text()
+    assert not (rep / "scenario1" / NASHGAP_AGENTS_CSV).exists()
     (mg.parent / "nashgap").mkdir()
-    (mg.parent / "nashgap" / "nashgap.json").write_text(json.dumps({
-        "uav_0": {"gain": 0.5, "ci_low": -0.1, "ci_high": 1.1, "relative_gain": 0.1},
-        "uav_1": {"gain": 2.0, "ci_low": 0.5, "ci_high": 3.5, "relative_gain": 0.4},
-        "nashconv": {"value": 2.5, "ci_low": 1.0, "ci_high": 4.0},
-    }))  # fmt: skip
+    (mg.parent / "nashgap" / "nashgap.json").write_text(
+        json.dumps(
+            {
+                "uav_0": {"gain": 0.5, "ci_low": -0.1, "ci_high": 1.1, "relative_gain": 0.1},
+                "uav_1": {"gain": 2.0, "ci_low": 0.5, "ci_high": 3.5, "relative_gain": 0.4},
+                "nashconv": {"value": 2.5, "ci_low": 1.0, "ci_high": 4.0},
+            }
+        )
+    )
     rep = build_report(runs, n_boot=20, plots=False, references=False)
-    t3 = pd.read_csv(rep / "table3.csv").iloc[0]
+    t3 = pd.read_csv(rep / TABLE3_CSV).iloc[0]
     assert (t3.nashconv, t3.nashconv_ci_high, t3.nash_gap_max_agent) == (2.5, 4.0, "uav_1")
-    md = (rep / "report.md").read_text()
+    md = (rep / REPORT_MD).read_text()
     assert "the MG side is exploitable**: uav_1 gains 2.000 [0.500, 3.500]" in md
-    gaps = pd.read_csv(rep / "scenario1" / "nashgap_agents.csv")  # each agent's gain, kept by results/
+    gaps = pd.read_csv(rep / "scenario1" / NASHGAP_AGENTS_CSV)  # each agent's gain, kept by results/
     assert gaps.agent.tolist() == ["uav_0", "uav_1"] and gaps.gain.tolist() == [0.5, 2.0]
     assert gaps.ci_low.tolist() == [-0.1, 0.5] and gaps.run.tolist() == [str(mg.parent)] * 2
-    # as evaluation.nashgap writes it: agents listed by index, named "agent <i>" in the text
-    (mg.parent / "nashgap" / "nashgap.json").write_text(json.dumps({
-        "agents": [{"agent": 0, "gain": 0.3, "ci_low": 0.1, "ci_high": 0.5}, {"agent": 1, "gain": -0.2}],
-        "nashconv": {"value": 0.1, "ci_high": 0.4},
-    }))  # fmt: skip
+    # as evaluation.trust.nashgap writes it: agents listed by index, named "agent <i>" in the text
+    (mg.parent / "nashgap" / "nashgap.json").write_text(
+        json.dumps(
+            {
+                "agents": [
+                    {"agent": 0, "gain": 0.3, "ci_low": 0.1, "ci_high": 0.5},
+                    {"agent": 1, "gain": -0.2},
+                ],
+                "nashconv": {"value": 0.1, "ci_high": 0.4},
+            }
+        )
+    )
     rep = build_report(runs, n_boot=20, plots=False, references=False)
-    assert pd.read_csv(rep / "table3.csv").nash_gap_max_agent[0] == 0
-    md = (rep / "report.md").read_text()
+    assert pd.read_csv(rep / TABLE3_CSV).nash_gap_max_agent[0] == 0
+    md = (rep / REPORT_MD).read_text()
     assert "largest gain: agent 0" in md and "exploitable**: agent 0 gains 0.300 [0.100, 0.500]" in md
     shutil.rmtree(mg.parent / "nashgap")  # a later report without the measurement drops the file
     rep = build_report(runs, n_boot=20, plots=False, references=False)
-    assert not (rep / "scenario1" / "nashgap_agents.csv").exists()
+    assert not (rep / "scenario1" / NASHGAP_AGENTS_CSV).exists()
 
 
 # ---- 3. the main job says when the MMDP team is beaten -------------------------------------
@@ -277,17 +319,27 @@ def test_main_job_summary_names_beaten_states(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "MMDP team beaten by a cooperative reference at" in out and "(greedy:" in out
     assert "WARNING: the MMDP team loses to a cooperative reference" in out and "--preset long" in out
-    greedy = load_evaluation(runs / "scenario1" / "baselines" / "greedy" / "eval")
+    greedy = load_evaluation(runs / "scenario1" / BASELINES_DIR / "greedy" / EVAL_DIR)
     assert greedy.meta["episodes"] == 4 and len(greedy.centers) == 169
-    assert (runs / "report" / "scenario1" / "optimality.csv").exists()
+    assert (runs / REPORT_DIR / "scenario1" / OPTIMALITY_CSV).exists()
 
 
 # ---- 7a. Hoeffding's scope ----------------------------------------------------------------
 def test_evaluate_defaults_to_the_d0_scope_and_prints_both_m(tmp_path, capsys):
-    from evaluation.evaluate import main as evaluate_main
+    from evaluation.montecarlo.evaluate import main as evaluate_main
 
-    args = ["--scenario", "scenario1", "--policy", "still", "--epsilon", "20", "--states", "7,7;2,2",
-            "--out", str(tmp_path / "ev")]  # fmt: skip
+    args = [
+        "--scenario",
+        "scenario1",
+        "--policy",
+        "still",
+        "--epsilon",
+        "20",
+        "--states",
+        "7,7;2,2",
+        "--out",
+        str(tmp_path / "ev"),
+    ]
     assert evaluate_main(args) == 0
     out = capsys.readouterr().out
     # R = 108: per state M = ceil(108^2 ln(40) / 800) = 54; the d0-mean of 2 states halves it: 27

@@ -20,12 +20,15 @@ import pandas as pd
 import pytest
 import torch
 
-from evaluation.evaluate import main as evaluate_main
-from evaluation.explorer import EXPLORER_FILE
-from evaluation.replays import REPLAYS_FILE, episode_summary, load_replays
-from evaluation.report import main as report_main
-from evaluation.sources import find_evaluation
-from evaluation.store import load_evaluation
+from agents.run_folder import EVAL_DIR, seed_folder
+from evaluation.montecarlo.evaluate import main as evaluate_main
+from evaluation.montecarlo.folder_names import EPISODES_FILE, REPLAYS_FILE
+from evaluation.montecarlo.replays import episode_summary, load_replays
+from evaluation.montecarlo.sources import find_evaluation
+from evaluation.montecarlo.store import load_evaluation
+from evaluation.report.build import main as report_main
+from evaluation.report.explorer import EXPLORER_FILE
+from evaluation.report.figure_names import REPORT_DIR, REPORT_MD, SPOA_CSV, SPOA_JSON, TABLE3_CSV
 from wildfire import load_scenario
 from wildfire_spoa.cli import main as job_main
 from wildfire_spoa.jobs import EvalJob, TrainJob
@@ -34,7 +37,7 @@ from wildfire_spoa.phases import run_evaluations
 from helpers import fake_run
 
 torch.set_num_threads(1)
-MAX_PAGE_BYTES = 5 * 1024 * 1024  # the issue's cap for a one-scenario report
+MAX_PAGE_BYTES = 5 * 1024 * 1024  # the cap on a one-scenario report's page
 CHROMIUM = os.environ.get("WILDFIRE_CHROMIUM", "/usr/bin/chromium")
 CHROMEDRIVER = os.environ.get("WILDFIRE_CHROMEDRIVER", "/usr/bin/chromedriver")
 
@@ -51,19 +54,19 @@ def check_against_files(report: Path, runs: Path) -> None:
     replays.npz of the evaluation behind that state."""
     data = page_data(report / EXPLORER_FILE)
     for sc in data["scenarios"]:
-        table = pd.read_csv(report / sc["name"] / "spoa.csv")
+        table = pd.read_csv(report / sc["name"] / SPOA_CSV)
         st = sc["states"]
         assert st["x"] == table.x.tolist() and st["y"] == table.y.tolist()
         for col in ("spoa", "v_mg", "v_mmdp", "ci_low", "ci_high"):
             np.testing.assert_allclose(np.array(st[col], float), table[col].to_numpy(), rtol=0, atol=1e-6)
         assert st["critical"] == table.critical.astype(bool).tolist()
-        info = json.loads((report / sc["name"] / "spoa.json").read_text())
+        info = json.loads((report / sc["name"] / SPOA_JSON).read_text())
         mg = load_evaluation(find_evaluation(info["mg"]["folder"], [runs, report]))
         cfg = mg.config
         reps = {}
         for i, pair in enumerate(sc["replays"]):
             for side in ("mg", "mmdp"):
-                folder = runs / sc["name"] / pair[side]["run"] / "eval"
+                folder = runs / sc["name"] / pair[side]["run"] / EVAL_DIR
                 if folder not in reps:
                     reps[folder] = load_replays(folder)
                 rep = reps[folder]
@@ -80,8 +83,15 @@ def check_against_files(report: Path, runs: Path) -> None:
 
 def assert_offline(html: str) -> None:
     """No resource is fetched: no external script, style, image or request."""
-    for pat in (r"<script[^>]*\bsrc=", r"<link\b", r"@import", r"\bfetch\(", r"XMLHttpRequest", r"url\(\s*['\"]?https?:",
-                r"\b(?:src|href)=['\"]?https?:"):  # fmt: skip
+    for pat in (
+        r"<script[^>]*\bsrc=",
+        r"<link\b",
+        r"@import",
+        r"\bfetch\(",
+        r"XMLHttpRequest",
+        r"url\(\s*['\"]?https?:",
+        r"\b(?:src|href)=['\"]?https?:",
+    ):
         assert not re.search(pat, html), pat
 
 
@@ -100,16 +110,16 @@ def full(tmp_path_factory) -> Path:
 
 
 def test_page_is_complete_small_and_offline(full):
-    report = full / "report"
+    report = full / REPORT_DIR
     page = report / EXPLORER_FILE
     for setting in ("mg", "mmdp"):
-        rep = load_replays(full / "scenario1" / setting / "seed0" / "eval")
+        rep = load_replays(full / "scenario1" / setting / "seed0" / EVAL_DIR)
         assert rep.centers.shape == (169, 2) and rep.episodes >= 1
     data = page_data(page)
     (sc,) = data["scenarios"]
     assert len(sc["states"]["x"]) == 169 and len(sc["replays"]) == 169
     assert {m["key"] for m in sc["maps"]} >= {"spoa", "v_mg", "v_mmdp", "gap"}  # greedy reference: a gap
-    t3 = pd.read_csv(report / "table3.csv").iloc[0]
+    t3 = pd.read_csv(report / TABLE3_CSV).iloc[0]
     assert sc["table3"]["epoa"] == pytest.approx(t3.epoa, abs=1e-6)
     size = page.stat().st_size
     print(f"explorer.html of a 169-state scenario: {size} bytes")
@@ -174,8 +184,8 @@ def test_explorer_in_browser(browser, full, tmp_path):
     from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys
 
-    report = full / "report"
-    table = pd.read_csv(report / "scenario1" / "spoa.csv")
+    report = full / REPORT_DIR
+    table = pd.read_csv(report / "scenario1" / SPOA_CSV)
     data = page_data(report / EXPLORER_FILE)["scenarios"][0]
     # a state whose right-hand neighbour is a state too (for the keyboard step), and whose MG and
     # MMDP values differ, so a swap would show
@@ -252,9 +262,9 @@ def test_explorer_in_browser(browser, full, tmp_path):
 
 def count_on_fire_at_end(runs: Path, x: int, y: int) -> int:
     """Trees still burning at the end of the MG replay from fire (x, y) (0 when the fire went out)."""
-    from evaluation.replays import trajectory
+    from evaluation.montecarlo.replays import trajectory
 
-    folder = runs / "scenario1" / "mg" / "seed0" / "eval"
+    folder = runs / "scenario1" / "mg" / "seed0" / EVAL_DIR
     rep = load_replays(folder)
     k = int(np.flatnonzero((rep.centers[:, 0] == x) & (rep.centers[:, 1] == y))[0])
     return int((trajectory(rep, load_evaluation(folder).config, k).trees[-1] == 1).sum())
@@ -265,18 +275,18 @@ def small_report(runs: Path) -> Path:
     states = "7,7;8,7;2,2"
     for setting, seed in (("mg", 0), ("mg", 1), ("mmdp", 0)):  # two MG seeds: a merged worst-of side
         cfg = load_scenario("scenario1", setting=setting)
-        run = fake_run(runs / "scenario1" / setting / f"seed{seed}", cfg, seed=10 * seed + len(setting))
+        run = fake_run(runs / "scenario1" / setting / seed_folder(seed), cfg, seed=10 * seed + len(setting))
         assert evaluate_main(["--policy", str(run), "--episodes", "4", "--states", states, "--quiet"]) == 0
     assert report_main(["--runs", str(runs), "--bootstrap", "20", "--no-references"]) == 0
-    return runs / "report"
+    return runs / REPORT_DIR
 
 
 def test_explore_command_records_missing_replays(tmp_path, capsys):
     runs = tmp_path / "runs"
     report = small_report(runs)
     page = report / EXPLORER_FILE
-    assert page.exists() and "Explorer: explorer.html" in (report / "report.md").read_text()
-    mg_eval = runs / "scenario1" / "mg" / "seed0" / "eval"
+    assert page.exists() and "Explorer: explorer.html" in (report / REPORT_MD).read_text()
+    mg_eval = runs / "scenario1" / "mg" / "seed0" / EVAL_DIR
     kept = (mg_eval / REPLAYS_FILE).read_bytes()
     (mg_eval / REPLAYS_FILE).unlink()
     page.unlink()
@@ -300,8 +310,8 @@ def test_explore_command_records_missing_replays(tmp_path, capsys):
             {"x": [7, 7, 2], "y": [7, 7, 2], "agent": [0, 1, 0], "gain": [0.25, 0.5, -0.125]}
         )
         gains["gain"] *= 1 + k
-        (runs / "scenario1" / "mg" / f"seed{k}" / "nashgap").mkdir()
-        gains.to_csv(runs / "scenario1" / "mg" / f"seed{k}" / "nashgap" / "nashgap.csv", index=False)
+        (runs / "scenario1" / "mg" / seed_folder(k) / "nashgap").mkdir()
+        gains.to_csv(runs / "scenario1" / "mg" / seed_folder(k) / "nashgap" / "nashgap.csv", index=False)
     assert job_main(["explore", "--runs", str(runs)]) == 0
     sc = page_data(page)["scenarios"][0]
     (nash,) = [m for m in sc["maps"] if m["key"] == "nash"]
@@ -316,7 +326,7 @@ def test_explore_command_records_missing_replays(tmp_path, capsys):
     moved = tmp_path / "moved"
     shutil.move(str(runs), moved)
     assert job_main(["explore", "--runs", str(moved)]) == 0
-    check_against_files(moved / "report", moved)
+    check_against_files(moved / REPORT_DIR, moved)
 
 
 def test_explore_bad_input(tmp_path, capsys):
@@ -333,11 +343,11 @@ def test_main_job_records_replays_of_a_finished_evaluation(tmp_path):
     fake_run(job.train.folder, load_scenario("scenario1", setting="mg"))
     assert evaluate_main(["--policy", str(job.train.folder), "--episodes", "3", "--quiet"]) == 0
     assert job.state() == "done"
-    values = (job.folder / "episodes.npz").read_bytes()
+    values = (job.folder / EPISODES_FILE).read_bytes()
     (job.folder / REPLAYS_FILE).unlink()
     assert job.state() == "resume"
     run_evaluations([job], workers=1, progress=False)
-    assert job.state() == "done" and (job.folder / "episodes.npz").read_bytes() == values
+    assert job.state() == "done" and (job.folder / EPISODES_FILE).read_bytes() == values
     assert load_replays(job.folder).centers.shape == (169, 2)
 
 
@@ -347,13 +357,13 @@ def test_explorer_follows_merges_of_merges(tmp_path):
     runs = tmp_path / "runs"
     for setting, seed in (("mg", 0), ("mmdp", 0), ("mmdp", 1)):
         cfg = load_scenario("scenario1", setting=setting)
-        run = fake_run(runs / "scenario1" / setting / f"seed{seed}", cfg, seed=10 * seed + len(setting))
+        run = fake_run(runs / "scenario1" / setting / seed_folder(seed), cfg, seed=10 * seed + len(setting))
         assert (
             evaluate_main(["--policy", str(run), "--episodes", "4", "--states", "7,7;8,7;2,2", "--quiet"])
             == 0
         )
     assert report_main(["--runs", str(runs), "--bootstrap", "20", "--optimum", "best-of-references"]) == 0
-    report = runs / "report"
+    report = runs / REPORT_DIR
     check_against_files(report, runs)
     shown = [p["mmdp"]["run"] for p in page_data(report / EXPLORER_FILE)["scenarios"][0]["replays"]]
     opt = load_evaluation(report / "scenario1" / "optimum_best")

@@ -7,7 +7,7 @@ import json
 import pandas as pd
 import pytest
 
-from wildfire_spoa.fig8_partner import family_points, figure_partner, on_one_partner, repairing_note
+from wildfire_spoa.campaign.fig8_partner import family_points, figure_partner, on_one_partner, repairing_note
 
 FIRES = [(1, 1), (2, 1), (1, 2)]
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import pandas as pd
 
 from wildfire import load_scenario
-from wildfire_spoa.campaign import parse_campaign
-from wildfire_spoa.figure_numbers import figure_numbers_markdown, game_summary
+from wildfire_spoa.campaign.experiments import parse_campaign
+from wildfire_spoa.campaign.figure_numbers import figure_numbers_markdown, game_summary
 
 PAPER = {"scenario1": {"epoa": 1.22, "dpoa_mean": 0.10, "dpoa_std": 0.16, "dpoa_max": 0.85}}
 

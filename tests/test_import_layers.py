@@ -99,7 +99,7 @@ def test_the_graph_is_read():
     assert "agents.train" in g["wildfire_spoa.jobs"] or any(
         m.startswith("agents") for m in g["wildfire_spoa.jobs"]
     )
-    assert "wildfire.files" in g["evaluation.store"]
+    assert "wildfire.files" in g["evaluation.montecarlo.store"]
 
 
 def test_no_import_cycle():

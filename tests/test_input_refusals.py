@@ -1,6 +1,6 @@
 """Bad input is refused before any work, in one line on stderr naming the field, the value and
-what is allowed: one test per kind of input that used to end in a traceback, be accepted
-silently, or be refused with an unclear message. Nothing is trained; the runs are fake."""
+what is allowed: one test per kind of input that could otherwise end in a traceback, be
+accepted silently, or be refused with an unclear message. Nothing is trained; the runs are fake."""
 
 from __future__ import annotations
 
@@ -14,20 +14,22 @@ import pytest
 import torch
 
 import agents.train as agents_train
-import evaluation.spoa as spoa_module
+import evaluation.poa.spoa as spoa_module
 import wildfire_spoa.cli as cli
 import wildfire_spoa.main_job as main_job
 from agents.hyperparams import resolve
 from agents.inference.policy_format import PolicyFileError, load_policy
 from agents.learners.model_state import FORMAT as MODEL_STATE_FORMAT
-from evaluation.evaluate import main as evaluate_main
-from evaluation.poa import compute_poa
-from evaluation.predictor import ARCH
-from evaluation.predictor import main as predictor_main
-from evaluation.predictor_model import build_net, save_predictor
-from evaluation.report import main as report_main
-from evaluation.spoa import main as spoa_main
-from evaluation.states import main as states_main
+from agents.run_folder import CONFIG, EVAL_DIR, GAME, POLICY_META, POLICY_WEIGHTS
+from evaluation.montecarlo.evaluate import main as evaluate_main
+from evaluation.montecarlo.folder_names import EVAL_FILE
+from evaluation.poa.metrics import compute_poa
+from evaluation.poa.spoa import main as spoa_main
+from evaluation.predictor.command import ARCH
+from evaluation.predictor.command import main as predictor_main
+from evaluation.predictor.model import build_net, save_predictor
+from evaluation.report.build import main as report_main
+from evaluation.states.evaluate import main as states_main
 from wildfire import BatchedWildfire, ConfigError, GameConfig, load_scenario
 from wildfire.config import MAX_N
 from wildfire_spoa.nashgap_command import main as nashgap_main
@@ -66,8 +68,19 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     }
     for name, policy in (("mg", str(found["mg"])), ("mmdp", str(found["mmdp"])), ("greedy", "greedy")):
         out = root / f"ev_{name}"
-        argv = ["--scenario", "scenario1", "--policy", policy, "--episodes", "2", "--states", FIRES,
-                "--out", str(out), "--quiet"]  # fmt: skip
+        argv = [
+            "--scenario",
+            "scenario1",
+            "--policy",
+            policy,
+            "--episodes",
+            "2",
+            "--states",
+            FIRES,
+            "--out",
+            str(out),
+            "--quiet",
+        ]
         assert evaluate_main(argv) == 0
         found[f"ev_{name}"] = out
     return found
@@ -75,10 +88,25 @@ def runs(tmp_path_factory) -> dict[str, Path]:
 
 @pytest.fixture(scope="module")
 def states_folder(runs, tmp_path_factory) -> Path:
-    """A small finished ``evaluation.states`` folder of the fake runs."""
+    """A small finished ``evaluation.states.evaluate`` folder of the fake runs."""
     out = tmp_path_factory.mktemp("states") / "states"
-    argv = ["--mg", str(runs["mg"]), "--mmdp", str(runs["mmdp"]), "--states", "16", "--episodes", "2",
-            "--steps", "0,3", "--bootstrap", "20", "--quiet", "--out", str(out)]  # fmt: skip
+    argv = [
+        "--mg",
+        str(runs["mg"]),
+        "--mmdp",
+        str(runs["mmdp"]),
+        "--states",
+        "16",
+        "--episodes",
+        "2",
+        "--steps",
+        "0,3",
+        "--bootstrap",
+        "20",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
     assert states_main(argv) == 0
     return out
 
@@ -88,7 +116,7 @@ def mg_run_folder(folder: Path) -> Path:
     fake_run(folder, MG)
     hp = resolve("scenario1", "mg", "quick", ["n_envs:4", "n_steps:32"])
     conf = {"setting": "mg", "sharing": "separate", "algo": "ppo", "hyperparams": hp}
-    (folder / "config.json").write_text(json.dumps(conf))
+    (folder / CONFIG).write_text(json.dumps(conf))
     for i in range(MG.n_agents):
         (folder / f"agent{i}.safetensors").write_bytes(b"")  # the input check reads the JSON half only
         (folder / f"agent{i}.json").write_text(json.dumps({"format": MODEL_STATE_FORMAT}))
@@ -114,8 +142,8 @@ def test_folders_given_where_files_are_expected(runs, tmp_path, capsys):
     refused(capsys, train(tmp_path / "runs", "--scenario", str(folder)), "--scenario", "(it is a folder)")
     refused(capsys, train(tmp_path / "runs", "--conf-file", str(tmp_path)), "--conf-file", "(it is a folder)")
     run = shutil.copytree(runs["mg"], tmp_path / "run")
-    (run / "policy.safetensors").unlink()
-    (run / "policy.safetensors").mkdir()
+    (run / POLICY_WEIGHTS).unlink()
+    (run / POLICY_WEIGHTS).mkdir()
     rc = evaluate_main(["--policy", str(run), "--episodes", "2", "--out", str(tmp_path / "ev")])
     refused(capsys, rc, "policy.safetensors is a folder")
     assert not (tmp_path / "runs").exists() and not (tmp_path / "ev").exists()
@@ -242,9 +270,22 @@ def test_a_baseline_evaluation_as_the_mg_side(runs, tmp_path, capsys):
 
 def test_predictor_fit_with_the_initial_evaluations_swapped(runs, states_folder, tmp_path, capsys):
     out = tmp_path / "model"
-    argv = ["fit", "--states", str(states_folder), "--initial-mg", str(runs["ev_mmdp"]),
-            "--initial-mmdp", str(runs["ev_mg"]), "--epochs", "1", "--ensemble", "1", "--no-critic",
-            "--out", str(out)]  # fmt: skip
+    argv = [
+        "fit",
+        "--states",
+        str(states_folder),
+        "--initial-mg",
+        str(runs["ev_mmdp"]),
+        "--initial-mmdp",
+        str(runs["ev_mg"]),
+        "--epochs",
+        "1",
+        "--ensemble",
+        "1",
+        "--no-critic",
+        "--out",
+        str(out),
+    ]
     refused(capsys, predictor_main(argv), "did you swap --mg and --mmdp?")
     assert not out.exists()
 
@@ -269,43 +310,43 @@ def test_an_empty_scenario_file(tmp_path, capsys, monkeypatch, text):
 @pytest.mark.parametrize("arch, needle", [([16], "no layer for agent0.1"), ([32, 32], "has shape (16,")])
 def test_a_net_arch_that_does_not_match_the_weights(runs, tmp_path, capsys, arch, needle):
     run = shutil.copytree(runs["mg"], tmp_path / "run")
-    meta = json.loads((run / "policy.json").read_text())
-    (run / "policy.json").write_text(json.dumps(meta | {"net_arch": arch}))
+    meta = json.loads((run / POLICY_META).read_text())
+    (run / POLICY_META).write_text(json.dumps(meta | {"net_arch": arch}))
     with pytest.raises(PolicyFileError, match="policy.json does not describe policy.safetensors"):
         load_policy(run)
     rc = evaluate_main(["--policy", str(run), "--episodes", "2", "--out", str(tmp_path / "ev")])
-    refused(capsys, rc, str(run / "policy.json"), f"net_arch {arch}", needle)
+    refused(capsys, rc, str(run / POLICY_META), f"net_arch {arch}", needle)
     assert not (tmp_path / "ev").exists()
 
 
 # ---- 15-19: unclear messages and leftovers ------------------------------------------------------
 def test_a_corrupt_json_file_is_named(runs, tmp_path, capsys):
     ev = shutil.copytree(runs["ev_mg"], tmp_path / "ev")
-    (ev / "eval.json").write_text('{"format": ')
+    (ev / EVAL_FILE).write_text('{"format": ')
     rc = spoa_main(["--mg", str(ev), "--mmdp", str(runs["ev_mmdp"]), "--out", str(tmp_path / "s")])
-    refused(capsys, rc, str(ev / "eval.json"), "not valid JSON", "line 1")
+    refused(capsys, rc, str(ev / EVAL_FILE), "not valid JSON", "line 1")
     run = shutil.copytree(runs["mg"], tmp_path / "run")
-    (run / "game.json").write_text("{")
+    (run / GAME).write_text("{")
     rc = evaluate_main(["--policy", str(run), "--episodes", "2", "--out", str(tmp_path / "e")])
-    refused(capsys, rc, str(run / "game.json"), "not valid JSON")
+    refused(capsys, rc, str(run / GAME), "not valid JSON")
     ng = mg_run_folder(tmp_path / "ng")
-    (ng / "config.json").write_text("[1, 2")
+    (ng / CONFIG).write_text("[1, 2")
     rc = nashgap_main(
         ["--run", str(ng), "--timesteps", "128", "--episodes", "2", "--out", str(tmp_path / "o")]
     )
-    refused(capsys, rc, str(ng / "config.json"), "not valid JSON")
+    refused(capsys, rc, str(ng / CONFIG), "not valid JSON")
     assert not any((tmp_path / d).exists() for d in ("s", "e", "o"))
 
 
 def test_a_recurrent_run_says_what_it_is(tmp_path, capsys):
     run = tmp_path / "runs" / "scenario1" / "mmdp-shared-recurrent_ppo" / "seed0"
     run.mkdir(parents=True)
-    (run / "game.json").write_text(json.dumps(MMDP.to_dict()))
-    (run / "config.json").write_text(json.dumps({"algo": "recurrent_ppo", "setting": "mmdp"}))
+    (run / GAME).write_text(json.dumps(MMDP.to_dict()))
+    (run / CONFIG).write_text(json.dumps({"algo": "recurrent_ppo", "setting": "mmdp"}))
     (run / "model.zip").write_bytes(b"")
     rc = evaluate_main(["--policy", str(run), "--episodes", "2"])
-    err = refused(capsys, rc, "is a recurrent_ppo run", "policy.json")
-    assert "not a run folder" not in err and not (run / "eval").exists()
+    err = refused(capsys, rc, "is a recurrent_ppo run", POLICY_META)
+    assert "not a run folder" not in err and not (run / EVAL_DIR).exists()
 
 
 def test_a_fit_without_critical_states_says_so(states_folder, tmp_path, capsys):
@@ -313,8 +354,18 @@ def test_a_fit_without_critical_states_says_so(states_folder, tmp_path, capsys):
     table = pd.read_csv(folder / "spoa_states.csv")
     table["critical"] = False
     table.to_csv(folder / "spoa_states.csv", index=False)
-    argv = ["fit", "--states", str(folder), "--epochs", "1", "--ensemble", "1", "--no-critic",
-            "--out", str(tmp_path / "model")]  # fmt: skip
+    argv = [
+        "fit",
+        "--states",
+        str(folder),
+        "--epochs",
+        "1",
+        "--ensemble",
+        "1",
+        "--no-critic",
+        "--out",
+        str(tmp_path / "model"),
+    ]
     assert predictor_main(argv) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]
     assert "recall: no critical states" in line and "nan" not in line, line
@@ -330,11 +381,31 @@ def test_refused_commands_leave_no_runs_folder(tmp_path, capsys, monkeypatch):
     refused(capsys, rc, "less than one rollout")
     assert not (tmp_path / "new").exists()
     # reproduce makes --runs and --results for its checks: a refusal removes them again
-    rc = cli.main(["reproduce", "--runs", str(runs), "--results", str(tmp_path / "new" / "res"),
-                   "--only", "nosuch", "--no-progress"])  # fmt: skip
+    rc = cli.main(
+        [
+            "reproduce",
+            "--runs",
+            str(runs),
+            "--results",
+            str(tmp_path / "new" / "res"),
+            "--only",
+            "nosuch",
+            "--no-progress",
+        ]
+    )
     assert rc == 2 and "nosuch" in capsys.readouterr().err
-    rc = cli.main(["reproduce", "--runs", str(runs), "--results", str(tmp_path / "new" / "res"),
-                   "--jobs", "0", "--no-progress"])  # fmt: skip
+    rc = cli.main(
+        [
+            "reproduce",
+            "--runs",
+            str(runs),
+            "--results",
+            str(tmp_path / "new" / "res"),
+            "--jobs",
+            "0",
+            "--no-progress",
+        ]
+    )
     refused(capsys, rc, "--jobs = 0 is invalid")
     assert not (tmp_path / "new").exists()
 
@@ -366,3 +437,16 @@ def test_at_least_two_episodes_where_a_ci_is_computed(runs, tmp_path, capsys, mo
     )
     refused(capsys, rc, "from --epsilon 500) = 1 is invalid: an integer >= 2")
     assert not out.exists()
+
+
+def test_a_negative_seed_is_refused_while_the_flags_are_read(runs, tmp_path, capsys):
+    out = tmp_path / "ev"
+    with pytest.raises(SystemExit) as stop:
+        evaluate_main(["--policy", str(runs["mg"]), "--episodes", "2", "--seed", "-1", "--out", str(out)])
+    assert (
+        stop.value.code == 2 and "argument --seed: -1 is invalid: an integer >= 0" in capsys.readouterr().err
+    )
+    assert not out.exists()
+    with pytest.raises(SystemExit):
+        cli.main(["run", "scenario1", "--eval-seed", "-3", "--runs", str(tmp_path / "r")])
+    assert "--eval-seed: -3 is invalid" in capsys.readouterr().err and not (tmp_path / "r").exists()

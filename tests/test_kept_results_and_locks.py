@@ -12,9 +12,9 @@ import pandas as pd
 import pytest
 import yaml
 
-from evaluation.poa import TABLE3_COLUMNS
+from evaluation.poa.metrics import TABLE3_COLUMNS
 from wildfire import load_scenario
-from wildfire_spoa.campaign import parse_campaign
+from wildfire_spoa.campaign.experiments import parse_campaign
 from wildfire_spoa.cli import build_parser, main
 from wildfire_spoa.jobs import JobError
 from wildfire_spoa.settings import load_presets
@@ -47,7 +47,7 @@ def _finished_run(runs: Path, scenario: str, setting: str, steps: int, episodes:
 
 
 def _plan(*argv: str):
-    from wildfire_spoa.reproduce import plan
+    from wildfire_spoa.campaign.reproduce import plan
 
     return plan(build_parser(PRESETS).parse_args(["reproduce", *argv]), PRESETS)
 
@@ -77,7 +77,7 @@ def test_collecting_a_tiny_run_over_a_kept_long_row_is_refused_before_any_work(t
 
 
 def test_a_run_with_fewer_episodes_or_steps_may_not_replace_a_kept_row():
-    from wildfire_spoa.run_records import kept_row_conflict
+    from wildfire_spoa.campaign.run_records import kept_row_conflict
 
     kept = {"preset": "long", "agent_steps": 38_000_000, "episodes": 1000}
     assert kept_row_conflict(kept, dict(kept)) is None
@@ -107,7 +107,7 @@ def test_the_readme_states_each_rows_preset_from_its_own_records(tmp_path):
     """A machine that trains nothing (``reproduce --only fig7 --preset tiny`` with Fig. 7 done
     elsewhere) rebuilds README.md and campaign.json from what results/ keeps: each row keeps the
     preset its runs were made with, whatever the command's."""
-    from wildfire_spoa.results import write_results
+    from wildfire_spoa.campaign.results import write_results
 
     dest, a, b = tmp_path / "results", tmp_path / "a", tmp_path / "b"
     for setting in ("mmdp", "mg"):
@@ -141,7 +141,7 @@ def _other_scenario1(folder: Path, **changes) -> Path:
 
 def test_a_file_named_like_a_shipped_scenario_but_another_game_is_refused(tmp_path, monkeypatch, capsys):
     import wildfire_spoa.main_job as main_job
-    from evaluation.evaluate import main as evaluate_main
+    from evaluation.montecarlo.evaluate import main as evaluate_main
 
     other = _other_scenario1(tmp_path / "other", alpha=0.3)
     monkeypatch.setattr(main_job, "_run_phases", lambda *a: 99)  # the work, never reached
@@ -163,7 +163,7 @@ def test_a_run_of_another_game_is_never_reused_nor_evaluated_as_it(tmp_path):
     """``mygame.yaml`` edited after its runs: the done run is of the old game, so the job refuses it
     (it is neither done nor resumed), as it refuses an evaluation of another game and ``evaluate``
     refuses to evaluate that run as the new game."""
-    from evaluation.evaluate import main as evaluate_main
+    from evaluation.montecarlo.evaluate import main as evaluate_main
     from wildfire_spoa.jobs import EvalJob, TrainJob
     from wildfire_spoa.planning import plan_jobs
     from wildfire_spoa.settings import resolve_settings
@@ -219,8 +219,8 @@ def test_a_second_job_on_the_same_runs_folder_is_refused_at_its_start(
     first one's pid (not halfway, on a run the first trains); once the first ends, a job may start."""
     import os
 
+    import wildfire_spoa.campaign.reproduce as rp
     import wildfire_spoa.main_job as main_job
-    import wildfire_spoa.reproduce as rp
 
     entered, release = threading.Event(), threading.Event()
 
@@ -257,8 +257,8 @@ def test_a_report_killed_midway_leaves_the_previous_report_whole(tmp_path, monke
     """The report is written beside its folder and swapped in: killed after its Table 3 is written,
     the previous report is there byte for byte, and a copy a kill -9 left is cleared by the next
     report. Paths it records name the report's own folder, not the copy's."""
-    import evaluation.report as report
-    from evaluation.evaluate import main as evaluate_main
+    import evaluation.report.build as report
+    from evaluation.montecarlo.evaluate import main as evaluate_main
 
     runs = tmp_path / "runs"
     for setting, seeds in (("mg", (0, 1)), ("mmdp", (0,))):

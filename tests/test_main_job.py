@@ -15,7 +15,33 @@ import pandas as pd
 import pytest
 
 from agents.inference.policy_format import load_policy
-from agents.run_folder import checkpoint_dirs, discard_checkpoint, last_checkpoint
+from agents.run_folder import (
+    CHECKPOINT_STATE,
+    CHECKPOINTS,
+    CONFIG,
+    EVAL_DIR,
+    GAME,
+    POLICY_META,
+    POLICY_WEIGHTS,
+    PROGRESS,
+    SUMMARY,
+    checkpoint_dirs,
+    discard_checkpoint,
+    last_checkpoint,
+)
+from evaluation.montecarlo.folder_names import VALUES_FILE
+from evaluation.report.figure_names import (
+    BEHAVIOUR_CSV,
+    FIG4_STEM,
+    FIG5_STEM,
+    REPORT_DIR,
+    REPORT_MD,
+    SPOA_CSV,
+    SPOA_HEATMAP,
+    TABLE3_CSV,
+    TABLE3_MD,
+    TABLE3_TEX,
+)
 from wildfire import BatchedWildfire, load_scenario
 from wildfire_spoa.cli import main
 
@@ -31,33 +57,39 @@ def finished(tiny_job) -> Path:
 
 
 def test_every_promised_file_is_there(finished):
-    rep = finished / "report"
-    for f in ["report.md", "table3.csv", "table3.md", "table3.tex", "fig5_spoa.png", "fig5_spoa.pdf"]:
+    rep = finished / REPORT_DIR
+    for f in [REPORT_MD, TABLE3_CSV, TABLE3_MD, TABLE3_TEX, f"{FIG5_STEM}.png", f"{FIG5_STEM}.pdf"]:
         assert (rep / f).stat().st_size > 0, f
     sc = rep / "scenario1"
-    for f in ["spoa.csv", "table3.csv", "spoa_heatmap.png", "fig4_learning_curves.png", "fig4_learning_curves.csv",
-              "behaviour.csv"]:  # fmt: skip
+    for f in [
+        SPOA_CSV,
+        TABLE3_CSV,
+        f"{SPOA_HEATMAP}.png",
+        f"{FIG4_STEM}.png",
+        f"{FIG4_STEM}.csv",
+        BEHAVIOUR_CSV,
+    ]:
         assert (sc / f).stat().st_size > 0, f
     assert list(sc.glob("spider_high_*.png")) and list(sc.glob("spider_low_*.png"))
     assert list(sc.glob("visitation_high_*.png")) and list(sc.glob("visitation_low_*.png"))
     # the MG run's Nash gap, where the report reads it, and in Table 3
     nash = json.loads((finished / "scenario1" / "mg" / "seed0" / "nashgap" / "nashgap.json").read_text())
     assert nash["budget"] == 256 and nash["episodes"] == 2 and len(nash["agents"]) == 2
-    t3 = pd.read_csv(rep / "table3.csv").iloc[0]
+    t3 = pd.read_csv(rep / TABLE3_CSV).iloc[0]
     np.testing.assert_allclose(t3.nashconv, nash["nashconv"]["value"], atol=1e-6)  # the CSV keeps 6 decimals
     for setting, sharing in (("mg", "separate"), ("mmdp", "shared")):
         run = finished / "scenario1" / setting / "seed0"
-        for f in ["policy.json", "policy.safetensors", "game.json", "config.json", "summary.json"]:
+        for f in [POLICY_META, POLICY_WEIGHTS, GAME, CONFIG, SUMMARY]:
             assert (run / f).exists(), (setting, f)
-        assert (run / "eval" / "values.csv").exists()
+        assert (run / EVAL_DIR / VALUES_FILE).exists()
         # and they hold what they promise: the asked run, trained to its length, a policy that plays
-        conf = json.loads((run / "config.json").read_text())
+        conf = json.loads((run / CONFIG).read_text())
         assert (conf["setting"], conf["sharing"]) == (setting, sharing)
         assert conf["hyperparams"]["n_timesteps"] == 1024
         # the preset's block per setting: the MMDP team alone is warm-started from the greedy script
         assert conf["block"] == {"mg": "quick", "mmdp": "warm"}[setting]
         assert (run / "warm_start.json").exists() == (setting == "mmdp")
-        assert json.loads((run / "summary.json").read_text())["agent_steps"] >= 1024
+        assert json.loads((run / SUMMARY).read_text())["agent_steps"] >= 1024
         cfg = load_scenario("scenario1", setting=setting)
         sim = BatchedWildfire(cfg, 8, seed=0)
         sim.reset()
@@ -67,17 +99,17 @@ def test_every_promised_file_is_there(finished):
 
 def test_report_is_consistent_with_the_evaluations(finished):
     """Table 3 recomputes from the per-state sPoA, and sPoA from the two value tables (eq. 13)."""
-    rep = finished / "report"
-    spoa = pd.read_csv(rep / "scenario1" / "spoa.csv")
-    mg = pd.read_csv(finished / "scenario1" / "mg" / "seed0" / "eval" / "values.csv")
-    mm = pd.read_csv(finished / "scenario1" / "mmdp" / "seed0" / "eval" / "values.csv")
+    rep = finished / REPORT_DIR
+    spoa = pd.read_csv(rep / "scenario1" / SPOA_CSV)
+    mg = pd.read_csv(finished / "scenario1" / "mg" / "seed0" / EVAL_DIR / VALUES_FILE)
+    mm = pd.read_csv(finished / "scenario1" / "mmdp" / "seed0" / EVAL_DIR / VALUES_FILE)
     assert len(spoa) == len(mg) == len(mm) == 169
     vals = mg[["x", "y", "mean"]].merge(mm[["x", "y", "mean"]], on=["x", "y"], suffixes=("_mg", "_mmdp"))
     merged = spoa[["x", "y", "spoa"]].merge(vals, on=["x", "y"])
     finite = np.isfinite(merged.spoa)
     # non-positive social reward: eq. 13, V_MG / V_MMDP
     np.testing.assert_allclose(merged.spoa[finite], (merged.mean_mg / merged.mean_mmdp)[finite], rtol=1e-6)
-    t3 = pd.read_csv(rep / "table3.csv").iloc[0]
+    t3 = pd.read_csv(rep / TABLE3_CSV).iloc[0]
     assert t3.scenario == "scenario1"
     np.testing.assert_allclose(t3.epoa, spoa.spoa.mean(), rtol=1e-6)
     np.testing.assert_allclose(t3.dpoa_max, (spoa.spoa - t3.epoa).abs().max(), rtol=1e-6)
@@ -85,13 +117,13 @@ def test_report_is_consistent_with_the_evaluations(finished):
 
 
 def test_a_second_run_skips_what_is_done(finished, capsys):
-    before = {p: p.stat().st_mtime_ns for p in (finished / "scenario1").rglob("policy.safetensors")}
+    before = {p: p.stat().st_mtime_ns for p in (finished / "scenario1").rglob(POLICY_WEIGHTS)}
     assert main(["run", "scenario1", *TINY, "--runs", str(finished)]) == 0
     out = capsys.readouterr().out
     assert "training scenario1 mg seed0: done, skipped" in out
     assert "evaluation scenario1 mmdp seed0: done, skipped" in out
     assert "Nash gap scenario1 mg seed0: done, skipped" in out
-    assert before == {p: p.stat().st_mtime_ns for p in (finished / "scenario1").rglob("policy.safetensors")}
+    assert before == {p: p.stat().st_mtime_ns for p in (finished / "scenario1").rglob(POLICY_WEIGHTS)}
 
 
 @pytest.mark.parametrize(
@@ -119,10 +151,10 @@ def test_the_summary_names_files_that_exist(finished, capsys):
 
     from wildfire_spoa.main_job import summarise
 
-    summarise(finished / "report", ["scenario1"])
+    summarise(finished / REPORT_DIR, ["scenario1"])
     out = capsys.readouterr().out
     paths = re.findall(r"(/\S+?\.(?:png|md))\b", out)
-    assert any(p.endswith("fig4_learning_curves.png") for p in paths), out
+    assert any(p.endswith(f"{FIG4_STEM}.png") for p in paths), out
     assert all(Path(p).exists() for p in paths), out
 
 
@@ -184,11 +216,11 @@ def test_a_run_of_other_length_is_not_silently_reused(finished, capsys):
 def test_only_renamed_checkpoints_with_their_state_are_complete(tmp_path):
     """A checkpoint being written (``.part``, its ``state.json`` already there, or left so by a kill)
     or one without ``state.json`` is not resumed from; the rest sort by agent-steps, not by name."""
-    ck = tmp_path / "checkpoints"
+    ck = tmp_path / CHECKPOINTS
     for name in ("step_2048", "step_512", "step_000000004096.part", "step_8192", "stepx_9999"):
         (ck / name).mkdir(parents=True)
-        (ck / name / "state.json").write_text("{}")
-    (ck / "step_8192" / "state.json").unlink()
+        (ck / name / CHECKPOINT_STATE).write_text("{}")
+    (ck / "step_8192" / CHECKPOINT_STATE).unlink()
     assert [p.name for p in checkpoint_dirs(tmp_path)] == ["step_512", "step_2048"]
     assert last_checkpoint(tmp_path) == ck / "step_2048"
     assert checkpoint_dirs(tmp_path / "nowhere") == [] and last_checkpoint(tmp_path / "nowhere") is None
@@ -199,9 +231,9 @@ def test_a_checkpoint_deleted_halfway_no_longer_counts(tmp_path, monkeypatch):
     the middle leaves nothing that a resume would take for complete and then fail to load."""
     import agents.run_folder as rf
 
-    ck = tmp_path / "checkpoints" / "step_512"
+    ck = tmp_path / CHECKPOINTS / "step_512"
     ck.mkdir(parents=True)
-    (ck / "state.json").write_text("{}")
+    (ck / CHECKPOINT_STATE).write_text("{}")
     (ck / "model.safetensors").write_bytes(b"weights")
     monkeypatch.setattr(rf.shutil, "rmtree", killed)
     with pytest.raises(KeyboardInterrupt):
@@ -212,7 +244,7 @@ def test_a_checkpoint_deleted_halfway_no_longer_counts(tmp_path, monkeypatch):
 def test_an_evaluation_of_other_weights_is_not_taken_for_done(tmp_path):
     """A run trained further after its evaluation (``agents.train --resume -n`` more) has new
     weights: the main job names the stale evaluation instead of reporting from it."""
-    from evaluation.evaluate import main as evaluate_main
+    from evaluation.montecarlo.evaluate import main as evaluate_main
     from wildfire_spoa.jobs import EvalJob, JobError, TrainJob
 
     from helpers import fake_run
@@ -236,12 +268,12 @@ def test_a_resumed_run_is_unfinished_until_it_ends(tmp_path, monkeypatch):
 
     train_cli(tmp_path, "--setting", "mmdp", "-n", "512")
     run = tmp_path / "scenario1" / "mmdp" / "seed0"
-    assert (run / "summary.json").exists()
+    assert (run / SUMMARY).exists()
     monkeypatch.setattr(SingleTrainer, "learn", killed)
     with pytest.raises(KeyboardInterrupt):
         train_cli(tmp_path, "--setting", "mmdp", "-n", "1024", "--resume")
-    assert not (run / "summary.json").exists()
-    block = json.loads((run / "config.json").read_text())["block"]
+    assert not (run / SUMMARY).exists()
+    block = json.loads((run / CONFIG).read_text())["block"]
     assert TrainJob("scenario1", "mmdp", 0, tmp_path, 1024, block, 256).state() == "resume"
 
 
@@ -249,11 +281,23 @@ def test_a_resumed_run_is_unfinished_until_it_ends(tmp_path, monkeypatch):
 def test_sigkill_during_training_then_rerun_resumes(tmp_path):
     """Kill the main job hard after the first checkpoint; the rerun resumes from it and finishes."""
     runs = tmp_path / "runs"
-    cmd = [sys.executable, "-m", "wildfire_spoa", "run", "scenario1", *TINY, "--timesteps", "8192",
-           "--save-freq", "1024", "--runs", str(runs)]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "wildfire_spoa",
+        "run",
+        "scenario1",
+        *TINY,
+        "--timesteps",
+        "8192",
+        "--save-freq",
+        "1024",
+        "--runs",
+        str(runs),
+    ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    ck = runs / "scenario1" / "mmdp" / "seed0" / "checkpoints"
+    ck = runs / "scenario1" / "mmdp" / "seed0" / CHECKPOINTS
     deadline = time.time() + 240
     while time.time() < deadline and last_checkpoint(ck.parent) is None:  # a complete one, not a .part
         time.sleep(0.5)
@@ -264,9 +308,9 @@ def test_sigkill_during_training_then_rerun_resumes(tmp_path):
     res = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     assert "resuming scenario1 mmdp seed0" in res.stdout
-    summary = json.loads((runs / "scenario1" / "mmdp" / "seed0" / "summary.json").read_text())
+    summary = json.loads((runs / "scenario1" / "mmdp" / "seed0" / SUMMARY).read_text())
     assert summary["agent_steps"] >= 8192
-    assert (runs / "report" / "table3.csv").exists()
+    assert (runs / REPORT_DIR / TABLE3_CSV).exists()
 
 
 def test_a_preset_names_one_block_or_one_per_setting():
@@ -302,13 +346,13 @@ def test_the_progress_log_leaves_out_a_queued_run_left_by_an_earlier_job(tmp_pat
     )
     for j, steps in ((running, 100), (queued, 300)):
         j.folder.mkdir(parents=True)
-        (j.folder / "progress.json").write_text(json.dumps({"agent_steps": steps, "total": 1000}))
+        (j.folder / PROGRESS).write_text(json.dumps({"agent_steps": steps, "total": 1000}))
     clock = iter(range(0, 10_000, 61))  # a minute passes between two polls
     monkeypatch.setattr(phases.time, "time", lambda: next(clock))
 
     class Pool:
         def train(self, todo, poll):
-            (running.folder / "progress.json").write_text(json.dumps({"agent_steps": 400, "total": 1000}))
+            (running.folder / PROGRESS).write_text(json.dumps({"agent_steps": 400, "total": 1000}))
             poll()
             yield from (j for j, _ in todo)
 

@@ -18,11 +18,13 @@ import numpy as np
 import pytest
 
 from agents.learners.model_state import has_state
+from agents.run_folder import EVAL_DIR
 from agents.train import main as train_main
-from evaluation.evaluate import main as evaluate_main
-from evaluation.predictor_data import critic_values
-from evaluation.spoa import main as spoa_main
-from evaluation.store import load_evaluation
+from evaluation.montecarlo.evaluate import main as evaluate_main
+from evaluation.montecarlo.folder_names import EPISODES_FILE
+from evaluation.montecarlo.store import load_evaluation
+from evaluation.poa.spoa import main as spoa_main
+from evaluation.predictor.data import critic_values
 from wildfire import BatchedWildfire, load_scenario
 from wildfire_spoa.nashgap_command import main as nashgap_main
 
@@ -93,8 +95,22 @@ def test_no_command_runs_code_from_crafted_files(tiny_runs, tmp_path, capsys):
     plant(work, marker)
 
     # training resumes from its checkpoint (crafted zips and .pt files in it)
-    argv = ["--scenario", "scenario1", "--setting", "mg", "--block", "quick", "-n", "1536", "-f", str(work),
-            "--save-freq", "512", "--resume", *TINY_TRAIN]  # fmt: skip
+    argv = [
+        "--scenario",
+        "scenario1",
+        "--setting",
+        "mg",
+        "--block",
+        "quick",
+        "-n",
+        "1536",
+        "-f",
+        str(work),
+        "--save-freq",
+        "512",
+        "--resume",
+        *TINY_TRAIN,
+    ]
     assert train_main(argv) == 0
     plant(work, marker)  # the resumed run wrote SB3's own zips again
     # the Nash gap's warm start from the run's agent states
@@ -118,14 +134,80 @@ def test_no_command_runs_code_from_crafted_files(tiny_runs, tmp_path, capsys):
     # evaluations of both runs, then a crafted episodes.npz in one of them
     for run in (mg, mmdp):
         assert evaluate_main(["--policy", str(run), "--episodes", "2", "--workers", "1"]) == 0
-    bad = mmdp / "eval" / "episodes.npz"
+    bad = mmdp / EVAL_DIR / EPISODES_FILE
     crafted_npz(bad, marker, ("returns", "burnt", "length", "terminated", "centers"))
-    with pytest.raises(ValueError, match="episodes.npz"):
-        load_evaluation(mmdp / "eval")
+    with pytest.raises(ValueError, match=EPISODES_FILE):
+        load_evaluation(mmdp / EVAL_DIR)
     capsys.readouterr()
     assert (
-        spoa_main(["--mg", str(mg / "eval"), "--mmdp", str(mmdp / "eval"), "--out", str(tmp_path / "s")]) == 2
+        spoa_main(["--mg", str(mg / EVAL_DIR), "--mmdp", str(mmdp / EVAL_DIR), "--out", str(tmp_path / "s")])
+        == 2
     )
     err = capsys.readouterr().err
-    assert "episodes.npz" in err and "Traceback" not in err
+    assert EPISODES_FILE in err and "Traceback" not in err
+    assert not marker.exists()
+
+
+def test_the_main_job_report_and_state_commands_run_no_crafted_code(tiny_job, tmp_path):
+    """The same files planted in a finished main job: the job run again, the report, the explorer,
+    mid-fire states, a timeline and the predictor with the MMDP run's critic."""
+    from evaluation.predictor.command import main as predictor_main
+    from evaluation.report.build import main as report_main
+    from evaluation.report.explorer import main as explorer_main
+    from evaluation.states.evaluate import main as states_main
+    from evaluation.states.timeline import main as timeline_main
+    from wildfire_spoa.cli import main as job_main
+
+    from helpers import TINY_JOB
+
+    marker = tmp_path / "ran"
+    work = shutil.copytree(tiny_job, tmp_path / "runs")
+    mg, mmdp = work / "scenario1" / "mg" / "seed0", work / "scenario1" / "mmdp" / "seed0"
+    plant(work, marker)
+    assert job_main(["run", "scenario1", *TINY_JOB, "--runs", str(work)]) == 0
+    assert report_main(["--runs", str(work)]) == 0
+    assert explorer_main(["--runs", str(work)]) == 0
+    states = work / "scenario1" / "states"
+    pair = ["--mg", str(mg), "--mmdp", str(mmdp)]
+    assert (
+        states_main([*pair, "--states", "12", "--episodes", "2", "--bootstrap", "20", "--out", str(states)])
+        == 0
+    )
+    assert (
+        timeline_main(
+            [
+                *pair,
+                "--team",
+                "mg",
+                "--fire",
+                "7",
+                "7",
+                "--every",
+                "50",
+                "--episodes",
+                "2",
+                "--bootstrap",
+                "20",
+                "--out",
+                str(states / "timeline"),
+            ]
+        )
+        == 0
+    )
+    fit = [
+        "fit",
+        "--states",
+        str(states),
+        "--initial-mg",
+        str(mg / "eval"),
+        "--initial-mmdp",
+        str(mmdp / "eval"),
+        "--critic",
+        str(mmdp),
+        "--epochs",
+        "2",
+        "--out",
+        str(states / "predictor"),
+    ]
+    assert predictor_main(fit) == 0
     assert not marker.exists()

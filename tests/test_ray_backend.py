@@ -25,15 +25,36 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from agents.run_folder import last_checkpoint  # noqa: E402
+from agents.run_folder import (  # noqa: E402
+    CHECKPOINTS,
+    EVAL_DIR,
+    POLICY_META,
+    POLICY_WEIGHTS,
+    PROGRESS,
+    SUMMARY,
+    TENSORBOARD,
+    last_checkpoint,
+)
+from evaluation.report.figure_names import REPORT_DIR  # noqa: E402
 from wildfire_spoa.backends.child import child_env  # noqa: E402
 from wildfire_spoa.jobs import TrainJob  # noqa: E402
 from wildfire_spoa.settings import load_presets, setting_blocks  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 STEPS, SAVE = 3072, 1024  # three checkpoints per run: room to kill between the first and the end
-JOB = ["run", "scenario1", "--preset", "tiny", "--no-progress", "--timesteps", str(STEPS), "--save-freq", str(SAVE),
-       "--runs", "runs"]  # fmt: skip
+JOB = [
+    "run",
+    "scenario1",
+    "--preset",
+    "tiny",
+    "--no-progress",
+    "--timesteps",
+    str(STEPS),
+    "--save-freq",
+    str(SAVE),
+    "--runs",
+    "runs",
+]
 SETTINGS = ("mmdp", "mg")
 DETERMINISTIC = (".csv", ".md", ".tex", ".npz", ".safetensors")
 KILLED = ["--behaviour-episodes", "0"]  # the jobs killed on the way: their report is not compared
@@ -69,11 +90,11 @@ def assert_same_files(a: Path, b: Path, skip_settings: tuple[str, ...] = ()) -> 
     of the runs of ``skip_settings`` and their evaluations aside); returns how many were compared."""
     files = sorted(p.relative_to(a) for p in (a / "runs").rglob("*") if p.suffix in DETERMINISTIC)
     skip = tuple(str(Path("runs") / "scenario1" / s) + os.sep for s in skip_settings)
-    report = [f for f in files if str(f).startswith(str(Path("runs") / "report"))]
+    report = [f for f in files if str(f).startswith(str(Path("runs") / REPORT_DIR))]
     assert len(report) >= 5, report  # the report is there to compare (tables, spoa, optimality)
     n = 0
     for f in files:
-        if skip and (str(f).startswith(skip) or str(f).startswith(str(Path("runs") / "report"))):
+        if skip and (str(f).startswith(skip) or str(f).startswith(str(Path("runs") / REPORT_DIR))):
             continue
         assert (b / f).exists(), f
         # a few report files name the runs by absolute path (behaviour.csv): the folder itself aside
@@ -87,20 +108,26 @@ def local_resume(ref: Path, tmp: Path, setting: str, checkpoint: str) -> bytes:
     """The policy the local backend trains from ``ref``'s run cut back to ``checkpoint``."""
     src = run_folder(ref, setting)
     dst = run_folder(tmp, setting)
-    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("eval", "tb"))
-    for ck in (dst / "checkpoints").iterdir():
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns(EVAL_DIR, TENSORBOARD))
+    for ck in (dst / CHECKPOINTS).iterdir():
         if ck.name > checkpoint:
             shutil.rmtree(ck)
     models = [f"{m}{ext}" for m in ("model", "agent0", "agent1") for ext in (".safetensors", ".json", ".zip")]
-    for f in ("summary.json", "progress.json", "policy.json", "policy.safetensors", *models):
+    for f in (SUMMARY, PROGRESS, POLICY_META, POLICY_WEIGHTS, *models):
         (dst / f).unlink(missing_ok=True)
     tiny = load_presets()["tiny"]
     block = setting_blocks(tiny["block"])[setting]
     tj = TrainJob("scenario1", setting, 0, Path("runs"), STEPS, block, SAVE, list(tiny["train_args"]))
-    res = subprocess.run([sys.executable, "-m", "agents.train", *tj.command("resume")], cwd=tmp, env=env(),
-                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    res = subprocess.run(
+        [sys.executable, "-m", "agents.train", *tj.command("resume")],
+        cwd=tmp,
+        env=env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
-    return (dst / "policy.safetensors").read_bytes()
+    return (dst / POLICY_WEIGHTS).read_bytes()
 
 
 def resumed_from(cwd: Path, setting: str) -> list[str]:
@@ -150,19 +177,50 @@ def cluster(tmp_path_factory):
     other Ray on the machine is touched."""
     tmp = tmp_path_factory.mktemp("ray")
     port = free_port()
-    common = ["--num-cpus", "1", "--node-ip-address", "127.0.0.1", "--object-store-memory", str(100 * 2**20),
-              "--disable-usage-stats", "--block"]  # fmt: skip
+    common = [
+        "--num-cpus",
+        "1",
+        "--node-ip-address",
+        "127.0.0.1",
+        "--object-store-memory",
+        str(100 * 2**20),
+        "--disable-usage-stats",
+        "--block",
+    ]
     ray_bin = [sys.executable, "-c", "import sys; from ray.scripts.scripts import main; sys.exit(main())"]
-    procs = [subprocess.Popen([*ray_bin, "start", "--head", "--port", str(port), "--include-dashboard=false",
-                               "--temp-dir", str(tmp / "r"), *common], env=env(),
-                              stdout=open(tmp / "head.log", "w"), stderr=subprocess.STDOUT)]  # fmt: skip
+    procs = [
+        subprocess.Popen(
+            [
+                *ray_bin,
+                "start",
+                "--head",
+                "--port",
+                str(port),
+                "--include-dashboard=false",
+                "--temp-dir",
+                str(tmp / "r"),
+                *common,
+            ],
+            env=env(),
+            stdout=open(tmp / "head.log", "w"),
+            stderr=subprocess.STDOUT,
+        )
+    ]
     address = f"127.0.0.1:{port}"
     try:
         wait_for(lambda: socket.socket().connect_ex(("127.0.0.1", port)) == 0, 60, "the head node")
-        procs.append(subprocess.Popen([*ray_bin, "start", "--address", address, *common], env=env(),
-                                      stdout=open(tmp / "node.log", "w"), stderr=subprocess.STDOUT))  # fmt: skip
-        probe = (f"import ray, time; ray.init(address={address!r})\n"
-                 "while sum(n['Alive'] for n in ray.nodes()) < 2: time.sleep(0.2)")  # fmt: skip
+        procs.append(
+            subprocess.Popen(
+                [*ray_bin, "start", "--address", address, *common],
+                env=env(),
+                stdout=open(tmp / "node.log", "w"),
+                stderr=subprocess.STDOUT,
+            )
+        )
+        probe = (
+            f"import ray, time; ray.init(address={address!r})\n"
+            "while sum(n['Alive'] for n in ray.nodes()) < 2: time.sleep(0.2)"
+        )
         subprocess.run([sys.executable, "-c", probe], env=env(), timeout=90, check=True, capture_output=True)
         yield address
     finally:
@@ -203,15 +261,20 @@ def test_two_node_cluster_retries_a_killed_worker_from_its_checkpoint(local_ref,
     assert text.count("[ray] attempt on node") == 2, text[-3000:]
     assert "resuming scenario1 mmdp seed0" in text.split("[ray] attempt on node")[-1]
     (ck,) = resumed_from(tmp_path, "mmdp")
-    assert (mmdp / "policy.safetensors").read_bytes() == local_resume(local_ref, tmp_path / "ref", "mmdp", ck)
+    assert (mmdp / POLICY_WEIGHTS).read_bytes() == local_resume(local_ref, tmp_path / "ref", "mmdp", ck)
     assert_same_files(local_ref, tmp_path, skip_settings=("mmdp",))  # the MG run untouched, the same bytes
 
 
 @pytest.mark.slow  # a tiny job on the cluster, its driver killed, run again
 def test_driver_killed_then_rerun_resumes(local_ref, cluster, tmp_path):
     proc = start_job(tmp_path, "--backend", "ray", "--address", cluster, *KILLED)
-    wait_for(lambda: any(last_checkpoint(run_folder(tmp_path, s)) for s in SETTINGS if run_folder(tmp_path, s).exists()),
-             240, "a first checkpoint")  # fmt: skip
+    wait_for(
+        lambda: any(
+            last_checkpoint(run_folder(tmp_path, s)) for s in SETTINGS if run_folder(tmp_path, s).exists()
+        ),
+        240,
+        "a first checkpoint",
+    )
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     wait_for(lambda: not trainers_of(tmp_path), 60, "the trainers to die with the driver's job")
@@ -221,11 +284,14 @@ def test_driver_killed_then_rerun_resumes(local_ref, cluster, tmp_path):
     for setting in SETTINGS:
         hops = resumed_from(tmp_path, setting)
         assert len(hops) <= 1, hops
-        got = (run_folder(tmp_path, setting) / "policy.safetensors").read_bytes()
-        want = (local_resume(local_ref, tmp_path / f"ref-{setting}", setting, hops[0]) if hops
-                else (run_folder(local_ref, setting) / "policy.safetensors").read_bytes())  # fmt: skip
+        got = (run_folder(tmp_path, setting) / POLICY_WEIGHTS).read_bytes()
+        want = (
+            local_resume(local_ref, tmp_path / f"ref-{setting}", setting, hops[0])
+            if hops
+            else (run_folder(local_ref, setting) / POLICY_WEIGHTS).read_bytes()
+        )
         assert got == want, setting
-    assert json.loads((run_folder(tmp_path, "mmdp") / "summary.json").read_text())["agent_steps"] >= STEPS
+    assert json.loads((run_folder(tmp_path, "mmdp") / SUMMARY).read_text())["agent_steps"] >= STEPS
 
 
 @pytest.mark.slow  # a two-node Ray cluster (about a minute to start)
@@ -282,9 +348,11 @@ def test_backend_flags_are_checked_before_any_work(tmp_path, capsys):
     from wildfire_spoa.cli import main
 
     runs = tmp_path / "runs"
-    for extra, msg in ((["--address", "auto"], "--address = auto is only for --backend ray"),
-                       (["--backend", "ray", "--max-retries", "-1"], "--max-retries = -1 is invalid"),
-                       (["--backend", "ray", "--task-cpus", "0"], "--task-cpus = 0 is invalid")):  # fmt: skip
+    for extra, msg in (
+        (["--address", "auto"], "--address = auto is only for --backend ray"),
+        (["--backend", "ray", "--max-retries", "-1"], "--max-retries = -1 is invalid"),
+        (["--backend", "ray", "--task-cpus", "0"], "--task-cpus = 0 is invalid"),
+    ):
         assert main(["run", "scenario1", "--preset", "tiny", "--runs", str(runs), *extra]) == 2
         assert msg in capsys.readouterr().err
     nobody = f"127.0.0.1:{free_port()}"  # a port nothing listens on (Ray itself would wait minutes)
@@ -316,8 +384,14 @@ def test_nashgap_best_responses_on_ray_give_the_local_numbers(local_ref, cluster
     outs = {}
     for name, extra in (("local", []), ("ray", ["--backend", "ray", "--address", cluster])):
         out = f"ng-{name}"
-        res = subprocess.run([sys.executable, "-m", "wildfire_spoa.nashgap_command", *args, "--out", out, *extra],
-                             cwd=local_ref, env=env(), capture_output=True, text=True, timeout=300)  # fmt: skip
+        res = subprocess.run(
+            [sys.executable, "-m", "wildfire_spoa.nashgap_command", *args, "--out", out, *extra],
+            cwd=local_ref,
+            env=env(),
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert res.returncode == 0, res.stderr[-3000:]
         outs[name] = local_ref / out
     for f in ("nashgap.csv", "nashgap.json", "agent0/policy.safetensors", "agent1/policy.safetensors"):

@@ -42,7 +42,16 @@ paper:
 """
 TINY_REPRODUCE = ["--preset", "tiny", "--campaign", "tiny_campaign.yaml", "--runs", "reproduce",
                   "--results", "results", "--no-progress"]  # fmt: skip
-SKIPPED = ("tensorboard ",)  # another program
+SKIPPED = ("tensorboard ", "mkdir ", "cp ")  # other programs
+# flags that shrink a wildfire-spoa subcommand's budget, from its argv (sys.executable -m wildfire_spoa CMD ...)
+SHRINK_SUBCOMMAND = {
+    "timeline": lambda a: ["--episodes", "2", "--every", "50", "--bootstrap", "20"],
+    "nashgap": lambda a: ["--timesteps", "128", "--episodes", "2"],
+    "evaluate": lambda a: ["--states", "7,7"] if "--epsilon" in a else ["--episodes", "2"],
+    "report": lambda a: ["--behaviour-episodes", "2"],
+    "states": lambda a: ["--states", "12", "--episodes", "2", "--bootstrap", "20"],
+    "predictor": lambda a: ["--epochs", "2"] if a[4:5] == ["fit"] else [],
+}
 SET_UP = ("python3 -m venv",)  # the two set-up commands: CI installs and tests exactly so
 
 
@@ -73,34 +82,20 @@ def shrink(cmd: str, k: int) -> list[str] | None:
             return [*argv, *TINY_JOB, "--runs", f"main{k}"]
         if argv[3:4] == ["reproduce"] and "--help" not in argv:
             return [*argv, *TINY_REPRODUCE]
-        if argv[3:4] == ["timeline"]:
-            return [*argv, "--episodes", "2", "--every", "50", "--bootstrap", "20"]
-        if argv[3:4] == ["nashgap"]:
-            return [*argv, "--timesteps", "128", "--episodes", "2"]
-        return argv
+        return [*argv, *SHRINK_SUBCOMMAND.get(argv[3] if len(argv) > 3 else "", lambda a: [])(argv)]
     if argv[:2] != ["python", "-m"]:
         raise AssertionError(f"README command {cmd!r}: this test does not know how to run it")
     argv[0] = sys.executable
     module = argv[2]
     if module == "agents.train":
         return [*argv, *TINY_TRAIN]
-    if module == "evaluation.evaluate":
-        return [*argv, "--states", "7,7"] if "--epsilon" in argv else [*argv, "--episodes", "2"]
-    if module == "evaluation.report":
-        return [*argv, "--behaviour-episodes", "2"]
-    if module == "evaluation.states":
-        return [*argv, "--states", "12", "--episodes", "2", "--bootstrap", "20"]
-    if module == "evaluation.predictor":
-        return [*argv, "--epochs", "2"] if argv[3] == "fit" else argv
-    if module in ("evaluation.spoa", "evaluation.learning_curves"):
-        return argv
     raise AssertionError(f"README command {cmd!r}: this test does not know how to shrink {module}")
 
 
 def test_the_docs_have_commands_of_every_kind():
     cmds = commands(PAGES)
-    for prefix in ("wildfire-spoa run", "python -m agents.train", "python -m evaluation.evaluate",
-                   "python -m evaluation.spoa", "python -m evaluation.report"):  # fmt: skip
+    for prefix in ("wildfire-spoa run", "python -m agents.train", "wildfire-spoa evaluate",
+                   "wildfire-spoa spoa", "wildfire-spoa report"):  # fmt: skip
         assert any(c.startswith(prefix) for c in cmds), prefix
     assert all(shrink(c, 0) is not None or c.startswith(SKIPPED) for c in cmds)
 

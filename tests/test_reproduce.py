@@ -11,13 +11,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from evaluation.report import altruism_families
+from evaluation.report.build import altruism_families
 from wildfire import load_scenario
-from wildfire_spoa.campaign import load_campaign, parse_campaign
+from wildfire_spoa.campaign.experiments import load_campaign, parse_campaign
+from wildfire_spoa.campaign.reproduce import PlannedExperiment, nashgap_budget
+from wildfire_spoa.campaign.results_readme import comparison_markdown, comparison_table
+from wildfire_spoa.campaign.run_records import training_minutes
 from wildfire_spoa.jobs import JobError, TrainJob
-from wildfire_spoa.reproduce import nashgap_budget
-from wildfire_spoa.results_readme import comparison_markdown, comparison_table
-from wildfire_spoa.run_records import training_minutes
 
 PAPER = {"scenario1": {"epoa": 1.22, "dpoa_mean": 0.10, "dpoa_std": 0.16, "dpoa_max": 0.85}}
 
@@ -223,8 +223,8 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
 
 
 def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(tmp_path, capsys):
+    from wildfire_spoa.campaign.reproduce import open_units, plan, skipped_runs
     from wildfire_spoa.cli import build_parser
-    from wildfire_spoa.reproduce import open_units, plan, skipped_runs
     from wildfire_spoa.settings import load_presets
 
     camp = load_campaign()
@@ -272,7 +272,8 @@ def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(t
     for extra, want in (([], ["scenario2/mmdp/seed0", "scenario2/mg/seed0"]),
                         (["--retrain-collected"], ["scenario1/mmdp/seed0", "scenario1/mg/seed0", "scenario2/mmdp/seed0", "scenario2/mg/seed0"])):  # fmt: skip
         _, planned = plan(build_parser(presets).parse_args(argv + extra), presets)
-        ((_, _, _, train, evals),) = planned
+        (item,) = planned
+        train, evals = item.train, item.evals
         assert [f"{j.scenario}/{j.setting}/seed{j.seed}" for j in train] == want
         assert len(evals) == len(want)
     # --collect-only trains nothing, so it reports no run as skipped
@@ -284,8 +285,8 @@ def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(t
 def test_a_collection_killed_mid_swap_does_not_make_the_next_plan_retrain_what_it_holds(tmp_path):
     """A kill between ``atomic_folder``'s two renames leaves results/ aside as ``.old``: the next
     campaign's plan reads it back first, so it skips the runs results/ records as collected."""
+    from wildfire_spoa.campaign.reproduce import plan
     from wildfire_spoa.cli import build_parser
-    from wildfire_spoa.reproduce import plan
     from wildfire_spoa.settings import load_presets
 
     aside = tmp_path / "results.999999999-0123abcd.old"  # the swap's first rename, by a dead pid
@@ -297,7 +298,8 @@ def test_a_collection_killed_mid_swap_does_not_make_the_next_plan_retrain_what_i
     presets = load_presets()
     argv = ["reproduce", "--preset", "tiny", "--campaign", str(mini), "--runs", str(tmp_path / "runs"),
             "--results", str(tmp_path / "results")]  # fmt: skip
-    _, ((_, _, _, train, evals),) = plan(build_parser(presets).parse_args(argv), presets)
+    _, (item,) = plan(build_parser(presets).parse_args(argv), presets)
+    train, evals = item.train, item.evals
     assert (train, evals) == ([], []) and (tmp_path / "results" / "campaign.json").is_file()
     assert not aside.exists()
 
@@ -307,8 +309,8 @@ def test_a_collected_run_kept_for_a_later_experiment_trains_in_that_experiments_
     so it trains (and is evaluated) in Fig. 8's turn, after Fig. 7's pair and Fig. 4's new seeds,
     not first in Table 3's, and ahead of the w-runs that pair with it; in Fig. 4's turn instead
     where Fig. 4 still needs seed 0's curves."""
+    from wildfire_spoa.campaign.reproduce import plan
     from wildfire_spoa.cli import build_parser
-    from wildfire_spoa.reproduce import plan
     from wildfire_spoa.settings import load_presets
 
     results = tmp_path / "results"
@@ -322,11 +324,10 @@ def test_a_collected_run_kept_for_a_later_experiment_trains_in_that_experiments_
 
     def turns() -> dict[str, tuple[list[str], list[str]]]:
         _, planned = plan(build_parser(presets).parse_args(argv), presets)
-        assert [exp.id for exp, *_ in planned] == ["table3", "fig7", "fig4", "fig8"]
+        assert [x.experiment.id for x in planned] == ["table3", "fig7", "fig4", "fig8"]
         name = lambda j: f"{j.scenario}/{j.setting}/seed{j.seed}"  # noqa: E731
         return {
-            exp.id: ([name(j) for j in train], [name(e.train) for e in evals])
-            for exp, _, _, train, evals in planned
+            x.experiment.id: ([name(j) for j in x.train], [name(e.train) for e in x.evals]) for x in planned
         }
 
     s1_mmdp = "scenario1/mmdp/seed0"
@@ -350,8 +351,8 @@ def test_a_report_that_fails_leaves_results_as_it_was(tmp_path, monkeypatch, cap
     recorded as done without their rows."""
     import argparse
 
-    import wildfire_spoa.reproduce as rp
-    from evaluation.report import NothingToReport
+    import wildfire_spoa.campaign.reproduce as rp
+    from evaluation.report.build import NothingToReport
 
     class Local:
         name = "local"
@@ -365,7 +366,7 @@ def test_a_report_that_fails_leaves_results_as_it_was(tmp_path, monkeypatch, cap
     (results / "campaign.json").write_text('{"experiments": []}')
     args = argparse.Namespace(runs=str(tmp_path / "runs"), results=str(results), collect_only=True, eval_workers=1,
                               pairing="single", eval_seed=0, preset="tiny")  # fmt: skip
-    planned = [(camp.experiments[0], None, {"behaviour_episodes": 4}, [], [])]
+    planned = [PlannedExperiment(camp.experiments[0], None, {"behaviour_episodes": 4}, [], [])]
 
     def fails(*a, **k):
         raise ValueError("--mg and --mmdp evaluate different games")
@@ -393,8 +394,8 @@ def test_results_are_collected_after_each_experiment_that_did_work(tmp_path, mon
     its failure stops the campaign."""
     import argparse
 
-    import wildfire_spoa.reproduce as rp
-    import wildfire_spoa.results as results_mod
+    import wildfire_spoa.campaign.reproduce as rp
+    import wildfire_spoa.campaign.results as results_mod
 
     class Local:
         name = "local"
@@ -405,14 +406,14 @@ def test_results_are_collected_after_each_experiment_that_did_work(tmp_path, mon
     ids = ["table3", "fig7", "fig4"]
     camp = parse_campaign({"experiments": [{"id": i, "title": i, "scenarios": ["scenario1"]} for i in ids],
                            "paper": {"table3": PAPER}})  # fmt: skip
-    planned = [(e, None, {"behaviour_episodes": 4}, [], []) for e in camp.experiments]
+    planned = [PlannedExperiment(e, None, {"behaviour_episodes": 4}, [], []) for e in camp.experiments]
     args = argparse.Namespace(runs=str(tmp_path / "runs"), results=str(tmp_path / "results"), collect_only=False,
                               eval_workers=1, pairing="single", eval_seed=0, preset="tiny", no_progress=True)  # fmt: skip
     events: list[str] = []
 
     def turns(planned, backend, progress):
         for item in planned:
-            events.append(f"turn {item[0].id}")
+            events.append(f"turn {item.experiment.id}")
             yield item, [], 0.0, None
 
     def report(*a, **k):
@@ -454,7 +455,7 @@ def test_a_point_finished_ahead_of_its_turn_is_evaluated_and_collected_alone(tmp
     import argparse
     from types import SimpleNamespace
 
-    import wildfire_spoa.reproduce as rp
+    import wildfire_spoa.campaign.reproduce as rp
 
     class Local:
         name = "local"
@@ -467,7 +468,7 @@ def test_a_point_finished_ahead_of_its_turn_is_evaluated_and_collected_alone(tmp
     run = lambda key: SimpleNamespace(key=key)  # noqa: E731
     train = [run("scenario1/mmdp/seed0"), run("scenario1-w0.6/mg/seed0"), run("scenario1-w0.8/mg/seed0")]
     evals = [SimpleNamespace(train=j) for j in train]
-    item = (camp.experiments[0], None, {}, train, evals)
+    item = PlannedExperiment(camp.experiments[0], None, {}, train, evals)
     unit = {"scenario1/mmdp/seed0", "scenario1-w0.6/mg/seed0"}
     events: list = []
 
@@ -500,8 +501,8 @@ def test_nothing_to_report_reaches_the_campaign_on_a_backend_that_wraps_errors(m
     """Ray hands a task's exception back as ``WorkFailed``; "nothing is evaluated here" must still
     reach ``reproduce`` as ``NothingToReport`` (a collect-only run on a machine that finished
     nothing goes on from results/), while any other fault stays the backend's failure."""
-    import evaluation.report as report
-    from evaluation.report import NothingToReport
+    import evaluation.report.build as report
+    from evaluation.report.build import NothingToReport
     from wildfire_spoa.backends.base import WorkFailed
     from wildfire_spoa.phases import run_report
 
@@ -533,8 +534,8 @@ def test_nothing_to_report_reaches_the_campaign_on_a_backend_that_wraps_errors(m
 def test_a_share_whose_runs_would_have_no_partner_is_refused_before_any_work(tmp_path):
     """Fig. 8's variant alone on a machine without scenario 1's MMDP run: no report could use its
     MG run, so the plan is refused (naming the missing run) instead of training it for nothing."""
+    from wildfire_spoa.campaign.reproduce import plan
     from wildfire_spoa.cli import build_parser
-    from wildfire_spoa.reproduce import plan
     from wildfire_spoa.settings import load_presets
 
     presets = load_presets()
@@ -543,7 +544,7 @@ def test_a_share_whose_runs_would_have_no_partner_is_refused_before_any_work(tmp
     with pytest.raises(JobError, match="scenario1/mmdp/seed0, which is neither trained"):
         plan(build_parser(presets).parse_args([*argv, "scenario1-w0.2"]), presets)
     _, planned = plan(build_parser(presets).parse_args([*argv, "scenario1-w0.2", "scenario1"]), presets)
-    todo = {f"{j.scenario}/{j.setting}" for _, _, _, train, _ in planned for j in train}
+    todo = {f"{j.scenario}/{j.setting}" for x in planned for j in x.train}
     assert {"scenario1-w0.2/mg", "scenario1/mmdp"} <= todo
     done = tmp_path / "runs" / "scenario1" / "mmdp" / "seed0"  # trained here already: the share may go on
     done.mkdir(parents=True)
@@ -555,8 +556,8 @@ def test_fig8s_mmdp_run_is_trained_where_table3s_pair_is_done_elsewhere(tmp_path
     """Fig. 8 needs Table 3, whose scenario 1 pair results/ records as collected on another machine:
     the MG run is skipped, the MMDP run is trained again for Fig. 8 (sPoA pairs evaluations made on
     one machine), and the plan is not refused for the MMDP run's Table 3 partner being elsewhere."""
+    from wildfire_spoa.campaign.reproduce import plan
     from wildfire_spoa.cli import build_parser
-    from wildfire_spoa.reproduce import plan
     from wildfire_spoa.settings import load_presets
 
     results = tmp_path / "res"
@@ -567,7 +568,7 @@ def test_fig8s_mmdp_run_is_trained_where_table3s_pair_is_done_elsewhere(tmp_path
     argv = ["reproduce", "--preset", "tiny", "--runs", str(tmp_path / "runs"), "--results", str(results),
             "--only", "fig8", "--scenarios", "scenario1", "scenario1-w0.2"]  # fmt: skip
     _, planned = plan(build_parser(presets).parse_args(argv), presets)
-    todo = {f"{j.scenario}/{j.setting}" for _, _, _, train, _ in planned for j in train}
+    todo = {f"{j.scenario}/{j.setting}" for x in planned for j in x.train}
     assert todo == {"scenario1-w0.2/mg", "scenario1/mmdp"}
 
 
@@ -579,7 +580,7 @@ def test_every_experiments_runs_train_in_one_pool_each_evaluated_when_its_own_ar
     while w = 0.8 trains on); an experiment that stops the campaign stops the pool."""
     import argparse
 
-    from wildfire_spoa.reproduce import trained_in_turn
+    from wildfire_spoa.campaign.reproduce import trained_in_turn
 
     events: list = []
 
@@ -611,10 +612,10 @@ def test_every_experiments_runs_train_in_one_pool_each_evaluated_when_its_own_ar
         job("scenario1-w0.6", "mg"),
         job("scenario1-w0.8", "mg"),
     )
-    planned = [(camp.by_id("table3"), a, p, [s1_mmdp, s1_mg], []),
-               (camp.by_id("fig8"), a, p, [s1_mmdp, w_mg, w2_mg], [])]  # fmt: skip
-    for (exp, *_), trained, _, unit in trained_in_turn(planned, Pool(), progress=False):
-        events.append(("evaluate", exp.id, [j.key for j in trained], sorted(unit or [])))
+    planned = [PlannedExperiment(camp.by_id("table3"), a, p, [s1_mmdp, s1_mg], []),
+               PlannedExperiment(camp.by_id("fig8"), a, p, [s1_mmdp, w_mg, w2_mg], [])]  # fmt: skip
+    for item, trained, _, unit in trained_in_turn(planned, Pool(), progress=False):
+        events.append(("evaluate", item.experiment.id, [j.key for j in trained], sorted(unit or [])))
     s1_mmdp, s1_mg, w_mg, w2_mg = (j.key for j in (s1_mmdp, s1_mg, w_mg, w2_mg))
     assert events == [
         ("pool", [s1_mmdp, s1_mg, w_mg, w2_mg]),

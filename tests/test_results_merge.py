@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from evaluation.poa import TABLE3_COLUMNS
-from wildfire_spoa.campaign import parse_campaign
-from wildfire_spoa.results import kept_curves, write_results
-from wildfire_spoa.run_records import merge_ledger, merge_records
+from evaluation.poa.metrics import TABLE3_COLUMNS
+from wildfire_spoa.campaign.experiments import parse_campaign
+from wildfire_spoa.campaign.results import kept_curves, write_results
+from wildfire_spoa.campaign.run_records import merge_ledger, merge_records
 
 from helpers import killed
 
@@ -210,7 +210,7 @@ def test_learning_curves_of_seeds_collected_on_different_machines_share_one_figu
 
 
 def test_a_collection_killed_midway_keeps_the_merged_learning_curves(tmp_path, monkeypatch):
-    import wildfire_spoa.results as results
+    import wildfire_spoa.campaign.results as results
 
     dest = tmp_path / "results"
     _collect(tmp_path / "a", dest, 1.30, 0, {0: 0.5})
@@ -225,7 +225,7 @@ def test_a_collection_killed_midway_keeps_the_merged_learning_curves(tmp_path, m
 def test_a_collection_killed_after_copying_leaves_results_as_they_were(tmp_path, monkeypatch):
     """Killed once table3.csv is rewritten, the scenario's files copied and the curves merged: not
     one file of results/ has changed (no scenario half-replaced), and nothing is left beside it."""
-    import wildfire_spoa.results as results
+    import wildfire_spoa.campaign.results as results
 
     dest = tmp_path / "results"
     _collect(tmp_path / "a", dest, 1.30, 0, {0: 0.5})
@@ -357,7 +357,7 @@ def test_a_figure_left_half_written_by_a_kill_is_not_collected(tmp_path):
 def test_a_run_no_report_used_is_not_recorded_as_collected(tmp_path):
     """Runs trained and evaluated here that the report did not use (no partner here, a pair that
     did not fit) are not in results/: another machine must not skip them as done."""
-    from wildfire_spoa.reproduce import collected_runs
+    from wildfire_spoa.campaign.reproduce import collected_runs
 
     dest, c = tmp_path / "results", tmp_path / "c"
     for sc in ("scenario1", "scenario2"):
@@ -403,7 +403,7 @@ def test_a_stale_report_folder_of_a_scenario_not_reported_is_not_collected(tmp_p
 def test_fig8_keeps_the_points_collected_on_other_machines(tmp_path, monkeypatch):
     """Fig. 8 is drawn from every ``-w`` variant results/ keeps, not copied from one machine's report
     (which holds only the variants trained there)."""
-    import evaluation.plots
+    import evaluation.report.plots
 
     camp = parse_campaign({"experiments": [{"id": "fig8", "title": "Fig. 8", "settings": ["mg"],
                                             "scenarios": ["scenario1-w0.0", "scenario1-w0.4", "scenario1-w0.8"]}],
@@ -416,7 +416,7 @@ def test_fig8_keeps_the_points_collected_on_other_machines(tmp_path, monkeypatch
         png.write_bytes(b"fig8 of " + repr(weights).encode())
         return [png]  # what save_figure returns: the files written
 
-    monkeypatch.setattr(evaluation.plots, "dpoa_vs_altruism", fake_plot)
+    monkeypatch.setattr(evaluation.report.plots, "dpoa_vs_altruism", fake_plot)
     dest = tmp_path / "results"
     for root, variants in (
         ("a", {"scenario1-w0.0": 0.3, "scenario1-w0.4": 0.2}),
@@ -470,7 +470,7 @@ def test_a_run_evaluated_again_here_counts_this_machines_workers(tmp_path):
 def test_the_campaign_counts_each_training_once_and_each_evaluation_once():
     """Two experiments listing one run count it once; the run evaluated again adds that evaluation
     only; the folder trained again on another machine is another run."""
-    from wildfire_spoa.run_records import campaign_cpu_minutes
+    from wildfire_spoa.campaign.run_records import campaign_cpu_minutes
 
     run = {"folder": "scenario1/mmdp/seed0", "commit": "c", "machine": {"cpus": 2}, "train_minutes": 100.0}
     table3 = run | {"eval_minutes": 10.0, "cpu_minutes": 120.0}  # two evaluation workers
@@ -500,7 +500,7 @@ def test_the_mmdp_run_a_fig8_variant_borrows_is_collected_with_it(tmp_path):
     too (its own scenario has no report here), whether the report named it absolute or relative."""
     import os
 
-    from wildfire_spoa.reproduce import collected_runs
+    from wildfire_spoa.campaign.reproduce import collected_runs
 
     camp = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]},
                                            {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.4"],
@@ -563,7 +563,7 @@ def test_fig8s_own_mmdp_run_leaves_table3s_record_of_that_folder_alone(tmp_path)
 def test_the_readme_names_the_machines_of_trained_runs_only():
     """A run that has only started training (its config names the machine) is no machine of the
     experiment's yet: a row that is not started says so."""
-    from wildfire_spoa.results_readme import readme
+    from wildfire_spoa.campaign.results_readme import readme
 
     machine = {"cpus": 2, "processor": "x86_64"}
     started = {"folder": "scenario1/mmdp/seed0", "trained": False, "evaluated": False, "commit": "c",
@@ -580,8 +580,8 @@ def test_the_readme_names_the_machines_of_trained_runs_only():
 def test_the_readme_names_every_commit_and_machine_that_trained_a_run(tmp_path):
     """A run resumed by later code on another machine lists both sessions in its config; its record
     and the experiment's row name both commits and both machines, not only the last session's."""
-    from wildfire_spoa.results_readme import readme
-    from wildfire_spoa.run_records import run_record
+    from wildfire_spoa.campaign.results_readme import readme
+    from wildfire_spoa.campaign.run_records import run_record
 
     _trained_run(tmp_path, "scenario1", "mmdp")
     conf = tmp_path / "scenario1" / "mmdp" / "seed0" / "config.json"

@@ -12,11 +12,19 @@ from agents.hyperparams.warm_start import check_warm_start
 from agents.inference.baselines import make_baseline
 from agents.learners import make_trainer
 from agents.learners.warm_start import clone, record, warm_start
+from agents.run_folder import CONFIG
 from agents.train import main as train_main
 from wildfire import BatchedWildfire, load_scenario
 
-SPEC = {"expert": "greedy", "settings": ["mmdp"], "games": 16, "rounds": 1, "epochs": 30, "batch_size": 256,
-        "learning_rate": 1e-3}  # fmt: skip
+SPEC = {
+    "expert": "greedy",
+    "settings": ["mmdp"],
+    "games": 16,
+    "rounds": 1,
+    "epochs": 30,
+    "batch_size": 256,
+    "learning_rate": 1e-3,
+}
 
 
 @pytest.mark.parametrize(
@@ -103,8 +111,21 @@ def test_separate_learners_are_each_cloned_on_their_own_agent():
 @pytest.mark.slow  # two tiny training runs
 def test_agents_train_warm_starts_only_the_settings_asked(tmp_path):
     spec = json.dumps({**SPEC, "games": 4, "epochs": 1})
-    common = ["-n", "512", "--n-envs", "4", "--save-freq", "0", "-f", str(tmp_path),
-              "-params", "n_steps:32", "batch_size:64", "n_epochs:1", f"warm_start:{spec}"]  # fmt: skip
+    common = [
+        "-n",
+        "512",
+        "--n-envs",
+        "4",
+        "--save-freq",
+        "0",
+        "-f",
+        str(tmp_path),
+        "-params",
+        "n_steps:32",
+        "batch_size:64",
+        "n_epochs:1",
+        f"warm_start:{spec}",
+    ]
     assert train_main(["--setting", "mmdp", "--block", "quick", *common]) == 0
     assert train_main(["--setting", "mg", "--block", "quick", *common]) == 0
     mmdp = tmp_path / "scenario1" / "mmdp" / "seed0"
@@ -112,4 +133,4 @@ def test_agents_train_warm_starts_only_the_settings_asked(tmp_path):
     ws = json.loads((mmdp / "warm_start.json").read_text())
     assert ws["rounds"][0]["samples"] > 0 and 0 <= ws["rounds"][0]["accuracy"] <= 1
     assert not (mg / "warm_start.json").exists()
-    assert json.loads((mg / "config.json").read_text())["hyperparams"]["warm_start"]["settings"] == ["mmdp"]
+    assert json.loads((mg / CONFIG).read_text())["hyperparams"]["warm_start"]["settings"] == ["mmdp"]

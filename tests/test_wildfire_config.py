@@ -36,7 +36,7 @@ def invalid(match: str, **changes) -> None:
         assert part in str(err.value), f"{part!r} not in {str(err.value)!r}"
 
 
-# ---- validation: one test per rule of issue 2, section 1 --------------------------------------
+# ---- validation: one test per rule of GameConfig ----------------------------------------------
 def test_config_error_is_a_value_error():
     """Callers can catch ConfigError as ValueError."""
     assert issubclass(ConfigError, ValueError)

@@ -6,7 +6,10 @@ command raises it as its own error class (``error=``), which its entry point pri
 
 from __future__ import annotations
 
+import argparse
 from typing import Any
+
+import numpy as np
 
 # Agent-steps of one training run: 500 times the paper's 20M game-steps of 2 agents, far beyond any
 # run that fits a machine; a larger number is a typo (and overflows the step counters' arithmetic).
@@ -39,6 +42,22 @@ def check_int(
         raise error(msg)
 
 
+def check_count(name: str, value: Any, lo: int, error: type[Exception] = ValueError) -> None:
+    """``check_int`` for a count that may also be a NumPy integer (read from an array)."""
+    check_int(name, int(value) if isinstance(value, np.integer) else value, lo, error=error)
+
+
 def check_episodes(name: str, value: Any, error: type[Exception] = ValueError) -> None:
     """Refuse fewer than ``MIN_EPISODES`` Monte Carlo episodes per state (``check_int``)."""
     check_int(name, value, MIN_EPISODES, why=EPISODES_WHY, error=error)
+
+
+def seed_arg(text: str) -> int:
+    """``argparse`` type of a seed: an integer >= 0, refused while the flags are read, before any work."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid: an integer >= 0") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is invalid: an integer >= 0")
+    return value

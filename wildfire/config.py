@@ -184,6 +184,15 @@ def _check_cell(name: str, cell: Any, n: int) -> None:
 
 def validate(cfg: GameConfig) -> None:
     """Raise ``ConfigError`` naming the first invalid field; called on construction."""
+    _validate_sizes(cfg)
+    _validate_dynamics(cfg)
+    _validate_teams(cfg)
+    _validate_regions(cfg)
+    _validate_starts(cfg)
+
+
+def _validate_sizes(cfg: GameConfig) -> None:
+    """The forest, agent count, horizon and fire size."""
     why = "the observation and the first layer grow as (n + 1)^2"
     check_int("n", cfg.n, 2, MAX_N, why=why, error=ConfigError)
     _check_int("n_agents", cfg.n_agents, 1)
@@ -193,6 +202,10 @@ def validate(cfg: GameConfig) -> None:
         _fail("fire_size", cfg.fire_size, "an odd size (the fire needs a center cell)")
     if cfg.fire_size > cfg.n:
         _fail("fire_size", cfg.fire_size, f"at most the forest size n = {cfg.n}")
+
+
+def _validate_dynamics(cfg: GameConfig) -> None:
+    """The probabilities, discount, setting and wind."""
     for name in ("alpha", "beta", "delta_beta", "altruism_weight"):
         _check_prob(name, getattr(cfg, name))
     if cfg.delta_beta > cfg.beta:
@@ -209,7 +222,9 @@ def validate(cfg: GameConfig) -> None:
         for name in ("alpha_down", "alpha_cross", "alpha_up"):
             _check_prob(f"wind.{name}", getattr(cfg.wind, name))
 
-    # teams partition the agents
+
+def _validate_teams(cfg: GameConfig) -> None:
+    """The teams partition the agents."""
     members = [a for t in cfg.teams for a in t]
     if (
         not isinstance(cfg.teams, tuple)
@@ -221,24 +236,37 @@ def validate(cfg: GameConfig) -> None:
             cfg.teams,
             f"non-empty teams that partition the agents 0..{cfg.n_agents - 1}, each agent in exactly one team",
         )
+
+
+def _validate_regions(cfg: GameConfig) -> None:
+    """One odd-sized rectangle inside the forest per team."""
     if len(cfg.regions) != len(cfg.teams):
         _fail("regions", f"{len(cfg.regions)} regions", f"one region per team ({len(cfg.teams)} teams)")
     for k, r in enumerate(cfg.regions):
-        if not isinstance(r, Region):
-            _fail(f"regions[{k}]", r, "a Region(center, width, height)")
-        for dim in ("width", "height"):
-            v = getattr(r, dim)
-            _check_int(f"regions[{k}].{dim}", v, 1)
-            if v % 2 == 0:
-                _fail(f"regions[{k}].{dim}", v, "an odd size (the region needs a center cell)")
-        _check_cell(f"regions[{k}].center", r.center, cfg.n)
-        (x0, x1), (y0, y1) = r.x_range, r.y_range
-        if x0 < 0 or y0 < 0 or x1 >= cfg.n or y1 >= cfg.n:
-            _fail(
-                f"regions[{k}]",
-                f"center {r.center}, {r.width} x {r.height} (x {x0}..{x1}, y {y0}..{y1})",
-                f"a rectangle inside the {cfg.n} x {cfg.n} forest",
-            )
+        _validate_region(k, r, cfg.n)
+
+
+def _validate_region(k: int, r: Any, n: int) -> None:
+    """Region ``k``: its type, odd sizes, center, and that it lies inside the n x n forest."""
+    if not isinstance(r, Region):
+        _fail(f"regions[{k}]", r, "a Region(center, width, height)")
+    for dim in ("width", "height"):
+        v = getattr(r, dim)
+        _check_int(f"regions[{k}].{dim}", v, 1)
+        if v % 2 == 0:
+            _fail(f"regions[{k}].{dim}", v, "an odd size (the region needs a center cell)")
+    _check_cell(f"regions[{k}].center", r.center, n)
+    (x0, x1), (y0, y1) = r.x_range, r.y_range
+    if x0 < 0 or y0 < 0 or x1 >= n or y1 >= n:
+        _fail(
+            f"regions[{k}]",
+            f"center {r.center}, {r.width} x {r.height} (x {x0}..{x1}, y {y0}..{y1})",
+            f"a rectangle inside the {n} x {n} forest",
+        )
+
+
+def _validate_starts(cfg: GameConfig) -> None:
+    """One distinct start cell inside the forest per agent."""
     if len(cfg.agent_starts) != cfg.n_agents:
         _fail("agent_starts", cfg.agent_starts, f"one start per agent ({cfg.n_agents} agents)")
     for i, p in enumerate(cfg.agent_starts):

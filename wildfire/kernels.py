@@ -49,104 +49,143 @@ def step_games(
     ignite tree ``(x, y)`` (eq. 14 / eq. 21-22). ``p_out_*`` are the burn-out probabilities
     without and with an agent above (eq. 15).
     """
-    n_games, n_agents = actions.shape
+    n_games = actions.shape[0]
     n = trees.shape[1]
-    n_regions = region_masks.shape[0]
     occ = np.zeros((n, n), dtype=np.bool_)
     for b in range(n_games):
         terminated[b] = False
         truncated[b] = False
         if not live[b]:
-            social[b] = 0.0
-            new_fires[b] = 0
-            for a in range(n_agents):
-                rewards[b, a] = 0.0
-            for r in range(n_regions):
-                new_fires_region[b, r] = 0
+            _clear_outputs(b, rewards, social, new_fires, new_fires_region)
             continue
         t[b] += 1
         # 1. moves, one agent at a time in a random order; walls and agents block
-        order = np.argsort(order_keys[b])
-        for k in range(n_agents):
-            i = order[k]
-            act = actions[b, i]
-            if act == 0:
-                continue
-            nx = pos[b, i, 0] + ACTION_DELTAS[act, 0]
-            ny = pos[b, i, 1] + ACTION_DELTAS[act, 1]
-            if nx < 0 or ny < 0 or nx >= n or ny >= n:
-                continue
-            free = True
-            for j in range(n_agents):
-                if j != i and pos[b, j, 0] == nx and pos[b, j, 1] == ny:
-                    free = False
-                    break
-            if free:
-                pos[b, i, 0] = nx
-                pos[b, i, 1] = ny
-        for a in range(n_agents):
-            occ[pos[b, a, 1], pos[b, a, 0]] = True
+        _move_agents(pos[b], actions[b], order_keys[b], n)
         # 2. synchronous tree update from the pre-update grid
-        g = trees[b]
-        for y in range(n):
-            for x in range(n):
-                s = g[y, x]
-                if s == HEALTHY:
-                    keep = 1.0
-                    for d in range(4):
-                        yy = y + NEIGHBOUR_DELTAS[d, 1]
-                        xx = x + NEIGHBOUR_DELTAS[d, 0]
-                        if 0 <= yy < n and 0 <= xx < n:
-                            sn = g[yy, xx]
-                            if sn == ON_FIRE or sn == _BURNING_OUT:
-                                keep *= q[d, y, x]
-                    if fire_u[b, y, x] < 1.0 - keep:
-                        g[y, x] = _IGNITING
-                elif s == ON_FIRE:
-                    p = p_out_agent if occ[y, x] else p_out_free
-                    if fire_u[b, y, x] < p:
-                        g[y, x] = _BURNING_OUT
-        for a in range(n_agents):
-            occ[pos[b, a, 1], pos[b, a, 0]] = False
+        _mark_occupied(occ, pos[b], True)
+        _mark_updates(trees[b], occ, fire_u[b], q, p_out_free, p_out_agent)
+        _mark_occupied(occ, pos[b], False)
         # 3. finalise, count, rewards
-        n_new = 0
-        for r in range(n_regions):
-            new_fires_region[b, r] = 0
-        healthy = 0
-        burning = 0
-        for y in range(n):
-            for x in range(n):
-                s = g[y, x]
-                if s == _IGNITING:
-                    g[y, x] = ON_FIRE
-                    n_new += 1
-                    burning += 1
-                    for r in range(n_regions):
-                        if region_masks[r, y, x]:
-                            new_fires_region[b, r] += 1
-                elif s == _BURNING_OUT:
-                    g[y, x] = BURNT
-                elif s == ON_FIRE:
-                    burning += 1
-                elif s == HEALTHY:
-                    healthy += 1
-        counts[b, 0] = healthy
-        counts[b, 1] = burning
-        counts[b, 2] = n * n - healthy - burning
+        n_new, burning = _finalise_trees(trees[b], region_masks, new_fires_region[b], counts[b])
         new_fires[b] = n_new
         social[b] = 0.0 - 0.5 * n_new
-        for a in range(n_agents):
-            if cooperative:
-                rewards[b, a] = 0.0 - 0.5 * n_new
-            else:
-                own = new_fires_region[b, agent_team[a]]
-                rewards[b, a] = 0.0 - 0.5 * (own + w * (n_new - own))
+        _write_rewards(rewards[b], n_new, new_fires_region[b], agent_team, cooperative, w)
         if burning == 0:
             terminated[b] = True
             live[b] = False
         elif t[b] >= horizon:
             truncated[b] = True
             live[b] = False
+
+
+@njit(cache=True)
+def _clear_outputs(b, rewards, social, new_fires, new_fires_region):  # pragma: no cover - compiled
+    """Zero the step outputs of game ``b``, which is over."""
+    social[b] = 0.0
+    new_fires[b] = 0
+    for a in range(rewards.shape[1]):
+        rewards[b, a] = 0.0
+    for r in range(new_fires_region.shape[1]):
+        new_fires_region[b, r] = 0
+
+
+@njit(cache=True)
+def _move_agents(pos, actions, order_keys, n):  # pragma: no cover - compiled
+    """Move the agents of one game one at a time in the order of ``order_keys``; walls and agents block."""
+    n_agents = actions.shape[0]
+    order = np.argsort(order_keys)
+    for k in range(n_agents):
+        i = order[k]
+        act = actions[i]
+        if act == 0:
+            continue
+        nx = pos[i, 0] + ACTION_DELTAS[act, 0]
+        ny = pos[i, 1] + ACTION_DELTAS[act, 1]
+        if nx < 0 or ny < 0 or nx >= n or ny >= n:
+            continue
+        free = True
+        for j in range(n_agents):
+            if j != i and pos[j, 0] == nx and pos[j, 1] == ny:
+                free = False
+                break
+        if free:
+            pos[i, 0] = nx
+            pos[i, 1] = ny
+
+
+@njit(cache=True)
+def _mark_occupied(occ, pos, value):  # pragma: no cover - compiled
+    """Set (or clear) the cells under the agents of one game in ``occ``."""
+    for a in range(pos.shape[0]):
+        occ[pos[a, 1], pos[a, 0]] = value
+
+
+@njit(cache=True)
+def _mark_updates(g, occ, fire_u, q, p_out_free, p_out_agent):  # pragma: no cover - compiled
+    """Mark the trees of one grid that ignite or burn out, reading the pre-update grid."""
+    n = g.shape[0]
+    for y in range(n):
+        for x in range(n):
+            s = g[y, x]
+            if s == HEALTHY:
+                keep = 1.0
+                for d in range(4):
+                    yy = y + NEIGHBOUR_DELTAS[d, 1]
+                    xx = x + NEIGHBOUR_DELTAS[d, 0]
+                    if 0 <= yy < n and 0 <= xx < n:
+                        sn = g[yy, xx]
+                        if sn == ON_FIRE or sn == _BURNING_OUT:
+                            keep *= q[d, y, x]
+                if fire_u[y, x] < 1.0 - keep:
+                    g[y, x] = _IGNITING
+            elif s == ON_FIRE:
+                p = p_out_agent if occ[y, x] else p_out_free
+                if fire_u[y, x] < p:
+                    g[y, x] = _BURNING_OUT
+
+
+@njit(cache=True)
+def _finalise_trees(g, region_masks, fires_region, counts):  # pragma: no cover - compiled
+    """Apply the marks of one grid; write its counts and new fires per region; return the new fires
+    and the trees on fire."""
+    n = g.shape[0]
+    n_regions = region_masks.shape[0]
+    n_new = 0
+    for r in range(n_regions):
+        fires_region[r] = 0
+    healthy = 0
+    burning = 0
+    for y in range(n):
+        for x in range(n):
+            s = g[y, x]
+            if s == _IGNITING:
+                g[y, x] = ON_FIRE
+                n_new += 1
+                burning += 1
+                for r in range(n_regions):
+                    if region_masks[r, y, x]:
+                        fires_region[r] += 1
+            elif s == _BURNING_OUT:
+                g[y, x] = BURNT
+            elif s == ON_FIRE:
+                burning += 1
+            elif s == HEALTHY:
+                healthy += 1
+    counts[0] = healthy
+    counts[1] = burning
+    counts[2] = n * n - healthy - burning
+    return n_new, burning
+
+
+@njit(cache=True)
+def _write_rewards(rewards, n_new, fires_region, agent_team, cooperative, w):  # pragma: no cover - compiled
+    """Each agent's reward of one game: the shared one, or its own region's fires plus ``w`` times the others'."""
+    for a in range(rewards.shape[0]):
+        if cooperative:
+            rewards[a] = 0.0 - 0.5 * n_new
+        else:
+            own = fires_region[agent_team[a]]
+            rewards[a] = 0.0 - 0.5 * (own + w * (n_new - own))
 
 
 @njit(cache=True)

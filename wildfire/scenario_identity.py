@@ -52,8 +52,11 @@ def game_hash(game: GameConfig | dict[str, Any]) -> str:
 def game_differences(a: GameConfig | dict[str, Any], b: GameConfig | dict[str, Any]) -> list[str]:
     """The fields where game ``b`` differs from game ``a``, each as ``field a -> b``."""
     fa, fb = game_fields(a), game_fields(b)
-    return [f"{k} {fa.get(k)!r} -> {fb.get(k)!r}" for k in sorted(set(fa) | set(fb))
-            if _number(fa.get(k)) != _number(fb.get(k))]  # fmt: skip
+    return [
+        f"{k} {fa.get(k)!r} -> {fb.get(k)!r}"
+        for k in sorted(set(fa) | set(fb))
+        if _number(fa.get(k)) != _number(fb.get(k))
+    ]
 
 
 def check_scenario_file(source: str | Path, cfg: GameConfig) -> None:

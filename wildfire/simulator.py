@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import kernels
+from .checks import check_count
 from .config import GameConfig, fire_center_error
 from .states import GameStates
 
@@ -113,8 +114,7 @@ class BatchedWildfire:
         autoreset: bool = False,
         dense_obs: bool = True,
     ) -> None:
-        if not isinstance(batch_size, (int, np.integer)) or batch_size < 1:
-            raise ValueError(f"batch_size = {batch_size!r} is invalid: an integer >= 1")
+        check_count("batch_size", batch_size, 1)
         self.config = config
         self.batch_size = int(batch_size)
         self.autoreset = autoreset
@@ -268,12 +268,29 @@ class BatchedWildfire:
         order_keys = self.rng.random((self.batch_size, self.n_agents))
         fire_u = self.rng.random((self.batch_size, self.n, self.n), dtype=np.float32)
         kernels.step_games(
-            self.trees, self.pos, self.t, self.live, a, order_keys, fire_u, self._q,
-            self._p_out_free, self._p_out_agent, cfg.horizon, self._region_masks,
-            self._agent_team, self._cooperative, cfg.altruism_weight,
-            self._rewards, self._social, self._new, self._new_region, self._counts,
-            self._term, self._trunc,
-        )  # fmt: skip
+            self.trees,
+            self.pos,
+            self.t,
+            self.live,
+            a,
+            order_keys,
+            fire_u,
+            self._q,
+            self._p_out_free,
+            self._p_out_agent,
+            cfg.horizon,
+            self._region_masks,
+            self._agent_team,
+            self._cooperative,
+            cfg.altruism_weight,
+            self._rewards,
+            self._social,
+            self._new,
+            self._new_region,
+            self._counts,
+            self._term,
+            self._trunc,
+        )
         t_final = self.t.copy()
         if self.dense_obs:
             kernels.write_observations(self.trees, self.pos, self.t, cfg.horizon, self._all, self._obs)

@@ -1,5 +1,7 @@
-"""``wildfire-spoa``: the toolkit's commands, one dispatch table. ``run`` is the main job
-(``main_job``), ``reproduce`` the paper's campaign; the others are the modules' own commands."""
+"""``wildfire-spoa``: the main job, from a scenario name to an sPoA report, and the toolkit's commands.
+
+A dispatch table: ``run`` is the main job (``main_job``), ``reproduce`` the paper's campaign, and
+each other command the ``main`` of the module that ``SUBCOMMANDS`` names."""
 
 from __future__ import annotations
 
@@ -18,26 +20,17 @@ from agents.help_format import DefaultsHelpFormatter  # noqa: E402
 from .main_job import add_run_parser, cmd_run  # noqa: E402
 from .settings import load_presets  # noqa: E402
 
-SUBCOMMANDS = {
-    "train": ("agents.train", "train learners (python -m agents.train)"),
-    "evaluate": ("evaluation.evaluate", "Monte Carlo evaluation of a policy (python -m evaluation.evaluate)"),
-    "spoa": ("evaluation.spoa", "sPoA/ePoA/dPoA of an MG and an MMDP evaluation (python -m evaluation.spoa)"),
-    "report": ("evaluation.report", "the report over a runs/ folder (python -m evaluation.report)"),
+SUBCOMMANDS = {  # name: (the module whose main runs it, its help)
+    "train": ("agents.train", "train learners (also python -m agents.train)"),
+    "evaluate": ("evaluation.montecarlo.evaluate", "Monte Carlo evaluation of a policy (Algorithm 1)"),
+    "spoa": ("evaluation.poa.spoa", "sPoA/ePoA/dPoA of an MG and an MMDP evaluation"),
+    "report": ("evaluation.report.build", "the report over a runs/ folder"),
     "nashgap": ("wildfire_spoa.nashgap_command", "Nash gap of an MG run, by learned best responses"),
-    "states": ("evaluation.states", "sPoA at states sampled mid-fire (python -m evaluation.states)"),
-    "timeline": (
-        "evaluation.timeline",
-        "sPoA along one episode: timeline.png and .gif (python -m evaluation.timeline)",
-    ),
-    "predictor": (
-        "evaluation.predictor",
-        "learned sPoA predictor: fit | predict (python -m evaluation.predictor)",
-    ),
-    "explore": ("evaluation.explorer", "the report's explorer.html page (python -m evaluation.explorer)"),
-    "curves": (
-        "evaluation.learning_curves",
-        "Fig. 4 learning curves from TensorBoard logs (python -m evaluation.learning_curves)",
-    ),
+    "states": ("evaluation.states.evaluate", "sPoA at states sampled mid-fire"),
+    "timeline": ("evaluation.states.timeline", "sPoA along one episode: timeline.png and .gif"),
+    "predictor": ("evaluation.predictor.command", "learned sPoA predictor: fit | predict"),
+    "explore": ("evaluation.report.explorer", "the report's explorer.html page"),
+    "curves": ("evaluation.report.learning_curves", "Fig. 4 learning curves from TensorBoard logs"),
 }
 
 
@@ -50,7 +43,7 @@ def build_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
     )
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_run_parser(sub, presets)
-    from .reproduce import add_parser as add_reproduce
+    from .campaign.reproduce import add_parser as add_reproduce
 
     add_reproduce(sub, presets)
     sub.add_parser("scenarios", help="list the shipped scenarios")
@@ -75,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         print("\n".join(scenario_names()))
         return 0
     if args.command == "reproduce":
-        from .reproduce import cmd_reproduce
+        from .campaign.reproduce import cmd_reproduce
 
         return cmd_reproduce(args, presets)
     return cmd_run(args, presets)

@@ -16,7 +16,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from agents.learners.algos import DEFAULT_SHARING
-from agents.run_folder import is_trained, last_checkpoint, run_dir
+from agents.run_folder import (
+    CONFIG,
+    EVAL_DIR,
+    GAME,
+    PROGRESS,
+    is_trained,
+    last_checkpoint,
+    run_dir,
+    seed_folder,
+)
+from evaluation.montecarlo.folder_names import EVAL_FILE
 from wildfire.config import SETTINGS
 from wildfire.scenario_identity import game_differences
 
@@ -96,7 +106,7 @@ class TrainJob:
 
     @property
     def label(self) -> str:
-        return f"{self.scenario} {self.setting} seed{self.seed}"
+        return f"{self.scenario} {self.setting} {seed_folder(self.seed)}"
 
     def state(self) -> str:
         """``done``, ``resume``, ``restart`` (our own run killed before its first checkpoint) or ``new``;
@@ -104,13 +114,13 @@ class TrainJob:
         f = self.folder
         if not f.exists() or not any(f.iterdir()):
             return "new"
-        if not (f / "config.json").exists() or not (f / "game.json").exists():
+        if not (f / CONFIG).exists() or not (f / GAME).exists():
             raise JobError(
                 f"{f} exists but is not a run folder of agents.train: move it away or pass --force"
             )
         try:
-            game = json.loads((f / "game.json").read_text())
-            conf = json.loads((f / "config.json").read_text())
+            game = json.loads((f / GAME).read_text())
+            conf = json.loads((f / CONFIG).read_text())
         except (OSError, json.JSONDecodeError) as e:
             raise JobError(f"{f}: unreadable run files ({e}): move the folder away or pass --force") from None
         if game.get("name") != self.scenario or conf.get("setting") != self.setting:
@@ -149,10 +159,22 @@ class TrainJob:
     def command(self, state: str) -> list[str]:
         """The ``agents.train`` arguments for this job in ``state``."""
         args = [
-            "--scenario", self.source or self.scenario, "--setting", self.setting, "--seed", str(self.seed),
-            "-n", str(self.timesteps), "--block", self.block, "--save-freq", str(self.save_freq),
-            "-f", str(self.runs), *self.extra,
-        ]  # fmt: skip
+            "--scenario",
+            self.source or self.scenario,
+            "--setting",
+            self.setting,
+            "--seed",
+            str(self.seed),
+            "-n",
+            str(self.timesteps),
+            "--block",
+            self.block,
+            "--save-freq",
+            str(self.save_freq),
+            "-f",
+            str(self.runs),
+            *self.extra,
+        ]
         if self.overrides:
             args += ["-params", *self.overrides]
         if state == "resume":
@@ -164,7 +186,7 @@ class TrainJob:
     def progress(self) -> tuple[int, int]:
         """(agent-steps done, total) from the run's ``progress.json``."""
         try:
-            p = json.loads((self.folder / "progress.json").read_text())
+            p = json.loads((self.folder / PROGRESS).read_text())
             return int(p["agent_steps"]), int(p["total"])
         except (OSError, ValueError, KeyError):
             return 0, self.timesteps
@@ -180,12 +202,12 @@ class EvalJob:
 
     @property
     def folder(self) -> Path:
-        return self.train.folder / "eval"
+        return self.train.folder / EVAL_DIR
 
     def state(self) -> str:
         """``done``, ``resume`` (also: finished, but without replays) or ``new``; ``JobError`` for an
         evaluation with other settings."""
-        meta = self.folder / "eval.json"
+        meta = self.folder / EVAL_FILE
         if not meta.exists():
             return "new"
         try:
@@ -205,7 +227,7 @@ class EvalJob:
             )
         recorded = (m.get("policy") or {}).get("weights_sha256")
         if recorded:
-            from evaluation.policies import weights_sha256
+            from evaluation.montecarlo.policies import weights_sha256
 
             try:
                 current = weights_sha256(self.train.folder)
@@ -218,6 +240,6 @@ class EvalJob:
                 )
         if not m.get("complete"):
             return "resume"
-        from evaluation.replays import has_replays
+        from evaluation.montecarlo.replays import has_replays
 
         return "done" if has_replays(self.folder, m) else "resume"  # resume: record the replays only

@@ -12,6 +12,8 @@ from contextlib import ExitStack
 from pathlib import Path
 
 from agents.help_format import DefaultsHelpFormatter
+from evaluation.report.figure_names import SPOA_CSV, TABLE3_CSV
+from wildfire.checks import seed_arg
 from wildfire.files import check_writable, first_missing
 
 from .backends import add_backend_args, make_backend
@@ -63,9 +65,14 @@ def add_run_parser(sub, presets: dict[str, dict]) -> argparse.ArgumentParser:
         "--episodes", type=int, help="Monte Carlo episodes per initial fire (none: the preset's)"
     )
     run.add_argument("--seeds", type=int, nargs="+", help="training seeds per setting (none: the preset's)")
-    run.add_argument("--settings", nargs="+", choices=TRAIN_ORDER, default=list(TRAIN_ORDER),
-                     help="settings to train and evaluate (mg alone: a scenario <base>-w<w> borrows the MMDP "
-                          "run of <base>, whose reward does not read w)")  # fmt: skip
+    run.add_argument(
+        "--settings",
+        nargs="+",
+        choices=TRAIN_ORDER,
+        default=list(TRAIN_ORDER),
+        help="settings to train and evaluate (mg alone: a scenario <base>-w<w> borrows the MMDP "
+        "run of <base>, whose reward does not read w)",
+    )
     run.add_argument(
         "--behaviour-episodes", type=int, help="episodes for the behaviour metrics (none: the preset's)"
     )
@@ -80,9 +87,12 @@ def add_run_parser(sub, presets: dict[str, dict]) -> argparse.ArgumentParser:
         type=int,
         help="Monte Carlo episodes per fire of the Nash gap's evaluations (none: the preset's)",
     )
-    run.add_argument("--pairing", choices=PAIRINGS,
-                     help="single: sPoA from the lowest seed's MG and MMDP runs (the paper's one pair); pooled: the "
-                          "per-state worst MG and best MMDP over seeds (none: the preset's)")  # fmt: skip
+    run.add_argument(
+        "--pairing",
+        choices=PAIRINGS,
+        help="single: sPoA from the lowest seed's MG and MMDP runs (the paper's one pair); pooled: the "
+        "per-state worst MG and best MMDP over seeds (none: the preset's)",
+    )
     run.add_argument(
         "--block", help="hyperparameter block of agents/hyperparams/ppo.yml (none: the preset's)"
     )
@@ -101,9 +111,13 @@ def add_run_parser(sub, presets: dict[str, dict]) -> argparse.ArgumentParser:
         default=2,
         help="training runs side by side, one per core (1 on a one-core machine)",
     )
-    run.add_argument("--eval-workers", type=int, default=DEFAULT_EVAL_WORKERS,
-                     help="processes per Monte Carlo evaluation, one per core (1 on a one-core machine)")  # fmt: skip
-    run.add_argument("--eval-seed", type=int, default=0, help="seed of the Monte Carlo evaluation")
+    run.add_argument(
+        "--eval-workers",
+        type=int,
+        default=DEFAULT_EVAL_WORKERS,
+        help="processes per Monte Carlo evaluation, one per core (1 on a one-core machine)",
+    )
+    run.add_argument("--eval-seed", type=seed_arg, default=0, help="seed of the Monte Carlo evaluation")
     run.add_argument(
         "--force", action="store_true", help="train and evaluate again, replacing earlier results"
     )
@@ -123,37 +137,45 @@ def summarise(report: Path, scenarios: list[str]) -> None:
     """ePoA, max dPoA, critical states, whether the report can be trusted, and where everything is."""
     import pandas as pd
 
-    from evaluation.figure_names import FIG4_STEM, SPOA_HEATMAP, TRUST_HEATMAP
-    from evaluation.trust import beaten_warning
+    from evaluation.report.figure_names import FIG4_STEM, SPOA_HEATMAP, TRUST_HEATMAP
+    from evaluation.trust.summary import beaten_warning
 
-    t3 = pd.read_csv(report / "table3.csv")
+    t3 = pd.read_csv(report / TABLE3_CSV)
     for sc in scenarios:
         row = t3[t3.scenario == sc]
         if row.empty:
             continue
         r = row.iloc[0]
-        spoa = pd.read_csv(report / sc / "spoa.csv")
+        spoa = pd.read_csv(report / sc / SPOA_CSV)
         crit = spoa[spoa.critical.astype(bool)]
         cs = ", ".join(f"({x}, {y})" for x, y in zip(crit.x, crit.y, strict=True)) or "none"
         hi = spoa.loc[spoa.spoa.idxmax()]
-        say(f"{sc}: ePoA {r.epoa:.3f} [{r.epoa_ci_low:.3f}, {r.epoa_ci_high:.3f}] "
+        say(
+            f"{sc}: ePoA {r.epoa:.3f} [{r.epoa_ci_low:.3f}, {r.epoa_ci_high:.3f}] "
             f"(ratio of means {r.epoa_ratio_of_means:.3f}); dPoA mean {r.dpoa_mean:.3f}, std {r.dpoa_std:.3f}, "
-            f"max {r.dpoa_max:.3f}")  # fmt: skip
+            f"max {r.dpoa_max:.3f}"
+        )
         say(f"  highest sPoA {hi.spoa:.3f} at fire ({hi.x}, {hi.y}); critical states (FDR 5%): {cs}")
         n_beaten = r.get("n_beaten", float("nan"))
         if pd.notna(n_beaten):
             by = r.get("beaten_by", "")
             by = "" if pd.isna(by) else str(by)
-            say(f"  MMDP team beaten by a cooperative reference at {int(n_beaten)} of {r.n_states} states"
-                + (f" ({by})" if by else ""))  # fmt: skip
+            say(
+                f"  MMDP team beaten by a cooperative reference at {int(n_beaten)} of {r.n_states} states"
+                + (f" ({by})" if by else "")
+            )
             warning = beaten_warning(int(n_beaten), int(r.n_states))
             if warning is not None:
                 say(f"  WARNING: {warning[0]}: {warning[1]} (optimality.csv)")
         if pd.notna(r.get("nashconv", float("nan"))):
-            say(f"  Nash gap: NashConv {r.nashconv:.3f} (CI high {r.nashconv_ci_high:.3f}), "
-                f"largest gain by agent {r.nash_gap_max_agent}")  # fmt: skip
-        say(f"  heatmaps: {report / sc} ({SPOA_HEATMAP}, {TRUST_HEATMAP}); learning curves: "
-            f"{report / sc / FIG4_STEM}.png")  # fmt: skip
+            say(
+                f"  Nash gap: NashConv {r.nashconv:.3f} (CI high {r.nashconv_ci_high:.3f}), "
+                f"largest gain by agent {r.nash_gap_max_agent}"
+            )
+        say(
+            f"  heatmaps: {report / sc} ({SPOA_HEATMAP}, {TRUST_HEATMAP}); learning curves: "
+            f"{report / sc / FIG4_STEM}.png"
+        )
     say(f"report: {report / 'report.md'} (Table 3: table3.csv, .md, .tex)")
 
 
@@ -195,10 +217,15 @@ def _run_phases(
         return 2
     runs = Path(args.runs)
     progress = not args.no_progress
-    length = (f"{p['game_steps']} game-steps (x agents = agent-steps)" if "game_steps" in p
-              else f"{p['timesteps']} agent-steps")  # fmt: skip
-    say(f"preset {args.preset}: {length} per run, {p['episodes']} episodes per fire, seeds {p['seeds']} "
-        f"({p['pairing']} pairing); outputs under {runs}/")  # fmt: skip
+    length = (
+        f"{p['game_steps']} game-steps (x agents = agent-steps)"
+        if "game_steps" in p
+        else f"{p['timesteps']} agent-steps"
+    )
+    say(
+        f"preset {args.preset}: {length} per run, {p['episodes']} episodes per fire, seeds {p['seeds']} "
+        f"({p['pairing']} pairing); outputs under {runs}/"
+    )
     t0 = time.time()
 
     def work() -> int:
@@ -208,11 +235,24 @@ def _run_phases(
                 assert e.state() == "new" or not e.folder.exists()
         run_evaluations(evals, args.eval_workers, progress, backend)
         if int(p["nashgap_timesteps"]):
-            run_nashgaps(train, int(p["nashgap_timesteps"]), int(p["nashgap_episodes"]), args.eval_workers,
-                         args.eval_seed, backend)  # fmt: skip
+            run_nashgaps(
+                train,
+                int(p["nashgap_timesteps"]),
+                int(p["nashgap_episodes"]),
+                args.eval_workers,
+                args.eval_seed,
+                backend,
+            )
         say("writing the report (first evaluating the greedy reference, if missing)")
-        report = run_report(runs, backend, args.eval_workers, single=p["pairing"] == "single",
-                            behaviour_episodes=int(p["behaviour_episodes"]), seed=args.eval_seed, references=True)  # fmt: skip
+        report = run_report(
+            runs,
+            backend,
+            args.eval_workers,
+            single=p["pairing"] == "single",
+            behaviour_episodes=int(p["behaviour_episodes"]),
+            seed=args.eval_seed,
+            references=True,
+        )
         summarise(report, list(dict.fromkeys(j.scenario for j in train)))
         say(f"done in {(time.time() - t0) / 60:.1f} min")
         return 0

@@ -17,7 +17,7 @@ from .console import say
 from .jobs import EvalJob, JobError, TrainJob
 
 if TYPE_CHECKING:
-    from evaluation.report import NothingToReport
+    from evaluation.report.build import NothingToReport
 
 
 # ---- training, side by side ---------------------------------------------------------------
@@ -55,8 +55,15 @@ def training_stream(
         nonlocal last_log
         for j in running.values():
             if progress and id(j) not in bars and j.folder.exists():
-                bars[id(j)] = tqdm(total=j.timesteps, desc=f"train {j.label}", unit="step", unit_scale=True,
-                                   position=len(bars), leave=True, dynamic_ncols=True)  # fmt: skip
+                bars[id(j)] = tqdm(
+                    total=j.timesteps,
+                    desc=f"train {j.label}",
+                    unit="step",
+                    unit_scale=True,
+                    position=len(bars),
+                    leave=True,
+                    dynamic_ncols=True,
+                )
             if id(j) in bars:
                 done, total = j.progress()
                 bars[id(j)].total = total
@@ -88,8 +95,8 @@ def run_evaluations(
     ``backend`` (none: ``workers`` local processes)."""
     from tqdm import tqdm
 
-    from evaluation.policies import build_policy, check_policy_spec
-    from evaluation.store import run_evaluation
+    from evaluation.montecarlo.policies import build_policy, check_policy_spec
+    from evaluation.montecarlo.store import run_evaluation
 
     units = workers if backend is None else backend.unit_runner(workers)
     for e in jobs:
@@ -109,8 +116,16 @@ def run_evaluations(
             bar.refresh()
 
         try:
-            run_evaluation(build_policy(spec, cfg), cfg, e.folder, e.episodes, seed=e.seed, policy_info=info,
-                           progress=tick, workers=units)  # fmt: skip
+            run_evaluation(
+                build_policy(spec, cfg),
+                cfg,
+                e.folder,
+                e.episodes,
+                seed=e.seed,
+                policy_info=info,
+                progress=tick,
+                workers=units,
+            )
         finally:
             bar.close()
 
@@ -118,10 +133,10 @@ def run_evaluations(
 def run_nashgaps(
     jobs: list[TrainJob], timesteps: int, episodes: int, workers: int, seed: int, backend: Backend
 ) -> None:
-    """The Nash gap of every MG run (``evaluation.nashgap``: a best response per agent of
+    """The Nash gap of every MG run (``evaluation.trust.nashgap``: a best response per agent of
     ``timesteps`` agent-steps, ``episodes`` per fire) into ``<run>/nashgap``, where the report
     reads it; a finished one is skipped, a partial one resumes."""
-    from evaluation import nashgap
+    from evaluation.trust import nashgap
 
     for j in (j for j in jobs if j.setting == "mg"):
         out = nashgap.default_out(j.folder)
@@ -143,10 +158,10 @@ def run_nashgaps(
 
 
 def write_report(runs: str, kwargs: dict) -> Path | NothingToReport:
-    """``evaluation.report.build_report`` over ``runs`` (the report's work, on whichever backend).
+    """``evaluation.report.build.build_report`` over ``runs`` (the report's work, on whichever backend).
     Nothing to report comes back as a value, not raised: a backend hands a raised error back
     wrapped (Ray's as ``WorkFailed``), and a campaign goes on without a report."""
-    from evaluation.report import NothingToReport, build_report
+    from evaluation.report.build import NothingToReport, build_report
 
     try:
         return build_report(Path(runs), **kwargs)
@@ -157,8 +172,8 @@ def write_report(runs: str, kwargs: dict) -> Path | NothingToReport:
 def run_report(runs: Path, backend: Backend, workers: int, **kwargs) -> Path:
     """The report as one piece of work on ``backend``; a missing greedy reference is evaluated
     with the backend's unit runner (``workers`` local processes). Raises
-    ``evaluation.report.NothingToReport`` when nothing is evaluated, on every backend."""
-    from evaluation.report import NothingToReport
+    ``evaluation.report.build.NothingToReport`` when nothing is evaluated, on every backend."""
+    from evaluation.report.build import NothingToReport
 
     kwargs["workers"] = backend.unit_runner(workers)
     out = backend.call(Work("the report", write_report, (str(runs), kwargs)))

@@ -30,8 +30,19 @@ def plan_jobs(args: argparse.Namespace, p: dict) -> tuple[list[TrainJob], list[E
         names[cfg.name] = sc
         for seed in p["seeds"]:
             for setting in (s for s in TRAIN_ORDER if s in args.settings):
-                tj = TrainJob(cfg.name, setting, seed, runs, agent_steps(p, cfg.n_agents), p["block"][setting], int(p["save_freq"]),
-                              list(p.get("train_args", [])), p["overrides"], source=str(sc), game=cfg.to_dict())  # fmt: skip
+                tj = TrainJob(
+                    cfg.name,
+                    setting,
+                    seed,
+                    runs,
+                    agent_steps(p, cfg.n_agents),
+                    p["block"][setting],
+                    int(p["save_freq"]),
+                    list(p.get("train_args", [])),
+                    p["overrides"],
+                    source=str(sc),
+                    game=cfg.to_dict(),
+                )
                 train.append(tj)
                 evals.append(EvalJob(tj, int(p["episodes"]), args.eval_seed))
     states = {id(j): ("force" if args.force else j.state()) for j in train}  # raises for folders in the way

@@ -10,7 +10,7 @@
 #   behaviour_episodes: episodes per policy for the behaviour metrics at the states of highest and
 #                lowest sPoA
 #   save_freq:   checkpoint interval in agent-steps (a killed run loses at most this much)
-#   nashgap_timesteps: agent-steps of each best response of the MG runs' Nash gap (evaluation.nashgap),
+#   nashgap_timesteps: agent-steps of each best response of the MG runs' Nash gap (evaluation.trust.nashgap),
 #                run before the report; 0 or absent: none
 #   nashgap_episodes: Monte Carlo episodes per fire of the Nash gap's evaluations
 #   train_args:  extra flags passed to agents.train as they are

@@ -32,8 +32,17 @@ def agent_steps(p: dict, n_agents: int) -> int:
 def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict:
     """The preset with the flags applied, validated."""
     p = dict(presets[args.preset])
-    for key in ("timesteps", "episodes", "seeds", "behaviour_episodes", "save_freq", "block", "pairing",
-                "nashgap_timesteps", "nashgap_episodes"):  # fmt: skip
+    for key in (
+        "timesteps",
+        "episodes",
+        "seeds",
+        "behaviour_episodes",
+        "save_freq",
+        "block",
+        "pairing",
+        "nashgap_timesteps",
+        "nashgap_episodes",
+    ):
         v = getattr(args, key)
         if v is not None:
             p[key] = v

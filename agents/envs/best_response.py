@@ -62,9 +62,12 @@ class BestResponseVecEnv(_WildfireVecEnvBase):
         (moves into the wall ring masked when the frozen policy was trained with that mask)."""
         pol, sim = self.frozen, self.sim
         logits = np.concatenate(
-            [pol.actors[j if pol.kind == "separate" else 0].logits_from_state(sim, np.array([j])) for j in self.others],
+            [
+                pol.actors[j if pol.kind == "separate" else 0].logits_from_state(sim, np.array([j]))
+                for j in self.others
+            ],
             axis=1,
-        )  # fmt: skip
+        )
         if pol.meta.get("action_mask") == "walls":
             logits = np.where(wall_action_masks(sim.pos, sim.n)[:, self.others], logits, -np.inf)
         flat = sample_categorical(logits.transpose(1, 0, 2).reshape(-1, N_ACTIONS), self._rng, False)

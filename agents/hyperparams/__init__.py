@@ -17,7 +17,7 @@ DEFAULT_FILE = Path(__file__).parent / "ppo.yml"
 ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU"}  # name -> torch.nn class (torch loads only to train)
 EXTRA_KEYS = ("n_timesteps", "n_envs", "policy", "warm_start")
 POLICIES = ("MlpPolicy", "OneHotMlpPolicy", "TorusCnnPolicy")
-HIDDEN_DTYPES = ("float32", "bfloat16")  # OneHotMlpPolicy's hidden_dtype (agents.bf16_layers)
+HIDDEN_DTYPES = ("float32", "bfloat16")  # OneHotMlpPolicy's hidden_dtype (agents.kernels.bf16_layers)
 
 
 def load_blocks(path: str | Path = DEFAULT_FILE) -> dict[str, dict]:

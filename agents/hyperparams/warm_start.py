@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from wildfire.checks import check_int
+
 from .errors import HyperparamError
 
 WARM_START_KEYS = {
@@ -57,12 +59,8 @@ def check_warm_start(spec: Any) -> None:
             "could select the equilibrium found, and what it does there is unmeasured"
         )
     for k in ("games", "epochs", "batch_size"):
-        if spec[k] < 1:
-            raise WarmStartError(f"warm_start.{k} = {spec[k]!r} is invalid: an integer >= 1")
-    if spec["rounds"] < 1:
-        raise WarmStartError(
-            f"warm_start.rounds = {spec['rounds']!r} is invalid: an integer >= 1 (1: no DAgger)"
-        )
+        check_int(f"warm_start.{k}", spec[k], 1, error=WarmStartError)
+    check_int("warm_start.rounds", spec["rounds"], 1, why="1: no DAgger", error=WarmStartError)
     if spec["learning_rate"] <= 0:
         raise WarmStartError(f"warm_start.learning_rate = {spec['learning_rate']!r} is invalid: a number > 0")
 

@@ -1,4 +1,4 @@
-"""SB3 actors -> the weights-only policy format of ``agents.policies`` (and in-memory joint policies)."""
+"""SB3 actors -> the weights-only policy format of ``agents.inference.policy_format`` (and in-memory joint policies)."""
 
 from __future__ import annotations
 
@@ -70,9 +70,16 @@ def export_policy(
     arch = [m.out_features for m in p0.mlp_extractor.policy_net if isinstance(m, nn.Linear)]
     in_size = config.state_size if kind == "central" else config.obs_size
     return save_policy(
-        folder, kind, _nets(kind, policies), config.n_agents, in_size, arch, activation_name(p0), extra,
+        folder,
+        kind,
+        _nets(kind, policies),
+        config.n_agents,
+        in_size,
+        arch,
+        activation_name(p0),
+        extra,
         _extractors(kind, policies),
-    )  # fmt: skip
+    )
 
 
 def joint_policy(kind: str, policies: list, config: GameConfig, extra: dict | None = None) -> MLPJointPolicy:
@@ -102,8 +109,18 @@ def with_actor(joint: MLPJointPolicy, agent: int, policy) -> MLPJointPolicy:
     return MLPJointPolicy(dict(joint.meta), actors)
 
 
-_FORMAT_KEYS = ("format", "kind", "n_agents", "obs_size", "input", "net_arch", "activation", "n_actions",
-                "nets", "extractor")  # fmt: skip
+_FORMAT_KEYS = (
+    "format",
+    "kind",
+    "n_agents",
+    "obs_size",
+    "input",
+    "net_arch",
+    "activation",
+    "n_actions",
+    "nets",
+    "extractor",
+)
 
 
 def save_joint_policy(folder: str | Path, joint: MLPJointPolicy, config: GameConfig) -> Path:
@@ -114,6 +131,13 @@ def save_joint_policy(folder: str | Path, joint: MLPJointPolicy, config: GameCon
     in_size = config.state_size if joint.kind == "central" else config.obs_size
     extra = {k: v for k, v in joint.meta.items() if k not in _FORMAT_KEYS}
     return save_policy(
-        folder, joint.kind, nets, config.n_agents, in_size, arch, joint.meta["activation"], extra,
+        folder,
+        joint.kind,
+        nets,
+        config.n_agents,
+        in_size,
+        arch,
+        joint.meta["activation"],
+        extra,
         ext if any(e is not None for e in ext.values()) else None,
-    )  # fmt: skip
+    )

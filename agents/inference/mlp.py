@@ -107,9 +107,18 @@ class MLPActor:
         b = sim.batch_size
         h = np.empty((b, agents.size, h0.shape[-1]), dtype=np.float32)
         first_layer_from_state(
-            sim.trees, sim.pos, sim.t, sim.config.horizon, agents,
-            h0, d_state, d_agent, w_time, self._np_layers[0][1], h,
-        )  # fmt: skip
+            sim.trees,
+            sim.pos,
+            sim.t,
+            sim.config.horizon,
+            agents,
+            h0,
+            d_state,
+            d_agent,
+            w_time,
+            self._np_layers[0][1],
+            h,
+        )
         h = h.reshape(b * agents.size, -1)
         act = _NP_ACTIVATIONS[self.activation]
         act(h, out=h)

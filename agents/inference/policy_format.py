@@ -23,6 +23,7 @@ import torch
 from wildfire.files import atomic_write, atomic_write_text, read_json
 from wildfire.layout import N_ACTIONS
 
+from ..run_folder import POLICY_META, POLICY_WEIGHTS
 from .mlp import MLPActor, MLPJointPolicy
 
 POLICY_FORMAT = "wildfire-spoa/policy-v1"
@@ -88,8 +89,8 @@ def save_policy(
         **({"extractor": spec} if spec else {}),
         **(extra or {}),
     }
-    atomic_write(folder / "policy.safetensors", lambda tmp: save_file(tensors, str(tmp)))
-    atomic_write_text(folder / "policy.json", json.dumps(meta, indent=2))
+    atomic_write(folder / POLICY_WEIGHTS, lambda tmp: save_file(tensors, str(tmp)))
+    atomic_write_text(folder / POLICY_META, json.dumps(meta, indent=2))
     return folder
 
 
@@ -97,12 +98,12 @@ def read_policy_meta(folder: str | Path) -> dict:
     """``policy.json`` of a policy folder, checked: both files there (as files), the JSON readable
     and of this format. ``PolicyFileError`` names the file otherwise."""
     folder = Path(folder)
-    meta_path, w_path = folder / "policy.json", folder / "policy.safetensors"
+    meta_path, w_path = folder / POLICY_META, folder / POLICY_WEIGHTS
     for f in (meta_path, w_path):
         if f.is_dir():
             raise PolicyFileError(f"{f} is a folder, not the policy's file")
     if not meta_path.exists() or not w_path.exists():
-        raise PolicyFileError(f"{folder} is not a policy folder: needs policy.json and policy.safetensors")
+        raise PolicyFileError(f"{folder} is not a policy folder: needs {POLICY_META} and {POLICY_WEIGHTS}")
     try:
         meta = read_json(meta_path)
     except (OSError, ValueError) as e:
@@ -121,7 +122,7 @@ def load_policy(folder: str | Path) -> MLPJointPolicy:
 
     folder = Path(folder)
     meta = read_policy_meta(folder)
-    w_path = folder / "policy.safetensors"
+    w_path = folder / POLICY_WEIGHTS
     try:
         tensors = load_file(str(w_path))
     except Exception as e:  # safetensors raises its own error type for corrupt files
@@ -131,12 +132,12 @@ def load_policy(folder: str | Path) -> MLPJointPolicy:
             check_shapes(meta, tensors, name)
         actors = [_actor(meta, tensors, name) for name in meta["nets"]]
     except KeyError as e:
-        raise PolicyFileError(f"{folder}: policy.json names {e} but the weights file lacks it") from None
+        raise PolicyFileError(f"{folder}: {POLICY_META} names {e} but the weights file lacks it") from None
     except ShapeError as e:
-        raise PolicyFileError(f"{folder / 'policy.json'} does not describe {w_path.name}: {e}") from None
+        raise PolicyFileError(f"{folder / POLICY_META} does not describe {w_path.name}: {e}") from None
     if meta["kind"] == "separate" and len(actors) != meta["n_agents"]:
         raise PolicyFileError(
-            f"{folder / 'policy.json'}: kind 'separate' needs one net per agent, found {len(actors)}"
+            f"{folder / POLICY_META}: kind 'separate' needs one net per agent, found {len(actors)}"
         )
     return MLPJointPolicy(meta, actors)
 

@@ -10,7 +10,7 @@ float32/float64 tensors, in torch otherwise. A backward that autograd records (d
 ``create_graph=True``, e.g. TRPO's Fisher-vector products) is written with torch ops, so higher
 derivatives stay exact. ``blas_layers(seq)`` swaps them into an ``nn.Sequential`` in place.
 
-Thread count: numpy's BLAS threads are not torch's; ``agents.threads.limit_threads`` sets both.
+Thread count: numpy's BLAS threads are not torch's; ``agents.kernels.threads.limit_threads`` sets both.
 """
 
 from __future__ import annotations
@@ -104,9 +104,14 @@ def relink_linear(m: nn.Linear, cls: type[nn.Linear], **kwargs) -> nn.Linear:
     """A ``cls`` (an ``nn.Linear`` subclass) holding ``m``'s own weight and bias objects: no
     parameter is allocated or initialised, so no random numbers are drawn."""
     new = nn.utils.skip_init(
-        cls, m.in_features, m.out_features, bias=m.bias is not None,
-        device=m.weight.device, dtype=m.weight.dtype, **kwargs,
-    )  # fmt: skip
+        cls,
+        m.in_features,
+        m.out_features,
+        bias=m.bias is not None,
+        device=m.weight.device,
+        dtype=m.weight.dtype,
+        **kwargs,
+    )
     new.weight = m.weight
     if m.bias is not None:
         new.bias = m.bias

@@ -61,24 +61,7 @@ def _extract_kernel(x, n_planes, plane, side, indptr, idx, t, walls):  # pragma:
                 | (v3 * (v3 - 1) != 0)
                 | (v0 + v1 + v2 + v3 != 1)
             )
-        # is the wall plane a cross (one full row, one full column)?
-        r0 = -1
-        c0 = -1
-        if n3 == 2 * side - 1 and side > 1:
-            for q in range(n3 - side + 1):  # walls is sorted: a full row is side consecutive cells
-                if walls[q] % side == 0 and walls[q + side - 1] == walls[q] + side - 1:
-                    r0 = walls[q] // side
-                    break
-            if r0 >= 0:
-                for q in range(n3):
-                    if walls[q] // side != r0:
-                        c0 = walls[q] % side
-                        break
-                if c0 >= 0:
-                    for r in range(side):
-                        if row[wall_off + r * side + c0] == 0:
-                            c0 = -1
-                            break
+        r0, c0 = _wall_cross(row, walls, n3, side, wall_off)
         if c0 >= 0:
             idx[k] = cross + r0 * side + c0
             k += 1
@@ -99,6 +82,30 @@ def _extract_kernel(x, n_planes, plane, side, indptr, idx, t, walls):  # pragma:
             bad = b
     indptr[n_rows] = k
     return bad
+
+
+@njit(cache=True, nogil=True)
+def _wall_cross(row, walls, n3, side, wall_off):  # pragma: no cover - compiled
+    """``(r0, c0)`` if the wall plane of ``row`` (its ``n3`` set cells sorted in ``walls``) is one
+    full row r0 and one full column c0; ``c0`` is -1 otherwise."""
+    r0 = -1
+    c0 = -1
+    if n3 == 2 * side - 1 and side > 1:
+        for q in range(n3 - side + 1):  # walls is sorted: a full row is side consecutive cells
+            if walls[q] % side == 0 and walls[q + side - 1] == walls[q] + side - 1:
+                r0 = walls[q] // side
+                break
+        if r0 >= 0:
+            for q in range(n3):
+                if walls[q] // side != r0:
+                    c0 = walls[q] % side
+                    break
+            if c0 >= 0:
+                for r in range(side):
+                    if row[wall_off + r * side + c0] == 0:
+                        c0 = -1
+                        break
+    return r0, c0
 
 
 @njit(cache=True, nogil=True)

@@ -247,8 +247,15 @@ class OneHotLinear(BlasLinear):
     or devices) use the dense product (numpy's BLAS on the CPU, ``BlasLinear``).
     """
 
-    def __init__(self, in_features: int, out_features: int, bias: bool = True, n_planes: int | None = None,
-                 device=None, dtype=None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        in_features: int,
+        out_features: int,
+        bias: bool = True,
+        n_planes: int | None = None,
+        device=None,
+        dtype=None,
+    ) -> None:
         super().__init__(in_features, out_features, bias=bias, device=device, dtype=dtype)
         self._cache: tuple | None = None  # (weight copy, bias copy, tables) for inference
         self.n_planes, self.plane = infer_layout(in_features, n_planes)

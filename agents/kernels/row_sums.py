@@ -3,7 +3,7 @@
 ``add_rows(acc, table, idx, start, end)`` does ``acc += sum(table[idx[q]] for q in start..end)``,
 eight rows per pass (fewer loads and stores of ``acc``; about 10% faster than four at a time
 here), then the rest one by one. Numba inlines it into the kernels that call it
-(``agents.onehot_linear``, ``agents.first_layer``).
+(``agents.kernels.onehot_linear``, ``agents.inference.first_layer``).
 """
 
 from __future__ import annotations

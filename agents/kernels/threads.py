@@ -2,7 +2,7 @@
 
 These networks are small; on 2 cores one thread per process is fastest, and the jobs already run
 one process per core (docs/stack.md). numpy's BLAS computes the hidden layers in training and
-evaluation (``agents.blas_layers``, ``agents.policies``), so its pool is limited beside torch's.
+evaluation (``agents.kernels.blas_layers``, ``agents.inference.mlp``), so its pool is limited beside torch's.
 """
 
 from __future__ import annotations

@@ -12,9 +12,16 @@ if TYPE_CHECKING:  # importing the package stays light (no SB3, no torch) for it
 
 
 def make_trainer(
-    config: GameConfig, hp: dict[str, Any], sharing: str, algo: str = "ppo", seed: int = 0,
-    device: str = "cpu", tensorboard_log: str | None = None, verbose: int = 0, vec_env: str = "fast",
-) -> Trainer:  # fmt: skip
+    config: GameConfig,
+    hp: dict[str, Any],
+    sharing: str,
+    algo: str = "ppo",
+    seed: int = 0,
+    device: str = "cpu",
+    tensorboard_log: str | None = None,
+    verbose: int = 0,
+    vec_env: str = "fast",
+) -> Trainer:
     """The trainer of a reduction: ``separate`` (one learner per agent), ``shared`` or ``central``."""
     if sharing == "separate":
         if vec_env != "fast":
@@ -27,9 +34,16 @@ def make_trainer(
     from .single import SingleTrainer
 
     return SingleTrainer(
-        config, hp, sharing=sharing, algo=algo, seed=seed, device=device, tensorboard_log=tensorboard_log,
-        verbose=verbose, vec_env=vec_env,
-    )  # fmt: skip
+        config,
+        hp,
+        sharing=sharing,
+        algo=algo,
+        seed=seed,
+        device=device,
+        tensorboard_log=tensorboard_log,
+        verbose=verbose,
+        vec_env=vec_env,
+    )
 
 
 def load_trained(folder: str | Path, n_envs: int = 2) -> Trainer:
@@ -40,12 +54,20 @@ def load_trained(folder: str | Path, n_envs: int = 2) -> Trainer:
 
     from wildfire import config_from_dict
 
+    from ..run_folder import CONFIG, GAME
+
     folder = Path(folder)
-    conf = json.loads((folder / "config.json").read_text())
-    cfg = config_from_dict(json.loads((folder / "game.json").read_text()))
+    conf = json.loads((folder / CONFIG).read_text())
+    cfg = config_from_dict(json.loads((folder / GAME).read_text()))
     hp = {**conf["hyperparams"], "n_envs": int(n_envs)}
-    trainer = make_trainer(cfg, hp, conf["sharing"], conf.get("algo", "ppo"), int(conf.get("seed", 0)),
-                           vec_env=conf.get("vec_env", "fast"))  # fmt: skip
+    trainer = make_trainer(
+        cfg,
+        hp,
+        conf["sharing"],
+        conf.get("algo", "ppo"),
+        int(conf.get("seed", 0)),
+        vec_env=conf.get("vec_env", "fast"),
+    )
     trainer.load(folder)
     return trainer
 

@@ -19,6 +19,7 @@ from wildfire import GameConfig
 from wildfire.files import atomic_write
 
 from ..inference.export import export_policy, joint_policy
+from ..run_folder import CHECKPOINT_STATE
 from .algos import algo_class
 from .callbacks import WildfireStatsCallback
 from .model_state import load_model_state, save_model_state
@@ -77,7 +78,7 @@ class Trainer:
     def resume(self, checkpoint: Path, device: str = "cpu") -> None:
         """Continue from a checkpoint folder: its models and its episode-statistics windows."""
         self.load(checkpoint, device=device)
-        state = json.loads((checkpoint / "state.json").read_text())
+        state = json.loads((checkpoint / CHECKPOINT_STATE).read_text())
         if "stats" in state:
             self.stats.load_state_dict(state["stats"])
 

@@ -50,8 +50,16 @@ class BestResponseTrainer(Trainer):
         self.env = BestResponseVecEnv(config, hp["n_envs"], frozen, agent, seed=seed)
         kw = sb3_kwargs(hp, self.cls, self.env.num_envs)
         policy = policy_for("ppo", hp["policy"], self.sharing)
-        model = self.cls(policy, self.env, seed=seed, device=device, tensorboard_log=tensorboard_log,
-                         verbose=verbose, **kw, **buffer_for("ppo", policy))  # fmt: skip
+        model = self.cls(
+            policy,
+            self.env,
+            seed=seed,
+            device=device,
+            tensorboard_log=tensorboard_log,
+            verbose=verbose,
+            **kw,
+            **buffer_for("ppo", policy),
+        )
         if warm_start is not None:
             # the saved network and optimiser state into a model of ``hp`` (the run's network, with
             # any overrides): its step counts stay 0, since the budget counts the best response's own
@@ -75,8 +83,12 @@ class BestResponseTrainer(Trainer):
         if remaining <= 0:
             return
         self.model._last_obs = None  # a loaded model's last observation is not this env's: reset it
-        self.model.learn(remaining, callback=CallbackList([self.stats, *callbacks]), reset_num_timesteps=False,
-                         tb_log_name=f"best_response{self.agent}")  # fmt: skip
+        self.model.learn(
+            remaining,
+            callback=CallbackList([self.stats, *callbacks]),
+            reset_num_timesteps=False,
+            tb_log_name=f"best_response{self.agent}",
+        )
 
     def model_names(self) -> list[str]:
         return ["best_response"]

@@ -5,7 +5,7 @@ Tags: ``wildfire/healthy_fraction`` (n_0,H / n^2, mean of the last 100 game epis
 episodes of agent i), and ``eval/healthy_fraction``, ``eval/social_return`` from evaluations.
 The x axis is SB3's timestep count of the logging learner: agent-steps for a shared learner,
 game-steps for a central one and for separate learners (logged at learner 0, one slot per game);
-``agents.plot`` rescales every run to agent-steps.
+``evaluation.report.learning_curves`` rescales every run to agent-steps.
 """
 
 from __future__ import annotations
@@ -59,8 +59,13 @@ class WildfireStatsCallback(BaseCallback):
     def state_dict(self) -> dict:
         """The running windows and episode count, JSON-able (saved with every checkpoint, so a
         resumed run's first logged means still cover the last 100 episodes)."""
-        return {"healthy": list(self.healthy), "burnt": list(self.burnt), "length": list(self.length),
-                "returns": [list(q) for q in self.returns], "n_episodes": self.n_episodes}  # fmt: skip
+        return {
+            "healthy": list(self.healthy),
+            "burnt": list(self.burnt),
+            "length": list(self.length),
+            "returns": [list(q) for q in self.returns],
+            "n_episodes": self.n_episodes,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         """Restore ``state_dict()``; windows keep their length limit."""
@@ -161,8 +166,14 @@ class ProgressBarCallback(BaseCallback):
     def _on_training_start(self) -> None:
         from tqdm import tqdm
 
-        self.bar = tqdm(total=self.total, initial=min(self.agent_steps(), self.total), desc=self.desc,
-                        unit="step", unit_scale=True, dynamic_ncols=True)  # fmt: skip
+        self.bar = tqdm(
+            total=self.total,
+            initial=min(self.agent_steps(), self.total),
+            desc=self.desc,
+            unit="step",
+            unit_scale=True,
+            dynamic_ncols=True,
+        )
 
     def _on_step(self) -> bool:
         if self.bar is not None:

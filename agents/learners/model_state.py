@@ -85,8 +85,11 @@ def save_model_state(model, stem: Path) -> None:
                         tensors[f"{obj}/state/{idx}/{key}"] = val.detach().cpu().contiguous()
                     else:
                         scalars.setdefault(str(idx), {})[key] = _jsonable(val)
-            optimisers[obj] = {"param_groups": _jsonable(sd["param_groups"]), "scalars": scalars,
-                               "indices": [str(i) for i in sd["state"]]}  # fmt: skip
+            optimisers[obj] = {
+                "param_groups": _jsonable(sd["param_groups"]),
+                "scalars": scalars,
+                "indices": [str(i) for i in sd["state"]],
+            }
         else:
             modules.append(obj)
             for key, val in sd.items():

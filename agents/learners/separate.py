@@ -34,7 +34,7 @@ def check_sb3_version(version: str = stable_baselines3.__version__) -> None:
     """The lockstep loop leans on SB3 internals: refuse versions it was not checked against."""
     if not version.startswith(SUPPORTED_SB3):
         raise RuntimeError(
-            f"stable-baselines3 {version} is not supported by agents.separate: it relies on SB3 "
+            f"stable-baselines3 {version} is not supported by agents.learners.separate: it relies on SB3 "
             f"{SUPPORTED_SB3}x internals (_setup_learn, _update_info_buffer); pin stable-baselines3==2.9.*"
         )
 
@@ -72,7 +72,7 @@ class SeparateTrainer(Trainer):
                 verbose=verbose,
                 **kw,
                 **buffer_for(algo, policy),
-            )  # fmt: skip
+            )
             for i in range(n)
         ]
         self.stats = WildfireStatsCallback(n, n)

@@ -67,7 +67,7 @@ class SingleTrainer(Trainer):
                 verbose=verbose,
                 **kw,
                 **buffer_for(algo, policy),
-            )  # fmt: skip
+            )
         ]
         self.stats = WildfireStatsCallback(n, self.slots_per_game)
 
@@ -87,9 +87,11 @@ class SingleTrainer(Trainer):
         if remaining <= 0:
             return
         self.model.learn(
-            remaining, callback=CallbackList([self.stats, *callbacks]), reset_num_timesteps=False,
+            remaining,
+            callback=CallbackList([self.stats, *callbacks]),
+            reset_num_timesteps=False,
             tb_log_name=self.sharing,
-        )  # fmt: skip
+        )
 
     def model_names(self) -> list[str]:
         return ["model"]

@@ -34,8 +34,9 @@ class Demonstrations:
 
     @staticmethod
     def concat(parts: list[Demonstrations]) -> Demonstrations:
-        return Demonstrations(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                                ("bits", "time", "actions", "returns")))  # fmt: skip
+        return Demonstrations(
+            *(np.concatenate([getattr(p, f) for p in parts]) for f in ("bits", "time", "actions", "returns"))
+        )
 
 
 def record(

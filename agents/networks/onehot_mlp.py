@@ -39,8 +39,15 @@ class OneHotMlpExtractor(MlpExtractor):
     CSR it carries (and must carry one); any other input is scanned for its CSR, and raises
     ``ValueError`` if it is not a batch of the game's observations."""
 
-    def __init__(self, feature_dim, net_arch, activation_fn, device="auto", n_planes: int | None = None,
-                 hidden_dtype: str = "float32") -> None:  # fmt: skip
+    def __init__(
+        self,
+        feature_dim,
+        net_arch,
+        activation_fn,
+        device="auto",
+        n_planes: int | None = None,
+        hidden_dtype: str = "float32",
+    ) -> None:
         super().__init__(feature_dim, net_arch=net_arch, activation_fn=activation_fn, device=device)
         if not len(self.policy_net) or not len(self.value_net):
             raise ValueError("OneHotMlpPolicy needs at least one hidden layer in both nets (net_arch)")
@@ -56,8 +63,10 @@ class OneHotMlpExtractor(MlpExtractor):
             return layer.extract(features)
         csr = features.csr
         if csr is None or (csr.n_planes, csr.plane, csr.t.shape[0]) != (
-            layer.n_planes, layer.plane, features.shape[0],
-        ):  # fmt: skip
+            layer.n_planes,
+            layer.plane,
+            features.shape[0],
+        ):
             raise RuntimeError(
                 "a OneHotBatch reached OneHotMlpExtractor without a CSR that fits it: the rollout "
                 "buffer's samples were replaced on the way to the policy"
@@ -120,9 +129,13 @@ class OneHotMlpPolicy(ActorCriticPolicy):
 
     def _build_mlp_extractor(self) -> None:
         self.mlp_extractor = OneHotMlpExtractor(
-            self.features_dim, net_arch=self.net_arch, activation_fn=self.activation_fn, device=self.device,
-            n_planes=self.onehot_planes, hidden_dtype=self.hidden_dtype,
-        )  # fmt: skip
+            self.features_dim,
+            net_arch=self.net_arch,
+            activation_fn=self.activation_fn,
+            device=self.device,
+            n_planes=self.onehot_planes,
+            hidden_dtype=self.hidden_dtype,
+        )
 
     def _get_constructor_parameters(self) -> dict:
         data = super()._get_constructor_parameters()

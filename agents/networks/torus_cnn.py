@@ -1,6 +1,6 @@
 """A small convolution over the ego-centric torus: a feature extractor beside the paper's MLP.
 
-The observation (``agents.first_layer``) is C planes of ``(n+1) x (n+1)`` cells seen from the
+The observation (``wildfire.layout``) is C planes of ``(n+1) x (n+1)`` cells seen from the
 agent (its cell at the origin, coordinates wrapping), plus ``t / horizon``. A fire front looks
 the same wherever it is relative to the agent, so convolutions with circular padding (the
 torus has no edge) share what the MLP must learn cell by cell. ``TorusCnnExtractor``:
@@ -9,7 +9,7 @@ append the time, ``Linear -> ReLU`` to ``features_dim``; the policy and value ML
 builds them. Named option ``policy: TorusCnnPolicy`` (agents/hyperparams/ppo.yml ``conv``).
 
 ``torus_cnn_features`` is the same computation from exported tensors, for the weights-only
-policies that evaluation loads (``agents.policies``).
+policies that evaluation loads (``agents.inference.policy_format``).
 """
 
 from __future__ import annotations
@@ -73,9 +73,15 @@ class TorusCnnExtractor(BaseFeaturesExtractor):
 
     def spec(self) -> dict:
         """What rebuilds it from exported tensors (``policy.json``'s ``extractor``)."""
-        return {"type": "torus_cnn", "n_planes": self.n_planes, "side": self.side,
-                "channels": self.channels, "kernel": self.kernel, "strides": self.strides,
-                "features_dim": self.features_dim}  # fmt: skip
+        return {
+            "type": "torus_cnn",
+            "n_planes": self.n_planes,
+            "side": self.side,
+            "channels": self.channels,
+            "kernel": self.kernel,
+            "strides": self.strides,
+            "features_dim": self.features_dim,
+        }
 
     def tensors(self) -> dict[str, torch.Tensor]:
         """``conv{j}.weight/bias`` and ``linear.weight/bias``, detached CPU float32."""

@@ -28,8 +28,13 @@ def die_with_parent() -> None:  # pragma: no cover - runs in the child
 def child_env(threads: int = 1) -> dict[str, str]:
     """The child's environment: ``threads`` OpenMP/BLAS threads, unbuffered output."""
     t = str(int(threads))
-    return {**os.environ, "OMP_NUM_THREADS": t, "MKL_NUM_THREADS": t, "OPENBLAS_NUM_THREADS": t,
-            "PYTHONUNBUFFERED": "1"}  # fmt: skip
+    return {
+        **os.environ,
+        "OMP_NUM_THREADS": t,
+        "MKL_NUM_THREADS": t,
+        "OPENBLAS_NUM_THREADS": t,
+        "PYTHONUNBUFFERED": "1",
+    }
 
 
 def log_path(job: TrainJob) -> Path:
@@ -44,8 +49,9 @@ def start_training(
     cmd = [sys.executable, "-m", "agents.train", *job.command(state)]
     if threads != 1:
         cmd += ["--threads", str(threads)]
-    return subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=child_env(threads), cwd=cwd,
-                            preexec_fn=die_with_parent)  # fmt: skip
+    return subprocess.Popen(
+        cmd, stdout=log, stderr=subprocess.STDOUT, env=child_env(threads), cwd=cwd, preexec_fn=die_with_parent
+    )
 
 
 def failure(job: TrainJob, rc: int) -> str:

@@ -52,8 +52,10 @@ def check_reachable(address: str) -> None:
         with socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT_S):
             pass
     except OSError as e:
-        raise JobError(f"--address = {address!r}: no Ray cluster answers there ({e}); start one with "
-                       "`ray start --head --port PORT` and pass HOST:PORT, or leave --address out") from None  # fmt: skip
+        raise JobError(
+            f"--address = {address!r}: no Ray cluster answers there ({e}); start one with "
+            "`ray start --head --port PORT` and pass HOST:PORT, or leave --address out"
+        ) from None
 
 
 @contextlib.contextmanager
@@ -105,7 +107,7 @@ def train_task(job: TrainJob, threads: int) -> str:
 def unit_task(cwd: str, threads: int, job: tuple, k: int, parts: str) -> int:
     """Monte Carlo unit ``k`` of ``job`` (handed over from the object store), written into
     ``parts`` (atomically) by this task, so a unit finished before the driver died is not run again."""
-    from evaluation.store import job_unit, write_unit
+    from evaluation.montecarlo.store import job_unit, write_unit
 
     return run_work(cwd, threads, lambda: write_unit(Path(parts), k, job_unit(job, k)) or k, ())
 
@@ -138,8 +140,10 @@ def _failure(name: str, e: BaseException, attempts: int) -> WorkFailed:
         if isinstance(cause, JobError):
             return WorkFailed(str(cause))
         return WorkFailed(f"{name} failed: {type(cause).__name__}: {cause}")
-    return WorkFailed(f"{name} failed after {attempts} attempts: its worker or node died ({type(e).__name__}: "
-                      f"{str(e).splitlines()[0] if str(e) else ''})")  # fmt: skip
+    return WorkFailed(
+        f"{name} failed after {attempts} attempts: its worker or node died ({type(e).__name__}: "
+        f"{str(e).splitlines()[0] if str(e) else ''})"
+    )
 
 
 def completions(refs: dict, poll: Callable[[], None] | None, attempts: int) -> Iterator[tuple[Any, Any]]:
@@ -166,7 +170,7 @@ def completions(refs: dict, poll: Callable[[], None] | None, attempts: int) -> I
 
 @dataclass
 class RayUnits:
-    """``evaluation.store.UnitRunner`` on Ray: one task per unit (the policy put once into the
+    """``evaluation.montecarlo.store.UnitRunner`` on Ray: one task per unit (the policy put once into the
     object store); usable from inside a task too (the report's reference evaluation)."""
 
     cwd: str
@@ -177,10 +181,14 @@ class RayUnits:
         if not todo:
             return
         ref = ray.put(job)
-        remote = ray.remote(unit_task).options(num_cpus=self.cpus, max_retries=self.max_retries,
-                                               retry_exceptions=[WorkerLost])  # fmt: skip
-        refs = {remote.remote(self.cwd, self.cpus, ref, k, str(parts)): f"evaluation unit {k} of "
-                f"{Path(parts).parent}" for k in todo}  # fmt: skip
+        remote = ray.remote(unit_task).options(
+            num_cpus=self.cpus, max_retries=self.max_retries, retry_exceptions=[WorkerLost]
+        )
+        refs = {
+            remote.remote(self.cwd, self.cpus, ref, k, str(parts)): f"evaluation unit {k} of "
+            f"{Path(parts).parent}"
+            for k in todo
+        }
         for _name, k in completions(refs, None, self.max_retries + 1):
             yield k, None
 
@@ -201,12 +209,19 @@ class RayBackend(Backend):
             if address:
                 ray.init(address=address, log_to_driver=True)
             else:
-                ray.init(num_cpus=len(os.sched_getaffinity(0)), include_dashboard=False, object_store_memory=LOCAL_OBJECT_STORE_BYTES,
-                         _node_ip_address="127.0.0.1", log_to_driver=True)  # fmt: skip
+                ray.init(
+                    num_cpus=len(os.sched_getaffinity(0)),
+                    include_dashboard=False,
+                    object_store_memory=LOCAL_OBJECT_STORE_BYTES,
+                    _node_ip_address="127.0.0.1",
+                    log_to_driver=True,
+                )
         except (ConnectionError, RuntimeError, ValueError) as e:
             where = f"--address = {address!r}" if address else "a local Ray instance"
-            raise JobError(f"{where}: cannot start or join Ray ({type(e).__name__}: {e}); start a cluster with "
-                           "`ray start --head` and pass its address (host:port), or leave --address out") from None  # fmt: skip
+            raise JobError(
+                f"{where}: cannot start or join Ray ({type(e).__name__}: {e}); start a cluster with "
+                "`ray start --head` and pass its address (host:port), or leave --address out"
+            ) from None
         cpus = ray.cluster_resources().get("CPU", 0)
         if cpus < self.task_cpus:
             ray.shutdown()
@@ -229,16 +244,20 @@ class RayBackend(Backend):
             nodes = [n for n in ray.nodes() if n.get("Alive")]
             remote = ray.remote(run_work)
             refs = [
-                remote.options(num_cpus=0, max_retries=0,
-                               scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False)
-                               ).remote(self.cwd, 1, probe_task, (node_view(n, str(probe)), token))
+                remote.options(
+                    num_cpus=0,
+                    max_retries=0,
+                    scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False),
+                ).remote(self.cwd, 1, probe_task, (node_view(n, str(probe)), token))
                 for n in nodes
-            ]  # fmt: skip
+            ]
             try:
                 results = ray.get(refs, timeout=PROBE_TIMEOUT_S)
             except (ray.exceptions.RayError, TimeoutError) as e:
-                raise JobError(f"--runs = {str(folder)!r}: the probe of the shared filesystem failed on a node "
-                               f"({type(e).__name__}: {e})") from None  # fmt: skip
+                raise JobError(
+                    f"--runs = {str(folder)!r}: the probe of the shared filesystem failed on a node "
+                    f"({type(e).__name__}: {e})"
+                ) from None
             for n, r in zip(nodes, results, strict=True):
                 node = n["NodeID"]
                 mine = probe / f"node-{node}"
@@ -273,8 +292,15 @@ class RayBackend(Backend):
             if st == "force":  # what agents.train --force does, once here, so that a retry resumes
                 shutil.rmtree(j.folder, ignore_errors=True)
             say(f"{VERBS.get(st, 'training')} {j.label} -> {j.folder} (log: {log_path(j)}; a Ray task)")
-            works.append(Work(f"training {j.label}", train_task, (j, self.task_cpus), cpus=self.task_cpus,
-                              meta={"job": j}))  # fmt: skip
+            works.append(
+                Work(
+                    f"training {j.label}",
+                    train_task,
+                    (j, self.task_cpus),
+                    cpus=self.task_cpus,
+                    meta={"job": j},
+                )
+            )
         for w, _ in self.map(works, poll):
             yield w.meta["job"]
 

@@ -1,0 +1,1 @@
+"""The price-of-anarchy maths: sPoA, ePoA, dPoA and their intervals, which evaluations pair, and the ``spoa`` command."""

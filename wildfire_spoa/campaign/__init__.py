@@ -1,0 +1,1 @@
+"""The paper's campaign: its experiments as data, ``reproduce`` (every experiment as main-job runs, resumably), and ``results/`` (what is kept, with each run's record and the README written from them)."""

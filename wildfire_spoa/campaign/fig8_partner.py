@@ -1,0 +1,123 @@
+"""Fig. 8 on one MMDP run: its points re-paired, from the per-fire values results/ keeps.
+
+The paper draws Fig. 8 against one MMDP run. A point collected against another MMDP run (say its
+partner's folder was lost with a machine and the partner trained again) is re-paired with the
+figure's run by eq. 18 from the per-fire values both ``spoa.csv`` files keep: the MG run's
+``v_mg`` and the figure's MMDP run's ``v_mmdp``, Monte Carlo means of the same fires. The
+figure's run is the one of the lowest seed among the points' partners (the report's pairing of
+a single seed), then the one most points were paired with.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from agents.run_folder import SEED_NAME
+from evaluation.poa.metrics import dpoa_stats, spoa_values
+from evaluation.report.figure_names import SPOA_CSV, SPOA_JSON, TABLE3_CSV
+
+
+@dataclass(frozen=True)
+class Point:
+    """One w of Fig. 8 as results/ keeps it: its scenario, its MMDP partner and per-fire values."""
+
+    w: float
+    scenario: str
+    partner: str  # the MMDP evaluation's folder as spoa.json names it
+    identity: str  # that run's weights digest (its folder when none is recorded)
+    sign: str
+    values: pd.DataFrame  # v_mg and v_mmdp indexed by (x, y)
+
+
+@dataclass(frozen=True)
+class Repaired:
+    """A point of the figure against its one MMDP run; ``repaired_from``: the MMDP run it was
+    collected against, when that is another (None when it is the figure's)."""
+
+    w: float
+    scenario: str
+    epoa: float
+    dpoa_mean: float
+    dpoa_std: float
+    repaired_from: str | None
+
+
+def load_point(w: float, folder: Path) -> Point:
+    """The point ``folder`` (``results/<scenario>``) keeps: ``spoa.csv``, ``spoa.json``, ``table3.csv``."""
+    mmdp = json.loads((folder / SPOA_JSON).read_text(encoding="utf-8"))["mmdp"]
+    digest = (mmdp.get("policy") or {}).get("weights_sha256")
+    sign = str(pd.read_csv(folder / TABLE3_CSV).iloc[0]["sign"])
+    values = pd.read_csv(folder / SPOA_CSV).set_index(["x", "y"]).sort_index()[["v_mg", "v_mmdp"]]
+    return Point(w, folder.name, mmdp["folder"], digest or mmdp["folder"], sign, values)
+
+
+def family_points(dest: Path, scenarios: list[str]) -> dict[str, list[Point]]:
+    """Fig. 8's points of each altruism family among ``scenarios`` that ``dest`` keeps whole
+    (``evaluation.report.build.altruism_families``: one per w, the ``-w`` variant first)."""
+    from evaluation.report.build import altruism_families
+    from wildfire import load_scenario
+
+    have = [
+        sc for sc in scenarios if all((dest / sc / f).exists() for f in (TABLE3_CSV, SPOA_CSV, SPOA_JSON))
+    ]
+    rows = [pd.read_csv(dest / sc / TABLE3_CSV).iloc[0].to_dict() for sc in have]
+    families = altruism_families(rows, [load_scenario(sc) for sc in have])
+    return {
+        base: [load_point(w, dest / r["scenario"]) for w, r in w_rows] for base, w_rows in families.items()
+    }
+
+
+def figure_partner(points: list[Point]) -> Point:
+    """The point whose MMDP run the figure uses: the lowest seed, then the most points, then the lowest w."""
+
+    def seed(p: Point) -> int:
+        m = SEED_NAME.search(p.partner)
+        return int(m.group(1)) if m else 1 << 30
+
+    count = {p.identity: sum(q.identity == p.identity for q in points) for p in points}
+    return min(points, key=lambda p: (seed(p), -count[p.identity], p.w))
+
+
+def on_one_partner(points: list[Point]) -> list[Repaired]:
+    """Every point against ``figure_partner``'s MMDP run, by eq. 18 over the fires both keep.
+    ``ValueError`` when a point's fires differ from the partner's."""
+    if not points:
+        return []
+    ref = figure_partner(points)
+    out = []
+    for p in sorted(points, key=lambda q: q.w):
+        if not p.values.index.equals(ref.values.index):
+            raise ValueError(
+                f"results/{p.scenario}/spoa.csv's {len(p.values)} fires are not results/{ref.scenario}/spoa.csv's "
+                f"{len(ref.values)}: Fig. 8 pairs its points with one MMDP run over the same fires"
+            )
+        sp = spoa_values(p.values.v_mg.to_numpy(), ref.values.v_mmdp.to_numpy(), p.sign)
+        epoa = float(np.mean(sp))
+        d_mean, d_std, _ = dpoa_stats(sp, epoa)
+        out.append(
+            Repaired(p.w, p.scenario, epoa, d_mean, d_std, None if p.identity == ref.identity else p.partner)
+        )
+    return out
+
+
+def repairing_note(points: list[Point], repaired: list[Repaired]) -> str:
+    """A sentence for the README: the figure's MMDP run and the points re-paired with it ("" if none)."""
+    moved = [r for r in repaired if r.repaired_from]
+    if not moved:
+        return ""
+    ref = figure_partner(points)
+    rows = "; ".join(
+        f"w = {r.w:g} ({r.scenario}, collected against `{r.repaired_from}`): ePoA {r.epoa:.3f}, "
+        f"dPoA mean / std {r.dpoa_mean:.3f} / {r.dpoa_std:.3f}"
+        for r in moved
+    )
+    return (
+        f"The figure pairs every w with one MMDP run, `{ref.partner}`'s (the lowest seed its points were "
+        "evaluated against). The points collected against another MMDP run are re-paired with it by eq. 18 "
+        f"from the per-fire values both `spoa.csv` files keep (the table above gives them as collected): {rows}."
+    )
