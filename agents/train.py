@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from wildfire.checks import MAX_TIMESTEPS, check_int, seed_arg
+from wildfire.checks import MAX_TIMESTEPS, check_int
 from wildfire.files import check_writable, read_json
 
 from .help_format import DefaultsHelpFormatter
@@ -76,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--seed",
-        type=seed_arg,
+        type=int,
         default=0,
         help="training seed (learner i of a separate run: seed * 1000 + i)",
     )

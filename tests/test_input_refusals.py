@@ -234,7 +234,7 @@ def test_timesteps_have_an_upper_bound(tmp_path, capsys, monkeypatch):
     refused(
         capsys, train(tmp_path / "runs", "-n", huge), f"--n-timesteps = {huge} is invalid", "10,000,000,000"
     )
-    monkeypatch.setattr(main_job, "_run_phases", no_work)
+    monkeypatch.setattr(main_job, "main_job", no_work)
     rc = cli.main(
         ["run", "scenario1", "--timesteps", huge, "--runs", str(tmp_path / "runs"), "--no-progress"]
     )
@@ -372,7 +372,7 @@ def test_a_fit_without_critical_states_says_so(states_folder, tmp_path, capsys):
 
 
 def test_refused_commands_leave_no_runs_folder(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(main_job, "_run_phases", no_work)
+    monkeypatch.setattr(main_job, "main_job", no_work)
     runs = tmp_path / "new" / "runs"
     refused(capsys, train(runs, "-params", "bogus_key:1"), "'bogus_key' is not an argument")
     assert not (tmp_path / "new").exists()
@@ -411,7 +411,7 @@ def test_refused_commands_leave_no_runs_folder(tmp_path, capsys, monkeypatch):
 
 
 def test_at_least_two_episodes_where_a_ci_is_computed(runs, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(main_job, "_run_phases", no_work)
+    monkeypatch.setattr(main_job, "main_job", no_work)
     needle = "--episodes = 1 is invalid: an integer >= 2"
     out = tmp_path / "out"
     refused(

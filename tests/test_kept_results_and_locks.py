@@ -144,7 +144,7 @@ def test_a_file_named_like_a_shipped_scenario_but_another_game_is_refused(tmp_pa
     from evaluation.montecarlo.evaluate import main as evaluate_main
 
     other = _other_scenario1(tmp_path / "other", alpha=0.3)
-    monkeypatch.setattr(main_job, "_run_phases", lambda *a: 99)  # the work, never reached
+    monkeypatch.setattr(main_job, "main_job", lambda *a: 99)  # the work, never reached
     assert (
         main(["run", str(other), "--preset", "tiny", "--no-progress", "--runs", str(tmp_path / "runs")]) == 2
     )
@@ -208,7 +208,7 @@ def test_the_game_hash_is_the_games_content():
 @pytest.mark.parametrize(
     "argv, work",
     [
-        (["run", "scenario1", "--preset", "tiny", "--no-progress"], "_run_phases"),
+        (["run", "scenario1", "--preset", "tiny", "--no-progress"], "main_job"),
         (["reproduce", "--preset", "tiny", "--only", "fig7", "--no-progress"], "_reproduce"),
     ],
 )
@@ -231,7 +231,7 @@ def test_a_second_job_on_the_same_runs_folder_is_refused_at_its_start(
         release.wait(120)
         return 0
 
-    monkeypatch.setattr(main_job if work == "_run_phases" else rp, work, first_work)
+    monkeypatch.setattr(main_job if work == "main_job" else rp, work, first_work)
     argv = [*argv, "--runs", str(tmp_path / "runs")]
     if argv[0] == "reproduce":
         argv += ["--results", str(tmp_path / "results")]
@@ -248,7 +248,7 @@ def test_a_second_job_on_the_same_runs_folder_is_refused_at_its_start(
         release.set()
         first.join(120)
     assert got == [0]
-    monkeypatch.setattr(main_job if work == "_run_phases" else rp, work, lambda *a: 0)
+    monkeypatch.setattr(main_job if work == "main_job" else rp, work, lambda *a: 0)
     assert main(argv) == 0  # the lock went with the first job
 
 

@@ -19,7 +19,7 @@ from wildfire.files import check_writable, first_missing
 from .backends import add_backend_args, make_backend
 from .console import guarded, say
 from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob, job_lock
-from .phases import run_evaluations, run_nashgaps, run_report, run_training
+from .phases import evaluate_and_check, run_report, run_training
 from .planning import plan_jobs
 from .settings import DEFAULT_EVAL_WORKERS, PAIRINGS, resolve_settings
 
@@ -201,15 +201,15 @@ def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
             return 2
         limit_threads(1)  # after the checks, which are quick without torch
         try:
-            return _run_phases(args, p, train, evals, backend)
+            return main_job(args, p, train, evals, backend)
         finally:
             backend.close()
 
 
-def _run_phases(
-    args: argparse.Namespace, p: dict, train: list[TrainJob], evals: list[EvalJob], backend
-) -> int:
-    """Training, evaluation and the report on ``backend`` (after the shared-folder check)."""
+def main_job(args: argparse.Namespace, p: dict, train: list[TrainJob], evals: list[EvalJob], backend) -> int:
+    """The main job's phase sequence on ``backend`` (after the shared-folder check): training side
+    by side, ``phases.evaluate_and_check`` (the evaluations, then the MG runs' Nash gap), the report
+    and its summary."""
     try:
         backend.check_shared(Path(args.runs))
     except JobError as e:
@@ -233,16 +233,11 @@ def _run_phases(
         if args.force:
             for e in evals:  # training --force removed the old evaluations with the run folders
                 assert e.state() == "new" or not e.folder.exists()
-        run_evaluations(evals, args.eval_workers, progress, backend)
-        if int(p["nashgap_timesteps"]):
-            run_nashgaps(
-                train,
-                int(p["nashgap_timesteps"]),
-                int(p["nashgap_episodes"]),
-                args.eval_workers,
-                args.eval_seed,
-                backend,
-            )
+        budget = int(p["nashgap_timesteps"])
+        gaps = [(j, budget) for j in train if j.setting == "mg"] if budget else []
+        evaluate_and_check(
+            evals, gaps, int(p["nashgap_episodes"]), args.eval_workers, args.eval_seed, backend, progress
+        )
         say("writing the report (first evaluating the greedy reference, if missing)")
         report = run_report(
             runs,

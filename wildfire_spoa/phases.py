@@ -157,6 +157,23 @@ def run_nashgaps(
         )
 
 
+def evaluate_and_check(
+    evals: list[EvalJob],
+    gaps: list[tuple[TrainJob, int]],
+    nashgap_episodes: int,
+    workers: int,
+    seed: int,
+    backend: Backend,
+    progress: bool,
+) -> None:
+    """The phases after training, in their one order (the main job's and each campaign point's):
+    every run's Monte Carlo evaluation, then the Nash gap of each MG run of ``gaps`` with its
+    best-response budget; what is done is skipped."""
+    run_evaluations(evals, workers, progress, backend)
+    for job, budget in gaps:
+        run_nashgaps([job], budget, nashgap_episodes, workers, seed, backend)
+
+
 def write_report(runs: str, kwargs: dict) -> Path | NothingToReport:
     """``evaluation.report.build.build_report`` over ``runs`` (the report's work, on whichever backend).
     Nothing to report comes back as a value, not raised: a backend hands a raised error back

@@ -32,7 +32,7 @@ from ..backends.base import Backend
 from ..console import guarded, say
 from ..jobs import EvalJob, JobError, TrainJob, job_lock
 from ..main_job import run_parser
-from ..phases import run_evaluations, run_nashgaps, run_report, training_stream
+from ..phases import evaluate_and_check, run_report, training_stream
 from ..planning import plan_jobs
 from ..settings import resolve_settings
 from .experiments import DEFAULT_PRESET, Campaign, Experiment, load_campaign
@@ -436,16 +436,10 @@ def execute(
         f"experiment {exp.id} ({exp.title}): {len(trained)} runs trained, {len(todo_eval)} evaluations, "
         f"{len(todo_gap)} Nash gaps to do"
     )
-    run_evaluations(evals, a.eval_workers, not a.no_progress, backend)
-    for j in todo_gap:
-        run_nashgaps(
-            [j],
-            nashgap_budget(j, exp.nashgap_share),
-            int(p["episodes"]),
-            a.eval_workers,
-            a.eval_seed,
-            backend,
-        )
+    gaps = [(j, nashgap_budget(j, exp.nashgap_share)) for j in todo_gap]
+    evaluate_and_check(
+        evals, gaps, int(p["episodes"]), a.eval_workers, a.eval_seed, backend, not a.no_progress
+    )
     _ledger(
         Path(a.runs),
         {
