@@ -87,6 +87,10 @@ def test_nashconv_is_never_negative_and_the_verdict_claims_no_equilibrium():
     nc = nash_conv(worse)
     assert (nc["value"], nc["ci_low"], nc["ci_high"]) == (0.0, 0.0, 0.0)
     assert nash_conv(a)["value"] == 0.0 and nash_conv(a)["ci_high"] > 0  # agent 1's upper bound
+    both = [dict(x, ci_low=0.1) for x in a]  # each gainer is named, whatever their number
+    assert "agent 0 gains significantly by deviating; agent 1 gains significantly by deviating" in verdict(
+        both
+    )
     _, s = gap_statistics(np.zeros((1, 1, 3)), np.ones((1, 1, 3)), np.array([[7, 7]]))
     assert s["agents"][0]["relative_gain"] is None  # V_i = 0: no relative gain, and no NaN in the JSON
     json.dumps(s, allow_nan=False)

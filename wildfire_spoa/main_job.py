@@ -228,6 +228,8 @@ def main_job(args: argparse.Namespace, p: dict, train: list[TrainJob], evals: li
     )
     t0 = time.time()
 
+    from evaluation.report.build import NothingToReport
+
     def work() -> int:
         run_training(train, backend, args.force, progress)
         if args.force:
@@ -239,16 +241,20 @@ def main_job(args: argparse.Namespace, p: dict, train: list[TrainJob], evals: li
             evals, gaps, int(p["nashgap_episodes"]), args.eval_workers, args.eval_seed, backend, progress
         )
         say("writing the report (first evaluating the greedy reference, if missing)")
-        report = run_report(
-            runs,
-            backend,
-            args.eval_workers,
-            single=p["pairing"] == "single",
-            behaviour_episodes=int(p["behaviour_episodes"]),
-            seed=args.eval_seed,
-            references=True,
-        )
-        summarise(report, list(dict.fromkeys(j.scenario for j in train)))
+        try:
+            report = run_report(
+                runs,
+                backend,
+                args.eval_workers,
+                single=p["pairing"] == "single",
+                behaviour_episodes=int(p["behaviour_episodes"]),
+                seed=args.eval_seed,
+                references=True,
+            )
+        except NothingToReport as e:  # one setting alone (--settings mmdp) has no pair to report yet
+            say(f"trained and evaluated; no report yet: {e}")
+        else:
+            summarise(report, list(dict.fromkeys(j.scenario for j in train)))
         say(f"done in {(time.time() - t0) / 60:.1f} min")
         return 0
 

@@ -126,9 +126,8 @@ def verdict(agents: list[dict]) -> str:
         )
     gainers = [str(a["agent"]) for a in agents if a["ci_low"] > 0]
     if gainers:
-        tail = (
-            f"agent {', '.join(gainers)} gains significantly by deviating: the MG side is not at equilibrium"
-        )
+        tail = "; ".join(f"agent {g} gains significantly by deviating" for g in gainers)
+        tail += ": the MG side is not at equilibrium"
     else:
         tail = (
             "no deviation found gains significantly; a learned best response bounds the gap from below "
