@@ -23,24 +23,48 @@ def test_the_game_is_what_differs_from_scenario_1():
 
 
 def _row(sc: str, epoa: float, n_states: int) -> pd.DataFrame:
-    return pd.DataFrame([{"scenario": sc, "epoa": epoa, "epoa_ci_low": epoa - 0.01, "epoa_ci_high": epoa + 0.02,
-                          "authors_epoa": epoa - 0.05, "dpoa_mean": 0.1, "dpoa_std": 0.2, "dpoa_max": 0.9,
-                          "n_critical": 7, "n_states": n_states}])  # fmt: skip
+    return pd.DataFrame(
+        [
+            {
+                "scenario": sc,
+                "epoa": epoa,
+                "epoa_ci_low": epoa - 0.01,
+                "epoa_ci_high": epoa + 0.02,
+                "authors_epoa": epoa - 0.05,
+                "dpoa_mean": 0.1,
+                "dpoa_std": 0.2,
+                "dpoa_max": 0.9,
+                "n_critical": 7,
+                "n_states": n_states,
+            }
+        ]
+    )
 
 
 def test_each_experiment_beyond_table3_gets_its_rows_in_the_campaigns_order(tmp_path):
-    camp = parse_campaign({
-        "experiments": [
-            {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]},
-            {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.0", "scenario1-w0.4", "scenario1-w0.8"],
-             "settings": ["mg"], "needs": ["table3"]},
-            {"id": "fig7", "title": "Fig. 7", "scenarios": ["windy1"]},
-            {"id": "fig6", "title": "Fig. 6", "scenarios": ["agents6"]},
-        ],
-        "paper": {"table3": PAPER},
-    })  # fmt: skip
-    for sc, epoa, n in (("scenario1", 9.0, 169), ("scenario1-w0.4", 1.3, 169), ("scenario1-w0.0", 1.1, 169),
-                        ("agents6", 1.25, 324)):  # fmt: skip
+    camp = parse_campaign(
+        {
+            "experiments": [
+                {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]},
+                {
+                    "id": "fig8",
+                    "title": "Fig. 8",
+                    "scenarios": ["scenario1-w0.0", "scenario1-w0.4", "scenario1-w0.8"],
+                    "settings": ["mg"],
+                    "needs": ["table3"],
+                },
+                {"id": "fig7", "title": "Fig. 7", "scenarios": ["windy1"]},
+                {"id": "fig6", "title": "Fig. 6", "scenarios": ["agents6"]},
+            ],
+            "paper": {"table3": PAPER},
+        }
+    )
+    for sc, epoa, n in (
+        ("scenario1", 9.0, 169),
+        ("scenario1-w0.4", 1.3, 169),
+        ("scenario1-w0.0", 1.1, 169),
+        ("agents6", 1.25, 324),
+    ):
         (tmp_path / sc).mkdir()
         _row(sc, epoa, n).to_csv(tmp_path / sc / "table3.csv", index=False)
     md = figure_numbers_markdown(camp, tmp_path)
@@ -54,6 +78,10 @@ def test_each_experiment_beyond_table3_gets_its_rows_in_the_campaigns_order(tmp_
     assert "Not run yet: scenario1-w0.8." in fig8
     assert md.split("### fig7: Fig. 7")[1].split("###")[0].strip() == "Not run yet."
     assert "| agents6 | 20x20 forest; 6 agents in teams {0,1} {2,3} {4,5};" in md and "7 of 324 |" in md
-    only_t3 = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]}],
-                              "paper": {"table3": PAPER}})  # fmt: skip
+    only_t3 = parse_campaign(
+        {
+            "experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]}],
+            "paper": {"table3": PAPER},
+        }
+    )
     assert figure_numbers_markdown(only_t3, tmp_path) == ""

@@ -27,8 +27,12 @@ PAPER = {
     "scenario1": {"epoa": 1.22, "dpoa_mean": 0.10, "dpoa_std": 0.16, "dpoa_max": 0.85},
     "scenario2": {"epoa": 1.18, "dpoa_mean": 0.085, "dpoa_std": 0.15, "dpoa_max": 0.99},
 }
-CAMP = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1", "scenario2"]}],
-                       "paper": {"table3": PAPER}})  # fmt: skip
+CAMP = parse_campaign(
+    {
+        "experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1", "scenario2"]}],
+        "paper": {"table3": PAPER},
+    }
+)
 
 
 def _finished_run(runs: Path, scenario: str, setting: str, steps: int, episodes: int, game=None) -> Path:
@@ -72,8 +76,17 @@ def test_collecting_a_tiny_run_over_a_kept_long_row_is_refused_before_any_work(t
     _plan("--collect-only", "--runs", str(tiny), "--results", str(res), "--replace-kept")
     # runs this command would train (Fig. 7's, trained again) are measured as it would make them
     with pytest.raises(JobError, match=r"fig7's row windy1/mmdp/seed0, made with the long preset"):
-        _plan("--preset", "tiny", "--only", "fig7", "--retrain-collected", "--runs", str(tmp_path / "runs"),
-              "--results", str(res))  # fmt: skip
+        _plan(
+            "--preset",
+            "tiny",
+            "--only",
+            "fig7",
+            "--retrain-collected",
+            "--runs",
+            str(tmp_path / "runs"),
+            "--results",
+            str(res),
+        )
 
 
 def test_a_run_with_fewer_episodes_or_steps_may_not_replace_a_kept_row():
@@ -97,8 +110,10 @@ def _report(root: Path, scenario: str) -> Path:
     pd.DataFrame({"x": [0, 1], "y": [0, 1], "spoa": [1.0, 1.5]}).to_csv(
         rep / scenario / "spoa.csv", index=False
     )
-    pair = {k: {"folder": str((root / "runs" / scenario / k / "seed0" / "eval").resolve()), "sources": None}
-            for k in ("mg", "mmdp")}  # fmt: skip
+    pair = {
+        k: {"folder": str((root / "runs" / scenario / k / "seed0" / "eval").resolve()), "sources": None}
+        for k in ("mg", "mmdp")
+    }
     (rep / scenario / "spoa.json").write_text(json.dumps({"summary": {}, **pair}))
     return rep
 
@@ -242,8 +257,10 @@ def test_a_second_job_on_the_same_runs_folder_is_refused_at_its_start(
         assert entered.wait(300)
         assert main(argv) == 2
         err = [x for x in capsys.readouterr().err.splitlines() if x.startswith("error")]
-        assert err == [f"error: another wildfire-spoa job is using {tmp_path / 'runs'} (pid {os.getpid()}): "
-                       "let it finish, or stop it first"]  # fmt: skip
+        assert err == [
+            f"error: another wildfire-spoa job is using {tmp_path / 'runs'} (pid {os.getpid()}): "
+            "let it finish, or stop it first"
+        ]
     finally:
         release.set()
         first.join(120)

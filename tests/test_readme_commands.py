@@ -29,10 +29,27 @@ PAGES = (README, *sorted((ROOT / "docs").glob("*.md")))  # the README and the pa
 TINY_TRAIN = ["-n", "1024", "--n-envs", "4", "-params", "n_steps:32", "batch_size:64", "n_epochs:1"]
 TINY = load_presets()["tiny"]  # its Nash-gap and clone budgets, on the main job's own blocks
 TINY_WARM_START = next(a for a in TINY["train_args"] if a.startswith("warm_start:"))
-TINY_JOB = ["--timesteps", "1024", "--episodes", "2", "--behaviour-episodes", "2", "--save-freq", "512",
-            "--nashgap-timesteps", str(TINY["nashgap_timesteps"]), "--nashgap-episodes", str(TINY["nashgap_episodes"]),
-            "--no-progress", "-params", "n_envs:4", "n_steps:32", "batch_size:64", "n_epochs:1",
-            TINY_WARM_START]  # fmt: skip
+TINY_JOB = [
+    "--timesteps",
+    "1024",
+    "--episodes",
+    "2",
+    "--behaviour-episodes",
+    "2",
+    "--save-freq",
+    "512",
+    "--nashgap-timesteps",
+    str(TINY["nashgap_timesteps"]),
+    "--nashgap-episodes",
+    str(TINY["nashgap_episodes"]),
+    "--no-progress",
+    "-params",
+    "n_envs:4",
+    "n_steps:32",
+    "batch_size:64",
+    "n_epochs:1",
+    TINY_WARM_START,
+]
 # the campaign cut to one scenario per experiment that the README names (the shipped one is days long)
 TINY_CAMPAIGN = """experiments:
   - {id: table3, title: Table 3, scenarios: [scenario1]}
@@ -40,8 +57,17 @@ TINY_CAMPAIGN = """experiments:
 paper:
   table3: {scenario1: {epoa: 1.22, dpoa_mean: 0.1, dpoa_std: 0.16, dpoa_max: 0.85}}
 """
-TINY_REPRODUCE = ["--preset", "tiny", "--campaign", "tiny_campaign.yaml", "--runs", "reproduce",
-                  "--results", "results", "--no-progress"]  # fmt: skip
+TINY_REPRODUCE = [
+    "--preset",
+    "tiny",
+    "--campaign",
+    "tiny_campaign.yaml",
+    "--runs",
+    "reproduce",
+    "--results",
+    "results",
+    "--no-progress",
+]
 SKIPPED = ("tensorboard ", "mkdir ", "cp ")  # other programs
 # flags that shrink a wildfire-spoa subcommand's budget, from its argv (sys.executable -m wildfire_spoa CMD ...)
 SHRINK_SUBCOMMAND = {
@@ -94,8 +120,13 @@ def shrink(cmd: str, k: int) -> list[str] | None:
 
 def test_the_docs_have_commands_of_every_kind():
     cmds = commands(PAGES)
-    for prefix in ("wildfire-spoa run", "python -m agents.train", "wildfire-spoa evaluate",
-                   "wildfire-spoa spoa", "wildfire-spoa report"):  # fmt: skip
+    for prefix in (
+        "wildfire-spoa run",
+        "python -m agents.train",
+        "wildfire-spoa evaluate",
+        "wildfire-spoa spoa",
+        "wildfire-spoa report",
+    ):
         assert any(c.startswith(prefix) for c in cmds), prefix
     assert all(shrink(c, 0) is not None or c.startswith(SKIPPED) for c in cmds)
 

@@ -90,9 +90,19 @@ def test_campaign_refuses_bad_fields_by_name(extra, field):
 
 
 def test_comparison_against_the_paper_and_the_target():
-    row = {"scenario": "scenario1", "epoa": 1.30, "dpoa_mean": 0.2, "dpoa_std": 0.1, "dpoa_max": 0.9,
-           "epoa_ci_low": 1.25, "epoa_ci_high": 1.35, "authors_epoa": 1.35, "authors_dpoa_mean": 0.1,
-           "authors_dpoa_std": 0.2, "authors_dpoa_max": 0.9}  # fmt: skip
+    row = {
+        "scenario": "scenario1",
+        "epoa": 1.30,
+        "dpoa_mean": 0.2,
+        "dpoa_std": 0.1,
+        "dpoa_max": 0.9,
+        "epoa_ci_low": 1.25,
+        "epoa_ci_high": 1.35,
+        "authors_epoa": 1.35,
+        "authors_dpoa_mean": 0.1,
+        "authors_dpoa_std": 0.2,
+        "authors_dpoa_max": 0.9,
+    }
     camp = parse_campaign(_camp())
     cmp = comparison_table(camp, pd.DataFrame([row]))
     r = cmp.iloc[0]
@@ -133,8 +143,20 @@ def test_fig8_takes_w_from_the_games_and_prefers_the_w_variant():
 
 
 def _reproduce(tmp_path: Path, *extra: str) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "wildfire_spoa", "reproduce", "--preset", "tiny", "--runs", str(tmp_path / "runs"),
-           "--results", str(tmp_path / "results"), "--no-progress", *extra]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "wildfire_spoa",
+        "reproduce",
+        "--preset",
+        "tiny",
+        "--runs",
+        str(tmp_path / "runs"),
+        "--results",
+        str(tmp_path / "results"),
+        "--no-progress",
+        *extra,
+    ]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=900)
 
 
@@ -160,12 +182,30 @@ def test_reproduce_refuses_bad_input_before_any_work(tmp_path):
 def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     camp = {
         "experiments": [
-            {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"], "nashgap_share": 0.5,
-             "behaviour_states": {"scenario1": [[7, 7]]}, "paper_coordinates": "walled", "heatmaps": "fig5_spoa"},
-            {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.4"], "settings": ["mg"], "needs": ["table3"]},
+            {
+                "id": "table3",
+                "title": "Table 3",
+                "scenarios": ["scenario1"],
+                "nashgap_share": 0.5,
+                "behaviour_states": {"scenario1": [[7, 7]]},
+                "paper_coordinates": "walled",
+                "heatmaps": "fig5_spoa",
+            },
+            {
+                "id": "fig8",
+                "title": "Fig. 8",
+                "scenarios": ["scenario1-w0.4"],
+                "settings": ["mg"],
+                "needs": ["table3"],
+            },
         ],
-        "paper": {"table3": {**PAPER, "scenario2": {"epoa": 1.18, "dpoa_mean": 0.085, "dpoa_std": 0.15, "dpoa_max": 0.99}}},
-    }  # fmt: skip
+        "paper": {
+            "table3": {
+                **PAPER,
+                "scenario2": {"epoa": 1.18, "dpoa_mean": 0.085, "dpoa_std": 0.15, "dpoa_max": 0.99},
+            }
+        },
+    }
     path = tmp_path / "camp.yaml"
     path.write_text(json.dumps(camp))
     r = _reproduce(tmp_path, "--campaign", str(path), "--only", "fig8")
@@ -269,8 +309,13 @@ def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(t
         "--results",
         str(results),
     ]
-    for extra, want in (([], ["scenario2/mmdp/seed0", "scenario2/mg/seed0"]),
-                        (["--retrain-collected"], ["scenario1/mmdp/seed0", "scenario1/mg/seed0", "scenario2/mmdp/seed0", "scenario2/mg/seed0"])):  # fmt: skip
+    for extra, want in (
+        ([], ["scenario2/mmdp/seed0", "scenario2/mg/seed0"]),
+        (
+            ["--retrain-collected"],
+            ["scenario1/mmdp/seed0", "scenario1/mg/seed0", "scenario2/mmdp/seed0", "scenario2/mg/seed0"],
+        ),
+    ):
         _, planned = plan(build_parser(presets).parse_args(argv + extra), presets)
         (item,) = planned
         train, evals = item.train, item.evals
@@ -296,8 +341,17 @@ def test_a_collection_killed_mid_swap_does_not_make_the_next_plan_retrain_what_i
     mini = tmp_path / "camp.yaml"
     mini.write_text(json.dumps(_camp()))
     presets = load_presets()
-    argv = ["reproduce", "--preset", "tiny", "--campaign", str(mini), "--runs", str(tmp_path / "runs"),
-            "--results", str(tmp_path / "results")]  # fmt: skip
+    argv = [
+        "reproduce",
+        "--preset",
+        "tiny",
+        "--campaign",
+        str(mini),
+        "--runs",
+        str(tmp_path / "runs"),
+        "--results",
+        str(tmp_path / "results"),
+    ]
     _, (item,) = plan(build_parser(presets).parse_args(argv), presets)
     train, evals = item.train, item.evals
     assert (train, evals) == ([], []) and (tmp_path / "results" / "campaign.json").is_file()
@@ -319,8 +373,19 @@ def test_a_collected_run_kept_for_a_later_experiment_trains_in_that_experiments_
     runs = [{"folder": f, "trained": True, "evaluated": True} for f in t3]
     (results / "campaign.json").write_text(json.dumps({"experiments": [{"id": "table3", "runs": runs}]}))
     presets = load_presets()
-    argv = ["reproduce", "--preset", "tiny", "--only", "fig7", "fig4", "fig8", "--runs", str(tmp_path / "runs"),
-            "--results", str(results)]  # fmt: skip
+    argv = [
+        "reproduce",
+        "--preset",
+        "tiny",
+        "--only",
+        "fig7",
+        "fig4",
+        "fig8",
+        "--runs",
+        str(tmp_path / "runs"),
+        "--results",
+        str(results),
+    ]
 
     def turns() -> dict[str, tuple[list[str], list[str]]]:
         _, planned = plan(build_parser(presets).parse_args(argv), presets)
@@ -364,8 +429,15 @@ def test_a_report_that_fails_leaves_results_as_it_was(tmp_path, monkeypatch, cap
     results = tmp_path / "results"
     results.mkdir()
     (results / "campaign.json").write_text('{"experiments": []}')
-    args = argparse.Namespace(runs=str(tmp_path / "runs"), results=str(results), collect_only=True, eval_workers=1,
-                              pairing="single", eval_seed=0, preset="tiny")  # fmt: skip
+    args = argparse.Namespace(
+        runs=str(tmp_path / "runs"),
+        results=str(results),
+        collect_only=True,
+        eval_workers=1,
+        pairing="single",
+        eval_seed=0,
+        preset="tiny",
+    )
     planned = [PlannedExperiment(camp.experiments[0], None, {"behaviour_episodes": 4}, [], [])]
 
     def fails(*a, **k):
@@ -404,11 +476,23 @@ def test_results_are_collected_after_each_experiment_that_did_work(tmp_path, mon
             pass
 
     ids = ["table3", "fig7", "fig4"]
-    camp = parse_campaign({"experiments": [{"id": i, "title": i, "scenarios": ["scenario1"]} for i in ids],
-                           "paper": {"table3": PAPER}})  # fmt: skip
+    camp = parse_campaign(
+        {
+            "experiments": [{"id": i, "title": i, "scenarios": ["scenario1"]} for i in ids],
+            "paper": {"table3": PAPER},
+        }
+    )
     planned = [PlannedExperiment(e, None, {"behaviour_episodes": 4}, [], []) for e in camp.experiments]
-    args = argparse.Namespace(runs=str(tmp_path / "runs"), results=str(tmp_path / "results"), collect_only=False,
-                              eval_workers=1, pairing="single", eval_seed=0, preset="tiny", no_progress=True)  # fmt: skip
+    args = argparse.Namespace(
+        runs=str(tmp_path / "runs"),
+        results=str(tmp_path / "results"),
+        collect_only=False,
+        eval_workers=1,
+        pairing="single",
+        eval_seed=0,
+        preset="tiny",
+        no_progress=True,
+    )
     events: list[str] = []
 
     def turns(planned, backend, progress):
@@ -463,8 +547,14 @@ def test_a_point_finished_ahead_of_its_turn_is_evaluated_and_collected_alone(tmp
         def check_shared(self, runs):
             pass
 
-    camp = parse_campaign({"experiments": [{"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.6"],
-                                            "settings": ["mg"]}], "paper": {"table3": PAPER}})  # fmt: skip
+    camp = parse_campaign(
+        {
+            "experiments": [
+                {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.6"], "settings": ["mg"]}
+            ],
+            "paper": {"table3": PAPER},
+        }
+    )
     run = lambda key: SimpleNamespace(key=key)  # noqa: E731
     train = [run("scenario1/mmdp/seed0"), run("scenario1-w0.6/mg/seed0"), run("scenario1-w0.8/mg/seed0")]
     evals = [SimpleNamespace(train=j) for j in train]
@@ -485,8 +575,9 @@ def test_a_point_finished_ahead_of_its_turn_is_evaluated_and_collected_alone(tmp
     monkeypatch.setattr(rp, "trained_in_turn", turns)
     monkeypatch.setattr(rp, "execute", execute)
     monkeypatch.setattr(rp, "collect", lambda *a: events.append(("collect",)) or tmp_path)
-    args = argparse.Namespace(runs=str(tmp_path / "runs"), collect_only=False, no_progress=True,
-                              results=str(tmp_path / "results"))  # fmt: skip
+    args = argparse.Namespace(
+        runs=str(tmp_path / "runs"), collect_only=False, no_progress=True, results=str(tmp_path / "results")
+    )
     assert rp._reproduce(args, camp, [item], Local()) == 0
     every = [j.key for j in train]
     assert events == [
@@ -539,8 +630,18 @@ def test_a_share_whose_runs_would_have_no_partner_is_refused_before_any_work(tmp
     from wildfire_spoa.settings import load_presets
 
     presets = load_presets()
-    argv = ["reproduce", "--preset", "tiny", "--runs", str(tmp_path / "runs"), "--results", str(tmp_path / "res"),
-            "--only", "fig8", "--scenarios"]  # fmt: skip
+    argv = [
+        "reproduce",
+        "--preset",
+        "tiny",
+        "--runs",
+        str(tmp_path / "runs"),
+        "--results",
+        str(tmp_path / "res"),
+        "--only",
+        "fig8",
+        "--scenarios",
+    ]
     with pytest.raises(JobError, match="scenario1/mmdp/seed0, which is neither trained"):
         plan(build_parser(presets).parse_args([*argv, "scenario1-w0.2"]), presets)
     _, planned = plan(build_parser(presets).parse_args([*argv, "scenario1-w0.2", "scenario1"]), presets)
@@ -565,8 +666,20 @@ def test_fig8s_mmdp_run_is_trained_where_table3s_pair_is_done_elsewhere(tmp_path
     done = [{"folder": f"scenario1/{st}/seed0", "trained": True, "evaluated": True} for st in ("mg", "mmdp")]
     (results / "campaign.json").write_text(json.dumps({"experiments": [{"id": "table3", "runs": done}]}))
     presets = load_presets()
-    argv = ["reproduce", "--preset", "tiny", "--runs", str(tmp_path / "runs"), "--results", str(results),
-            "--only", "fig8", "--scenarios", "scenario1", "scenario1-w0.2"]  # fmt: skip
+    argv = [
+        "reproduce",
+        "--preset",
+        "tiny",
+        "--runs",
+        str(tmp_path / "runs"),
+        "--results",
+        str(results),
+        "--only",
+        "fig8",
+        "--scenarios",
+        "scenario1",
+        "scenario1-w0.2",
+    ]
     _, planned = plan(build_parser(presets).parse_args(argv), presets)
     todo = {f"{j.scenario}/{j.setting}" for x in planned for j in x.train}
     assert todo == {"scenario1-w0.2/mg", "scenario1/mmdp"}
@@ -597,14 +710,21 @@ def test_every_experiments_runs_train_in_one_pool_each_evaluated_when_its_own_ar
     def job(sc: str, setting: str) -> TrainJob:
         return TrainJob(sc, setting, 0, tmp_path / "runs", 1024, "tiny", 512)
 
-    camp = parse_campaign({
-        "experiments": [
-            {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]},
-            {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.6", "scenario1-w0.8"], "settings": ["mg"],
-             "needs": ["table3"]},
-        ],
-        "paper": {"table3": PAPER},
-    })  # fmt: skip
+    camp = parse_campaign(
+        {
+            "experiments": [
+                {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]},
+                {
+                    "id": "fig8",
+                    "title": "Fig. 8",
+                    "scenarios": ["scenario1-w0.6", "scenario1-w0.8"],
+                    "settings": ["mg"],
+                    "needs": ["table3"],
+                },
+            ],
+            "paper": {"table3": PAPER},
+        }
+    )
     a, p = argparse.Namespace(runs=str(tmp_path / "runs")), {"seeds": [0]}
     s1_mmdp, s1_mg, w_mg, w2_mg = (
         job("scenario1", "mmdp"),
@@ -612,8 +732,10 @@ def test_every_experiments_runs_train_in_one_pool_each_evaluated_when_its_own_ar
         job("scenario1-w0.6", "mg"),
         job("scenario1-w0.8", "mg"),
     )
-    planned = [PlannedExperiment(camp.by_id("table3"), a, p, [s1_mmdp, s1_mg], []),
-               PlannedExperiment(camp.by_id("fig8"), a, p, [s1_mmdp, w_mg, w2_mg], [])]  # fmt: skip
+    planned = [
+        PlannedExperiment(camp.by_id("table3"), a, p, [s1_mmdp, s1_mg], []),
+        PlannedExperiment(camp.by_id("fig8"), a, p, [s1_mmdp, w_mg, w2_mg], []),
+    ]
     for item, trained, _, unit in trained_in_turn(planned, Pool(), progress=False):
         events.append(("evaluate", item.experiment.id, [j.key for j in trained], sorted(unit or [])))
     s1_mmdp, s1_mg, w_mg, w2_mg = (j.key for j in (s1_mmdp, s1_mg, w_mg, w2_mg))

@@ -21,27 +21,44 @@ PAPER = {
     "scenario1": {"epoa": 1.22, "dpoa_mean": 0.10, "dpoa_std": 0.16, "dpoa_max": 0.85},
     "scenario2": {"epoa": 1.18, "dpoa_mean": 0.085, "dpoa_std": 0.15, "dpoa_max": 0.99},
 }
-CAMP = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1", "scenario2"],
-                                        "heatmaps": "fig5_spoa"}],
-                       "paper": {"table3": PAPER}})  # fmt: skip
+CAMP = parse_campaign(
+    {
+        "experiments": [
+            {
+                "id": "table3",
+                "title": "Table 3",
+                "scenarios": ["scenario1", "scenario2"],
+                "heatmaps": "fig5_spoa",
+            }
+        ],
+        "paper": {"table3": PAPER},
+    }
+)
 
 
 def _report(root: Path, scenario: str, epoa: float, seed: int = 0) -> Path:
     """A report folder with one scenario's Table 3 row, sPoA table and heatmap, made from the pair
     of ``seed``."""
     rep = root / "report"
-    row = {c: 0.0 for c in TABLE3_COLUMNS} | {"scenario": scenario, "epoa": epoa, "epoa_ci_low": epoa - 0.01,
-                                              "epoa_ci_high": epoa + 0.01, "sign": "nonpositive",
-                                              "mg_runs": str((root / "runs" / scenario / "mg" / "seed0").resolve()),
-                                              "mmdp_runs": "x"}  # fmt: skip
+    row = {c: 0.0 for c in TABLE3_COLUMNS} | {
+        "scenario": scenario,
+        "epoa": epoa,
+        "epoa_ci_low": epoa - 0.01,
+        "epoa_ci_high": epoa + 0.01,
+        "sign": "nonpositive",
+        "mg_runs": str((root / "runs" / scenario / "mg" / "seed0").resolve()),
+        "mmdp_runs": "x",
+    }
     (rep / scenario).mkdir(parents=True)
     pd.DataFrame([row]).to_csv(rep / "table3.csv", index=False)
     pd.DataFrame({"x": [0, 1, 2], "y": [0, 1, 2], "spoa": [1.0, 1.5, 2.0]}).to_csv(
         rep / scenario / "spoa.csv", index=False
     )
     (rep / scenario / "spoa_heatmap.png").write_bytes(b"png of " + scenario.encode())
-    pair = {k: {"folder": str((root / "runs" / scenario / k / f"seed{seed}" / "eval").resolve()), "sources": None}
-            for k in ("mg", "mmdp")}  # fmt: skip
+    pair = {
+        k: {"folder": str((root / "runs" / scenario / k / f"seed{seed}" / "eval").resolve()), "sources": None}
+        for k in ("mg", "mmdp")
+    }
     (rep / scenario / "spoa.json").write_text(json.dumps({"summary": {}, **pair}))
     return rep
 
@@ -120,11 +137,15 @@ def test_a_later_collection_elsewhere_keeps_earlier_scenarios(tmp_path):
 
 
 def test_record_and_ledger_merging_rules():
-    old = [{"folder": "s/mg/seed0", "trained": True, "evaluated": True, "commit": "old"},
-           {"folder": "s/mmdp/seed0", "trained": False, "evaluated": False, "commit": None}]  # fmt: skip
-    new = [{"folder": "s/mg/seed0", "trained": False, "evaluated": False, "commit": None},
-           {"folder": "s/mmdp/seed0", "trained": True, "evaluated": False, "commit": "new"},
-           {"folder": "t/mg/seed0", "trained": False, "evaluated": False, "commit": None}]  # fmt: skip
+    old = [
+        {"folder": "s/mg/seed0", "trained": True, "evaluated": True, "commit": "old"},
+        {"folder": "s/mmdp/seed0", "trained": False, "evaluated": False, "commit": None},
+    ]
+    new = [
+        {"folder": "s/mg/seed0", "trained": False, "evaluated": False, "commit": None},
+        {"folder": "s/mmdp/seed0", "trained": True, "evaluated": False, "commit": "new"},
+        {"folder": "t/mg/seed0", "trained": False, "evaluated": False, "commit": None},
+    ]
     got = merge_records(new, old)
     assert [r["commit"] for r in got] == ["old", "new", None]  # kept only where this machine has nothing
     other_seed = {"folder": "s/mg/seed2", "trained": True, "evaluated": True, "commit": "paper preset"}
@@ -154,8 +175,19 @@ def test_a_collection_of_other_seeds_does_not_replace_the_pair_it_lacks(tmp_path
 def _curves(rep: Path, scenario: str, seeds: dict[int, float], last_step: int = 1000) -> None:
     """The report's learning curves of ``scenario``: per seed a straight line to ``seeds[seed]``."""
     steps = np.linspace(0, last_step, 11)
-    rows = [pd.DataFrame({"setting": st, "seed": f"seed{sd}", "metric": "healthy_fraction", "step": steps,
-                          "value": end * steps / last_step}) for sd, end in seeds.items() for st in ("mg", "mmdp")]  # fmt: skip
+    rows = [
+        pd.DataFrame(
+            {
+                "setting": st,
+                "seed": f"seed{sd}",
+                "metric": "healthy_fraction",
+                "step": steps,
+                "value": end * steps / last_step,
+            }
+        )
+        for sd, end in seeds.items()
+        for st in ("mg", "mmdp")
+    ]
     pd.concat(rows).to_csv(rep / scenario / "fig4_learning_curves.csv", index=False)
 
 
@@ -257,8 +289,15 @@ def test_cpu_minutes_count_the_nash_gap(tmp_path):
         writer.close()
         for name, minutes in (("eval_before", before), ("eval_after", after)):
             (gap / f"agent{agent}" / name).mkdir(parents=True)
-            (gap / f"agent{agent}" / name / "eval.json").write_text(json.dumps(
-                {"complete": True, "started": "2026-01-01T00:00:00", "finished": f"2026-01-01T00:{minutes:02d}:00"}))  # fmt: skip
+            (gap / f"agent{agent}" / name / "eval.json").write_text(
+                json.dumps(
+                    {
+                        "complete": True,
+                        "started": "2026-01-01T00:00:00",
+                        "finished": f"2026-01-01T00:{minutes:02d}:00",
+                    }
+                )
+            )
     (gap / "nashgap.json").write_text(json.dumps({"workers": 3}))
     dest = tmp_path / "results"
     write_results(CAMP, runs, _report(tmp_path, "scenario1", 1.30), dest, "tiny", [])
@@ -307,10 +346,20 @@ def test_an_experiments_heatmaps_take_every_kept_scenario(tmp_path):
     machine too; an experiment none of whose scenarios is kept has no figure."""
     from PIL import Image
 
-    camp = parse_campaign({"experiments": [
-        {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"], "heatmaps": "fig5_spoa"},
-        {"id": "fig6", "title": "Fig. 6", "scenarios": ["agents4", "agents6"], "heatmaps": "fig6_spoa"},
-    ], "paper": {"table3": {"scenario1": PAPER["scenario1"]}}})  # fmt: skip
+    camp = parse_campaign(
+        {
+            "experiments": [
+                {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"], "heatmaps": "fig5_spoa"},
+                {
+                    "id": "fig6",
+                    "title": "Fig. 6",
+                    "scenarios": ["agents4", "agents6"],
+                    "heatmaps": "fig6_spoa",
+                },
+            ],
+            "paper": {"table3": {"scenario1": PAPER["scenario1"]}},
+        }
+    )
     dest, a, b = tmp_path / "results", tmp_path / "a", tmp_path / "b"
     (a / "runs").mkdir(parents=True)
     write_results(camp, a / "runs", _report(a, "agents4", 1.40), dest, "tiny", [])
@@ -327,8 +376,12 @@ def test_an_experiments_heatmaps_take_every_kept_scenario(tmp_path):
 def test_the_reports_heatmaps_figure_is_copied_unless_an_experiment_redraws_it(tmp_path):
     """The report draws Fig. 5 from the scenarios it has; results/ redraws the figure an experiment
     names from every kept scenario, and copies the report's when none names it."""
-    plain = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]}],
-                            "paper": {"table3": {"scenario1": PAPER["scenario1"]}}})  # fmt: skip
+    plain = parse_campaign(
+        {
+            "experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]}],
+            "paper": {"table3": {"scenario1": PAPER["scenario1"]}},
+        }
+    )
     for camp, root in ((CAMP, "named"), (plain, "plain")):
         rep = _report(tmp_path / root, "scenario1", 1.30)
         (rep / "fig5_spoa.png").write_bytes(b"the report's fig5")
@@ -405,9 +458,19 @@ def test_fig8_keeps_the_points_collected_on_other_machines(tmp_path, monkeypatch
     (which holds only the variants trained there)."""
     import evaluation.report.plots
 
-    camp = parse_campaign({"experiments": [{"id": "fig8", "title": "Fig. 8", "settings": ["mg"],
-                                            "scenarios": ["scenario1-w0.0", "scenario1-w0.4", "scenario1-w0.8"]}],
-                           "paper": {"table3": PAPER}})  # fmt: skip
+    camp = parse_campaign(
+        {
+            "experiments": [
+                {
+                    "id": "fig8",
+                    "title": "Fig. 8",
+                    "settings": ["mg"],
+                    "scenarios": ["scenario1-w0.0", "scenario1-w0.4", "scenario1-w0.8"],
+                }
+            ],
+            "paper": {"table3": PAPER},
+        }
+    )
     drawn = []
 
     def fake_plot(weights, means, stds, stem):
@@ -502,9 +565,15 @@ def test_the_mmdp_run_a_fig8_variant_borrows_is_collected_with_it(tmp_path):
 
     from wildfire_spoa.campaign.reproduce import collected_runs
 
-    camp = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]},
-                                           {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.4"],
-                                            "settings": ["mg"]}], "paper": {"table3": PAPER}})  # fmt: skip
+    camp = parse_campaign(
+        {
+            "experiments": [
+                {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]},
+                {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.4"], "settings": ["mg"]},
+            ],
+            "paper": {"table3": PAPER},
+        }
+    )
     for relative in (False, True):
         root = tmp_path / f"relative{relative}"
         _trained_run(root / "runs", "scenario1", "mmdp")
@@ -526,9 +595,15 @@ def test_fig8s_own_mmdp_run_leaves_table3s_record_of_that_folder_alone(tmp_path)
     CPU-hours count both runs."""
     from wildfire_spoa.settings import DEFAULT_EVAL_WORKERS
 
-    camp = parse_campaign({"experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]},
-                                           {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.4"],
-                                            "settings": ["mg"]}], "paper": {"table3": PAPER}})  # fmt: skip
+    camp = parse_campaign(
+        {
+            "experiments": [
+                {"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]},
+                {"id": "fig8", "title": "Fig. 8", "scenarios": ["scenario1-w0.4"], "settings": ["mg"]},
+            ],
+            "paper": {"table3": PAPER},
+        }
+    )
 
     def trained(root: Path, scenario: str, setting: str, commit: str) -> None:
         _trained_run(root / "runs", scenario, setting)
@@ -566,10 +641,24 @@ def test_the_readme_names_the_machines_of_trained_runs_only():
     from wildfire_spoa.campaign.results_readme import readme
 
     machine = {"cpus": 2, "processor": "x86_64"}
-    started = {"folder": "scenario1/mmdp/seed0", "trained": False, "evaluated": False, "commit": "c",
-               "machine": machine, "train_minutes": None, "eval_minutes": None}  # fmt: skip
-    exp = {"id": "table3", "title": "T", "status": "not started", "runs": [started], "files": [],
-           "behaviour_states_paper": {}, "behaviour_states_forest": {}}  # fmt: skip
+    started = {
+        "folder": "scenario1/mmdp/seed0",
+        "trained": False,
+        "evaluated": False,
+        "commit": "c",
+        "machine": machine,
+        "train_minutes": None,
+        "eval_minutes": None,
+    }
+    exp = {
+        "id": "table3",
+        "title": "T",
+        "status": "not started",
+        "runs": [started],
+        "files": [],
+        "behaviour_states_paper": {},
+        "behaviour_states_forest": {},
+    }
     row = next(line for line in readme(CAMP, [exp], "", "", 0.0).splitlines() if line.startswith("| table3"))
     assert "| not started | 0/1 | — | — |" in row
     exp["runs"] = [started | {"trained": True}]
@@ -586,12 +675,22 @@ def test_the_readme_names_every_commit_and_machine_that_trained_a_run(tmp_path):
     _trained_run(tmp_path, "scenario1", "mmdp")
     conf = tmp_path / "scenario1" / "mmdp" / "seed0" / "config.json"
     a, b = {"cpus": 2, "processor": "x86_64"}, {"cpus": 8, "processor": "arm64"}
-    sessions = [{"git_commit": "aaaa", "machine": a}, {"git_commit": "bbbb", "machine": a},
-                {"git_commit": "aaaa", "machine": b}]  # fmt: skip
+    sessions = [
+        {"git_commit": "aaaa", "machine": a},
+        {"git_commit": "bbbb", "machine": a},
+        {"git_commit": "aaaa", "machine": b},
+    ]
     conf.write_text(json.dumps({"provenance": sessions[-1], "sessions": sessions}))
     rec = run_record(tmp_path, "scenario1", "mmdp", 0)
     assert rec["commit"] == "aaaa" and rec["commits"] == ["aaaa", "bbbb"] and rec["machines"] == [a, b]
-    exp = {"id": "table3", "title": "T", "status": "partial", "runs": [rec], "files": [],
-           "behaviour_states_paper": {}, "behaviour_states_forest": {}}  # fmt: skip
+    exp = {
+        "id": "table3",
+        "title": "T",
+        "status": "partial",
+        "runs": [rec],
+        "files": [],
+        "behaviour_states_paper": {},
+        "behaviour_states_forest": {},
+    }
     row = next(line for line in readme(CAMP, [exp], "", "", 0.0).splitlines() if line.startswith("| table3"))
     assert "| aaaa, bbbb |" in row and "2 CPUs, x86_64; 8 CPUs, arm64" in row

@@ -44,8 +44,14 @@ def test_a_kept_table3_row_follows_from_its_states(scenario):
     cells = (load_scenario(scenario).n + 2) ** 2
     ratio = v_mg.mean() / v_mm.mean()
     da = np.concatenate([np.abs(sp - ratio), np.zeros(cells - len(sp))])
-    got = [row.epoa_ratio_of_means, row.authors_epoa, row.authors_dpoa_mean, row.authors_dpoa_std,
-           row.authors_dpoa_max, row.authors_grid_cells]  # fmt: skip
+    got = [
+        row.epoa_ratio_of_means,
+        row.authors_epoa,
+        row.authors_dpoa_mean,
+        row.authors_dpoa_std,
+        row.authors_dpoa_max,
+        row.authors_grid_cells,
+    ]
     np.testing.assert_allclose(
         got, [ratio, ratio, da.mean(), da.std(), np.abs(sp - ratio).max(), cells], atol=TOL
     )
