@@ -1,5 +1,5 @@
-"""The Nash gap of an MG run: its statistics by hand, the best-response env, the tiny run's
-exploitability, resumption and bad input."""
+"""The Nash gap of an MG run: its statistics by hand, the best-response env, resumption and bad
+input (its power: test_nashgap_power.py)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from agents.hyperparams import resolve
 from agents.inference.baselines import make_baseline
 from agents.inference.mlp import MLPActor, MLPJointPolicy
 from agents.learners.model_state import FORMAT as MODEL_STATE_FORMAT
-from agents.run_folder import CHECKPOINTS, CONFIG, POLICY_META, POLICY_WEIGHTS
+from agents.run_folder import CHECKPOINTS, CONFIG, POLICY_WEIGHTS
 from evaluation.montecarlo.episodes import evaluate_states
 from evaluation.montecarlo.folder_names import EVAL_FILE
 from evaluation.trust.nashgap_stats import Z95, gap_statistics, nash_conv, verdict
@@ -176,14 +176,18 @@ def read_result(out: Path) -> tuple[dict, pd.DataFrame]:
     return json.loads((out / "nashgap.json").read_text()), pd.read_csv(out / "nashgap.csv")
 
 
-@pytest.mark.slow  # the tiny run (20 s) and two short best responses with their evaluations
+TINY_BR = ["-params", "n_envs:4", "n_steps:32", "batch_size:64"]  # a rollout of 128 agent-steps of agent i
+
+
+@pytest.mark.slow  # the tiny run (20 s), four short best responses and their evaluations
 def test_resume_reuses_what_is_done(tiny_run, tmp_path, capsys):
     out = tmp_path / "ng"
+    # the tiny run trained 1024 agent-steps, 512 per agent: a share of 0.5 is 256, milestones 128 and 256
     args = [
         "--run",
         str(tiny_run),
-        "--timesteps",
-        "384",
+        "--share",
+        "0.5",
         "--episodes",
         "2",
         "--out",
@@ -191,34 +195,41 @@ def test_resume_reuses_what_is_done(tiny_run, tmp_path, capsys):
         "--save-freq",
         "128",
     ]
+    args += ["--kinds", "finetune", "scratch", *TINY_BR]
     assert nashgap_main(args) == 0
     first, table = read_result(out)
     assert table.shape == (2 * len(MG.initial_fire_centers()), 8)
-    assert first["agent_steps_trained"] == [384, 384] and first["budget"] == 384 and first["episodes"] == 2
+    assert first["budget"] == 256 and first["share"] == 0.5 and first["episodes"] == 2
+    assert first["seeds"]["selection"] != first["seeds"]["report"]  # choosing and reporting on other streams
+    cands = pd.read_csv(out / "candidates.csv")
+    # per agent: the unchanged policy and each kind at 128 and 256 agent-steps
+    assert sorted(cands.groupby("agent").size()) == [5, 5]
+    assert (cands[cands.candidate == "unchanged"].gain == 0).all()
     for i in range(2):
-        assert first["agents"][i]["v_before"] == pytest.approx(table[table.agent == i].v_before.mean())
-    before0 = (out / "agent0" / "eval_before" / EVAL_FILE).read_text()
-    # a kill during agent 1's training: its later checkpoints, the final files and the results gone
-    a1 = out / "agent1"
-    for p in [*sorted((a1 / CHECKPOINTS).iterdir())[1:], a1 / "eval_before", a1 / "eval_after"]:
+        a = first["agents"][i]
+        assert a["v_before"] == pytest.approx(table[table.agent == i].v_before.mean())
+        mine = cands[cands.agent == i]
+        best = mine.loc[mine.gain.idxmax()]
+        expect = "unchanged" if best.candidate == "unchanged" else f"{best.candidate}@{best.agent_steps}"
+        assert a["deviation"] == expect  # the largest selection gain, the unchanged policy first among ties
+        if expect == "unchanged":
+            assert a["gain"] == 0 and a["ci_low"] == a["ci_high"] == 0
+    before0 = (out / "agent0" / "report_before" / EVAL_FILE).read_text()
+    # a kill during agent 1's scratch candidate: its later checkpoints, last export and results gone
+    a1 = out / "agent1" / "scratch"
+    for p in [*sorted((a1 / CHECKPOINTS).iterdir())[1:], a1 / "at_000000000256"]:
         shutil.rmtree(p)
-    for f in [
-        "done.json",
-        "best_response.safetensors",
-        "best_response.json",
-        POLICY_META,
-        POLICY_WEIGHTS,
-    ]:
-        (a1 / f).unlink()
+    (a1 / "done.json").unlink()
+    for p in [out / "agent1" / "report_before", out / "agent1" / "report_after"]:
+        shutil.rmtree(p, ignore_errors=True)
     (out / "nashgap.json").unlink()
     capsys.readouterr()
     assert nashgap_main(args) == 0
     said = capsys.readouterr().out
-    assert "agent 0: best response done, skipped" in said
-    assert "agent 1: resuming the best response from step_000000000128 (128 agent-steps)" in said
+    assert "agent 0 finetune: done, skipped" in said
+    assert "agent 1 scratch: resuming from step_000000000128 (128 agent-steps)" in said
     second, _ = read_result(out)
-    assert second["agent_steps_trained"] == [384, 384]
-    assert (out / "agent0" / "eval_before" / EVAL_FILE).read_text() == before0  # kept, not redone
+    assert (out / "agent0" / "report_before" / EVAL_FILE).read_text() == before0  # kept, not redone
     assert second["agents"][0] == first["agents"][0]  # agent 0's numbers come from the same files
     # a rerun of a finished job redoes nothing and gives the same files
     assert nashgap_main(args) == 0
@@ -227,44 +238,8 @@ def test_resume_reuses_what_is_done(tiny_run, tmp_path, capsys):
     moved = shutil.copytree(tiny_run, tmp_path / "elsewhere" / "seed0")
     capsys.readouterr()
     assert nashgap_main(["--run", str(moved), *args[2:]]) == 0
-    assert "agent 1: best response done, skipped" in capsys.readouterr().out
+    assert "agent 1 scratch: done, skipped" in capsys.readouterr().out
     assert read_result(out)[0]["agents"] == second["agents"]
-
-
-# The tiny run's own hyperparameters (4 games, 1 epoch of 2 minibatches per 128 steps) and the quick
-# block's (lin_5e-4, gae_lambda 0.95) learn too slowly for a test: no gain within 200k agent-steps
-# with the former, 0.245 +- 0.061 after 400k with the latter (agent 0). These overrides, measured on
-# the same run, reach 0.18 +- 0.05 at 100k and 0.28 +- 0.06 at 120k (agent 0, 8 episodes per fire).
-FAST_BR = [
-    "-params",
-    "n_envs:64",
-    "n_steps:64",
-    "batch_size:2048",
-    "n_epochs:10",
-    "learning_rate:0.002",
-    "gae_lambda:0.8",
-]
-
-
-@pytest.mark.slow  # the tiny run (20 s), then 2 x 242k agent-steps of best responses and 4 evaluations
-def test_tiny_mg_run_is_clearly_exploitable(tiny_run, tmp_path):
-    # 240k agent-steps: after half of that the gains were within 1 se of 0 on one CPU kind (the
-    # learning path follows the BLAS kernels' rounding), after 240k they were about 4 se
-    out = tmp_path / "ng"
-    argv = ["nashgap", "--run", str(tiny_run), "--timesteps", "240000", "--episodes", "16", "--out", str(out)]
-    assert cli_main([*argv, *FAST_BR]) == 0
-    res, table = read_result(out)
-    json.loads((out / "nashgap.json").read_text(), parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
-    # 169 fires x 16 paired episodes: se of a d0 gain about 0.035, so a gain of 0.13 or more is 4 se
-    gainers = [a for a in res["agents"] if a["ci_low"] > 0]
-    assert gainers, res["agents"]
-    assert "not at equilibrium" in res["verdict"] and f"agent {gainers[0]['agent']} gains" in res["verdict"]
-    nc = res["nashconv"]
-    assert nc["value"] == pytest.approx(sum(max(0.0, a["gain"]) for a in res["agents"]))
-    for a in res["agents"]:
-        assert a["gain"] == pytest.approx(table[table.agent == a["agent"]].gain.mean())
-    assert res["lower_bound_note"] and res["from_scratch"] is False and res["budget"] == 240000
-    assert res["hyperparams"]["learning_rate"] == 0.002 and res["agent_steps_trained"] == [241664, 241664]
 
 
 # ---- (e) bad input, refused before any work ------------------------------------------------------
@@ -283,7 +258,7 @@ def fake_mg_run(folder: Path, setting: str = "mg") -> Path:
 def test_bad_input_is_refused_with_one_line(tmp_path, capsys):
     run = fake_mg_run(tmp_path / "run")
     out = tmp_path / "out"
-    ok = ["--run", str(run), "--timesteps", "128", "--episodes", "2", "--out", str(out)]
+    ok = ["--run", str(run), "--share", "0.5", "--episodes", "2", "--out", str(out)]
 
     def refused(argv: list[str], expect: str) -> None:
         assert nashgap_main(argv) == 2
@@ -304,7 +279,14 @@ def test_bad_input_is_refused_with_one_line(tmp_path, capsys):
     refused([*ok[:1], str(nostate), *ok[2:]], "agent 1's model state")
     nopol = variant("nopol", lambda f: (f / POLICY_WEIGHTS).unlink())
     refused([*ok[:1], str(nopol), *ok[2:]], "policy.json and policy.safetensors")
-    refused([*ok[:3], "127", *ok[4:]], "less than one rollout of the best response (128 agent-steps")
+    # quick's 3.5M agent-steps over 2 agents: a share of 0.001 is 1750, less than a rollout of 128 x 100
+    refused([*ok[:3], "0.001", *ok[4:]], "less than one rollout of a best response (12800 = n_envs x n_steps")
+    refused([*ok[:3], "0", *ok[4:]], "--share = 0.0 is invalid: a number in (0, 1]")
+    refused([*ok[:3], "1.5", *ok[4:]], "--share = 1.5 is invalid")
+    refused([*ok, "--kinds", "mmdp"], "the mmdp candidates need --mmdp")
+    refused([*ok, "--mmdp", str(run)], "--mmdp = ")
+    refused([*ok, "-params", "policy_kwargs.net_arch:[8]"], "keeps the run's network and discount")
+    refused([*ok, "--agents", "2"], "--agents = [2] is invalid: distinct agent indices 0 to 1")
     refused([*ok[:5], "1", *ok[6:]], "--episodes = 1 is invalid")
     refused([*ok, "--workers", "0"], "--workers = 0 is invalid")
     (tmp_path / "file").write_text("x")
@@ -312,6 +294,6 @@ def test_bad_input_is_refused_with_one_line(tmp_path, capsys):
     assert "--out" in capsys.readouterr().err
     # an --out that holds a Nash gap of other settings
     out.mkdir()
-    (out / "settings.json").write_text(json.dumps({"format": "wildfire-spoa/nashgap-v1", "timesteps": 5}))
+    (out / "settings.json").write_text(json.dumps({"format": "wildfire-spoa/nashgap-v2", "share": 0.1}))
     assert cli_main(["nashgap", *ok]) == 2
     assert "holds a Nash gap of other settings" in capsys.readouterr().err

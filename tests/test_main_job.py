@@ -75,6 +75,7 @@ def test_every_promised_file_is_there(finished):
     # the MG run's Nash gap, where the report reads it, and in Table 3
     nash = json.loads((finished / "scenario1" / "mg" / "seed0" / "nashgap" / "nashgap.json").read_text())
     assert nash["budget"] == 256 and nash["episodes"] == 2 and len(nash["agents"]) == 2
+    assert nash["kinds"] == ["finetune", "mmdp", "scratch"]  # the MMDP run of the job starts the mmdp ones
     t3 = pd.read_csv(rep / TABLE3_CSV).iloc[0]
     np.testing.assert_allclose(t3.nashconv, nash["nashconv"]["value"], atol=1e-6)  # the CSV keeps 6 decimals
     for setting, sharing in (("mg", "separate"), ("mmdp", "shared")):
@@ -133,7 +134,7 @@ def test_a_second_run_skips_what_is_done(finished, capsys):
         (["run", "scenario1", "--timesteps", "0"], "--timesteps = 0 is invalid"),
         (["run", "scenario1", "--seeds", "1", "1"], "--seeds = [1, 1] is invalid"),
         (["run", "scenario1", "--block", "nope"], "--block = 'nope' is invalid"),
-        (["run", "scenario1", "--nashgap-timesteps", "-1"], "--nashgap-timesteps = -1 is invalid"),
+        (["run", "scenario1", "--nashgap-share", "-1"], "--nashgap-share = -1.0 is invalid"),
         (["run", "scenario1", "--nashgap-episodes", "1"], "--nashgap-episodes = 1 is invalid"),
     ],
 )

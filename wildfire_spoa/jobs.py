@@ -243,3 +243,27 @@ class EvalJob:
         from evaluation.montecarlo.replays import has_replays
 
         return "done" if has_replays(self.folder, m) else "resume"  # resume: record the replays only
+
+
+@dataclass
+class GapJob:
+    """The Nash gap of one MG run: best responses for ``share`` of each agent's training, ``mmdp``
+    the MMDP run whose network starts the ``mmdp`` candidates (none: no such candidates)."""
+
+    train: TrainJob
+    share: float
+    mmdp: Path | None = None
+    params: list[str] = field(default_factory=list)  # -params overrides of the best responses' settings
+
+
+def mmdp_partner(job: TrainJob, jobs: list[TrainJob]) -> Path | None:
+    """The trained MMDP run of ``job``'s seed among ``jobs`` for its game's layout (its own
+    scenario's, or a Fig. 8 variant's base ``<base>-w<w>``), or None."""
+    from agents.run_folder import is_trained
+
+    base = job.scenario.split("-w")[0]
+    for j in jobs:
+        if j.setting == "mmdp" and j.seed == job.seed and j.scenario in (job.scenario, base):
+            return j.folder if is_trained(j.folder) else None
+    folder = job.runs / run_key(base, "mmdp", job.seed)
+    return folder if is_trained(folder) else None

@@ -18,7 +18,7 @@ from wildfire.files import check_writable, first_missing
 
 from .backends import add_backend_args, make_backend
 from .console import guarded, say
-from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob, job_lock
+from .jobs import TRAIN_ORDER, EvalJob, GapJob, JobError, TrainJob, job_lock, mmdp_partner
 from .phases import evaluate_and_check, run_report, run_training
 from .planning import plan_jobs
 from .settings import DEFAULT_EVAL_WORKERS, PAIRINGS, resolve_settings
@@ -78,9 +78,17 @@ def add_run_parser(sub, presets: dict[str, dict]) -> argparse.ArgumentParser:
     )
     run.add_argument("--save-freq", type=int, help="checkpoint interval in agent-steps (none: the preset's)")
     run.add_argument(
-        "--nashgap-timesteps",
-        type=int,
-        help="agent-steps of each best response of the MG runs' Nash gap (0: none; none: the preset's)",
+        "--nashgap-share",
+        type=float,
+        help="the MG runs' Nash gap: best responses trained for this share of each agent's own training "
+        "(0: none; none: the preset's)",
+    )
+    run.add_argument(
+        "--nashgap-params",
+        nargs="+",
+        metavar="KEY:VALUE",
+        help="overrides of the Nash gap's best-response settings (agents/hyperparams/best_response.yml; "
+        "none: the preset's)",
     )
     run.add_argument(
         "--nashgap-episodes",
@@ -235,8 +243,9 @@ def main_job(args: argparse.Namespace, p: dict, train: list[TrainJob], evals: li
         if args.force:
             for e in evals:  # training --force removed the old evaluations with the run folders
                 assert e.state() == "new" or not e.folder.exists()
-        budget = int(p["nashgap_timesteps"])
-        gaps = [(j, budget) for j in train if j.setting == "mg"] if budget else []
+        share = float(p["nashgap_share"])
+        mg = [j for j in train if j.setting == "mg"] if share else []
+        gaps = [GapJob(j, share, mmdp_partner(j, train), list(p.get("nashgap_params", []))) for j in mg]
         evaluate_and_check(
             evals, gaps, int(p["nashgap_episodes"]), args.eval_workers, args.eval_seed, backend, progress
         )

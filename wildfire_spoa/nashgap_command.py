@@ -23,21 +23,50 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--run", required=True, help="an MG run folder, runs/<scenario>/mg/seed<k>")
     ap.add_argument(
-        "--timesteps", type=int, required=True, help="best-response budget, agent-steps of agent i"
+        "--share",
+        type=float,
+        required=True,
+        help="each candidate's budget: this share of the agent's own training (the run's agent-steps over its agents)",
     )
     ap.add_argument(
-        "--episodes", type=int, required=True, help="Monte Carlo episodes per initial fire (>= 2)"
+        "--episodes",
+        type=int,
+        required=True,
+        help="Monte Carlo episodes per initial fire of the report stream (>= 2)",
+    )
+    ap.add_argument(
+        "--selection-episodes",
+        type=int,
+        default=None,
+        help="Monte Carlo episodes per initial fire of the selection stream (none: --episodes)",
+    )
+    ap.add_argument(
+        "--kinds",
+        nargs="+",
+        choices=nashgap.KINDS,
+        default=None,
+        help="the trained candidates (none: finetune and scratch, and mmdp with --mmdp); the unchanged policy always is one",
+    )
+    ap.add_argument(
+        "--agents",
+        nargs="+",
+        type=int,
+        default=None,
+        help="the agents to measure (none: every one; fewer: a NashConv over those alone)",
+    )
+    ap.add_argument(
+        "--mmdp",
+        default=None,
+        help="an MMDP run of the same game, whose shared network starts the mmdp candidates",
     )
     ap.add_argument(
         "--out", default=None, help="output folder (none: <run>/nashgap, where the report reads nashgap.json)"
     )
     ap.add_argument(
-        "--from-scratch",
-        action="store_true",
-        help="train fresh networks, not warm-started from the run's agent{i} state",
-    )
-    ap.add_argument(
-        "--seed", type=seed_arg, default=0, help="evaluation seed; best response of agent i: seed * 1000 + i"
+        "--seed",
+        type=seed_arg,
+        default=0,
+        help="selection stream: evaluation seed 2 seed, report stream: 2 seed + 1; candidates: seed * 1000 + ...",
     )
     ap.add_argument("--workers", type=int, default=1, help="processes per Monte Carlo evaluation")
     ap.add_argument(
@@ -47,15 +76,15 @@ def build_parser() -> argparse.ArgumentParser:
         action="extend",
         default=[],
         metavar="KEY:VALUE",
-        help="overrides of the run's hyperparameters for the best responses (as agents.train -params; "
-        "a warm start keeps the run's network)",
+        help="overrides of the best responses' settings, agents/hyperparams/best_response.yml (as agents.train "
+        "-params; the run's network and discount are kept)",
     )
     add_backend_args(ap)
     ap.add_argument(
         "--save-freq",
         type=int,
         default=None,
-        help="checkpoint every this many agent-steps (none: a tenth of --timesteps)",
+        help="checkpoint every this many agent-steps (none: a tenth of the budget)",
     )
     return ap
 
@@ -64,14 +93,17 @@ def plan(args: argparse.Namespace) -> nashgap.Plan:
     """The job the flags ask for, checked before any work (``nashgap.NashGapError``)."""
     return nashgap.plan(
         args.run,
-        args.timesteps,
+        args.share,
         args.episodes,
         out=args.out,
         seed=args.seed,
         workers=args.workers,
-        from_scratch=args.from_scratch,
+        kinds=args.kinds,
+        mmdp=args.mmdp,
+        selection_episodes=args.selection_episodes,
         save_freq=args.save_freq,
         hyperparams=args.hyperparams,
+        agents=args.agents,
     )
 
 
@@ -95,13 +127,15 @@ def main(argv: list[str] | None = None) -> int:
         for a in res["agents"]:
             rel = "" if a["relative_gain"] is None else f" ({100 * a['relative_gain']:.1f}% of |V|)"
             nashgap.say(
-                f"agent {a['agent']}: V {a['v_before']:.3f} -> {a['v_after']:.3f}, gain {a['gain']:.3f} "
+                f"agent {a['agent']}: {a['deviation']}: V {a['v_before']:.3f} -> {a['v_after']:.3f}, gain {a['gain']:.3f} "
                 f"[{a['ci_low']:.3f}, {a['ci_high']:.3f}]{rel}"
             )
         nc = res["nashconv"]
         nashgap.say(f"NashConv {nc['value']:.3f} [{nc['ci_low']:.3f}, {nc['ci_high']:.3f}]")
         nashgap.say(res["verdict"])
-        nashgap.say(f"wrote {p.out / nashgap.TABLE} and {p.out / nashgap.RESULT}")
+        nashgap.say(
+            f"wrote {p.out / nashgap.TABLE}, {p.out / nashgap.CANDIDATES_CSV} and {p.out / nashgap.RESULT}"
+        )
         return 0
 
     try:

@@ -14,7 +14,7 @@ from evaluation.scheduling import Work
 
 from .backends.base import Backend
 from .console import say
-from .jobs import EvalJob, JobError, TrainJob
+from .jobs import EvalJob, GapJob, JobError, TrainJob
 
 if TYPE_CHECKING:
     from evaluation.report.build import NothingToReport
@@ -130,36 +130,37 @@ def run_evaluations(
             bar.close()
 
 
-def run_nashgaps(
-    jobs: list[TrainJob], timesteps: int, episodes: int, workers: int, seed: int, backend: Backend
-) -> None:
-    """The Nash gap of every MG run (``evaluation.trust.nashgap``: a best response per agent of
-    ``timesteps`` agent-steps, ``episodes`` per fire) into ``<run>/nashgap``, where the report
-    reads it; a finished one is skipped, a partial one resumes."""
+def run_nashgap(gap: GapJob, episodes: int, workers: int, seed: int, backend: Backend) -> None:
+    """The Nash gap of one MG run (``evaluation.trust.nashgap``: candidate best responses per agent
+    for ``gap.share`` of its training, ``episodes`` per fire) into ``<run>/nashgap``, where the
+    report reads it; a finished one is skipped, a partial one resumes."""
     from evaluation.trust import nashgap
 
-    for j in (j for j in jobs if j.setting == "mg"):
-        out = nashgap.default_out(j.folder)
-        if nashgap.result_file(j.folder).exists():
-            say(f"Nash gap {j.label}: done, skipped ({out})")
-            continue
-        try:
-            plan = nashgap.plan(j.folder, timesteps, episodes, seed=seed, workers=workers)
-        except nashgap.NashGapError as e:
-            raise JobError(f"Nash gap {j.label}: {e}") from None
-        say(
-            f"Nash gap {j.label}: best responses of {timesteps} agent-steps, {episodes} episodes per fire -> {out}"
+    j = gap.train
+    out = nashgap.default_out(j.folder)
+    if nashgap.result_file(j.folder).exists():
+        say(f"Nash gap {j.label}: done, skipped ({out})")
+        return
+    try:
+        plan = nashgap.plan(
+            j.folder, gap.share, episodes, seed=seed, workers=workers, mmdp=gap.mmdp, hyperparams=gap.params
         )
-        res = nashgap.run(plan, backend)
-        nc = res["nashconv"]
-        say(
-            f"Nash gap {j.label}: NashConv {nc['value']:.3f} [{nc['ci_low']:.3f}, {nc['ci_high']:.3f}]; {res['verdict']}"
-        )
+    except nashgap.NashGapError as e:
+        raise JobError(f"Nash gap {j.label}: {e}") from None
+    say(
+        f"Nash gap {j.label}: candidates {', '.join(plan.kinds)} of {plan.budget} agent-steps per agent "
+        f"({gap.share} of its training), {episodes} episodes per fire -> {out}"
+    )
+    res = nashgap.run(plan, backend)
+    nc = res["nashconv"]
+    say(
+        f"Nash gap {j.label}: NashConv {nc['value']:.3f} [{nc['ci_low']:.3f}, {nc['ci_high']:.3f}]; {res['verdict']}"
+    )
 
 
 def evaluate_and_check(
     evals: list[EvalJob],
-    gaps: list[tuple[TrainJob, int]],
+    gaps: list[GapJob],
     nashgap_episodes: int,
     workers: int,
     seed: int,
@@ -167,11 +168,11 @@ def evaluate_and_check(
     progress: bool,
 ) -> None:
     """The phases after training, in their one order (the main job's and each campaign point's):
-    every run's Monte Carlo evaluation, then the Nash gap of each MG run of ``gaps`` with its
-    best-response budget; what is done is skipped."""
+    every run's Monte Carlo evaluation, then the Nash gap of each MG run of ``gaps``; what is
+    done is skipped."""
     run_evaluations(evals, workers, progress, backend)
-    for job, budget in gaps:
-        run_nashgaps([job], budget, nashgap_episodes, workers, seed, backend)
+    for gap in gaps:
+        run_nashgap(gap, nashgap_episodes, workers, seed, backend)
 
 
 def write_report(runs: str, kwargs: dict) -> Path | NothingToReport:

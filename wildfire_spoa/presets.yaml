@@ -10,8 +10,9 @@
 #   behaviour_episodes: episodes per policy for the behaviour metrics at the states of highest and
 #                lowest sPoA
 #   save_freq:   checkpoint interval in agent-steps (a killed run loses at most this much)
-#   nashgap_timesteps: agent-steps of each best response of the MG runs' Nash gap (evaluation.trust.nashgap),
-#                run before the report; 0 or absent: none
+#   nashgap_share: the MG runs' Nash gap (evaluation.trust.nashgap), run before the report: candidate best
+#                responses per agent trained for this share of the agent's own training; 0 or absent: none
+#   nashgap_params: -params overrides of the best responses' settings (agents/hyperparams/best_response.yml)
 #   nashgap_episodes: Monte Carlo episodes per fire of the Nash gap's evaluations
 #   train_args:  extra flags passed to agents.train as they are
 quick:
@@ -23,7 +24,7 @@ quick:
   pairing: pooled
   behaviour_episodes: 100
   save_freq: 500000
-  nashgap_timesteps: 500000
+  nashgap_share: 0.1
   nashgap_episodes: 100
   train_args: []
 long:
@@ -55,7 +56,8 @@ tiny:
   pairing: pooled
   behaviour_episodes: 4
   save_freq: 512
-  nashgap_timesteps: 256
+  nashgap_share: 0.5
+  nashgap_params: ["n_envs:4", "n_steps:32", "batch_size:64"]
   nashgap_episodes: 2
   train_args: ["--n-envs", "4", "-params", "n_steps:32", "batch_size:64", "n_epochs:1",
                "warm_start:{expert: greedy, settings: [mmdp], games: 2, rounds: 1, epochs: 1, batch_size: 64, learning_rate: 0.001}"]

@@ -40,7 +40,8 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict
         "save_freq",
         "block",
         "pairing",
-        "nashgap_timesteps",
+        "nashgap_share",
+        "nashgap_params",
         "nashgap_episodes",
     ):
         v = getattr(args, key)
@@ -54,11 +55,14 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict
     if "save_freq" in p:
         check_int("--save-freq", p["save_freq"], 1, error=JobError)
     check_episodes("--episodes", p["episodes"], error=JobError)
-    p.setdefault("nashgap_timesteps", 0)
+    p.setdefault("nashgap_share", 0)
     p.setdefault("nashgap_episodes", 2)
-    check_int(
-        "--nashgap-timesteps", p["nashgap_timesteps"], 0, MAX_TIMESTEPS, why="0: no Nash gap", error=JobError
-    )
+    share = p["nashgap_share"]
+    if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 <= share <= 1:
+        raise JobError(
+            f"--nashgap-share = {share!r} is invalid: a number in [0, 1], a share of each agent's own "
+            "training (0: no Nash gap)"
+        )
     check_episodes("--nashgap-episodes", p["nashgap_episodes"], error=JobError)
     check_int("--behaviour-episodes", p["behaviour_episodes"], 0, error=JobError)
     if any(s < 0 for s in p["seeds"]) or len(set(p["seeds"])) != len(p["seeds"]):

@@ -1,9 +1,9 @@
 """``BestResponseTrainer``: a PPO best response of one agent to the others' frozen policies.
 
 The learner sees agent i's slots of ``BestResponseVecEnv`` (one per game, its own MG reward) and
-counts agent i's steps only. Warm start: a PPO of ``hp`` (the run's ``config.json`` ones, with any
-overrides) given the network and optimiser state of the run's ``agent{i}`` (``model_state``:
-nothing unpickled), its step count left at 0; from scratch: a fresh PPO with ``hp``. Either way the
+counts agent i's steps only. Warm start: a PPO of ``hp`` given the network of a saved model (the run's ``agent{i}``, or an
+MMDP team's shared ``model``; ``model_state``: nothing unpickled) with a fresh optimiser, its step
+count left at 0; from scratch: a fresh PPO with ``hp``. Either way the
 run's learning-rate schedule restarts over the best response's budget (progress 1 -> 0 from its
 first to its last step; a saved model's own schedule would sit at its end, where ``lin_``
 schedules give 0). Saving, checkpoints and resuming follow ``Trainer``.
@@ -61,9 +61,10 @@ class BestResponseTrainer(Trainer):
             **buffer_for("ppo", policy),
         )
         if warm_start is not None:
-            # the saved network and optimiser state into a model of ``hp`` (the run's network, with
-            # any overrides): its step counts stay 0, since the budget counts the best response's own
-            load_model_state(model, Path(warm_start), counters=False)
+            # the saved network into a model of ``hp`` with a fresh optimiser: the saved Adam moments
+            # belong to another training's gradients and would scale the first steps far past the
+            # rate; its step counts stay 0, since the budget counts the best response's own
+            load_model_state(model, Path(warm_start), counters=False, optimisers=False)
         self.models = [model]
         self.stats = WildfireStatsCallback(1, 1)
 

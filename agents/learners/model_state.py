@@ -139,12 +139,15 @@ def read_model_state(stem: Path) -> tuple[dict[str, dict], dict]:
     return params, doc
 
 
-def load_model_state(model, stem: Path, counters: bool = True) -> None:
+def load_model_state(model, stem: Path, counters: bool = True, optimisers: bool = True) -> None:
     """Load the state under ``stem`` into ``model`` (built from the run's own config, so its
-    shapes match); ``counters=False`` keeps the model's own step counts (a warm start)."""
+    shapes match); ``counters=False`` keeps the model's own step counts, ``optimisers=False`` its
+    own optimiser state (a warm start of the network alone)."""
     params, doc = read_model_state(stem)
+    if not optimisers:
+        params = {k: v for k, v in params.items() if k in doc.get("modules", [])}
     try:
-        model.set_parameters(params, exact_match=True, device=model.device)
+        model.set_parameters(params, exact_match=optimisers, device=model.device)
     except (ValueError, RuntimeError, KeyError) as e:
         raise ModelStateError(f"{state_files(stem)[0]}: does not fit this model ({e})") from None
     if counters:

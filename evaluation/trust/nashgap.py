@@ -1,53 +1,57 @@
 """The Nash gap (exploitability) of an MG run, by learned best responses: ``plan`` checks a job,
 ``run`` does it on a ``scheduling.Scheduler`` (the command: ``wildfire-spoa nashgap``).
 
-For each agent i: freeze the others' exported policies, train a PPO best response of i on its own
-MG reward (eq. 23), warm-started from the run's ``agent{i}`` state (``--from-scratch``: a fresh network),
-for ``--timesteps`` agent-steps of agent i; then evaluate i's own discounted return by Monte
-Carlo from every state of S0, before (the run's joint policy) and after (i deviating), with the
-same random streams. ``--backend ray`` runs the agents' best responses side by side as Ray tasks
-and the evaluations' units as tasks too (``wildfire_spoa.backends``). Example::
+For each agent i, freeze the others' exported policies and train candidate deviations of i on its
+own MG reward (eq. 23; ``best_responses``): PPO best responses warm-started from its own policy,
+from the MMDP team's (when an MMDP run is given) and from scratch, each with settings chosen for
+best responses, for ``share`` of the agent's own training (the run's agent-steps over its
+agents), kept at a quarter, half and all of it; the agent's unchanged policy is a candidate too.
+Each candidate's gain in agent i's own discounted return from S0 is measured by Monte Carlo on a
+*selection* stream (paired with the run's joint policy on the same random numbers); the best one
+is chosen there, and its gain reported on a fresh *report* stream, so that choosing the largest
+of several noisy gains does not bias the reported one. Example::
 
-    wildfire-spoa nashgap --run runs/scenario1/mg/seed0 --timesteps 500000 --episodes 100 --out out/nashgap
+    wildfire-spoa nashgap --run runs/scenario1/mg/seed0 --share 0.2 --episodes 100 --out out/nashgap
 
-Writes ``nashgap.csv`` (per state and agent) and ``nashgap.json`` (per agent gain, CI, relative
-gain; NashConv; verdict) into ``--out``; statistics in ``evaluation.trust.nashgap_stats``. Layout of
-``--out``: ``settings.json`` (what was asked; a rerun must ask the same), ``agent{i}/``
-(``checkpoints/``, ``tb/``, ``best_response.safetensors`` + ``.json``, the deviation's ``policy.json`` +
-``policy.safetensors`` + ``game.json``, ``done.json``), ``agent{i}/eval_before`` and
-``agent{i}/eval_after`` (evaluation folders). Rerun the same command after a kill: training
-resumes from its last checkpoint and finished evaluation units are kept.
+Writes ``nashgap.csv`` (per state and agent, report stream), ``candidates.csv`` (every candidate's
+selection gain) and ``nashgap.json`` (per agent the chosen deviation, its gain and CI; NashConv;
+the verdict) into ``--out``; statistics in ``evaluation.trust.nashgap_stats``. Rerun the same
+command after a kill: training resumes from the last checkpoints, finished evaluations are kept.
 """
 
 from __future__ import annotations
 
-import copy
 import json
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from agents.run_folder import CONFIG, GAME, TENSORBOARD
+from agents.run_folder import CONFIG, GAME
 from wildfire import GameConfig
-from wildfire.checks import MAX_TIMESTEPS, check_episodes, check_int
+from wildfire.checks import check_episodes, check_int
 from wildfire.files import atomic_write_json, atomic_write_text, check_writable, read_json
 
 from ..scheduling import Scheduler, Serial, Work
-from .nashgap_stats import LOWER_BOUND_NOTE, gap_statistics
+from .best_responses import KINDS, UNCHANGED, CandidateJob, kind_hyperparams, say, train_candidate
+from .nashgap_stats import LOWER_BOUND_NOTE, choose, gap_statistics, paired_gain
 
-NASHGAP_FORMAT = "wildfire-spoa/nashgap-v1"
+NASHGAP_FORMAT = "wildfire-spoa/nashgap-v2"
 RESULT, TABLE = "nashgap.json", "nashgap.csv"  # in the Nash gap's folder: the summary and per-fire gains
+CANDIDATES_CSV = "candidates.csv"  # every candidate's gain on the selection stream
 SETTINGS_KEYS = (  # what must match to resume; not "run", the folder, which may have been moved
     "format",
     "weights_sha256",
-    "timesteps",
+    "mmdp_weights_sha256",
+    "share",
+    "agents",
+    "kinds",
     "episodes",
+    "selection_episodes",
     "seed",
-    "from_scratch",
     "hyperparams",
 )
+SELECTION, REPORT = 0, 1  # the two Monte Carlo streams: evaluation seed 2 * seed + stream
 
 
 def default_out(run: Path) -> Path:
@@ -70,13 +74,17 @@ class Plan:
 
     run: Path
     config: GameConfig
-    hp: dict[str, Any]
     out: Path
-    timesteps: int
-    episodes: int
+    share: float
+    budget: int  # agent-steps of agent i per trained candidate
+    agents: tuple[int, ...]  # the agents measured
+    kinds: tuple[str, ...]
+    mmdp: Path | None
+    hp: dict[str, dict[str, Any]]  # per kind
+    episodes: int  # per fire, report stream
+    selection_episodes: int  # per fire, selection stream
     seed: int
     workers: int
-    from_scratch: bool
     save_freq: int
     settings: dict[str, Any]
     run_info: dict[str, Any]
@@ -85,26 +93,53 @@ class Plan:
     def n_agents(self) -> int:
         return self.config.n_agents
 
+    def stream_seed(self, stream: int) -> int:
+        """The Monte Carlo seed of ``SELECTION`` or ``REPORT``."""
+        return 2 * self.seed + stream
 
-def _run_folder(run: Path) -> tuple[GameConfig, dict, dict]:
-    """The run's game, resolved config and policy description; ``NashGapError`` if not an MG run."""
-    from agents.inference.policy_format import PolicyFileError, load_policy
-    from agents.learners.model_state import ModelStateError, check_state
+    def candidates(self, agent: int) -> list[CandidateJob]:
+        """Agent ``agent``'s trained candidates, one per kind."""
+        starts = {"finetune": self.run / f"agent{agent}", "mmdp": self.mmdp / "model" if self.mmdp else None}
+        return [
+            CandidateJob(
+                agent,
+                kind,
+                self.hp[kind],
+                self.budget,
+                self.out / f"agent{agent}" / kind,
+                starts.get(kind),
+                self.seed * 1000 + 10 * agent + KINDS.index(kind),
+                self.save_freq,
+            )
+            for kind in self.kinds
+        ]
+
+
+def _read_run(run: Path, flag: str) -> tuple[dict, GameConfig]:
+    """A run folder's ``config.json`` and game; ``NashGapError`` naming ``flag`` otherwise."""
     from wildfire import config_from_dict
 
-    from ..montecarlo.policies import check_policy_spec
-
-    where = f"--run = {str(run)!r} is invalid"
+    where = f"{flag} = {str(run)!r} is invalid"
     if not run.is_dir():
         raise NashGapError(f"{where}: no such folder")
     for f in (CONFIG, GAME):
         if not (run / f).exists():
             raise NashGapError(f"{where}: not a run folder of agents.train (it has no {f})")
     try:
-        conf = read_json(run / CONFIG)
-        cfg = config_from_dict(read_json(run / GAME))
+        return read_json(run / CONFIG), config_from_dict(read_json(run / GAME))
     except (OSError, ValueError) as e:
         raise NashGapError(f"{where}: {e}") from None
+
+
+def _run_folder(run: Path) -> tuple[GameConfig, dict, dict]:
+    """The run's game, resolved config and policy description; ``NashGapError`` if not an MG run."""
+    from agents.inference.policy_format import PolicyFileError, load_policy
+    from agents.learners.model_state import ModelStateError, check_state
+
+    from ..montecarlo.policies import check_policy_spec
+
+    where = f"--run = {str(run)!r} is invalid"
+    conf, cfg = _read_run(run, "--run")
     if conf.get("setting") != "mg" or cfg.setting != "mg":
         raise NashGapError(
             f"{where}: its setting is {conf.get('setting')!r}, the Nash gap needs an MG run ('mg')"
@@ -132,79 +167,179 @@ def _run_folder(run: Path) -> tuple[GameConfig, dict, dict]:
     return cfg, conf, info
 
 
-def best_response_hyperparams(
-    run_hp: dict[str, Any], overrides: list[str], from_scratch: bool
-) -> dict[str, Any]:
-    """The run's resolved hyperparameters with ``-params`` overrides, validated."""
+NETWORK_KEYS = ("policy", "policy_kwargs.net_arch", "policy_kwargs.activation_fn")
+
+
+def _mmdp_folder(mmdp: Path, cfg: GameConfig, run_hp: dict) -> dict:
+    """The MMDP run whose shared network starts the ``mmdp`` candidates, checked: an MMDP run of
+    the same game's layout with the same network; its policy description."""
+    from agents.hyperparams import get_dotted
+    from agents.learners.model_state import ModelStateError, check_state
+
+    from ..montecarlo.policies import check_policy_spec
+
+    where = f"--mmdp = {str(mmdp)!r} is invalid"
+    conf, mcfg = _read_run(mmdp, "--mmdp")
+    if conf.get("setting") != "mmdp" or conf.get("sharing") != "shared":
+        raise NashGapError(
+            f"{where}: setting {conf.get('setting')!r}, sharing {conf.get('sharing')!r}; the mmdp candidates "
+            "start from an MMDP run's shared network (setting 'mmdp', sharing 'shared')"
+        )
+    if (mcfg.n_agents, mcfg.obs_size) != (cfg.n_agents, cfg.obs_size):
+        raise NashGapError(
+            f"{where}: its game has {mcfg.n_agents} agents and observations of {mcfg.obs_size}; the MG run's "
+            f"{cfg.n_agents} and {cfg.obs_size}"
+        )
+    mhp = conf.get("hyperparams") or {}
+    for key in NETWORK_KEYS:
+        if get_dotted(mhp, key) != get_dotted(run_hp, key):
+            raise NashGapError(
+                f"{where}: its {key} is {get_dotted(mhp, key)!r}, the MG run's {get_dotted(run_hp, key)!r}: "
+                "a warm start needs the same network"
+            )
+    try:
+        check_state(mmdp / "model")
+        _, info = check_policy_spec(str(mmdp), None)
+    except (ModelStateError, FileNotFoundError) as e:
+        raise NashGapError(f"{where}: {e}") from None
+    return info
+
+
+def best_response_hyperparams(run_hp: dict[str, Any], kind: str, overrides: Sequence[str]) -> dict[str, Any]:
+    """``kind``'s best-response settings (``best_responses.kind_hyperparams``) with ``-params``
+    overrides, validated; a warm-started kind keeps the run's network."""
     from agents.hyperparams import HyperparamError, check_known_keys, parse_override, set_dotted, validate
     from agents.learners.algos import algo_class
 
-    hp = copy.deepcopy(run_hp)
+    hp = kind_hyperparams(run_hp, kind)
     try:
         for item in overrides:
             key, value = parse_override(item)
             if key == "n_timesteps":
-                raise NashGapError(f"-params {item} is invalid: the budget is --timesteps")
-            if key.split(".")[0] in ("policy", "policy_kwargs") and not from_scratch:
+                raise NashGapError(f"-params {item} is invalid: the budget is --share")
+            if key.split(".")[0] in ("policy", "policy_kwargs", "gamma"):
                 raise NashGapError(
-                    f"-params {item} is invalid with a warm start, which keeps the run's network: "
-                    "add --from-scratch"
+                    f"-params {item} is invalid: a best response keeps the run's network and discount"
                 )
             set_dotted(hp, key, value)
-        if hp:
-            validate(hp)
-        check_known_keys(hp, algo_class("ppo"))  # the best responses are PPO learners, as the run's
+        validate({**hp, "n_timesteps": 1})
+        check_known_keys(hp, algo_class("ppo"))
     except HyperparamError as e:
         raise NashGapError(str(e)) from None
     return hp
 
 
+def _check_share(share: float) -> float:
+    if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 < share <= 1:
+        raise NashGapError(
+            f"--share = {share!r} is invalid: a number in (0, 1], a share of each agent's own training"
+        )
+    return float(share)
+
+
 def plan(
     run: str | Path,
-    timesteps: int,
+    share: float,
     episodes: int,
     out: str | Path | None = None,
     seed: int = 0,
     workers: int = 1,
-    from_scratch: bool = False,
+    kinds: Sequence[str] | None = None,
+    mmdp: str | Path | None = None,
+    selection_episodes: int | None = None,
     save_freq: int | None = None,
     hyperparams: Sequence[str] = (),
+    agents: Sequence[int] | None = None,
 ) -> Plan:
-    """The Nash gap of MG run ``run`` with best responses of ``timesteps`` agent-steps and
-    ``episodes`` per fire, every input and the run folder checked before any work
+    """The Nash gap of MG run ``run``: candidates of ``kinds`` (none: ``finetune`` and ``scratch``,
+    and ``mmdp`` when ``mmdp``, an MMDP run of the same game, is given) trained for ``share`` of
+    each agent's own training, ``episodes`` per fire on the report stream (``selection_episodes``
+    on the selection one; none: as many), for ``agents`` (none: every one; fewer give a NashConv over
+    those alone, a lower bound still). Every input and folder is checked before any work
     (``NashGapError`` names what is wrong, as the command's flag)."""
     check_int("--seed", seed, 0, error=NashGapError)
     check_int("--workers", workers, 1, error=NashGapError)
     check_episodes("--episodes", episodes, error=NashGapError)
-    check_int("--timesteps", timesteps, 1, MAX_TIMESTEPS, error=NashGapError)
+    selection_episodes = episodes if selection_episodes is None else selection_episodes
+    check_episodes("--selection-episodes", selection_episodes, error=NashGapError)
+    share = _check_share(share)
+    if kinds is None:
+        kinds = [k for k in KINDS if k != "mmdp" or mmdp is not None]
+    bad = [k for k in kinds if k not in KINDS]
+    if bad or not kinds or len(set(kinds)) != len(kinds):
+        raise NashGapError(f"--kinds = {list(kinds)} is invalid: distinct names of {list(KINDS)}")
+    if ("mmdp" in kinds) != (mmdp is not None):
+        raise NashGapError(
+            "--kinds and --mmdp disagree: the mmdp candidates need --mmdp (an MMDP run of the same game), "
+            "and --mmdp is only read by them"
+        )
     run = Path(run)
     cfg, conf, info = _run_folder(run)
-    hp = best_response_hyperparams(conf.get("hyperparams") or {}, list(hyperparams), from_scratch)
+    agents = list(range(cfg.n_agents)) if agents is None else [int(a) for a in agents]
+    if not agents or len(set(agents)) != len(agents) or not all(0 <= a < cfg.n_agents for a in agents):
+        raise NashGapError(f"--agents = {agents} is invalid: distinct agent indices 0 to {cfg.n_agents - 1}")
+    run_hp = conf.get("hyperparams") or {}
+    mmdp_info = None if mmdp is None else _mmdp_folder(Path(mmdp), cfg, run_hp)
     try:
-        rollout = int(hp["n_envs"]) * int(hp["n_steps"])
+        trained = int(run_hp["n_timesteps"])
     except (KeyError, TypeError, ValueError):
         raise NashGapError(
-            f"--run = {str(run)!r} is invalid: config.json lacks hyperparams n_envs / n_steps"
+            f"--run = {str(run)!r} is invalid: config.json lacks hyperparams n_timesteps"
         ) from None
-    if timesteps < rollout:
+    budget = max(1, round(share * trained / cfg.n_agents))
+    hp = {k: best_response_hyperparams(run_hp, k, hyperparams) for k in kinds}
+    rollout = max(int(h["n_envs"]) * int(h["n_steps"]) for h in hp.values())
+    if budget < rollout:
         raise NashGapError(
-            f"--timesteps = {timesteps} is invalid: less than one rollout of the best response ({rollout} "
-            f"agent-steps of agent i = n_envs {hp['n_envs']} x n_steps {hp['n_steps']}); give at least {rollout}"
+            f"--share = {share} is invalid for this run: {budget} agent-steps of agent i ({share} of "
+            f"{trained} over {cfg.n_agents} agents) are less than one rollout of a best response ({rollout} = "
+            f"n_envs x n_steps); give a larger share or smaller -params n_envs / n_steps"
         )
-    hp["n_timesteps"] = int(timesteps)  # the best response's length, not the run's
-    save_freq = save_freq if save_freq is not None else max(rollout, timesteps // 10)
+    save_freq = save_freq if save_freq is not None else max(rollout, budget // 10)
     check_int("--save-freq", save_freq, 1, error=NashGapError)
     settings = {
         "format": NASHGAP_FORMAT,
         "run": str(run.resolve()),
         "weights_sha256": info["weights_sha256"],
-        "timesteps": int(timesteps),
+        "mmdp": None if mmdp is None else str(Path(mmdp).resolve()),
+        "mmdp_weights_sha256": None if mmdp_info is None else mmdp_info["weights_sha256"],
+        "share": share,
+        "budget": budget,
+        "agents": agents,
+        "kinds": list(kinds),
         "episodes": int(episodes),
+        "selection_episodes": int(selection_episodes),
         "seed": int(seed),
-        "from_scratch": bool(from_scratch),
         "hyperparams": hp,
     }
     out = Path(out) if out else default_out(run)
+    _check_resumable(out, settings)
+    try:
+        check_writable(out, "--out", create=False)  # made by run, once every check has passed
+    except ValueError as e:
+        raise NashGapError(str(e)) from None
+    return Plan(
+        run,
+        cfg,
+        out,
+        share,
+        budget,
+        tuple(agents),
+        tuple(kinds),
+        None if mmdp is None else Path(mmdp),
+        hp,
+        int(episodes),
+        int(selection_episodes),
+        int(seed),
+        int(workers),
+        int(save_freq),
+        settings,
+        info,
+    )
+
+
+def _check_resumable(out: Path, settings: dict) -> None:
+    """Refuse an ``out`` that holds a Nash gap of other settings."""
     sp = out / "settings.json"
     if sp.exists():
         try:
@@ -217,86 +352,12 @@ def plan(
                 f"--out = {str(out)!r} holds a Nash gap of other settings ({', '.join(diff)} differ): "
                 "choose another --out or delete it"
             )
-    try:
-        check_writable(out, "--out", create=False)  # made by run, once every check has passed
-    except ValueError as e:
-        raise NashGapError(str(e)) from None
-    return Plan(
-        run,
-        cfg,
-        hp,
-        out,
-        int(timesteps),
-        int(episodes),
-        int(seed),
-        int(workers),
-        bool(from_scratch),
-        int(save_freq),
-        settings,
-        info,
-    )
 
 
-def say(msg: str) -> None:
-    print(f"[nashgap] {msg}", flush=True)
-
-
-def train_best_response(p: Plan, agent: int, frozen) -> Path:
-    """Agent ``agent``'s best response, resumably: the folder holding the deviation's policy files."""
-    from agents.learners.best_response import BestResponseTrainer
-    from agents.learners.callbacks import PeriodicCallback
-    from agents.run_folder import last_checkpoint, save_checkpoint
-
-    folder = p.out / f"agent{agent}"
-    if (folder / "done.json").exists():
-        say(f"agent {agent}: best response done, skipped ({folder})")
-        return folder
-    ck = last_checkpoint(folder)
-    warm = None if (p.from_scratch or ck is not None) else p.run / f"agent{agent}"
-    trainer = BestResponseTrainer(
-        p.config,
-        p.hp,
-        frozen,
-        agent,
-        seed=p.seed * 1000 + agent,
-        warm_start=warm,
-        tensorboard_log=str(folder / TENSORBOARD),
-    )
-    if ck is not None:
-        trainer.resume(ck)
-        say(f"agent {agent}: resuming the best response from {ck.name} ({trainer.agent_steps} agent-steps)")
-    else:
-        start = "a fresh network" if p.from_scratch else f"{warm.name}"
-        say(f"agent {agent}: best response from {start}, {p.timesteps} agent-steps")
-
-    def checkpoint(_steps: int = 0, final: bool = False) -> None:
-        save_checkpoint(
-            folder, trainer, {"stats": trainer.stats.state_dict(), **({"final": True} if final else {})}
-        )
-
-    t0 = time.time()
-    trainer.learn(p.timesteps, [PeriodicCallback(p.save_freq, lambda: trainer.agent_steps, checkpoint, True)])
-    checkpoint(final=True)
-    trainer.save(folder)
-    trainer.export(folder)
-    atomic_write_json(folder / GAME, p.config.to_dict())
-    s = trainer.stats
-    atomic_write_json(
-        folder / "done.json",
-        {
-            "agent": agent,
-            "agent_steps": trainer.agent_steps,
-            "minutes_this_session": round((time.time() - t0) / 60, 3),
-            "return_last100": float(sum(s.returns[0]) / len(s.returns[0])) if s.returns[0] else None,
-        },
-    )
-    return folder
-
-
-def evaluate_own(p: Plan, agent: int, spec: Path, dest: Path, units=None):
+def evaluate_own(p: Plan, agent: int, spec: Path, dest: Path, stream: int, units=None):
     """Monte Carlo returns ``(S, M)`` of agent ``agent``'s own reward under the joint policy in
-    ``spec`` (a policy folder), resumably into ``dest``; the seed is the same for every policy.
-    ``units``: ``run_evaluation``'s ``workers`` (none: ``p.workers`` processes)."""
+    ``spec`` (a policy folder) on ``stream`` (``SELECTION`` or ``REPORT``), resumably into ``dest``;
+    the streams' seeds are the same for every policy. ``units``: ``run_evaluation``'s ``workers``."""
     from ..montecarlo.policies import build_policy, check_policy_spec
     from ..montecarlo.store import load_evaluation, run_evaluation
 
@@ -306,8 +367,8 @@ def evaluate_own(p: Plan, agent: int, spec: Path, dest: Path, units=None):
         build_policy(str(spec), p.config),
         p.config,
         dest,
-        p.episodes,
-        seed=p.seed,
+        p.selection_episodes if stream == SELECTION else p.episodes,
+        seed=p.stream_seed(stream),
         policy_info=info,
         workers=p.workers if units is None else units,
         reward_agent=agent,
@@ -316,48 +377,93 @@ def evaluate_own(p: Plan, agent: int, spec: Path, dest: Path, units=None):
     return ev.returns, ev.centers
 
 
+def _candidate_name(kind: str, folder: Path) -> str:
+    return f"{kind}@{int(folder.name.removeprefix('at_'))}"
+
+
+def select_deviation(
+    p: Plan, agent: int, deviations: list[tuple[str, Path]], units
+) -> tuple[str, Path | None, list[dict]]:
+    """Agent ``agent``'s chosen deviation: the candidate of largest mean gain on the selection
+    stream, ``UNCHANGED`` (no folder) when none gains; and one row per candidate."""
+    base = p.out / f"agent{agent}"
+    before, _ = evaluate_own(p, agent, p.run, base / "selection_before", SELECTION, units)
+    rows = [{"agent": agent, "candidate": UNCHANGED, "agent_steps": 0, "gain": 0.0, "se": 0.0}]
+    for name, folder in deviations:
+        after, _ = evaluate_own(p, agent, folder, folder / "selection", SELECTION, units)
+        _, _, s = paired_gain(after - before)
+        kind, steps = name.split("@")
+        rows.append(
+            {"agent": agent, "candidate": kind, "agent_steps": int(steps), "gain": s["gain"], "se": s["se"]}
+        )
+    best = choose([r["gain"] for r in rows])
+    if best == 0:
+        return UNCHANGED, None, rows
+    return deviations[best - 1][0], deviations[best - 1][1], rows
+
+
 def run(p: Plan, scheduler: Scheduler | None = None) -> dict[str, Any]:
-    """Every agent's best response (pieces of work on ``scheduler``; none: ``Serial``, one after
-    another here) and evaluations (skipping what is done), then the files; returns the summary
-    that ``nashgap.json`` holds."""
+    """Every agent's candidates (pieces of work on ``scheduler``; none: ``Serial``, one after another
+    here), the choice on the selection stream and the gain on the report stream (skipping what is
+    done), then the files; returns the summary that ``nashgap.json`` holds."""
     import numpy as np
+    import pandas as pd
 
     from agents.inference.policy_format import load_policy
 
     backend = scheduler or Serial()
     atomic_write_json(p.out / "settings.json", p.settings)
     frozen = load_policy(p.run)
-    works = [
-        Work(f"best response of agent {i}", train_best_response, (p, i, frozen)) for i in range(p.n_agents)
-    ]
-    folders = {w.args[1]: folder for w, folder in backend.map(works)}
+    jobs = [j for i in p.agents for j in p.candidates(i)]
+    works = [Work(f"best response {j.label}", train_candidate, (j, p.config, frozen)) for j in jobs]
+    deviations: dict[int, list[tuple[str, Path]]] = {i: [] for i in p.agents}
+    for w, folders in backend.map(works):
+        job = w.args[0]
+        deviations[job.agent] += [(_candidate_name(job.kind, f), f) for f in folders]
     units = backend.unit_runner(p.workers)
-    before, after, centers, steps = [], [], None, []
-    for i in range(p.n_agents):
-        folder = folders[i]
-        steps.append(int(json.loads((folder / "done.json").read_text())["agent_steps"]))
-        say(f"agent {i}: evaluating its own return before and after ({p.episodes} episodes per fire)")
-        b, centers = evaluate_own(p, i, p.run, folder / "eval_before", units)
-        a, _ = evaluate_own(p, i, folder, folder / "eval_after", units)
+    before, after, chosen, rows, centers = [], [], [], [], None
+    for i in p.agents:
+        devs = sorted(deviations[i], key=lambda d: (p.kinds.index(d[0].split("@")[0]), d[1].name))
+        say(
+            f"agent {i}: choosing among {len(devs) + 1} candidates ({p.selection_episodes} episodes per fire)"
+        )
+        name, folder, mine = select_deviation(p, i, devs, units)
+        rows += mine
+        b, centers = evaluate_own(p, i, p.run, p.out / f"agent{i}" / "report_before", REPORT, units)
+        a = (
+            b
+            if folder is None
+            else evaluate_own(p, i, folder, p.out / f"agent{i}" / "report_after", REPORT, units)[0]
+        )
+        say(f"agent {i}: chose {name}; its gain on the report stream ({p.episodes} episodes per fire)")
         before.append(b)
         after.append(a)
-    table, summary = gap_statistics(np.stack(before), np.stack(after), centers)
+        chosen.append(name)
+    table, summary = gap_statistics(np.stack(before), np.stack(after), centers, chosen, agents=list(p.agents))
     result = {
         "format": NASHGAP_FORMAT,
         "run": str(p.run),
         "scenario": p.config.name,
         **summary,
-        "budget": p.timesteps,
-        "agent_steps_trained": steps,
+        "share": p.share,
+        "budget": p.budget,
+        "kinds": list(p.kinds),
+        "agents_measured": list(p.agents),
+        "mmdp": None if p.mmdp is None else str(p.mmdp),
         "episodes": p.episodes,
+        "selection_episodes": p.selection_episodes,
         "workers": p.workers,
-        "seeds": {"evaluation": p.seed, "best_response": [p.seed * 1000 + i for i in range(p.n_agents)]},
-        "from_scratch": p.from_scratch,
+        "seeds": {
+            "selection": p.stream_seed(SELECTION),
+            "report": p.stream_seed(REPORT),
+            "best_responses": {j.label: j.seed for j in jobs},
+        },
         "hyperparams": p.hp,
         "gamma": p.config.gamma,
         "confidence": 0.95,
         "lower_bound_note": LOWER_BOUND_NOTE,
     }
+    atomic_write_text(p.out / CANDIDATES_CSV, pd.DataFrame(rows).to_csv(index=False, float_format="%.6f"))
     atomic_write_text(p.out / TABLE, table.to_csv(index=False, float_format="%.6f"))
     atomic_write_json(p.out / RESULT, result)
     return result

@@ -2,8 +2,9 @@
 
 For agent i, ``before[i]`` and ``after[i]`` are ``(S, M)`` discounted returns of agent i's own
 reward, episode e of state s played with the same random streams before (the run's joint
-policy) and after (agent i deviating to its best response), so ``d[s, e] = after - before`` are
-paired differences. Normal-approximation 95% intervals (z = 1.96):
+policy) and after (agent i deviating to its chosen deviation), so ``d[s, e] = after - before``
+are paired differences. The deviation is chosen (``choose``) on another stream than the one
+these come from, so the maximum over candidates does not bias the gain reported here. Normal-approximation 95% intervals (z = 1.96):
 
 - per state: ``gain_s = mean_e d[s, e]``, ``se_s = sd_e(d[s, e]) / sqrt(M)`` (ddof 1),
   CI ``gain_s +- z se_s``;
@@ -50,14 +51,27 @@ def paired_gain(d: np.ndarray, z: float = Z95) -> tuple[np.ndarray, np.ndarray, 
     return mean, se, {"gain": gain, "se": se0, "ci_low": gain - z * se0, "ci_high": gain + z * se0}
 
 
+def choose(gains: list[float]) -> int:
+    """The index of the largest of the candidates' selection gains, the first of equal ones (so the
+    unchanged policy, listed first with gain 0, stays unless a deviation gains)."""
+    return max(range(len(gains)), key=lambda k: (gains[k], -k))
+
+
 def gap_statistics(
-    before: np.ndarray, after: np.ndarray, centers: np.ndarray, z: float = Z95
+    before: np.ndarray,
+    after: np.ndarray,
+    centers: np.ndarray,
+    chosen: list[str] | None = None,
+    z: float = Z95,
+    agents: list[int] | None = None,
 ) -> tuple[pd.DataFrame, dict]:
-    """``before``, ``after``: ``(N, S, M)`` own returns per agent; ``centers`` ``(S, 2)``.
+    """``before``, ``after``: ``(N, S, M)`` own returns per agent; ``centers`` ``(S, 2)``;
+    ``chosen``: each agent's deviation by name (none: not named); ``agents``: their indices (none:
+    0 to N - 1).
 
     Returns the per-state table (``CSV_COLUMNS``, agent-major) and the summary: ``agents`` (per
-    agent ``agent``, ``gain``, ``se``, ``ci_low``, ``ci_high``, ``relative_gain``, ``v_before``,
-    ``v_after``), ``nashconv`` (``value``, ``se``, ``ci_low``, ``ci_high``) and ``verdict``.
+    agent ``agent``, ``deviation``, ``gain``, ``se``, ``ci_low``, ``ci_high``, ``relative_gain``,
+    ``v_before``, ``v_after``), ``nashconv`` (``value``, ``ci_low``, ``ci_high``) and ``verdict``.
     """
     before, after = np.asarray(before, np.float64), np.asarray(after, np.float64)
     centers = np.asarray(centers)
@@ -65,10 +79,11 @@ def gap_statistics(
         raise ValueError(
             f"before {before.shape}, after {after.shape}, centers {centers.shape}: need (N, S, M), (N, S, M), (S, 2)"
         )
+    ids = list(range(before.shape[0])) if agents is None else list(agents)
     rows, agents = [], []
-    for i in range(before.shape[0]):
-        mean, se, s = paired_gain(after[i] - before[i], z)
-        vb_s, va_s = before[i].mean(axis=1), after[i].mean(axis=1)
+    for k, i in enumerate(ids):
+        mean, se, s = paired_gain(after[k] - before[k], z)
+        vb_s, va_s = before[k].mean(axis=1), after[k].mean(axis=1)
         rows.append(
             pd.DataFrame(
                 {
@@ -87,6 +102,7 @@ def gap_statistics(
         agents.append(
             {
                 "agent": i,
+                "deviation": None if chosen is None else chosen[k],
                 **s,
                 "relative_gain": s["gain"] / abs(vb) if vb != 0 else None,
                 "v_before": vb,
@@ -120,8 +136,9 @@ def verdict(agents: list[dict]) -> str:
     parts = []
     for a in agents:
         rel = "" if a["relative_gain"] is None else f", {100 * a['relative_gain']:.1f}% of |V_{a['agent']}|"
+        found = f" ({a['deviation']})" if a.get("deviation") else ""
         parts.append(
-            f"agent {a['agent']}: the best deviation found gains {a['gain']:.3f} "
+            f"agent {a['agent']}: the best deviation found{found} gains {a['gain']:.3f} "
             f"[95% CI {a['ci_low']:.3f}, {a['ci_high']:.3f}]{rel}"
         )
     gainers = [str(a["agent"]) for a in agents if a["ci_low"] > 0]

@@ -30,7 +30,7 @@ from wildfire.provenance import provenance
 from ..backends import add_backend_args, check_backend_args, make_backend
 from ..backends.base import Backend
 from ..console import guarded, say
-from ..jobs import EvalJob, JobError, TrainJob, job_lock
+from ..jobs import EvalJob, GapJob, JobError, TrainJob, job_lock, mmdp_partner
 from ..main_job import run_parser
 from ..phases import evaluate_and_check, run_report, training_stream
 from ..planning import plan_jobs
@@ -361,14 +361,6 @@ def read_ledger(runs: Path) -> list[dict]:
     return out
 
 
-def nashgap_budget(job: TrainJob, share: float) -> int:
-    """Agent-steps of each best response of ``job``'s Nash gap: ``share`` of one agent's budget
-    (the run's agent-steps over its agents)."""
-    from wildfire import load_scenario
-
-    return max(1, round(share * job.timesteps / load_scenario(job.scenario).n_agents))
-
-
 def trained_in_turn(
     planned: list[PlannedExperiment], backend: Backend, progress: bool
 ) -> Iterator[tuple[PlannedExperiment, list[TrainJob], float, set[str] | None]]:
@@ -436,7 +428,8 @@ def execute(
         f"experiment {exp.id} ({exp.title}): {len(trained)} runs trained, {len(todo_eval)} evaluations, "
         f"{len(todo_gap)} Nash gaps to do"
     )
-    gaps = [(j, nashgap_budget(j, exp.nashgap_share)) for j in todo_gap]
+    params = list(p.get("nashgap_params", []))
+    gaps = [GapJob(j, exp.nashgap_share, mmdp_partner(j, train), params) for j in todo_gap]
     evaluate_and_check(
         evals, gaps, int(p["episodes"]), a.eval_workers, a.eval_seed, backend, not a.no_progress
     )
