@@ -55,3 +55,29 @@ def test_a_kept_table3_row_follows_from_its_states(scenario):
     np.testing.assert_allclose(
         got, [ratio, ratio, da.mean(), da.std(), np.abs(sp - ratio).max(), cells], atol=TOL
     )
+
+
+@pytest.mark.parametrize("scenario", KEPT)
+def test_a_kept_rows_trust_columns_follow_from_its_files(scenario):
+    """NashConv = sum_i max(0, gain_i) from nashgap_agents.csv (empty without the file), at least 0;
+    the beaten fires are optimality.csv's Benjamini-Hochberg flags, with the per-fire flag beside."""
+    row = TABLE.set_index("scenario").loc[scenario]
+    gaps = RESULTS / scenario / "nashgap_agents.csv"
+    if gaps.exists():
+        g = pd.read_csv(gaps)
+        by_run = g.groupby("run").gain.apply(lambda x: np.maximum(x, 0).sum())
+        assert row.nashconv == pytest.approx(by_run.max(), abs=TOL) and row.nashconv >= 0
+        assert row.nashconv_ci_high >= row.nashconv - TOL
+    else:
+        assert np.isnan(row.nashconv) and np.isnan(row.nashconv_ci_high)
+    opt = pd.read_csv(RESULTS / scenario / "optimality.csv")
+    beaten = opt.groupby(["x", "y"]).beaten.any()
+    assert row.n_beaten == int(beaten.sum())
+    # BH at 5% over one-sided p-values: p_(k) <= 0.05 k / m for the largest flagged rank k
+    for _, ref in opt.groupby("reference"):
+        p = np.sort(ref.p_beaten.to_numpy())
+        k = int(ref.beaten.sum())
+        m = len(p)
+        ok = np.flatnonzero(p <= 0.05 * np.arange(1, m + 1) / m)
+        assert k == (ok.max() + 1 if ok.size else 0)
+    assert {"beaten_uncorrected", "p_beaten"} <= set(opt.columns)

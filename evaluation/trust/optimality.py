@@ -109,6 +109,21 @@ def optimality_table(
     return pd.concat(parts, ignore_index=True)[OPTIMALITY_COLUMNS]
 
 
+def corrected_flags(table: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:
+    """An optimality table's ``p_beaten``, ``beaten`` (Benjamini-Hochberg per reference) and
+    ``beaten_uncorrected`` recomputed from its ``diff`` and CI alone (se = CI width / 2z), as
+    ``optimality_table`` makes them: for tables kept from before these columns existed."""
+    z = NormalDist().inv_cdf(1 - (1 - level) / 2)
+    out = table.copy()
+    se = (out.ci_high - out.ci_low).to_numpy() / (2 * z)
+    out["p_beaten"] = one_sided_p(out["diff"].to_numpy(), se)
+    out["beaten"] = False
+    for _, idx in out.groupby("reference", sort=False).groups.items():
+        out.loc[idx, "beaten"] = benjamini_hochberg(out.loc[idx, "p_beaten"].to_numpy())
+    out["beaten_uncorrected"] = out.ci_low > 0
+    return out[OPTIMALITY_COLUMNS]
+
+
 def per_state_gap(table: pd.DataFrame) -> pd.DataFrame:
     """Per state: ``gap`` = max over references of diff, ``beaten`` = beaten by any reference."""
     g = table.groupby(["x", "y"], sort=False).agg(gap=("diff", "max"), beaten=("beaten", "any"))

@@ -115,6 +115,14 @@ def nashgap_table(mg_runs: list[Path]) -> pd.DataFrame | None:
     return pd.DataFrame(rows, columns=NASHGAP_COLUMNS) if rows else None
 
 
+def nashconv_of_table(agents: pd.DataFrame) -> dict[str, float]:
+    """NashConv with its interval (``nashgap_stats.nash_conv``) from one run's rows of
+    ``nashgap_agents.csv`` (each agent's ``gain`` and ``se``)."""
+    from .nashgap_stats import nash_conv
+
+    return nash_conv([{"gain": float(r.gain), "se": float(r.se)} for r in agents.itertuples()])
+
+
 def beaten_warning(n_beaten: int, n_states: int, optimum: str = "mmdp") -> tuple[str, str] | None:
     """``(what, so what)`` when the MMDP team loses to a cooperative reference at more than
     ``BEATEN_SHARE`` of S0 (None when it does not): the words of report.md and the main job alike."""

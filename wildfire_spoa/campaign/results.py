@@ -35,6 +35,8 @@ from evaluation.report.figure_names import (
     FIG4_STEM,
     FIG7_STEM,
     FIG8_PREFIX,
+    NASHGAP_AGENTS_CSV,
+    OPTIMALITY_CSV,
     SPOA_CSV,
     SPOA_HEATMAP,
     SPOA_JSON,
@@ -125,14 +127,45 @@ def copy_scenario_files(
 
 
 def merge_table3(new: pd.DataFrame, old_csv: Path) -> pd.DataFrame:
-    """``new``'s rows, then the rows of ``old_csv`` (an earlier collection) for scenarios ``new`` lacks."""
+    """``new``'s rows, then the rows of ``old_csv`` (an earlier collection) for scenarios ``new``
+    lacks, their trust columns recomputed from the files kept beside them (``refresh_trust``)."""
     if not old_csv.exists():
         return new
     old = pd.read_csv(old_csv)
     kept = old[~old.scenario.isin(set(new.scenario))]
+    kept = pd.DataFrame(
+        [refresh_trust(r, old_csv.parent / r.scenario) for _, r in kept.iterrows()], columns=old.columns
+    )
     if new.empty:
         return kept.reset_index(drop=True)
     return pd.concat([new, kept], ignore_index=True) if len(kept) else new
+
+
+def refresh_trust(row: pd.Series, folder: Path) -> pd.Series:
+    """A kept Table 3 row with its trust columns as the report computes them now, from the
+    scenario's kept files: NashConv (the sum of max(0, gain_i), the largest over runs) from
+    ``nashgap_agents.csv``, the beaten states (Benjamini-Hochberg across fires) from
+    ``optimality.csv``, which is rewritten with those columns where it lacks them. Without a
+    scenario's ``nashgap_agents.csv`` its Nash-gap columns are emptied: no file backs them."""
+    from evaluation.trust.optimality import beaten_summary, corrected_flags
+    from evaluation.trust.summary import nashconv_of_table
+
+    row = row.copy()
+    gaps = folder / NASHGAP_AGENTS_CSV
+    if gaps.exists():
+        by_run = [nashconv_of_table(g) for _, g in pd.read_csv(gaps).groupby("run", sort=False)]
+        top = max(by_run, key=lambda nc: nc["value"])
+        row["nashconv"], row["nashconv_ci_high"] = top["value"], top["ci_high"]
+    else:  # no file holds the gains it would come from
+        row["nashconv"], row["nashconv_ci_high"], row["nash_gap_max_agent"] = float("nan"), float("nan"), ""
+    opt = folder / OPTIMALITY_CSV
+    if opt.exists():
+        table = pd.read_csv(opt)
+        if "p_beaten" not in table:
+            table = corrected_flags(table)
+            atomic_write_text(opt, table.to_csv(index=False, float_format="%.6f"))
+        row["n_beaten"], row["beaten_by"] = beaten_summary(table)
+    return row
 
 
 def _pair(spoa_json: Path, runs: Path | None) -> tuple[list, list] | None:
