@@ -184,8 +184,8 @@ def test_an_unknown_hyperparameter_of_the_nash_gap(tmp_path, capsys):
     argv = [
         "--run",
         str(run),
-        "--timesteps",
-        "128",
+        "--share",
+        "0.5",
         "--episodes",
         "2",
         "--out",
@@ -331,9 +331,7 @@ def test_a_corrupt_json_file_is_named(runs, tmp_path, capsys):
     refused(capsys, rc, str(run / GAME), "not valid JSON")
     ng = mg_run_folder(tmp_path / "ng")
     (ng / CONFIG).write_text("[1, 2")
-    rc = nashgap_main(
-        ["--run", str(ng), "--timesteps", "128", "--episodes", "2", "--out", str(tmp_path / "o")]
-    )
+    rc = nashgap_main(["--run", str(ng), "--share", "0.5", "--episodes", "2", "--out", str(tmp_path / "o")])
     refused(capsys, rc, str(ng / CONFIG), "not valid JSON")
     assert not any((tmp_path / d).exists() for d in ("s", "e", "o"))
 

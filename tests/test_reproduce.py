@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -14,7 +15,7 @@ import pytest
 from evaluation.report.build import altruism_families
 from wildfire import load_scenario
 from wildfire_spoa.campaign.experiments import load_campaign, parse_campaign
-from wildfire_spoa.campaign.reproduce import PlannedExperiment, nashgap_budget
+from wildfire_spoa.campaign.reproduce import PlannedExperiment
 from wildfire_spoa.campaign.results_readme import comparison_markdown, comparison_table
 from wildfire_spoa.campaign.run_records import training_minutes
 from wildfire_spoa.jobs import JobError, TrainJob
@@ -47,8 +48,6 @@ def test_shipped_campaign_loads_and_converts_the_papers_coordinates():
         ("table3", "fig5_spoa"),
         ("fig6", "fig6_spoa"),
     ]
-    job = TrainJob("scenario1", "mg", 0, Path("runs"), 38_000_000, "long", 500_000, [])
-    assert nashgap_budget(job, 0.2) == 3_800_000  # 0.2 * 38M agent-steps / 2 agents
     # --only fig8 brings in what it needs (scenario1's MMDP run, in table3)
     assert [e.id for e in camp.select(["fig8"])] == ["table3", "fig8"]
     # --scenarios narrows the chosen experiments to a share of their runs
@@ -438,7 +437,7 @@ def test_a_report_that_fails_leaves_results_as_it_was(tmp_path, monkeypatch, cap
         eval_seed=0,
         preset="tiny",
     )
-    planned = [PlannedExperiment(camp.experiments[0], None, {"behaviour_episodes": 4}, [], [])]
+    planned = [PlannedExperiment(camp.experiments[0], None, SimpleNamespace(behaviour_episodes=4), [], [])]
 
     def fails(*a, **k):
         raise ValueError("--mg and --mmdp evaluate different games")
@@ -482,7 +481,9 @@ def test_results_are_collected_after_each_experiment_that_did_work(tmp_path, mon
             "paper": {"table3": PAPER},
         }
     )
-    planned = [PlannedExperiment(e, None, {"behaviour_episodes": 4}, [], []) for e in camp.experiments]
+    planned = [
+        PlannedExperiment(e, None, SimpleNamespace(behaviour_episodes=4), [], []) for e in camp.experiments
+    ]
     args = argparse.Namespace(
         runs=str(tmp_path / "runs"),
         results=str(tmp_path / "results"),
@@ -537,7 +538,6 @@ def test_a_point_finished_ahead_of_its_turn_is_evaluated_and_collected_alone(tmp
     collected at once; the turn's end then gets the experiment's whole lists (what is done is
     skipped there)."""
     import argparse
-    from types import SimpleNamespace
 
     import wildfire_spoa.campaign.reproduce as rp
 
@@ -558,7 +558,7 @@ def test_a_point_finished_ahead_of_its_turn_is_evaluated_and_collected_alone(tmp
     run = lambda key: SimpleNamespace(key=key)  # noqa: E731
     train = [run("scenario1/mmdp/seed0"), run("scenario1-w0.6/mg/seed0"), run("scenario1-w0.8/mg/seed0")]
     evals = [SimpleNamespace(train=j) for j in train]
-    item = PlannedExperiment(camp.experiments[0], None, {}, train, evals)
+    item = PlannedExperiment(camp.experiments[0], None, SimpleNamespace(), train, evals)
     unit = {"scenario1/mmdp/seed0", "scenario1-w0.6/mg/seed0"}
     events: list = []
 
@@ -725,7 +725,7 @@ def test_every_experiments_runs_train_in_one_pool_each_evaluated_when_its_own_ar
             "paper": {"table3": PAPER},
         }
     )
-    a, p = argparse.Namespace(runs=str(tmp_path / "runs")), {"seeds": [0]}
+    a, p = argparse.Namespace(runs=str(tmp_path / "runs")), SimpleNamespace(seeds=(0,))
     s1_mmdp, s1_mg, w_mg, w2_mg = (
         job("scenario1", "mmdp"),
         job("scenario1", "mg"),

@@ -281,13 +281,13 @@ def test_cpu_minutes_count_the_nash_gap(tmp_path):
         _trained_run(runs, "scenario1", setting)
     gap = runs / "scenario1" / "mg" / "seed0" / "nashgap"
     for agent, (before, after) in enumerate([(6, 4), (3, 2)]):
-        writer = SummaryWriter(str(gap / f"agent{agent}" / "tb"))
+        writer = SummaryWriter(str(gap / f"agent{agent}" / "finetune" / "tb"))
         for k, t in enumerate(
             [0, 60, 120, 5000, 5060]
         ):  # 3 minutes of training; the 4880 s pause is left out
             writer.add_scalar("rollout/x", 1.0, k, walltime=1e9 + t)
         writer.close()
-        for name, minutes in (("eval_before", before), ("eval_after", after)):
+        for name, minutes in (("selection_before", before), ("report_after", after)):
             (gap / f"agent{agent}" / name).mkdir(parents=True)
             (gap / f"agent{agent}" / name / "eval.json").write_text(
                 json.dumps(

@@ -21,7 +21,7 @@ from .console import guarded, say
 from .jobs import TRAIN_ORDER, EvalJob, GapJob, JobError, TrainJob, job_lock, mmdp_partner
 from .phases import evaluate_and_check, run_report, run_training
 from .planning import plan_jobs
-from .settings import DEFAULT_EVAL_WORKERS, PAIRINGS, resolve_settings
+from .settings import DEFAULT_EVAL_WORKERS, PAIRINGS, Settings, resolve_settings
 
 DESCRIPTION = """``wildfire-spoa run scenario1`` trains MG agents (separate learners) and MMDP agents
 (one shared learner) side by side on the two cores, evaluates both by Monte Carlo from every
@@ -214,7 +214,9 @@ def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
             backend.close()
 
 
-def main_job(args: argparse.Namespace, p: dict, train: list[TrainJob], evals: list[EvalJob], backend) -> int:
+def main_job(
+    args: argparse.Namespace, p: Settings, train: list[TrainJob], evals: list[EvalJob], backend
+) -> int:
     """The main job's phase sequence on ``backend`` (after the shared-folder check): training side
     by side, ``phases.evaluate_and_check`` (the evaluations, then the MG runs' Nash gap), the report
     and its summary."""
@@ -225,14 +227,9 @@ def main_job(args: argparse.Namespace, p: dict, train: list[TrainJob], evals: li
         return 2
     runs = Path(args.runs)
     progress = not args.no_progress
-    length = (
-        f"{p['game_steps']} game-steps (x agents = agent-steps)"
-        if "game_steps" in p
-        else f"{p['timesteps']} agent-steps"
-    )
     say(
-        f"preset {args.preset}: {length} per run, {p['episodes']} episodes per fire, seeds {p['seeds']} "
-        f"({p['pairing']} pairing); outputs under {runs}/"
+        f"preset {p.preset}: {p.length()} per run, {p.episodes} episodes per fire, seeds {list(p.seeds)} "
+        f"({p.pairing} pairing); outputs under {runs}/"
     )
     t0 = time.time()
 
@@ -243,11 +240,10 @@ def main_job(args: argparse.Namespace, p: dict, train: list[TrainJob], evals: li
         if args.force:
             for e in evals:  # training --force removed the old evaluations with the run folders
                 assert e.state() == "new" or not e.folder.exists()
-        share = float(p["nashgap_share"])
-        mg = [j for j in train if j.setting == "mg"] if share else []
-        gaps = [GapJob(j, share, mmdp_partner(j, train), list(p.get("nashgap_params", []))) for j in mg]
+        mg = [j for j in train if j.setting == "mg"] if p.nashgap_share else []
+        gaps = [GapJob(j, p.nashgap_share, mmdp_partner(j, train), list(p.nashgap_params)) for j in mg]
         evaluate_and_check(
-            evals, gaps, int(p["nashgap_episodes"]), args.eval_workers, args.eval_seed, backend, progress
+            evals, gaps, p.nashgap_episodes, args.eval_workers, args.eval_seed, backend, progress
         )
         say("writing the report (first evaluating the greedy reference, if missing)")
         try:
@@ -255,8 +251,8 @@ def main_job(args: argparse.Namespace, p: dict, train: list[TrainJob], evals: li
                 runs,
                 backend,
                 args.eval_workers,
-                single=p["pairing"] == "single",
-                behaviour_episodes=int(p["behaviour_episodes"]),
+                single=p.pairing == "single",
+                behaviour_episodes=p.behaviour_episodes,
                 seed=args.eval_seed,
                 references=True,
             )

@@ -7,10 +7,10 @@ import argparse
 from pathlib import Path
 
 from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob
-from .settings import agent_steps
+from .settings import Settings
 
 
-def plan_jobs(args: argparse.Namespace, p: dict) -> tuple[list[TrainJob], list[EvalJob]]:
+def plan_jobs(args: argparse.Namespace, p: Settings) -> tuple[list[TrainJob], list[EvalJob]]:
     """Every training and evaluation job, checked against what is on disk and, for the runs still
     to train, by ``agents.train``'s own checks (and its learners built once), before any work."""
     from wildfire import ConfigError
@@ -28,23 +28,23 @@ def plan_jobs(args: argparse.Namespace, p: dict) -> tuple[list[TrainJob], list[E
                 f"scenario {sc!r} is given twice (as {names[cfg.name]!r} too): name each scenario once"
             )
         names[cfg.name] = sc
-        for seed in p["seeds"]:
+        for seed in p.seeds:
             for setting in (s for s in TRAIN_ORDER if s in args.settings):
                 tj = TrainJob(
                     cfg.name,
                     setting,
                     seed,
                     runs,
-                    agent_steps(p, cfg.n_agents),
-                    p["block"][setting],
-                    int(p["save_freq"]),
-                    list(p.get("train_args", [])),
-                    p["overrides"],
+                    p.agent_steps(cfg.n_agents),
+                    p.blocks[setting],
+                    p.save_freq,
+                    list(p.train_args),
+                    list(p.overrides),
                     source=str(sc),
                     game=cfg.to_dict(),
                 )
                 train.append(tj)
-                evals.append(EvalJob(tj, int(p["episodes"]), args.eval_seed))
+                evals.append(EvalJob(tj, p.episodes, args.eval_seed))
     states = {id(j): ("force" if args.force else j.state()) for j in train}  # raises for folders in the way
     for j in train:
         if states[id(j)] != "done":

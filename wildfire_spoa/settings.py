@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
+from dataclasses import dataclass
 from importlib import resources
 
 import yaml
@@ -23,13 +25,46 @@ PAIRINGS = ("single", "pooled")
 DEFAULT_EVAL_WORKERS = 2  # one per core of a 2-core machine
 
 
-def agent_steps(p: dict, n_agents: int) -> int:
+def agent_steps(p: Mapping, n_agents: int) -> int:
     """A run's training length in agent-steps: ``timesteps`` as given, or the preset's
     ``game_steps`` (RLlib's and so the paper's count: environment steps) times the agents."""
     return int(p["game_steps"]) * n_agents if "game_steps" in p else int(p["timesteps"])
 
 
-def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict:
+@dataclass(frozen=True)
+class Settings:
+    """A main job's settings: its preset with the flags applied, checked (``resolve_settings``);
+    the fields are ``presets.yaml``'s keys."""
+
+    preset: str
+    blocks: dict[str, str]  # the hyperparameter block per setting
+    timesteps: int | None  # agent-steps per run, or
+    game_steps: int | None  # game-steps per run, times the scenario's agents
+    episodes: int
+    seeds: tuple[int, ...]
+    pairing: str
+    behaviour_episodes: int
+    save_freq: int
+    nashgap_share: float
+    nashgap_params: tuple[str, ...]
+    nashgap_episodes: int
+    train_args: tuple[str, ...]
+    overrides: tuple[str, ...]  # -params of every training run
+
+    def agent_steps(self, n_agents: int) -> int:
+        """A run's training length in agent-steps for a game of ``n_agents``."""
+        if self.game_steps is not None:
+            return self.game_steps * n_agents
+        return int(self.timesteps)
+
+    def length(self) -> str:
+        """The training length in words."""
+        if self.game_steps is not None:
+            return f"{self.game_steps} game-steps (x agents = agent-steps)"
+        return f"{self.timesteps} agent-steps"
+
+
+def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> Settings:
     """The preset with the flags applied, validated."""
     p = dict(presets[args.preset])
     for key in (
@@ -77,8 +112,22 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> dict
             which = "" if len(set(p["block"].values())) == 1 else f" (the {setting} runs')"
             raise JobError(f"--block = {block!r}{which} is invalid: one of {block_names()}")
     check_backend_args(args)
-    p["overrides"] = list(args.hyperparams)
-    return p
+    return Settings(
+        preset=args.preset,
+        blocks=p["block"],
+        timesteps=int(p["timesteps"]) if "timesteps" in p else None,
+        game_steps=int(p["game_steps"]) if "game_steps" in p else None,
+        episodes=int(p["episodes"]),
+        seeds=tuple(int(x) for x in p["seeds"]),
+        pairing=str(p["pairing"]),
+        behaviour_episodes=int(p["behaviour_episodes"]),
+        save_freq=int(p["save_freq"]),
+        nashgap_share=float(p["nashgap_share"]),
+        nashgap_params=tuple(p.get("nashgap_params") or ()),
+        nashgap_episodes=int(p["nashgap_episodes"]),
+        train_args=tuple(p.get("train_args") or ()),
+        overrides=tuple(args.hyperparams),
+    )
 
 
 def setting_blocks(block: str | dict) -> dict[str, str]:

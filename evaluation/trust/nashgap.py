@@ -64,6 +64,18 @@ def result_file(run: Path) -> Path:
     return default_out(run) / RESULT
 
 
+def candidate_folders(out: Path) -> list[Path]:
+    """The trained candidates' folders of a Nash gap in ``out`` (``agent{i}/<kind>``)."""
+    return sorted(f for f in Path(out).glob("agent*/*") if f.is_dir() and f.name in KINDS)
+
+
+def evaluation_files(out: Path) -> list[Path]:
+    """Every Monte Carlo evaluation's ``eval.json`` of a Nash gap in ``out`` (both streams)."""
+    from ..montecarlo.folder_names import EVAL_FILE
+
+    return sorted(Path(out).glob(f"agent*/**/{EVAL_FILE}"))
+
+
 class NashGapError(ValueError):
     """An input of the Nash gap is invalid; the one-line message says which and why."""
 

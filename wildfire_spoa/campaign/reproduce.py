@@ -34,7 +34,7 @@ from ..jobs import EvalJob, GapJob, JobError, TrainJob, job_lock, mmdp_partner
 from ..main_job import run_parser
 from ..phases import evaluate_and_check, run_report, training_stream
 from ..planning import plan_jobs
-from ..settings import resolve_settings
+from ..settings import Settings, resolve_settings
 from .experiments import DEFAULT_PRESET, Campaign, Experiment, load_campaign
 
 LEDGER = "reproduce.jsonl"
@@ -47,7 +47,7 @@ class PlannedExperiment:
 
     experiment: Experiment
     run_args: argparse.Namespace
-    settings: dict
+    settings: Settings
     train: list[TrainJob]
     evals: list[EvalJob]
 
@@ -119,31 +119,21 @@ def add_parser(sub: argparse._SubParsersAction, presets: dict[str, dict]) -> Non
 
 
 def run_args(exp: Experiment, args: argparse.Namespace, presets: dict[str, dict]) -> argparse.Namespace:
-    """The ``wildfire-spoa run`` arguments of one experiment, parsed by the main job's own parser."""
-
-    argv = [
-        "run",
-        *exp.scenarios,
-        "--preset",
-        args.preset,
-        "--runs",
-        args.runs,
-        "--pairing",
-        args.pairing,
-        "--jobs",
-        str(args.jobs),
-        "--eval-workers",
-        str(args.eval_workers),
-        "--eval-seed",
-        str(args.eval_seed),
-        "--settings",
-        *exp.settings,
-    ]
-    if exp.seeds:
-        argv += ["--seeds", *map(str, exp.seeds)]
-    if args.no_progress:
-        argv.append("--no-progress")
-    return run_parser(presets).parse_args(argv)
+    """The ``wildfire-spoa run`` arguments of one experiment: the main job's defaults (from its own
+    parser) with this campaign's values set on them as they are."""
+    a = vars(run_parser(presets).parse_args(["run", *exp.scenarios]))
+    a.update(
+        preset=args.preset,
+        runs=args.runs,
+        pairing=args.pairing,
+        jobs=args.jobs,
+        eval_workers=args.eval_workers,
+        eval_seed=args.eval_seed,
+        settings=list(exp.settings),
+        seeds=list(exp.seeds) if exp.seeds else None,
+        no_progress=args.no_progress,
+    )
+    return argparse.Namespace(**a)
 
 
 def plan(
@@ -174,7 +164,7 @@ def plan(
         planned.append(PlannedExperiment(exp, a, p, train, evals))
     collected = set() if args.retrain_collected or args.collect_only else collected_runs(Path(args.results))
     over_seeds = {e.id for e in camp.experiments if len(e.seeds or preset_seeds) > 1}
-    chosen_seeds = [(x.experiment, x.settings["seeds"]) for x in planned]
+    chosen_seeds = [(x.experiment, x.settings.seeds) for x in planned]
     from .results import kept_curves  # here, after the checks: it loads pandas and torch
 
     curves = kept_curves(Path(args.results))
@@ -289,7 +279,7 @@ def check_partners(planned: list[PlannedExperiment], runs: Path) -> None:
     trained. Say ``--scenarios scenario1-w0.2`` alone on a machine without scenario 1's MMDP run.
     Scenario 1's MMDP run trained for Fig. 8 while its Table 3 pair is done elsewhere is used."""
     todo = {j.key for x in planned for j in x.train}
-    units = [u for x in planned for u in x.experiment.report_units(list(x.settings["seeds"]))]
+    units = [u for x in planned for u in x.experiment.report_units(list(x.settings.seeds))]
     ready = lambda f: f in todo or is_trained(runs / f)  # noqa: E731
     for f in sorted(todo):
         mine = [u for u in units if f in u]
@@ -381,7 +371,7 @@ def trained_in_turn(
     with closing(training_stream(list(pool.values()), backend, False, progress)) as stream:
         for item, mine in zip(planned, todo, strict=True):
             exp, a, p = item.experiment, item.run_args, item.settings
-            units = exp.report_units(list(p["seeds"])) if mine else []
+            units = exp.report_units(list(p.seeds)) if mine else []
             started, handed = time.time(), set()
             need = {j.key for j in mine} - finished
             while need:
@@ -405,7 +395,7 @@ def trained_in_turn(
 def execute(
     exp: Experiment,
     a: argparse.Namespace,
-    p: dict,
+    p: Settings,
     trained: list[TrainJob],
     started: float,
     train: list[TrainJob],
@@ -428,11 +418,9 @@ def execute(
         f"experiment {exp.id} ({exp.title}): {len(trained)} runs trained, {len(todo_eval)} evaluations, "
         f"{len(todo_gap)} Nash gaps to do"
     )
-    params = list(p.get("nashgap_params", []))
+    params = list(p.nashgap_params)
     gaps = [GapJob(j, exp.nashgap_share, mmdp_partner(j, train), params) for j in todo_gap]
-    evaluate_and_check(
-        evals, gaps, int(p["episodes"]), a.eval_workers, a.eval_seed, backend, not a.no_progress
-    )
+    evaluate_and_check(evals, gaps, p.episodes, a.eval_workers, a.eval_seed, backend, not a.no_progress)
     _ledger(
         Path(a.runs),
         {
@@ -552,7 +540,7 @@ def collect(
             backend,
             args.eval_workers,
             single=args.pairing == "single",
-            behaviour_episodes=int(p["behaviour_episodes"]),
+            behaviour_episodes=p.behaviour_episodes,
             seed=args.eval_seed,
             references=True,
             behaviour_states=behaviour_states(camp),

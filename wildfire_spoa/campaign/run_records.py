@@ -58,8 +58,8 @@ def nashgap_minutes(run: Path) -> dict[str, float | int | None]:
     meta = read_json(nashgap.result_file(run))
     if not meta:
         return {"nashgap_train_minutes": None, "nashgap_eval_minutes": None, "nashgap_workers": None}
-    train = sum(training_minutes(f) or 0.0 for f in sorted(gap.glob("agent*")) if f.is_dir())
-    evals = sum(evaluation_minutes(read_json(f)) or 0.0 for f in sorted(gap.glob("agent*/eval_*/eval.json")))
+    train = sum(training_minutes(f) or 0.0 for f in nashgap.candidate_folders(gap))
+    evals = sum(evaluation_minutes(read_json(f)) or 0.0 for f in nashgap.evaluation_files(gap))
     return {
         "nashgap_train_minutes": train,
         "nashgap_eval_minutes": evals,
