@@ -22,7 +22,6 @@ import json
 import os
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -55,7 +54,6 @@ def main(argv: list[str] | None = None) -> int:
 
     limit_threads(1)
     out = Path(args.out or tempfile.mkdtemp(prefix="nashgap_power_"))
-    t0 = time.time()
     if args.run:
         run = Path(args.run)
     else:
@@ -74,8 +72,6 @@ def main(argv: list[str] | None = None) -> int:
         run, out / "copies", args.agent, args.copies, args.scale, args.episodes, workers=args.workers
     )
     lines.append({"what": f"{args.copies} perturbed copies (scale {args.scale:g})", **c.as_dict()})
-    print(json.dumps(lines[-1]), flush=True)
-    lines.append({"what": "wall minutes", "minutes": round((time.time() - t0) / 60, 2), "run": str(run)})
     print(json.dumps(lines[-1]), flush=True)
     record_lines(args, lines)
     return 0

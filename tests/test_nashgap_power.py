@@ -14,7 +14,7 @@ import pytest
 from evaluation.trust.planted import cloned_team
 from evaluation.trust.power import copies_gain, planted_recovery
 
-BUDGET = 600_000  # agent-steps of agent i per candidate; benchmarks/nashgap_power.py measures it
+BUDGET = 900_000  # agent-steps of agent i per candidate, as benchmarks/nashgap_power.py measures it
 EPISODES = 16  # per fire and stream: se of a d0 gain about 0.1 on scenario 1
 
 
@@ -24,7 +24,7 @@ def team(tmp_path_factory) -> Path:
     return cloned_team("scenario1", tmp_path_factory.mktemp("team"), nominal_steps=2 * BUDGET)
 
 
-@pytest.mark.slow  # two best responses of BUDGET agent-steps and their evaluations (minutes)
+@pytest.mark.slow  # one best response of BUDGET agent-steps (about 8 minutes) and its evaluations
 def test_a_planted_gain_is_recovered(team, tmp_path):
     r = planted_recovery(
         team, tmp_path, agent=0, temperature=4.0, share=1.0, episodes=EPISODES, kinds=["finetune"]

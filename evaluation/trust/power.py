@@ -75,6 +75,7 @@ def planted_recovery(
         workers=workers,
         kinds=kinds,
         hyperparams=hyperparams,
+        agents=[agent],
     )
     res = nashgap.run(p, scheduler)
     before, _ = nashgap.evaluate_own(
