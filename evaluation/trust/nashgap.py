@@ -249,6 +249,48 @@ def _check_share(share: float) -> float:
     return float(share)
 
 
+def _check_kinds(kinds: Sequence[str] | None, mmdp) -> list[str]:
+    """The trained kinds (none: every one that the inputs allow), checked against ``--mmdp``."""
+    if kinds is None:
+        kinds = [k for k in KINDS if k != "mmdp" or mmdp is not None]
+    bad = [k for k in kinds if k not in KINDS]
+    if bad or not kinds or len(set(kinds)) != len(kinds):
+        raise NashGapError(f"--kinds = {list(kinds)} is invalid: distinct names of {list(KINDS)}")
+    if ("mmdp" in kinds) != (mmdp is not None):
+        raise NashGapError(
+            "--kinds and --mmdp disagree: the mmdp candidates need --mmdp (an MMDP run of the same game), "
+            "and --mmdp is only read by them"
+        )
+    return list(kinds)
+
+
+def _check_agents(agents: Sequence[int] | None, n_agents: int) -> list[int]:
+    """The agents to measure (none: every one)."""
+    agents = list(range(n_agents)) if agents is None else [int(a) for a in agents]
+    if not agents or len(set(agents)) != len(agents) or not all(0 <= a < n_agents for a in agents):
+        raise NashGapError(f"--agents = {agents} is invalid: distinct agent indices 0 to {n_agents - 1}")
+    return agents
+
+
+def _budget(run: Path, run_hp: dict, share: float, n_agents: int, rollout: int) -> int:
+    """Agent-steps of agent i per candidate: ``share`` of the run's training over its agents, at
+    least one rollout of the best responses."""
+    try:
+        trained = int(run_hp["n_timesteps"])
+    except (KeyError, TypeError, ValueError):
+        raise NashGapError(
+            f"--run = {str(run)!r} is invalid: config.json lacks hyperparams n_timesteps"
+        ) from None
+    budget = max(1, round(share * trained / n_agents))
+    if budget < rollout:
+        raise NashGapError(
+            f"--share = {share} is invalid for this run: {budget} agent-steps of agent i ({share} of "
+            f"{trained} over {n_agents} agents) are less than one rollout of a best response ({rollout} = "
+            f"n_envs x n_steps); give a larger share or smaller -params n_envs / n_steps"
+        )
+    return budget
+
+
 def plan(
     run: str | Path,
     share: float,
@@ -275,38 +317,15 @@ def plan(
     selection_episodes = episodes if selection_episodes is None else selection_episodes
     check_episodes("--selection-episodes", selection_episodes, error=NashGapError)
     share = _check_share(share)
-    if kinds is None:
-        kinds = [k for k in KINDS if k != "mmdp" or mmdp is not None]
-    bad = [k for k in kinds if k not in KINDS]
-    if bad or not kinds or len(set(kinds)) != len(kinds):
-        raise NashGapError(f"--kinds = {list(kinds)} is invalid: distinct names of {list(KINDS)}")
-    if ("mmdp" in kinds) != (mmdp is not None):
-        raise NashGapError(
-            "--kinds and --mmdp disagree: the mmdp candidates need --mmdp (an MMDP run of the same game), "
-            "and --mmdp is only read by them"
-        )
+    kinds = _check_kinds(kinds, mmdp)
     run = Path(run)
     cfg, conf, info = _run_folder(run)
-    agents = list(range(cfg.n_agents)) if agents is None else [int(a) for a in agents]
-    if not agents or len(set(agents)) != len(agents) or not all(0 <= a < cfg.n_agents for a in agents):
-        raise NashGapError(f"--agents = {agents} is invalid: distinct agent indices 0 to {cfg.n_agents - 1}")
+    agents = _check_agents(agents, cfg.n_agents)
     run_hp = conf.get("hyperparams") or {}
     mmdp_info = None if mmdp is None else _mmdp_folder(Path(mmdp), cfg, run_hp)
-    try:
-        trained = int(run_hp["n_timesteps"])
-    except (KeyError, TypeError, ValueError):
-        raise NashGapError(
-            f"--run = {str(run)!r} is invalid: config.json lacks hyperparams n_timesteps"
-        ) from None
-    budget = max(1, round(share * trained / cfg.n_agents))
     hp = {k: best_response_hyperparams(run_hp, k, hyperparams) for k in kinds}
     rollout = max(int(h["n_envs"]) * int(h["n_steps"]) for h in hp.values())
-    if budget < rollout:
-        raise NashGapError(
-            f"--share = {share} is invalid for this run: {budget} agent-steps of agent i ({share} of "
-            f"{trained} over {cfg.n_agents} agents) are less than one rollout of a best response ({rollout} = "
-            f"n_envs x n_steps); give a larger share or smaller -params n_envs / n_steps"
-        )
+    budget = _budget(run, run_hp, share, cfg.n_agents, rollout)
     save_freq = save_freq if save_freq is not None else max(rollout, budget // 10)
     check_int("--save-freq", save_freq, 1, error=NashGapError)
     settings = {

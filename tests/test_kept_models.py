@@ -1,0 +1,34 @@
+"""A finished run kept in results/models: its files and manifest, and a policy any evaluation takes."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from evaluation.montecarlo.episodes import evaluate_states
+from evaluation.montecarlo.policies import build_policy, check_policy_spec
+from wildfire_spoa.campaign.kept_models import MANIFEST, check_kept, keep_run
+
+
+def test_a_kept_run_is_a_policy_folder_with_its_manifest(tiny_runs, tmp_path):
+    run = tiny_runs / "scenario1" / "mmdp" / "seed0"
+    dest = keep_run(run, tmp_path / "results", "scenario1/mmdp/seed0", critics=True)
+    assert dest == tmp_path / "results" / "models" / "scenario1" / "mmdp" / "seed0"
+    manifest = json.loads((dest / MANIFEST).read_text())
+    assert {
+        "policy.json",
+        "policy.safetensors",
+        "game.json",
+        "config.json",
+        "model.safetensors",
+        "model.json",
+    } <= set(manifest["sha256"])
+    assert manifest["agent_steps"] == 1024 and all(manifest["trained_by_commits"])
+    assert check_kept(dest) == []
+    cfg, _ = check_policy_spec(str(dest), "scenario1")
+    a = evaluate_states(build_policy(str(dest), cfg), cfg, 4, seed=0, centers=[(7, 7)])
+    b = evaluate_states(build_policy(str(run), cfg), cfg, 4, seed=0, centers=[(7, 7)])
+    np.testing.assert_array_equal(a.returns, b.returns)  # the kept policy plays as the run's
+    (dest / "policy.safetensors").write_bytes(b"x")
+    assert check_kept(dest) == ["policy.safetensors"]

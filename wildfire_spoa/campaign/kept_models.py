@@ -1,0 +1,76 @@
+"""The trained agents behind results/, kept in the repository: each finished run's weights-only
+policy (the actors, float32 safetensors), its model states where a study needs the critics (the
+Nash gap's ``mmdp`` candidates start from an MMDP team's actor and value), and the ``game.json``
+and ``config.json`` that load them, in ``<results>/models/<scenario>/<setting>/seed<k>/`` with a
+``manifest.json`` of each file's sha256, the commit that trained it and its agent-steps.
+
+Such a folder is a run folder as far as evaluation goes: every command that takes a policy folder
+takes it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from pathlib import Path
+
+from agents.inference.policy_format import POLICY_META, POLICY_WEIGHTS
+from agents.run_folder import CONFIG, GAME, SUMMARY, is_trained
+from wildfire.files import atomic_folder, atomic_write_json, read_json
+
+MODELS = "models"  # in results/
+MANIFEST = "manifest.json"
+
+
+def kept_folder(results: Path, run_key: str) -> Path:
+    """Where ``results/`` keeps the run ``<scenario>/<setting>/seed<k>``."""
+    return Path(results) / MODELS / run_key
+
+
+def sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def keep_run(run: Path, results: Path, run_key: str, critics: bool = False) -> Path:
+    """Copy finished run ``run`` into ``results/models/<run_key>`` (replacing an older copy at
+    once): its policy, game and config, and with ``critics`` its model states; then the manifest."""
+    run = Path(run)
+    if not is_trained(run):
+        raise ValueError(f"run = {str(run)!r} is invalid: not a finished run (no {SUMMARY} or policy)")
+    conf = read_json(run / CONFIG)
+    names = [POLICY_META, POLICY_WEIGHTS, GAME, CONFIG, SUMMARY]
+    if critics:
+        names += sorted(p.name for p in run.glob("*.safetensors") if p.name != POLICY_WEIGHTS)
+        names += [
+            Path(n).with_suffix(".json").name
+            for n in names
+            if n.endswith(".safetensors") and n != POLICY_WEIGHTS
+        ]
+    dest = kept_folder(results, run_key)
+    with atomic_folder(dest) as tmp:
+        for name in names:
+            shutil.copy2(run / name, tmp / name)
+        sessions = conf.get("sessions") or []
+        atomic_write_json(
+            tmp / MANIFEST,
+            {
+                "run": run_key,
+                "agent_steps": int(
+                    read_json(run / SUMMARY).get("agent_steps") or conf["hyperparams"]["n_timesteps"]
+                ),
+                "trained_by_commits": [s.get("git_commit") for s in sessions],
+                "sha256": {name: sha256(tmp / name) for name in names},
+            },
+        )
+    return dest
+
+
+def check_kept(folder: Path) -> list[str]:
+    """The files of a kept run whose sha256 differs from its manifest's (none: all intact)."""
+    manifest = json.loads((Path(folder) / MANIFEST).read_text())
+    return [n for n, digest in manifest["sha256"].items() if sha256(Path(folder) / n) != digest]
