@@ -113,18 +113,27 @@ def test_no_command_runs_code_from_crafted_files(tiny_runs, tmp_path, capsys):
     ]
     assert train_main(argv) == 0
     plant(work, marker)  # the resumed run wrote SB3's own zips again
-    # the Nash gap's warm start from the run's agent states
+    # the Nash gap's warm starts from the run's agent states and from the MMDP run's model state
     ng = [
         "--run",
         str(mg),
-        "--timesteps",
-        "128",
+        "--mmdp",
+        str(mmdp),
+        "--kinds",
+        "finetune",
+        "mmdp",
+        "--share",
+        "0.25",  # of 1536 agent-steps over 2 agents: 192, one rollout of 4 x 32 and more
         "--episodes",
         "2",
         "--out",
         str(tmp_path / "ng"),
         "--workers",
         "1",
+        "-params",
+        "n_envs:4",
+        "n_steps:32",
+        "batch_size:64",
     ]
     assert nashgap_main(ng) == 0
     # the predictor's critic baseline from the MMDP run

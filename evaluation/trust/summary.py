@@ -29,7 +29,7 @@ def read_nashgap(mg_runs: list[Path]) -> tuple[dict, list[str]]:
     (with its CI bound) and the agent of largest gain, named ``<seed>:<agent>``. NaN / empty when
     no run was measured."""
     cols = {"nashconv": float("nan"), "nashconv_ci_high": float("nan"), "nash_gap_max_agent": ""}
-    measured, best_gain, best_who, exploitable = [], -np.inf, "n/a", []
+    measured, metas, best_gain, best_who, exploitable = [], [], -np.inf, "n/a", []
     for run in mg_runs:
         f = result_file(run)
         if not f.exists():
@@ -42,6 +42,7 @@ def read_nashgap(mg_runs: list[Path]) -> tuple[dict, list[str]]:
             nc, nc_hi = nc.get("value", float("nan")), nc.get("ci_high", nc_hi)
         nc, nc_hi = float("nan" if nc is None else nc), float("nan" if nc_hi is None else nc_hi)
         measured.append(run)
+        metas.append(data)
         if np.isnan(cols["nashconv"]) or nc > cols["nashconv"]:
             cols["nashconv"], cols["nashconv_ci_high"] = nc, nc_hi
         for a, v in agents.items():
@@ -56,9 +57,19 @@ def read_nashgap(mg_runs: list[Path]) -> tuple[dict, list[str]]:
                 exploitable.append(f"{who} gains {gain:.3f} [{lo:.3f}, {hi:.3f}]")
     if not measured:
         return cols, []
+    budgets = sorted(
+        {
+            f"{d.get('budget')} agent-steps ({d.get('share')} of an agent's training)"
+            for d in metas
+            if d.get("share")
+        }
+    )
     lines = [
         f"- Nash gap ({len(measured)} of {len(mg_runs)} MG runs measured): NashConv {fmt(cols['nashconv'])} "
         f"(CI high {fmt(cols['nashconv_ci_high'])}), largest gain: {best_who}"
+        + (f"; candidate best responses of {', '.join(budgets)} each" if budgets else "")
+        + ". The gains are of the best deviations found, lower bounds on the true ones: none found "
+        "is no proof of an equilibrium"
     ]
     if exploitable:
         lines.append(
@@ -81,6 +92,7 @@ def _agents(data: dict) -> dict[str, dict]:
 NASHGAP_COLUMNS = [
     "run",
     "agent",
+    "deviation",
     "gain",
     "se",
     "ci_low",
@@ -89,13 +101,15 @@ NASHGAP_COLUMNS = [
     "v_before",
     "v_after",
     "budget",
+    "share",
     "episodes",
 ]
 
 
 def nashgap_table(mg_runs: list[Path]) -> pd.DataFrame | None:
-    """``nashgap_agents.csv``: one row per measured MG run and agent (the best response's gain over S0,
-    its CI, the values before and after, the best response's budget and the episodes per fire);
+    """``nashgap_agents.csv``: one row per measured MG run and agent (the chosen deviation, its gain
+    over S0 with its CI, the values before and after, the candidates' budget and share of the
+    agent's training, and the episodes per fire);
     None when no run was measured."""
     rows = []
     for run in mg_runs:
@@ -107,8 +121,9 @@ def nashgap_table(mg_runs: list[Path]) -> pd.DataFrame | None:
                     {
                         "run": str(run),
                         "agent": a,
-                        **{k: v.get(k, np.nan) for k in NASHGAP_COLUMNS[2:9]},
+                        **{k: v.get(k, np.nan) for k in NASHGAP_COLUMNS[2:10]},
                         "budget": data.get("budget", np.nan),
+                        "share": data.get("share", np.nan),
                         "episodes": data.get("episodes", np.nan),
                     }
                 )
