@@ -32,3 +32,21 @@ def test_a_kept_run_is_a_policy_folder_with_its_manifest(tiny_runs, tmp_path):
     np.testing.assert_array_equal(a.returns, b.returns)  # the kept policy plays as the run's
     (dest / "policy.safetensors").write_bytes(b"x")
     assert check_kept(dest) == ["policy.safetensors"]
+
+
+def test_a_kept_runs_networks_warm_start_a_learner(tiny_runs, tmp_path):
+    import torch
+
+    from agents.learners import load_trained, make_trainer
+    from agents.learners.model_state import load_model_state
+
+    run = tiny_runs / "scenario1" / "mmdp" / "seed0"
+    dest = keep_run(run, tmp_path / "results", "scenario1/mmdp/seed0", critics=True)
+    src = load_trained(run)
+    fresh = make_trainer(src.config, src.hp, "shared", seed=5)
+    load_model_state(fresh.models[0], dest / "model", counters=False, optimisers=False)
+    for (name, a), (_, b) in zip(
+        src.models[0].policy.state_dict().items(), fresh.models[0].policy.state_dict().items(), strict=True
+    ):
+        assert torch.equal(a, b), name  # actor and critic, the optimiser left out
+    assert (dest / "model.safetensors").stat().st_size < (run / "model.safetensors").stat().st_size / 2

@@ -107,6 +107,20 @@ def save_model_state(model, stem: Path) -> None:
     atomic_write_json(j_path, scalars_doc)
 
 
+def save_networks_only(src: Path, stem: Path) -> None:
+    """The state under ``src`` without its optimisers, under ``stem``: the networks alone, which a
+    warm start (``load_model_state(..., optimisers=False)``) reads; a third of the size for Adam."""
+    from safetensors.torch import load_file, save_file
+
+    doc = dict(check_state(src))
+    flat = load_file(str(state_files(src)[0]))
+    keep = {k: v for k, v in flat.items() if k.split("/", 1)[0] in doc.get("modules", [])}
+    doc["optimisers"] = {}
+    t_path, j_path = state_files(stem)
+    atomic_write(t_path, lambda p: save_file(keep, str(p), metadata={"format": FORMAT}), suffix=TENSORS)
+    atomic_write_json(j_path, doc)
+
+
 def read_model_state(stem: Path) -> tuple[dict[str, dict], dict]:
     """``(parameters, scalars)``: the ``get_parameters()``-shaped dict and the JSON document of the
     state under ``stem``; ``ModelStateError`` naming the file if either is missing or unreadable."""

@@ -1,6 +1,7 @@
 """The trained agents behind results/, kept in the repository: each finished run's weights-only
-policy (the actors, float32 safetensors), its model states where a study needs the critics (the
-Nash gap's ``mmdp`` candidates start from an MMDP team's actor and value), and the ``game.json``
+policy (the actors, float32 safetensors), its networks where a study needs the critics (the
+Nash gap's ``mmdp`` candidates start from an MMDP team's actor and value; no optimiser state:
+``model_state.save_networks_only``), and the ``game.json``
 and ``config.json`` that load them, in ``<results>/models/<scenario>/<setting>/seed<k>/`` with a
 ``manifest.json`` of each file's sha256, the commit that trained it and its agent-steps.
 
@@ -16,6 +17,7 @@ import shutil
 from pathlib import Path
 
 from agents.inference.policy_format import POLICY_META, POLICY_WEIGHTS
+from agents.learners.model_state import save_networks_only
 from agents.run_folder import CONFIG, GAME, SUMMARY, is_trained
 from wildfire.files import atomic_folder, atomic_write_json, read_json
 
@@ -44,17 +46,16 @@ def keep_run(run: Path, results: Path, run_key: str, critics: bool = False) -> P
         raise ValueError(f"run = {str(run)!r} is invalid: not a finished run (no {SUMMARY} or policy)")
     conf = read_json(run / CONFIG)
     names = [POLICY_META, POLICY_WEIGHTS, GAME, CONFIG, SUMMARY]
+    states = []
     if critics:
-        names += sorted(p.name for p in run.glob("*.safetensors") if p.name != POLICY_WEIGHTS)
-        names += [
-            Path(n).with_suffix(".json").name
-            for n in names
-            if n.endswith(".safetensors") and n != POLICY_WEIGHTS
-        ]
+        states = sorted(p.with_suffix("").name for p in run.glob("*.safetensors") if p.name != POLICY_WEIGHTS)
     dest = kept_folder(results, run_key)
     with atomic_folder(dest) as tmp:
         for name in names:
             shutil.copy2(run / name, tmp / name)
+        for stem in states:  # the networks (actor and critic) without the optimiser's moments
+            save_networks_only(run / stem, tmp / stem)
+        names += [f"{stem}{ext}" for stem in states for ext in (".safetensors", ".json")]
         sessions = conf.get("sessions") or []
         atomic_write_json(
             tmp / MANIFEST,
