@@ -50,3 +50,18 @@ def test_a_kept_runs_networks_warm_start_a_learner(tiny_runs, tmp_path):
     ):
         assert torch.equal(a, b), name  # actor and critic, the optimiser left out
     assert (dest / "model.safetensors").stat().st_size < (run / "model.safetensors").stat().st_size / 2
+
+
+def test_a_kept_checkpoint_holds_the_newest_one_with_its_manifest(tiny_runs, tmp_path):
+    from agents.run_folder import last_checkpoint
+    from wildfire_spoa.campaign.kept_models import drop_checkpoint, keep_checkpoint
+
+    run = tiny_runs / "scenario1" / "mg" / "seed0"
+    newest = last_checkpoint(run)
+    dest = keep_checkpoint(run, tmp_path / "results", "scenario1/mg/seed0")
+    assert last_checkpoint(dest).name == newest.name and len(list((dest / "checkpoints").iterdir())) == 1
+    manifest = json.loads((dest / MANIFEST).read_text())
+    assert manifest["checkpoint"] == newest.name and manifest["total_agent_steps"] == 1024
+    assert check_kept(dest) == [] and "config.json" in manifest["sha256"]
+    drop_checkpoint(tmp_path / "results", "scenario1/mg/seed0")
+    assert not dest.exists()

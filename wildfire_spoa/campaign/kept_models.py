@@ -18,10 +18,11 @@ from pathlib import Path
 
 from agents.inference.policy_format import POLICY_META, POLICY_WEIGHTS
 from agents.learners.model_state import save_networks_only
-from agents.run_folder import CONFIG, GAME, SUMMARY, is_trained
+from agents.run_folder import CONFIG, GAME, SUMMARY, TENSORBOARD, is_trained, last_checkpoint
 from wildfire.files import atomic_folder, atomic_write_json, read_json
 
 MODELS = "models"  # in results/
+CHECKPOINTS_KEPT = "checkpoints"  # in results/: runs still training, their newest checkpoint
 MANIFEST = "manifest.json"
 
 
@@ -75,3 +76,43 @@ def check_kept(folder: Path) -> list[str]:
     """The files of a kept run whose sha256 differs from its manifest's (none: all intact)."""
     manifest = json.loads((Path(folder) / MANIFEST).read_text())
     return [n for n, digest in manifest["sha256"].items() if sha256(Path(folder) / n) != digest]
+
+
+def keep_checkpoint(run: Path, results: Path, run_key: str) -> Path:
+    """Copy what a resume of unfinished run ``run`` needs into ``results/checkpoints/<run_key>``
+    (replacing an older copy at once): its config, game, warm start's record, TensorBoard logs and
+    newest checkpoint, with a manifest; copy it back into runs/ and rerun the job to continue."""
+    run = Path(run)
+    ck = last_checkpoint(run)
+    if ck is None:
+        raise ValueError(f"run = {str(run)!r} is invalid: it has no finished checkpoint")
+    conf = read_json(run / CONFIG)
+    dest = Path(results) / CHECKPOINTS_KEPT / run_key
+    with atomic_folder(dest) as tmp:
+        for old in tmp.iterdir():  # an older copy's files: only the newest checkpoint is kept
+            shutil.rmtree(old) if old.is_dir() else old.unlink()
+        for name in (CONFIG, GAME, "warm_start.json"):
+            if (run / name).exists():
+                shutil.copy2(run / name, tmp / name)
+        if (run / TENSORBOARD).is_dir():
+            shutil.copytree(run / TENSORBOARD, tmp / TENSORBOARD)
+        shutil.copytree(ck, tmp / ck.relative_to(run))
+        files = sorted(p.relative_to(tmp).as_posix() for p in tmp.rglob("*") if p.is_file())
+        steps = int(ck.name.split("_")[-1])
+        atomic_write_json(
+            tmp / MANIFEST,
+            {
+                "run": run_key,
+                "checkpoint": ck.name,
+                "agent_steps": steps,
+                "total_agent_steps": int(conf["hyperparams"]["n_timesteps"]),
+                "trained_by_commits": [x.get("git_commit") for x in conf.get("sessions") or []],
+                "sha256": {f: sha256(tmp / f) for f in files},
+            },
+        )
+    return dest
+
+
+def drop_checkpoint(results: Path, run_key: str) -> None:
+    """Remove a kept checkpoint once its run is kept whole (``keep_run``)."""
+    shutil.rmtree(Path(results) / CHECKPOINTS_KEPT / run_key, ignore_errors=True)
