@@ -115,6 +115,29 @@ def readme(
         "Nash gap: its best responses, one core each, and their evaluations). "
         f"CPU-hours so far, each run counted once: {cpu_h:.1f}.",
         "",
+        *experiments_table(exps, preset),
+        "",
+        "## Table 3",
+        "",
+        "Each cell: the paper's value / ours by eq. 18 over S0 (the primary convention) / "
+        "ours as the authors' code computes it (ePoA as the ratio of means, dPoA over the walled grid with "
+        "zeros outside S0). Our full rows, with CIs, critical states and the trust columns: `table3.csv`.",
+        "",
+        table_md,
+    ]
+    if beyond:
+        out += [beyond.rstrip("\n"), ""]
+    figs = sorted({f for e in exps for f in e["files"] if f.startswith("figures/")})
+    out += figures_section(figs) + behaviour_states_section(exps, figs)
+    if notes.strip():
+        out += ["## Where our numbers differ, and why", "", notes.strip(), ""]
+    return "\n".join(out)
+
+
+def experiments_table(exps: list[dict], preset: str) -> list[str]:
+    """The README's experiments section: one row per experiment, its runs' commits, machines,
+    minutes, presets and the command that continues it."""
+    out = [
         "## Experiments",
         "",
         "| id | experiment | status | runs done | commit | machine | training min | evaluation min | Nash gap min | "
@@ -144,54 +167,48 @@ def readme(
             f"{_gap_minutes(recs)} | {', '.join(presets) or '—'} | "
             f"`wildfire-spoa reproduce --only {e['id']} --preset {again}` |"
         )
-    out += [
-        "",
-        "## Table 3",
-        "",
-        "Each cell: the paper's value / ours by eq. 18 over S0 (the primary convention) / "
-        "ours as the authors' code computes it (ePoA as the ratio of means, dPoA over the walled grid with "
-        "zeros outside S0). Our full rows, with CIs, critical states and the trust columns: `table3.csv`.",
-        "",
-        table_md,
-    ]
-    if beyond:
-        out += [beyond.rstrip("\n"), ""]
-    figs = sorted({f for e in exps for f in e["files"] if f.startswith("figures/")})
-    if figs:
-        out += ["## Figures", ""]
-        top = [f for f in figs if f.count("/") == 1]
-        out += [f"- [{Path(f).stem}]({f})" for f in top]
-        by_sc: dict[str, list[str]] = {}
-        for f in figs:
-            if f.count("/") == 2:
-                by_sc.setdefault(f.split("/")[1], []).append(f)
-        out += [f"- {sc}: " + ", ".join(f"[{Path(f).stem}]({f})" for f in fs) for sc, fs in by_sc.items()]
-        out.append("")
+    return out
+
+
+def figures_section(figs: list[str]) -> list[str]:
+    """The README's links to the kept figures: the campaign's, then each scenario's."""
+    if not figs:
+        return []
+    out = ["## Figures", ""]
+    out += [f"- [{Path(f).stem}]({f})" for f in figs if f.count("/") == 1]
+    by_sc: dict[str, list[str]] = {}
+    for f in figs:
+        if f.count("/") == 2:
+            by_sc.setdefault(f.split("/")[1], []).append(f)
+    out += [f"- {sc}: " + ", ".join(f"[{Path(f).stem}]({f})" for f in fs) for sc, fs in by_sc.items()]
+    return out + [""]
+
+
+def behaviour_states_section(exps: list[dict], figs: list[str]) -> list[str]:
+    """The README's behaviour states: the paper's cells, ours, and their figures where kept."""
     states = [
         (e["id"], sc, p, q)
         for e in exps
         for sc, ps in e["behaviour_states_paper"].items()
         for p, q in zip(ps, e["behaviour_states_forest"][sc], strict=True)
     ]
-    if states:
-        out += [
-            "## Behaviour states",
-            "",
-            "The paper's cells are read in the published environment's "
-            "coordinates (counted from the wall ring, as the authors' scripts configure it), so ours are "
-            "theirs minus (1, 1):",
-            "",
-        ]
-        for eid, sc, p, q in states:
-            spider = f"figures/{sc}/{behaviour_stem('spider', 'chosen', q)}.png"
-            what = (
-                f"[spider]({spider}), [visitation](figures/{sc}/{behaviour_stem('visitation', 'chosen', q)}.png), "
-                f"metrics in `{sc}/behaviour.csv`"
-                if spider in figs
-                else "not run yet"
-            )
-            out.append(f"- {eid}: {sc} paper ({p[0]}, {p[1]}) = ours ({q[0]}, {q[1]}): {what}")
-        out.append("")
-    if notes.strip():
-        out += ["## Where our numbers differ, and why", "", notes.strip(), ""]
-    return "\n".join(out)
+    if not states:
+        return []
+    out = [
+        "## Behaviour states",
+        "",
+        "The paper's cells are read in the published environment's "
+        "coordinates (counted from the wall ring, as the authors' scripts configure it), so ours are "
+        "theirs minus (1, 1):",
+        "",
+    ]
+    for eid, sc, p, q in states:
+        spider = f"figures/{sc}/{behaviour_stem('spider', 'chosen', q)}.png"
+        what = (
+            f"[spider]({spider}), [visitation](figures/{sc}/{behaviour_stem('visitation', 'chosen', q)}.png), "
+            f"metrics in `{sc}/behaviour.csv`"
+            if spider in figs
+            else "not run yet"
+        )
+        out.append(f"- {eid}: {sc} paper ({p[0]}, {p[1]}) = ours ({q[0]}, {q[1]}): {what}")
+    return out + [""]
