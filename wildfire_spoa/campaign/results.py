@@ -333,6 +333,49 @@ def write_results(
     return Path(dest)
 
 
+def experiment_records(
+    camp: Campaign,
+    runs: Path,
+    dest: Path,
+    used_by: dict[str, set[str]],
+    seeds: list[int],
+    ledger: list[dict],
+    presets: dict[str, dict],
+    old_exps: dict[str, dict],
+) -> tuple[list[dict], list[dict]]:
+    """``campaign.json``'s experiments (status, run records, kept files, CPU-hours, ledger) and
+    every run record, this machine's merged into those kept from earlier collections."""
+    exps, every_record = [], []
+    for exp in camp.experiments:
+        old_recs = old_exps.get(exp.id, {}).get("runs", [])
+        here = experiment_runs(exp, runs, seeds)
+        # collected: used by this report's rows of this experiment (a run trained and evaluated here
+        # that they do not use, say scenario 1's MMDP run for Fig. 8 alone, leaves the other
+        # experiments' records of that folder, made elsewhere, as they were)
+        used = set().union(*(used_by.get(sc, set()) for sc in exp.scenarios))
+        for r in here:
+            r["collected"] = r["trained"] and r["evaluated"] and r["folder"] in used
+        recs = merge_records(here, old_recs)
+        for r in recs:  # a kept record keeps the CPU-minutes its own machine's ledger gave it, and its preset
+            r.setdefault("cpu_minutes", cpu_minutes(r, ledger))
+            r["preset"] = preset_of(r, ledger, presets)
+        every_record += recs
+        exps.append(
+            {
+                "id": exp.id,
+                "title": exp.title,
+                "status": status(recs),
+                "runs": recs,
+                "files": kept_files(dest, list(exp.scenarios)),
+                "cpu_hours": sum(r["cpu_minutes"] for r in recs) / 60,
+                "behaviour_states_paper": {k: [list(c) for c in v] for k, v in exp.paper_states.items()},
+                "behaviour_states_forest": {k: [list(c) for c in v] for k, v in exp.behaviour_states.items()},
+                "ledger": [le for le in ledger if le.get("experiment") == exp.id],
+            }
+        )
+    return exps, every_record
+
+
 def _write_results(
     camp: Campaign, runs: Path, report: Path | None, dest: Path, preset: str, ledger: list[dict]
 ) -> None:
@@ -383,34 +426,7 @@ def _write_results(
             heatmaps_from_results(dest, list(exp.scenarios), exp.heatmaps_png)
     fig8_from_results(dest, scenarios)
     used_by = reported_runs(report, runs, reported) if report is not None else {}
-    exps, every_record = [], []
-    for exp in camp.experiments:
-        old_recs = old_exps.get(exp.id, {}).get("runs", [])
-        here = experiment_runs(exp, runs, seeds)
-        # collected: used by this report's rows of this experiment (a run trained and evaluated here
-        # that they do not use, say scenario 1's MMDP run for Fig. 8 alone, leaves the other
-        # experiments' records of that folder, made elsewhere, as they were)
-        used = set().union(*(used_by.get(sc, set()) for sc in exp.scenarios))
-        for r in here:
-            r["collected"] = r["trained"] and r["evaluated"] and r["folder"] in used
-        recs = merge_records(here, old_recs)
-        for r in recs:  # a kept record keeps the CPU-minutes its own machine's ledger gave it, and its preset
-            r.setdefault("cpu_minutes", cpu_minutes(r, ledger))
-            r["preset"] = preset_of(r, ledger, presets)
-        every_record += recs
-        exps.append(
-            {
-                "id": exp.id,
-                "title": exp.title,
-                "status": status(recs),
-                "runs": recs,
-                "files": kept_files(dest, list(exp.scenarios)),
-                "cpu_hours": sum(r["cpu_minutes"] for r in recs) / 60,
-                "behaviour_states_paper": {k: [list(c) for c in v] for k, v in exp.paper_states.items()},
-                "behaviour_states_forest": {k: [list(c) for c in v] for k, v in exp.behaviour_states.items()},
-                "ledger": [le for le in ledger if le.get("experiment") == exp.id],
-            }
-        )
+    exps, every_record = experiment_records(camp, runs, dest, used_by, seeds, ledger, presets, old_exps)
     total = campaign_cpu_minutes(every_record) / 60  # each run once, though experiments share runs
     atomic_write_json(
         dest / "campaign.json", {"cpu_hours": total, "experiments": exps, "paper_table3": camp.paper_table3}
