@@ -304,6 +304,50 @@ def keep_fold(out: Path, k: int, key: str, rows: pd.DataFrame) -> None:
     atomic_write_text(out / "folds" / f"fold{k}.json", json.dumps({"key": key, "rows": int(len(rows))}))
 
 
+def fit_config(args: argparse.Namespace, epoa: float, dropped: int) -> dict:
+    """What a fit records of its settings and sources in the saved predictor."""
+    return {
+        "arch": ARCH,
+        "epoa": epoa,
+        "seed": args.seed,
+        "folds": args.folds,
+        "test_fraction": None if args.folds else args.test_fraction,
+        "dropped_non_finite": dropped,
+        "train_fire_fraction": args.train_fire_fraction,
+        "sources": [str(f) for f in args.states],
+        "train_only_sources": [str(f) for f in args.train_states],
+        "initial": [args.initial_mg, args.initial_mmdp] if args.initial_mg else None,
+    }
+
+
+def fit_metrics(
+    rows: pd.DataFrame, fold_fires: list, epoa: float, folds: int | None, share: float, train_rows: int
+) -> dict:
+    """``metrics.json``: the held-out accuracy (``heldout_metrics``) with the fit's counts, and per
+    fold when cross-validated."""
+    metrics = {
+        "heldout_states": int(len(rows)),
+        "heldout_fires": sum(len(f) for f in fold_fires),
+        "train_states": train_rows,
+        "epoa": epoa,
+        "folds": folds,
+        "train_fire_fraction": share,
+        **heldout_metrics(rows, epoa),
+    }
+    if folds:
+        per = [
+            scores(r.pred_spoa, r.spoa, r.critical, epoa) | {"fold": k, "fires": len(fold_fires[k])}
+            for k, r in rows.groupby("fold")
+        ]
+        rho = np.array([f["spearman"] for f in per])
+        metrics |= {
+            "per_fold": per,
+            "spearman_fold_mean": float(np.nanmean(rho)),
+            "spearman_fold_sd": float(np.nanstd(rho, ddof=1)),
+        }
+    return metrics
+
+
 def fit(args: argparse.Namespace) -> int:
     cfg, info, data, dropped = fit_data(args)
     epoa = float(info["summary"]["epoa"])
@@ -314,18 +358,7 @@ def fit(args: argparse.Namespace) -> int:
     ]
     seeds = [args.seed + 1000 * k for k in range(args.ensemble)]
     out = Path(args.out)
-    config = {
-        "arch": ARCH,
-        "epoa": epoa,
-        "seed": args.seed,
-        "folds": args.folds,
-        "test_fraction": None if args.folds else args.test_fraction,
-        "dropped_non_finite": dropped,
-        "train_fire_fraction": share,
-        "sources": [str(f) for f in args.states],
-        "train_only_sources": [str(f) for f in args.train_states],
-        "initial": [args.initial_mg, args.initial_mmdp] if args.initial_mg else None,
-    }
+    config = fit_config(args, epoa, dropped)
     parts, tests, fold_fires = [], [], []
     key = fold_key(
         cfg,
@@ -386,27 +419,8 @@ def fit(args: argparse.Namespace) -> int:
     critic = args.critic or info["settings"]["mmdp"].get("path")
     if critic and has_state(Path(critic) / "model") and not args.no_critic:
         rows["critic_v_mmdp"] = critic_values(critic, cfg, StateData.concat(tests).states)
-    n_fires = sum(len(f) for f in fold_fires)
-    metrics = {
-        "heldout_states": int(len(rows)),
-        "heldout_fires": n_fires,
-        "train_states": config["train_rows"],
-        "epoa": epoa,
-        "folds": args.folds,
-        "train_fire_fraction": share,
-        **heldout_metrics(rows, epoa),
-    }
-    if args.folds:
-        per = [
-            scores(r.pred_spoa, r.spoa, r.critical, epoa) | {"fold": k, "fires": len(fold_fires[k])}
-            for k, r in rows.groupby("fold")
-        ]
-        rho = np.array([f["spearman"] for f in per])
-        metrics |= {
-            "per_fold": per,
-            "spearman_fold_mean": float(np.nanmean(rho)),
-            "spearman_fold_sd": float(np.nanstd(rho, ddof=1)),
-        }
+    metrics = fit_metrics(rows, fold_fires, epoa, args.folds, share, config["train_rows"])
+    n_fires = metrics["heldout_fires"]
     atomic_write_text(out / "heldout.csv", rows.to_csv(index=False, float_format="%.6f"))
     atomic_write_text(out / "metrics.json", json.dumps(json_safe(metrics), indent=2, allow_nan=False))
     p, b = metrics["spoa"]["predictor"], metrics["spoa"]["descriptor_linear"]
