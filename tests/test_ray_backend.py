@@ -90,6 +90,8 @@ def assert_same_files(a: Path, b: Path, skip_settings: tuple[str, ...] = ()) -> 
     of the runs of ``skip_settings`` and their evaluations aside); returns how many were compared."""
     files = sorted(p.relative_to(a) for p in (a / "runs").rglob("*") if p.suffix in DETERMINISTIC)
     skip = tuple(str(Path("runs") / "scenario1" / s) + os.sep for s in skip_settings)
+    if "mmdp" in skip_settings:  # the MG run's Nash gap has candidates that start from the MMDP run
+        skip += (str(Path("runs") / "scenario1" / "mg" / "seed0" / "nashgap") + os.sep,)
     report = [f for f in files if str(f).startswith(str(Path("runs") / REPORT_DIR))]
     assert len(report) >= 5, report  # the report is there to compare (tables, spoa, optimality)
     n = 0
@@ -380,7 +382,9 @@ def test_backend_flags_are_checked_before_any_work(tmp_path, capsys):
 @pytest.mark.slow  # two Nash-gap checks of a tiny run (local, then on the cluster)
 def test_nashgap_best_responses_on_ray_give_the_local_numbers(local_ref, cluster):
     """The per-agent best responses as Ray tasks (side by side), their evaluations' units too."""
-    args = ["--run", "runs/scenario1/mg/seed0", "--timesteps", "384", "--episodes", "2", "--save-freq", "128"]
+    # 0.25 of 1536 agent-steps per agent: 384, in rollouts of 4 x 32
+    args = ["--run", "runs/scenario1/mg/seed0", "--share", "0.25", "--episodes", "2", "--save-freq", "128"]
+    args += ["--kinds", "finetune", "scratch", "-params", "n_envs:4", "n_steps:32", "batch_size:64"]
     outs = {}
     for name, extra in (("local", []), ("ray", ["--backend", "ray", "--address", cluster])):
         out = f"ng-{name}"
@@ -394,5 +398,11 @@ def test_nashgap_best_responses_on_ray_give_the_local_numbers(local_ref, cluster
         )
         assert res.returncode == 0, res.stderr[-3000:]
         outs[name] = local_ref / out
-    for f in ("nashgap.csv", "nashgap.json", "agent0/policy.safetensors", "agent1/policy.safetensors"):
+    files = ["nashgap.csv", "candidates.csv", "nashgap.json"]
+    files += [
+        str(p.relative_to(outs["local"]))
+        for p in sorted(outs["local"].glob("agent*/*/at_*/policy.safetensors"))
+    ]
+    assert len(files) == 3 + 2 * 2 * 3  # 2 agents x 2 kinds x 3 milestones
+    for f in files:
         assert (outs["local"] / f).read_bytes() == (outs["ray"] / f).read_bytes(), f

@@ -61,10 +61,10 @@ def kind_hyperparams(run_hp: dict[str, Any], kind: str) -> dict[str, Any]:
 
 
 def milestone_steps(budget: int, rollout: int) -> list[int]:
-    """The agent-steps at which a candidate of ``budget`` is exported: each ``MILESTONES`` share,
-    at least one rollout, duplicates dropped, the last always ``budget``."""
-    steps = sorted({max(rollout, round(m * budget)) for m in MILESTONES[:-1]} | {budget})
-    return [s for s in steps if s <= budget]
+    """The agent-steps at which a candidate of ``budget`` is exported: each ``MILESTONES`` share
+    rounded up to whole rollouts (training stops only between them), duplicates dropped; the last
+    is where training ends, the first whole rollout at or past ``budget``."""
+    return sorted({-(-max(1, round(m * budget)) // rollout) * rollout for m in MILESTONES})
 
 
 def deviation_folder(job: CandidateJob, steps: int) -> Path:
