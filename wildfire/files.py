@@ -6,6 +6,7 @@ YAML), whose errors name the file."""
 from __future__ import annotations
 
 import errno
+import hashlib
 import json
 import os
 import re
@@ -237,3 +238,12 @@ def read_npz(path: str | Path, required: tuple[str, ...] = ()) -> dict[str, np.n
     if missing:
         raise ValueError(f"{path}: no array {', '.join(missing)} (it has {', '.join(arrays) or 'none'})")
     return arrays
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 of a file's bytes, read in blocks of 1 MiB."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

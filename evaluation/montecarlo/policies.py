@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Any
 
@@ -10,7 +9,7 @@ from agents.inference.baselines import BASELINES, make_baseline
 from agents.inference.policy_format import load_policy, read_policy_meta
 from agents.run_folder import CONFIG, GAME, POLICY_META, POLICY_WEIGHTS
 from wildfire import GameConfig, config_from_dict
-from wildfire.files import read_json
+from wildfire.files import file_sha256, read_json
 from wildfire.scenario_identity import game_differences, resolve_scenario
 
 BASELINE_NAMES = ("still", "random", "greedy")
@@ -18,11 +17,7 @@ BASELINE_NAMES = ("still", "random", "greedy")
 
 def weights_sha256(run: Path) -> str:
     """SHA-256 of a run folder's ``policy.safetensors``: which weights an evaluation was made of."""
-    h = hashlib.sha256()
-    with open(Path(run) / POLICY_WEIGHTS, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+    return file_sha256(Path(run) / POLICY_WEIGHTS)
 
 
 LOCATION_KEYS = ("name", "path")  # where a run's folder lay when it was evaluated, not which policy it is

@@ -69,6 +69,13 @@ def one_sided_p(diff: np.ndarray, se: np.ndarray) -> np.ndarray:
     return np.array([1.0 - NormalDist().cdf(float(v)) if np.isfinite(v) else float(v < 0) for v in zs])
 
 
+def beaten_flags(diff: np.ndarray, se: np.ndarray, ci_low: np.ndarray) -> dict[str, np.ndarray]:
+    """One reference's ``p_beaten``, ``beaten`` (Benjamini-Hochberg across the states) and
+    ``beaten_uncorrected`` (the state's CI above 0) from its differences to the MMDP side."""
+    p = one_sided_p(diff, se)
+    return {"p_beaten": p, "beaten": benjamini_hochberg(p), "beaten_uncorrected": np.asarray(ci_low) > 0}
+
+
 def optimality_table(
     centers: np.ndarray, mmdp_returns: np.ndarray, references: dict[str, np.ndarray], level: float = 0.95
 ) -> pd.DataFrame:
@@ -86,7 +93,6 @@ def optimality_table(
         diff = v_r - v_mm
         se = np.sqrt(se_r**2 + se_mm**2)
         half = z * se
-        p_beaten = one_sided_p(diff, se)
         parts.append(
             pd.DataFrame(
                 {
@@ -98,9 +104,7 @@ def optimality_table(
                     "diff": diff,
                     "ci_low": diff - half,
                     "ci_high": diff + half,
-                    "p_beaten": p_beaten,
-                    "beaten": benjamini_hochberg(p_beaten),
-                    "beaten_uncorrected": diff - half > 0,
+                    **beaten_flags(diff, se, diff - half),
                 }
             )
         )
@@ -114,14 +118,11 @@ def corrected_flags(table: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:
     ``beaten_uncorrected`` recomputed from its ``diff`` and CI alone (se = CI width / 2z), as
     ``optimality_table`` makes them: for tables kept from before these columns existed."""
     z = NormalDist().inv_cdf(1 - (1 - level) / 2)
-    out = table.copy()
-    se = (out.ci_high - out.ci_low).to_numpy() / (2 * z)
-    out["p_beaten"] = one_sided_p(out["diff"].to_numpy(), se)
-    out["beaten"] = False
-    for _, idx in out.groupby("reference", sort=False).groups.items():
-        out.loc[idx, "beaten"] = benjamini_hochberg(out.loc[idx, "p_beaten"].to_numpy())
-    out["beaten_uncorrected"] = out.ci_low > 0
-    return out[OPTIMALITY_COLUMNS]
+    parts = []
+    for _, ref in table.groupby("reference", sort=False):  # BH per reference, as optimality_table
+        se = (ref.ci_high - ref.ci_low).to_numpy() / (2 * z)
+        parts.append(ref.assign(**beaten_flags(ref["diff"].to_numpy(), se, ref.ci_low.to_numpy())))
+    return pd.concat(parts).loc[table.index, OPTIMALITY_COLUMNS]
 
 
 def per_state_gap(table: pd.DataFrame) -> pd.DataFrame:

@@ -11,7 +11,6 @@ takes it.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import shutil
 from pathlib import Path
@@ -19,7 +18,7 @@ from pathlib import Path
 from agents.inference.policy_format import POLICY_META, POLICY_WEIGHTS
 from agents.learners.model_state import save_networks_only
 from agents.run_folder import CONFIG, GAME, SUMMARY, TENSORBOARD, is_trained, last_checkpoint
-from wildfire.files import atomic_folder, atomic_write_json, read_json
+from wildfire.files import atomic_folder, atomic_write_json, file_sha256, read_json
 
 MODELS = "models"  # in results/
 CHECKPOINTS_KEPT = "checkpoints"  # in results/: runs still training, their newest checkpoint
@@ -29,14 +28,6 @@ MANIFEST = "manifest.json"
 def kept_folder(results: Path, run_key: str) -> Path:
     """Where ``results/`` keeps the run ``<scenario>/<setting>/seed<k>``."""
     return Path(results) / MODELS / run_key
-
-
-def sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def keep_run(run: Path, results: Path, run_key: str, critics: bool = False) -> Path:
@@ -66,7 +57,7 @@ def keep_run(run: Path, results: Path, run_key: str, critics: bool = False) -> P
                     read_json(run / SUMMARY).get("agent_steps") or conf["hyperparams"]["n_timesteps"]
                 ),
                 "trained_by_commits": [s.get("git_commit") for s in sessions],
-                "sha256": {name: sha256(tmp / name) for name in names},
+                "sha256": {name: file_sha256(tmp / name) for name in names},
             },
         )
     return dest
@@ -75,7 +66,7 @@ def keep_run(run: Path, results: Path, run_key: str, critics: bool = False) -> P
 def check_kept(folder: Path) -> list[str]:
     """The files of a kept run whose sha256 differs from its manifest's (none: all intact)."""
     manifest = json.loads((Path(folder) / MANIFEST).read_text())
-    return [n for n, digest in manifest["sha256"].items() if sha256(Path(folder) / n) != digest]
+    return [n for n, digest in manifest["sha256"].items() if file_sha256(Path(folder) / n) != digest]
 
 
 def keep_checkpoint(run: Path, results: Path, run_key: str) -> Path:
@@ -107,7 +98,7 @@ def keep_checkpoint(run: Path, results: Path, run_key: str) -> Path:
                 "agent_steps": steps,
                 "total_agent_steps": int(conf["hyperparams"]["n_timesteps"]),
                 "trained_by_commits": [x.get("git_commit") for x in conf.get("sessions") or []],
-                "sha256": {f: sha256(tmp / f) for f in files},
+                "sha256": {f: file_sha256(tmp / f) for f in files},
             },
         )
     return dest
