@@ -363,7 +363,9 @@ def _train(args: argparse.Namespace, trainer, cfg, hp: dict, sharing: str, folde
         "block": args.block,
         "hyperparams": hp,
         # the arithmetic this CPU gave the run (a bfloat16 request stays float32 without native products)
-        "hidden_dtype": effective_hidden_dtype((hp.get("policy_kwargs") or {}).get("hidden_dtype")),
+        "hidden_dtype": getattr(trainer, "hidden_dtype", None)
+        or effective_hidden_dtype((hp.get("policy_kwargs") or {}).get("hidden_dtype")),
+        "learner": type(trainer).__name__,  # how the reduction was computed (same mathematics)
         "versions": {
             "stable_baselines3": stable_baselines3.__version__,
             "torch": torch.__version__,

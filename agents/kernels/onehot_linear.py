@@ -38,7 +38,7 @@ from .blas_layers import BlasLinear, relink_linear
 from .csr import CSR, extract_csr
 from .row_sums import add_rows
 
-__all__ = ["OneHotLinear", "onehot_first_layer"]
+__all__ = ["OneHotLinear", "onehot_first_layer", "gather_tables", "rows_backward", "rows_forward"]
 
 
 @njit(cache=True, nogil=True)
@@ -170,7 +170,7 @@ def _grad_weight_kernel(gdelta, gsum, gtime, n_planes, plane, side, grad_w):  # 
 
 
 # ---- the layer ----------------------------------------------------------------------------------
-def _tables(weight: torch.Tensor, bias: torch.Tensor | None, n_planes: int, plane: int):
+def gather_tables(weight: torch.Tensor, bias: torch.Tensor | None, n_planes: int, plane: int):
     """``(delta (C P, H), base (H,), w_time (H,))`` as contiguous float32 numpy arrays (see
     ``_tables_kernel``), from the current parameters."""
     w = weight.detach().contiguous().numpy()
@@ -182,15 +182,33 @@ def _tables(weight: torch.Tensor, bias: torch.Tensor | None, n_planes: int, plan
     return delta, base, np.ascontiguousarray(w[:, -1])
 
 
+def rows_forward(weight: torch.Tensor, bias: torch.Tensor | None, csr: CSR, tables=None) -> np.ndarray:
+    """``x W^T + b`` for the rows of ``csr`` as a sum of weight rows, ``(B, H)`` float32 (``tables``:
+    ``gather_tables`` of these parameters when already built)."""
+    delta, base, w_time = tables or gather_tables(weight, bias, csr.n_planes, csr.plane)
+    out = np.empty((csr.t.shape[0], weight.shape[0]), dtype=np.float32)
+    _gather_kernel(csr.indptr, csr.idx, csr.t, delta, base, w_time, out)
+    return out
+
+
+def rows_backward(grad_out: np.ndarray, csr: CSR, grad_w: np.ndarray, grad_b: np.ndarray) -> None:
+    """The exact weight ``(H, C P + 1)`` and bias ``(H,)`` gradients of ``rows_forward`` for the
+    output gradient ``grad_out (B, H)``, written into ``grad_w`` and ``grad_b``."""
+    c, p = csr.n_planes, csr.plane
+    hidden = grad_out.shape[1]
+    gdelta = np.empty((c * p, hidden), dtype=np.float32)
+    gtime = np.empty(hidden, dtype=np.float32)
+    _scatter_kernel(*csr.csc(), csr.t, grad_out, gdelta, grad_b, gtime)
+    _grad_weight_kernel(gdelta, grad_b, gtime, c, p, math.isqrt(p), grad_w)
+
+
 class _OneHotLinearFn(torch.autograd.Function):
     """``(x, weight, bias, csr) -> x W^T + b`` with ``x`` given by its CSR (``x`` itself is only
     used for the input gradient, the dense ``g W``, when asked for)."""
 
     @staticmethod
     def forward(ctx, x, weight, bias, csr: CSR, tables=None):
-        delta, base, w_time = tables or _tables(weight, bias, csr.n_planes, csr.plane)
-        out = np.empty((csr.t.shape[0], weight.shape[0]), dtype=np.float32)
-        _gather_kernel(csr.indptr, csr.idx, csr.t, delta, base, w_time, out)
+        out = rows_forward(weight, bias, csr, tables)
         ctx.csr = csr
         ctx.has_bias = bias is not None
         ctx.save_for_backward(weight if ctx.needs_input_grad[0] else None)
@@ -221,12 +239,9 @@ class _OneHotGradFn(torch.autograd.Function):
         c, p = csr.n_planes, csr.plane
         g = grad_out.detach().float().contiguous().numpy()
         hidden = g.shape[1]
-        gdelta = np.empty((c * p, hidden), dtype=np.float32)
-        gsum = np.empty(hidden, dtype=np.float32)
-        gtime = np.empty(hidden, dtype=np.float32)
-        _scatter_kernel(*csr.csc(), csr.t, g, gdelta, gsum, gtime)
         gw = np.empty((hidden, c * p + 1), dtype=np.float32)
-        _grad_weight_kernel(gdelta, gsum, gtime, c, p, math.isqrt(p), gw)
+        gsum = np.empty(hidden, dtype=np.float32)
+        rows_backward(g, csr, gw, gsum)
         ctx.csr = csr
         ctx.shape = (hidden, c * p + 1)
         return torch.from_numpy(gw), torch.from_numpy(gsum)
@@ -282,7 +297,7 @@ class OneHotLinear(BlasLinear):
         c = self._cache
         if c is not None and np.array_equal(c[0], w) and (b is None or np.array_equal(c[1], b)):
             return c[2]
-        tables = _tables(self.weight, self.bias, self.n_planes, self.plane)
+        tables = gather_tables(self.weight, self.bias, self.n_planes, self.plane)
         self._cache = (w.copy(), None if b is None else b.copy(), tables)
         return tables
 

@@ -22,13 +22,16 @@ def make_trainer(
     verbose: int = 0,
     vec_env: str = "fast",
 ) -> Trainer:
-    """The trainer of a reduction: ``separate`` (one learner per agent), ``shared`` or ``central``."""
+    """The trainer of a reduction: ``separate`` (one learner per agent: batched as a team for PPO
+    over MLP policies, else in lockstep), ``shared`` or ``central``."""
     if sharing == "separate":
         if vec_env != "fast":
             raise ValueError(f"vec_env = {vec_env!r} is invalid with sharing 'separate': 'fast'")
         from .separate import SeparateTrainer
+        from .team import TeamTrainer, serves
 
-        return SeparateTrainer(
+        cls = TeamTrainer if serves(algo, hp["policy"]) else SeparateTrainer
+        return cls(
             config, hp, algo=algo, seed=seed, device=device, tensorboard_log=tensorboard_log, verbose=verbose
         )
     from .single import SingleTrainer

@@ -111,8 +111,22 @@ class SeparateTrainer(Trainer):
             for m, total in zip(self.models, totals, strict=True):
                 m._update_current_progress_remaining(m.num_timesteps, total)
                 m.dump_logs(iteration)
-                m.train()
+            self._update()
         callback.on_training_end()
+
+    def _update(self) -> None:
+        """Every learner's PPO (or TRPO) update on its own rollout buffer, one after another."""
+        for m in self.models:
+            m.train()
+
+    def _act(self) -> list[tuple[np.ndarray, th.Tensor, th.Tensor]]:
+        """Per agent: ``(actions, values, log_probs)`` of its policy at its last observations."""
+        outs = []
+        with th.no_grad():
+            for m in self.models:
+                actions, values, log_probs = m.policy(obs_as_tensor(m._last_obs, m.device))
+                outs.append((actions.cpu().numpy(), values, log_probs))
+        return outs
 
     def _collect(self, callback: BaseCallback) -> bool:
         """One rollout of ``n_steps`` into every learner's buffer (SB3's collect_rollouts, per agent)."""
@@ -124,13 +138,9 @@ class SeparateTrainer(Trainer):
         callback.on_rollout_start()
         joint = np.zeros((b, n), dtype=np.int64)
         for _ in range(n_steps):
-            outs = []
-            with th.no_grad():
-                for i, m in enumerate(models):
-                    actions, values, log_probs = m.policy(obs_as_tensor(m._last_obs, m.device))
-                    actions = actions.cpu().numpy()
-                    joint[:, i] = actions
-                    outs.append((actions, values, log_probs))
+            outs = self._act()
+            for i, (actions, _, _) in enumerate(outs):
+                joint[:, i] = actions
             new_obs, rewards, dones, infos = self.env.step(joint.reshape(-1))
             for m in models:
                 m.num_timesteps += b
