@@ -18,6 +18,7 @@ BEHAVIOUR_CSV = "behaviour.csv"  # the behaviour metrics at the chosen fires
 FIG5_STEM = "fig5_spoa"  # every scenario's sPoA map
 
 SPOA_HEATMAP = "spoa_heatmap"  # a scenario's sPoA map with its critical states
+DECOMPOSITION_HEATMAP = "decomposition_heatmap"  # sPoA beside its two factors (a w = 1 control)
 TRUST_HEATMAP = "trust_heatmap"  # a scenario's sPoA beside what says how far to trust it
 FIG4_STEM = "fig4_learning_curves"  # a scenario's learning curves, MG beside MMDP (and its .csv)
 FIG7_STEM = "fig7_wind"  # a windy scenario's wind field beside its sPoA

@@ -112,6 +112,23 @@ def spoa_figure(cfg: GameConfig, table: pd.DataFrame, path_stem: str | Path, tit
     return save_figure(fig, path_stem)
 
 
+def decomposition_figure(
+    cfg: GameConfig, table: pd.DataFrame, path_stem: str | Path, title: str = ""
+) -> list[Path]:
+    """sPoA beside the price of self-interest and of learning apart (its two factors), on one
+    colour scale from 1 (``evaluation.poa.decomposition``)."""
+    cols = (("spoa", "sPoA"), ("p_self_interest", "self-interest"), ("p_learning_apart", "learning apart"))
+    grids = [grid_of(cfg, table.x, table.y, table[c]) for c, _ in cols]
+    fin = np.concatenate([table[c][np.isfinite(table[c])].to_numpy() for c, _ in cols])
+    lo = min(1.0, float(fin.min())) if len(fin) else 1.0
+    top = max(1.0 + 1e-6, float(fin.max()) if len(fin) else 1.0 + 1e-6)
+    fig, axes = plt.subplots(1, 3, figsize=(17, 5.2))
+    for ax, g, (_, name) in zip(axes, grids, cols, strict=True):
+        heatmap(ax, cfg, g, f"{name} {title}".strip(), vmin=lo, vmax=top, label="ratio")
+    fig.suptitle(f"{cfg.name}: sPoA = price of self-interest x price of learning apart (w = 1 control)")
+    return save_figure(fig, path_stem)
+
+
 def trust_figure(
     cfg: GameConfig, table: pd.DataFrame, gap: pd.DataFrame | None, path_stem: str | Path, title: str = ""
 ) -> list[Path]:
