@@ -3,8 +3,11 @@ shared (MMDP) learner, at N = 2, 4 and 8 agents (block `long`, agent-steps/s of 
 
 Per N the three learners run back to back in one process, each for one warm-up rollout and then
 ``--rollouts`` timed ones, and their ratios are printed, so a busy machine shifts them alike.
+`long` stops each learner's epochs at its own ``target_kl``, so the learners may do different
+work per rollout; ``--params target_kl:null`` gives every learner all its epochs (equal work).
 Usage: ``python benchmarks/team_learner.py [--rollouts 2] [--scenarios scenario1 agents4 agents8]
-[--threads 1] [--no-record]``; the rows are appended as one record to ``benchmarks/results.jsonl``.
+[--threads 1] [--params KEY:VALUE ...] [--record-as NAME] [--no-record]``; the rows are appended
+as one record to ``benchmarks/results.jsonl``.
 """
 
 from __future__ import annotations
@@ -29,11 +32,11 @@ from wildfire import load_scenario  # noqa: E402
 LEARNERS = ("shared", "lockstep", "team")
 
 
-def measure(scenario: str, learner: str, rollouts: int, block: str) -> float:
+def measure(scenario: str, learner: str, rollouts: int, block: str, params: list[str]) -> float:
     """Agent-steps per second over ``rollouts`` rollouts and updates, after one warm-up rollout."""
     setting = "mmdp" if learner == "shared" else "mg"
     cfg = load_scenario(scenario, setting=setting)
-    hp = resolve(scenario, setting, block, [])
+    hp = resolve(scenario, setting, block, params)
     if learner == "shared":
         tr = SingleTrainer(cfg, hp, "shared", seed=0)
     else:
@@ -51,13 +54,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--scenarios", nargs="+", default=["scenario1", "agents4", "agents8"])
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--block", default="long")
+    ap.add_argument("--params", nargs="*", default=[], metavar="KEY:VALUE", help="hyperparameter overrides")
     add_record_options(ap, "team_learner")
     a = ap.parse_args(argv)
     limit_threads(a.threads)
     print("scenario,n_agents,learner,agent_steps_per_s,ratio_to_shared,ratio_to_lockstep")
     rows = []
     for scenario in a.scenarios:
-        rates = {name: measure(scenario, name, a.rollouts, a.block) for name in LEARNERS}
+        rates = {name: measure(scenario, name, a.rollouts, a.block, a.params) for name in LEARNERS}
         n = load_scenario(scenario).n_agents
         for name, r in rates.items():
             row = {
@@ -65,6 +69,7 @@ def main(argv: list[str] | None = None) -> None:
                 "n_agents": n,
                 "learner": name,
                 "block": a.block,
+                "params": " ".join(a.params),
                 "threads": a.threads,
                 "agent_steps_per_s": round(r),
                 "ratio_to_shared": round(r / rates["shared"], 2),

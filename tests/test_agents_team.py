@@ -22,8 +22,9 @@ from stable_baselines3.common.logger import configure
 
 from agents.hyperparams import resolve
 from agents.learners import make_trainer
+from agents.learners.per_agent_steps import batched_adam_step, clip_per_agent
 from agents.learners.separate import SeparateTrainer
-from agents.learners.team import TeamTrainer, batched_adam_step, clip_per_agent
+from agents.learners.team import TeamTrainer
 from wildfire import load_scenario
 
 ATOL, RTOL = 2e-6, 1e-5
@@ -149,3 +150,7 @@ def test_make_trainer_picks_the_team_learner_for_ppo_only():
     hp = resolve("scenario1", "mg", None, ["n_envs:2", "n_steps:16", "batch_size:16"])
     assert type(make_trainer(cfg, hp, "separate", "ppo")) is TeamTrainer
     assert type(make_trainer(cfg, hp, "separate", "trpo")) is SeparateTrainer
+    with pytest.raises(
+        ValueError, match="algo 'trpo' with policy 'OneHotMlpPolicy' is invalid for the team learner"
+    ):
+        TeamTrainer(cfg, hp, algo="trpo")

@@ -15,21 +15,21 @@ weights-only format), warm starts and best responses see the same models as befo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import warnings
 
 import numpy as np
 import torch as th
 from stable_baselines3.common.utils import explained_variance
-from torch import nn
 from torch.nn import functional as F
 
-from ..kernels.csr import CSR, extract_csr, take_rows
-from ..kernels.onehot_linear import OneHotLinear, gather_tables, rows_backward, rows_forward
+from ..kernels.bf16_layers import effective_hidden_dtype
+from ..kernels.csr import extract_csr, take_rows
+from ..networks.stacked_mlp import StackedActorCritic
+from .per_agent_steps import batched_adam_step, clip_per_agent
 from .separate import SeparateTrainer
 
-__all__ = ["StackedActorCritic", "TeamTrainer", "batched_adam_step", "clip_per_agent", "serves"]
+__all__ = ["TeamTrainer", "serves"]
 
-ADAM_BETAS = (0.9, 0.999)  # torch's Adam defaults, which SB3's PPO keeps
 POLICIES = ("OneHotMlpPolicy", "MlpPolicy")  # the networks it stacks: an MLP on the flat observation
 
 
@@ -38,192 +38,25 @@ def serves(algo: str, policy: str) -> bool:
     return algo == "ppo" and policy in POLICIES
 
 
-class _StackedRows(th.autograd.Function):
-    """``(W (N, H, D), b (N, H), csrs) -> (N, M, H)``: agent i's rows ``csrs[i]`` through its own
-    one-hot first layer, with the exact weight and bias gradients of each."""
-
-    @staticmethod
-    def forward(ctx, weight, bias, csrs, tables=None):
-        out = np.stack(
-            [rows_forward(weight[i], bias[i], c, tables[i] if tables else None) for i, c in enumerate(csrs)]
-        )
-        ctx.csrs = csrs
-        return th.from_numpy(out)
-
-    @staticmethod
-    def backward(ctx, grad_out):
-        g = grad_out.detach().float().contiguous().numpy()
-        n, hidden = g.shape[0], g.shape[2]
-        c0 = ctx.csrs[0]
-        gw = np.empty((n, hidden, c0.n_planes * c0.plane + 1), dtype=np.float32)
-        gb = np.empty((n, hidden), dtype=np.float32)
-        for i, c in enumerate(ctx.csrs):
-            rows_backward(g[i], c, gw[i], gb[i])
-        return th.from_numpy(gw), th.from_numpy(gb), None, None
-
-
-@dataclass
-class _Net:
-    """One MLP (the actor's or the critic's) as stacked layers: names of the SB3 parameters."""
-
-    layers: list[tuple[str, str]]  # (weight name, bias name), first to last, head included
-    onehot: bool  # the first layer takes the one-hot rows
-
-
-class StackedActorCritic:
-    """The N agents' SB3 ``ActorCriticPolicy`` networks (MLP, discrete actions) as stacked leaf
-    tensors ``(N, ...)``, one per SB3 parameter name, in the policies' parameter order."""
-
-    def __init__(self, policies: list) -> None:
-        p0 = policies[0]
-        ext = p0.mlp_extractor
-        if type(p0.features_extractor).__name__ != "FlattenExtractor" or not p0.share_features_extractor:
-            raise ValueError("the team learner serves MLP policies (OneHotMlpPolicy or MlpPolicy)")
-        self.activation = p0.activation_fn()
-        self.names = [n for n, _ in p0.named_parameters()]
-        self.params = {
-            n: th.stack([dict(p.named_parameters())[n].detach() for p in policies])
-            .clone()
-            .requires_grad_(True)
-            for n in self.names
-        }
-        self.actor = self._net(ext.policy_net, "mlp_extractor.policy_net", "action_net")
-        self.critic = self._net(ext.value_net, "mlp_extractor.value_net", "value_net")
-        first = ext.policy_net[0]
-        self.layout = (first.n_planes, first.plane) if isinstance(first, OneHotLinear) else None
-        self.version = 0  # bumped by whoever changes the parameters: the inference tables' key
-        self._tables: tuple[int, dict[str, list]] | None = None
-
-    @staticmethod
-    def _net(seq: nn.Sequential, prefix: str, head: str) -> _Net:
-        layers = [
-            (f"{prefix}.{k}.weight", f"{prefix}.{k}.bias")
-            for k, m in enumerate(seq)
-            if isinstance(m, nn.Linear)
-        ]
-        layers.append((f"{head}.weight", f"{head}.bias"))
-        return _Net(layers, isinstance(seq[0], OneHotLinear))
-
-    @property
-    def n_agents(self) -> int:
-        return int(self.params[self.names[0]].shape[0])
-
-    def tensors(self) -> list[th.Tensor]:
-        """The stacked parameters in the policies' parameter order."""
-        return [self.params[n] for n in self.names]
-
-    def pull(self, policies: list) -> None:
-        """Copy the policies' current parameters into the stacks."""
-        self.version += 1
-        with th.no_grad():
-            for n in self.names:
-                for i, p in enumerate(policies):
-                    self.params[n][i].copy_(dict(p.named_parameters())[n])
-
-    def push(self, policies: list) -> None:
-        """Copy the stacks into the policies' parameters."""
-        with th.no_grad():
-            for i, p in enumerate(policies):
-                own = dict(p.named_parameters())
-                for n in self.names:
-                    own[n].copy_(self.params[n][i])
-
-    def rows(self, obs: list[np.ndarray] | list[CSR]) -> list[CSR] | th.Tensor:
-        """The per-agent input: each agent's CSR (one-hot first layers) or its stacked dense rows."""
-        if self.layout is None:
-            return th.as_tensor(np.stack(obs), dtype=th.float32)
-        return [o if isinstance(o, CSR) else extract_csr(th.from_numpy(o), *self.layout) for o in obs]
-
-    def _inference_tables(self, net: _Net) -> list | None:
-        """Each agent's gather tables of ``net``'s first layer, built once per parameter version
-        (a rollout reads them at every step; training rebuilds them, its weights move)."""
-        if th.is_grad_enabled():
-            return None
-        if self._tables is None or self._tables[0] != self.version:
-            self._tables = (self.version, {})
-        cache = self._tables[1]
-        wn, bn = net.layers[0]
-        if wn not in cache:
-            w, b = self.params[wn].detach(), self.params[bn].detach()
-            cache[wn] = [gather_tables(w[i], b[i], *self.layout) for i in range(self.n_agents)]
-        return cache[wn]
-
-    def _forward(self, net: _Net, x) -> th.Tensor:
-        h = x
-        for k, (wn, bn) in enumerate(net.layers):
-            w, b = self.params[wn], self.params[bn]
-            if k == 0 and net.onehot:
-                h = _StackedRows.apply(w, b, x, self._inference_tables(net))
-            else:
-                h = th.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
-            if k < len(net.layers) - 1:
-                h = self.activation(h)
-        return h
-
-    def forward(self, x) -> tuple[th.Tensor, th.Tensor]:
-        """``(logits (N, M, A), values (N, M))`` for the per-agent input ``x`` (``rows``)."""
-        return self._forward(self.actor, x), self._forward(self.critic, x).squeeze(-1)
-
-
-def clip_per_agent(grads: list[th.Tensor], max_norm: float) -> th.Tensor:
-    """Scale each agent's slice of the stacked gradients as ``clip_grad_norm_`` would its own
-    (the norm over all its parameters; factor ``min(1, max / (norm + 1e-6))``); its norms ``(N,)``."""
-    n = grads[0].shape[0]
-    norms = th.linalg.vector_norm(
-        th.stack([th.linalg.vector_norm(g.reshape(n, -1), dim=1) for g in grads]), dim=0
-    )
-    coef = (max_norm / (norms + 1e-6)).clamp(max=1.0)
-    for g in grads:
-        g.mul_(coef.view(-1, *([1] * (g.dim() - 1))))
-    return norms
-
-
-def batched_adam_step(
-    params: list[th.Tensor],
-    moments: list[tuple[th.Tensor, th.Tensor]],
-    steps: list[list[th.Tensor]],
-    active: th.Tensor,
-    lr: float,
-    eps: float,
-    fused: bool = False,
-) -> None:
-    """torch's Adam (``torch.optim.adam.adam``, no weight decay) on the rows ``active`` of stacked
-    parameters, each agent with its own moments and step counts ``steps[agent][param]`` (float32
-    scalars, as torch keeps them); the other rows stay as they were. ``fused``: torch's fused
-    kernel, as the runs' ``optimizer_kwargs`` ask."""
-    from torch.optim.adam import adam
-
-    rows = [i for i in range(active.shape[0]) if bool(active[i])]
-    if not rows:
-        return
-    with th.no_grad():
-        adam(
-            [p[i] for i in rows for p in params],
-            [p.grad[i] for i in rows for p in params],
-            [m[i] for i in rows for m, _ in moments],
-            [v[i] for i in rows for _, v in moments],
-            [],
-            [steps[i][k] for i in rows for k in range(len(params))],
-            foreach=False if fused else None,
-            fused=fused,
-            amsgrad=False,
-            beta1=ADAM_BETAS[0],
-            beta2=ADAM_BETAS[1],
-            lr=lr,
-            weight_decay=0.0,
-            eps=eps,
-            maximize=False,
-        )
-
-
 class TeamTrainer(SeparateTrainer):
-    """``SeparateTrainer`` whose rollout forward and PPO update run batched over the agents."""
+    """``SeparateTrainer`` whose rollout forward and PPO update run batched over the agents. Its
+    hidden products are float32 wherever it runs (``hidden_dtype``): a bfloat16 request is kept
+    as float32, with a warning."""
+
+    hidden_dtype = "float32"
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        if self.algo != "ppo":
+        if not serves(self.algo, self.hp["policy"]):
             raise ValueError(
-                f"algo = {self.algo!r} is invalid for the team learner: 'ppo' (lockstep serves others)"
+                f"algo {self.algo!r} with policy {self.hp['policy']!r} is invalid for the team learner: "
+                f"algo 'ppo' and a policy of {list(POLICIES)} (the lockstep learner serves the others)"
+            )
+        if effective_hidden_dtype((self.hp.get("policy_kwargs") or {}).get("hidden_dtype")) != "float32":
+            warnings.warn(
+                "hidden_dtype bfloat16: the team learner computes float32 hidden products",
+                RuntimeWarning,
+                stacklevel=2,
             )
         self.net = StackedActorCritic([m.policy for m in self.models])
         self.rngs = [np.random.default_rng([self.seed, i]) for i in range(self.n_agents)]
@@ -312,32 +145,34 @@ class TeamTrainer(SeparateTrainer):
                 [orders(i, epoch) if orders else self.rngs[i].permutation(n_rows) for i in range(n)]
             )
             for start in range(0, n_rows, batch):
-                if not bool(active.any()):
+                live = [i for i in range(n) if active[i]]  # the agents whose epochs go on
+                if not live:
                     break
-                idx = perms[:, start : start + batch]
+                idx = perms[live, start : start + batch]
                 take = th.from_numpy(idx)
                 x = (
-                    [take_rows(c, idx[i]) for i, c in enumerate(csrs)]
+                    [take_rows(csrs[i], idx[k]) for k, i in enumerate(live)]
                     if self.net.layout is not None
-                    else th.stack([csrs[i][take[i]] for i in range(n)])
+                    else th.stack([csrs[i][take[k]] for k, i in enumerate(live)])
                 )
-                mb = {k: th.gather(v, 1, take) for k, v in stacked.items()}
-                loss, kl, parts = _ppo_loss(self.net, x, mb, clip, clip_vf, m0)
-                was = active.clone()
-                if m0.target_kl is not None:
-                    active &= kl <= 1.5 * m0.target_kl
-                for i in range(n):
-                    if was[i]:
-                        for k, v in parts.items():
-                            logs[k][i].append(float(v[i]))
-                        logs["kl"][i].append(float(kl[i]))
+                mb = {key: th.gather(v[live], 1, take) for key, v in stacked.items()}
+                asked = None if len(live) == n else live
+                loss, kl, parts = _ppo_loss(self.net, x, mb, clip, clip_vf, m0, asked)
+                keep = th.ones(len(live), dtype=th.bool) if m0.target_kl is None else kl <= 1.5 * m0.target_kl
+                for k, i in enumerate(live):  # SB3 logs the minibatch that stops it too
+                    for key, v in parts.items():
+                        logs[key][i].append(float(v[k]))
+                    logs["kl"][i].append(float(kl[k]))
+                    last_loss[i] = float(loss[k].detach())
+                    active[i] = bool(keep[k])
+                if not bool(keep.any()):
+                    break
                 for p in params:
                     p.grad = None
-                (loss * active).sum().backward()
+                (loss * keep).sum().backward()
                 clip_per_agent([p.grad for p in params], float(m0.max_grad_norm))
                 batched_adam_step(params, self._moments, self._steps, active, lr, eps, fused)
                 self.net.version += 1
-                last_loss = th.where(was, loss.detach(), last_loss)
             for i, m in enumerate(models):
                 m._n_updates += int(started[i])
             if not bool(active.any()):
@@ -380,9 +215,11 @@ def _rollout_input(net: StackedActorCritic, bufs: list):
     return out
 
 
-def _ppo_loss(net: StackedActorCritic, x, mb: dict, clip: float, clip_vf: float | None, m0):
-    """Per agent ``(loss (N,), approx_kl (N,), parts)``: SB3's PPO loss on each agent's minibatch."""
-    logits, values = net.forward(x)
+def _ppo_loss(
+    net: StackedActorCritic, x, mb: dict, clip: float, clip_vf: float | None, m0, agents: list[int] | None
+):
+    """Per agent asked ``(loss (K,), approx_kl (K,), parts)``: SB3's PPO loss on its minibatch."""
+    logits, values = net.forward(x, agents)
     logp_all = F.log_softmax(logits, dim=-1)
     log_prob = logp_all.gather(2, mb["actions"].unsqueeze(-1)).squeeze(-1)
     entropy = -(logp_all.exp() * logp_all).sum(-1)
