@@ -8,6 +8,7 @@
 - ``TINY_HP``: the smallest hyperparameter overrides that still train (2 games x 16 steps).
 - ``TINY_TRAIN``, ``TINY_JOB``: the tiny preset's training flags and the main job's tiny flags.
 - ``train_cli``: a short ``agents.train`` run of scenario1 into a folder.
+- ``fake_eval``, ``run_eval``: a finished evaluation folder holding given returns (of a run's setting).
 - ``killed``: raises ``KeyboardInterrupt``; monkeypatched in to stop a job midway.
 """
 
@@ -22,9 +23,13 @@ import torch
 from torch import nn
 
 from agents.inference.policy_format import save_policy
-from agents.run_folder import GAME
+from agents.run_folder import EVAL_DIR, GAME, seed_folder
 from agents.train import main as train_main
+from evaluation.montecarlo.folder_names import EPISODES_FILE, EVAL_FILE, VALUES_FILE
+from evaluation.montecarlo.hoeffding import return_range
+from evaluation.montecarlo.store import EVAL_FORMAT, value_table
 from wildfire import BatchedWildfire, GameConfig, load_scenario
+from wildfire.files import atomic_save_npz
 
 TINY_HP = ["n_envs:2", "n_steps:16", "batch_size:16", "n_epochs:1"]
 # agents.train flags of the tiny preset's learners (4 games, rollouts of 32 steps, one epoch)
@@ -106,3 +111,46 @@ def train_cli(folder: Path, *extra: str, save_freq: int = 256, params: list[str]
 def killed(*args, **kwargs) -> None:
     """Stand-in for a step of a job that is killed there (Ctrl-C)."""
     raise KeyboardInterrupt
+
+
+C2 = np.array([[7, 7], [10, 8]])  # the states of ``fake_eval``'s folders
+
+
+def fake_eval(folder: Path, cfg: GameConfig, returns, policy: dict, seed: int = 0) -> Path:
+    """A finished evaluation folder holding the given (S, M) returns at the states C2[:S]."""
+    r = np.asarray(returns, dtype=np.float32)
+    centers = C2[: r.shape[0]]
+    folder.mkdir(parents=True, exist_ok=True)
+    zeros = np.zeros(r.shape, np.int16)
+    term = np.ones(r.shape, bool)
+    atomic_save_npz(
+        folder / EPISODES_FILE,
+        returns=r,
+        burnt=zeros,
+        length=zeros,
+        terminated=term,
+        centers=centers.astype(np.int16),
+    )
+    value_table(centers, r, zeros, zeros, term).to_csv(folder / VALUES_FILE, index=False)
+    meta = {
+        "format": EVAL_FORMAT,
+        "scenario": cfg.name,
+        "game": cfg.to_dict(),
+        "policy": policy,
+        "episodes": r.shape[1],
+        "seed": seed,
+        "batch_size": 4096,
+        "deterministic": False,
+        "gamma": cfg.gamma,
+        "return_range": return_range(cfg),
+        "states": centers.tolist(),
+        "complete": True,
+    }
+    (folder / EVAL_FILE).write_text(json.dumps(meta))
+    return folder
+
+
+def run_eval(runs: Path, scenario: str, setting: str, seed: int, returns, **cfg_changes) -> Path:
+    cfg = load_scenario(scenario, setting=setting.split("-")[0], **cfg_changes)
+    policy = {"type": "run", "name": f"{setting}/seed{seed}", "setting": setting.split("-")[0]}
+    return fake_eval(runs / scenario / setting / seed_folder(seed) / EVAL_DIR, cfg, returns, policy)

@@ -12,10 +12,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from agents.run_folder import EVAL_DIR, seed_folder
-from evaluation.montecarlo.folder_names import BASELINES_DIR, EPISODES_FILE, EVAL_FILE, VALUES_FILE
-from evaluation.montecarlo.hoeffding import return_range
-from evaluation.montecarlo.store import EVAL_FORMAT, load_evaluation, value_table
+from agents.run_folder import EVAL_DIR
+from evaluation.montecarlo.folder_names import BASELINES_DIR
+from evaluation.montecarlo.store import load_evaluation
 from evaluation.poa.metrics import benjamini_hochberg, compute_poa
 from evaluation.report.build import build_report
 from evaluation.report.figure_names import (
@@ -32,54 +31,12 @@ from evaluation.trust.optimality import (
     optimality_table,
     per_state_gap,
 )
-from wildfire import GameConfig, load_scenario
-from wildfire.files import atomic_save_npz
+from wildfire import load_scenario
 from wildfire_spoa.cli import main as job_main
 
-from helpers import const
+from helpers import C2, const, fake_eval, run_eval
 
 Z95 = NormalDist().inv_cdf(0.975)  # 1.959964...
-C2 = np.array([[7, 7], [10, 8]])
-
-
-def fake_eval(folder: Path, cfg: GameConfig, returns, policy: dict, seed: int = 0) -> Path:
-    """A finished evaluation folder holding the given (S, M) returns at the states C2[:S]."""
-    r = np.asarray(returns, dtype=np.float32)
-    centers = C2[: r.shape[0]]
-    folder.mkdir(parents=True, exist_ok=True)
-    zeros = np.zeros(r.shape, np.int16)
-    term = np.ones(r.shape, bool)
-    atomic_save_npz(
-        folder / EPISODES_FILE,
-        returns=r,
-        burnt=zeros,
-        length=zeros,
-        terminated=term,
-        centers=centers.astype(np.int16),
-    )
-    value_table(centers, r, zeros, zeros, term).to_csv(folder / VALUES_FILE, index=False)
-    meta = {
-        "format": EVAL_FORMAT,
-        "scenario": cfg.name,
-        "game": cfg.to_dict(),
-        "policy": policy,
-        "episodes": r.shape[1],
-        "seed": seed,
-        "batch_size": 4096,
-        "deterministic": False,
-        "gamma": cfg.gamma,
-        "return_range": return_range(cfg),
-        "states": centers.tolist(),
-        "complete": True,
-    }
-    (folder / EVAL_FILE).write_text(json.dumps(meta))
-    return folder
-
-
-def run_eval(runs: Path, scenario: str, setting: str, seed: int, returns, **cfg_changes) -> Path:
-    cfg = load_scenario(scenario, setting=setting.split("-")[0], **cfg_changes)
-    policy = {"type": "run", "name": f"{setting}/seed{seed}", "setting": setting.split("-")[0]}
-    return fake_eval(runs / scenario / setting / seed_folder(seed) / EVAL_DIR, cfg, returns, policy)
 
 
 def greedy_eval(runs: Path, scenario: str, returns) -> Path:

@@ -79,3 +79,30 @@ def test_spoa_cli_with_a_control(tmp_path, capsys):
     bad = run_evaluation(make_baseline("random", w0), w0, tmp_path / "w0", 12, seed=2, centers=centers)
     assert spoa_main([*args, "--control", str(bad)]) == 2
     assert "altruism_weight = 0.0 is invalid: 1.0" in capsys.readouterr().err
+
+
+def test_report_splits_spoa_where_a_control_is_evaluated(tmp_path):
+    """A runs folder with MG evaluations of ``<base>-w1.0`` gives the base's report row and its
+    spoa.csv both factors (per state: V_MG / V_ctrl and V_ctrl / V_MMDP); the control's own row
+    (paired with the MMDP run, w-free) is its price of learning apart, and it has no control."""
+    from evaluation.report.build import build_report
+    from evaluation.report.figure_names import REPORT_MD
+
+    from helpers import const, run_eval
+
+    runs = tmp_path / "runs"
+    run_eval(runs, "scenario1", "mmdp", 0, const([-2.0, -4.0]))
+    run_eval(runs, "scenario1", "mg", 0, const([-6.0, -6.0]))
+    ctrl = run_eval(runs, "scenario1-w1.0", "mg", 0, const([-3.0, -5.0]))
+    rep = build_report(runs, n_boot=20, plots=True, references=False)
+    t3 = pd.read_csv(rep / TABLE3_CSV).set_index("scenario")
+    sp = pd.read_csv(rep / "scenario1" / SPOA_CSV)
+    np.testing.assert_allclose(sp.p_self_interest, [6 / 3, 6 / 5], rtol=1e-5)
+    np.testing.assert_allclose(sp.p_learning_apart, [3 / 2, 5 / 4], rtol=1e-5)
+    assert t3.loc["scenario1", "p_learning_apart"] == pytest.approx((1.5 + 1.25) / 2, rel=1e-5)
+    assert t3.loc["scenario1", "p_self_interest_ratio_of_means"] == pytest.approx(6 / 4, rel=1e-5)
+    assert t3.loc["scenario1", "control_runs"] == str(ctrl.parent)
+    assert t3.loc["scenario1-w1.0", "epoa"] == pytest.approx((1.5 + 1.25) / 2, rel=1e-5)
+    assert np.isnan(t3.loc["scenario1-w1.0", "p_self_interest"])
+    assert (rep / "scenario1" / f"{DECOMPOSITION_HEATMAP}.png").exists()
+    assert "price of learning apart 1.375" in (rep / REPORT_MD).read_text()

@@ -7,6 +7,7 @@ paper's defaults (an empty file is refused: write ``{}`` for the default game). 
 from __future__ import annotations
 
 import difflib
+import re
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -15,6 +16,7 @@ from .config import CONFIG_KEYS, ConfigError, GameConfig, Region, Wind
 from .files import read_yaml
 
 _FILE_KEYS = tuple(k for k in CONFIG_KEYS if k != "name")
+ALTRUISM_VARIANT = re.compile(r"^(?P<base>.+)-w(?P<w>[0-9]+(?:\.[0-9]+)?)$")  # <base>-w<w>: eq. 23's weight w
 
 
 def _scenario_dir() -> Path:
@@ -98,32 +100,52 @@ def _read_file(path: Path, name: str | Path) -> Any:
     return data
 
 
+def altruism_variant(base: str, w: float) -> str:
+    """The name of scenario ``base`` at altruism weight ``w`` (``scenario1-w1.0``)."""
+    return f"{base}-w{float(w)!r}"
+
+
+def _variant_of(path: Path, stem: str) -> tuple[Path, float] | None:
+    """``(base file, w)`` when ``stem`` is ``<base>-w<w>`` and the base's file exists beside ``path``."""
+    m = ALTRUISM_VARIANT.match(stem)
+    if m is None:
+        return None
+    base = path.with_name(f"{m.group('base')}{path.suffix}")
+    return (base, float(m.group("w"))) if base.exists() else None
+
+
 def load_scenario(name: str | Path, **overrides: Any) -> GameConfig:
     """The config of a shipped scenario (by name) or of a ``.yaml`` file (by path), with overrides.
 
     Overrides use the file's schema (e.g. ``alpha=0.2``, ``setting="mmdp"``,
-    ``wind={"alpha_down": 0.2, ...}``) and are validated like the file.
+    ``wind={"alpha_down": 0.2, ...}``) and are validated like the file. ``<base>-w<w>`` without a
+    file of its own is scenario ``<base>`` at altruism weight ``w`` (eq. 23), e.g. the w = 1 control
+    of any scenario.
     """
     path = Path(name)
-    if path.suffix in (".yaml", ".yml") and path.exists():
+    user_file = path.suffix in (".yaml", ".yml") and (path.exists() or _variant_of(path, path.stem))
+    if user_file:
         stem = path.stem
     else:
         path = _scenario_dir() / f"{name}.yaml"
         stem = str(name)
-        if not path.exists():
-            names = scenario_names()
-            close = difflib.get_close_matches(str(name), names, n=3, cutoff=0.5)
-            hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
-            raise ConfigError(
-                f"scenario = {str(name)!r} is invalid: not a shipped scenario nor a .yaml file.{hint} "
-                f"Shipped scenarios: {', '.join(names)}"
-            )
-    data = _read_file(path, name)
+    variant = None if path.exists() else _variant_of(path, stem)
+    if not path.exists() and variant is None:
+        names = scenario_names()
+        close = difflib.get_close_matches(str(name), names, n=3, cutoff=0.5)
+        hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+        raise ConfigError(
+            f"scenario = {str(name)!r} is invalid: not a shipped scenario nor a .yaml file.{hint} "
+            f"Shipped scenarios: {', '.join(names)}"
+        )
+    data = _read_file(variant[0] if variant else path, name)
     if not isinstance(data, dict):
         raise ConfigError(
             f"scenario file {path} must hold a mapping of config keys, not {type(data).__name__}"
         )
     if "name" in data:
         raise ConfigError(f"scenario file {path}: key 'name' is not allowed (the name is the file's stem)")
+    if variant:
+        data["altruism_weight"] = variant[1]
     data.update(overrides)
     return config_from_dict(data, name=stem)

@@ -94,6 +94,7 @@ class TrainJob:
     overrides: list[str] = field(default_factory=list)
     source: str = ""
     game: dict = field(default_factory=dict)
+    control: bool = False  # the w = 1 control of another scenario's MG side (no Nash gap of its own)
 
     @property
     def key(self) -> str:
@@ -260,8 +261,10 @@ def mmdp_partner(job: TrainJob, jobs: list[TrainJob]) -> Path | None:
     """The trained MMDP run of ``job``'s seed among ``jobs`` for its game's layout (its own
     scenario's, or a Fig. 8 variant's base ``<base>-w<w>``), or None."""
     from agents.run_folder import is_trained
+    from wildfire.scenarios import ALTRUISM_VARIANT
 
-    base = job.scenario.split("-w")[0]
+    m = ALTRUISM_VARIANT.match(job.scenario)
+    base = m.group("base") if m else job.scenario
     for j in jobs:
         if j.setting == "mmdp" and j.seed == job.seed and j.scenario in (job.scenario, base):
             return j.folder if is_trained(j.folder) else None

@@ -60,12 +60,19 @@ def add_run_parser(sub, presets: dict[str, dict]) -> argparse.ArgumentParser:
         choices=sorted(presets),
         help="; ".join(f"{k}: {v['description']}" for k, v in presets.items()),
     )
-    run.add_argument("--timesteps", type=int, help="agent-steps of training per run (none: the preset's)")
-    run.add_argument(
-        "--episodes", type=int, help="Monte Carlo episodes per initial fire (none: the preset's)"
-    )
-    run.add_argument("--seeds", type=int, nargs="+", help="training seeds per setting (none: the preset's)")
-    run.add_argument(
+    _budget_flags(run.add_argument_group("what to train and evaluate (each: none = the preset's)"))
+    _nashgap_flags(run.add_argument_group("the Nash gap of the MG runs (each: none = the preset's)"))
+    _machine_flags(run.add_argument_group("folders, cores and output"))
+    add_backend_args(run, " (see below)")
+    return run
+
+
+def _budget_flags(g: argparse._ArgumentGroup) -> None:
+    """Training and evaluation budgets, settings, seeds and hyperparameters."""
+    g.add_argument("--timesteps", type=int, help="agent-steps of training per run")
+    g.add_argument("--episodes", type=int, help="Monte Carlo episodes per initial fire")
+    g.add_argument("--seeds", type=int, nargs="+", help="training seeds per setting")
+    g.add_argument(
         "--settings",
         nargs="+",
         choices=TRAIN_ORDER,
@@ -73,38 +80,22 @@ def add_run_parser(sub, presets: dict[str, dict]) -> argparse.ArgumentParser:
         help="settings to train and evaluate (mg alone: a scenario <base>-w<w> borrows the MMDP "
         "run of <base>, whose reward does not read w)",
     )
-    run.add_argument(
-        "--behaviour-episodes", type=int, help="episodes for the behaviour metrics (none: the preset's)"
+    g.add_argument(
+        "--control",
+        action=argparse.BooleanOptionalAction,
+        help="train and evaluate each scenario's w = 1 control beside its MG side, and split sPoA into "
+        "the price of self-interest and of learning apart (long and paper do)",
     )
-    run.add_argument("--save-freq", type=int, help="checkpoint interval in agent-steps (none: the preset's)")
-    run.add_argument(
-        "--nashgap-share",
-        type=float,
-        help="the MG runs' Nash gap: best responses trained for this share of each agent's own training "
-        "(0: none; none: the preset's)",
-    )
-    run.add_argument(
-        "--nashgap-params",
-        nargs="+",
-        metavar="KEY:VALUE",
-        help="overrides of the Nash gap's best-response settings (agents/hyperparams/best_response.yml; "
-        "none: the preset's)",
-    )
-    run.add_argument(
-        "--nashgap-episodes",
-        type=int,
-        help="Monte Carlo episodes per fire of the Nash gap's evaluations (none: the preset's)",
-    )
-    run.add_argument(
+    g.add_argument("--behaviour-episodes", type=int, help="episodes for the behaviour metrics")
+    g.add_argument("--save-freq", type=int, help="checkpoint interval in agent-steps")
+    g.add_argument(
         "--pairing",
         choices=PAIRINGS,
         help="single: sPoA from the lowest seed's MG and MMDP runs (the paper's one pair); pooled: the "
-        "per-state worst MG and best MMDP over seeds (none: the preset's)",
+        "per-state worst MG and best MMDP over seeds",
     )
-    run.add_argument(
-        "--block", help="hyperparameter block of agents/hyperparams/ppo.yml (none: the preset's)"
-    )
-    run.add_argument(
+    g.add_argument("--block", help="hyperparameter block of agents/hyperparams/ppo.yml")
+    g.add_argument(
         "-params",
         "--hyperparams",
         nargs="+",
@@ -112,26 +103,42 @@ def add_run_parser(sub, presets: dict[str, dict]) -> argparse.ArgumentParser:
         metavar="KEY:VALUE",
         help="hyperparameter overrides passed to every training run (as agents.train -params)",
     )
-    run.add_argument("--runs", default="runs", help="folder for runs, evaluations and the report")
-    run.add_argument(
+
+
+def _nashgap_flags(g: argparse._ArgumentGroup) -> None:
+    """The Nash gap's budget, settings and episodes."""
+    g.add_argument(
+        "--nashgap-share",
+        type=float,
+        help="best responses trained for this share of each agent's own training (0: no Nash gap)",
+    )
+    g.add_argument(
+        "--nashgap-params",
+        nargs="+",
+        metavar="KEY:VALUE",
+        help="overrides of the best responses' settings (agents/hyperparams/best_response.yml)",
+    )
+    g.add_argument("--nashgap-episodes", type=int, help="Monte Carlo episodes per fire of its evaluations")
+
+
+def _machine_flags(g: argparse._ArgumentGroup) -> None:
+    """Where the job writes, how many cores it uses, and what it prints."""
+    g.add_argument("--runs", default="runs", help="folder for runs, evaluations and the report")
+    g.add_argument(
         "--jobs",
         type=int,
         default=2,
         help="training runs side by side, one per core (1 on a one-core machine)",
     )
-    run.add_argument(
+    g.add_argument(
         "--eval-workers",
         type=int,
         default=DEFAULT_EVAL_WORKERS,
         help="processes per Monte Carlo evaluation, one per core (1 on a one-core machine)",
     )
-    run.add_argument("--eval-seed", type=seed_arg, default=0, help="seed of the Monte Carlo evaluation")
-    run.add_argument(
-        "--force", action="store_true", help="train and evaluate again, replacing earlier results"
-    )
-    run.add_argument("--no-progress", action="store_true", help="no progress bars (log lines instead)")
-    add_backend_args(run, " (see below)")
-    return run
+    g.add_argument("--eval-seed", type=seed_arg, default=0, help="seed of the Monte Carlo evaluation")
+    g.add_argument("--force", action="store_true", help="train and evaluate again, replacing earlier results")
+    g.add_argument("--no-progress", action="store_true", help="no progress bars (log lines instead)")
 
 
 def run_parser(presets: dict[str, dict]) -> argparse.ArgumentParser:
@@ -240,7 +247,7 @@ def main_job(
         if args.force:
             for e in evals:  # training --force removed the old evaluations with the run folders
                 assert e.state() == "new" or not e.folder.exists()
-        mg = [j for j in train if j.setting == "mg"] if p.nashgap_share else []
+        mg = [j for j in train if j.setting == "mg" and not j.control] if p.nashgap_share else []
         gaps = [GapJob(j, p.nashgap_share, mmdp_partner(j, train), list(p.nashgap_params)) for j in mg]
         evaluate_and_check(
             evals, gaps, p.nashgap_episodes, args.eval_workers, args.eval_seed, backend, progress

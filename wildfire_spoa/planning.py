@@ -45,6 +45,10 @@ def plan_jobs(args: argparse.Namespace, p: Settings) -> tuple[list[TrainJob], li
                 )
                 train.append(tj)
                 evals.append(EvalJob(tj, p.episodes, args.eval_seed))
+    if p.control and "mg" in args.settings:
+        for tj in control_jobs(train, p):
+            train.append(tj)
+            evals.append(EvalJob(tj, p.episodes, args.eval_seed))
     states = {id(j): ("force" if args.force else j.state()) for j in train}  # raises for folders in the way
     for j in train:
         if states[id(j)] != "done":
@@ -67,3 +71,31 @@ def check_train_job(job: TrainJob, state: str) -> None:
         agents_train.build_trainer(args, plan)
     except (agents_train.CLIError, ValueError) as e:
         raise JobError(f"training {job.label}: {e}") from None
+
+
+def control_jobs(train: list[TrainJob], p: Settings) -> list[TrainJob]:
+    """The w = 1 control of every MG job's scenario (``<base>-w1.0``, one per base and seed): the
+    same separate learners, block and length on the team reward. None for a base whose w = 1
+    variant the job already trains as a scenario of its own."""
+    from dataclasses import replace
+
+    from wildfire import load_scenario
+    from wildfire.scenarios import ALTRUISM_VARIANT, altruism_variant
+
+    have = {(j.scenario, j.seed) for j in train if j.setting == "mg"}
+    out: list[TrainJob] = []
+    for j in [j for j in train if j.setting == "mg"]:
+        m = ALTRUISM_VARIANT.match(j.scenario)
+        base = m.group("base") if m else j.scenario
+        name = altruism_variant(base, 1.0)
+        if (name, j.seed) in have:
+            continue
+        have.add((name, j.seed))
+        src = Path(j.source)
+        source = str(src.with_name(f"{name}{src.suffix}")) if src.suffix in (".yaml", ".yml") else name
+        try:
+            cfg = load_scenario(source)
+        except ValueError as e:
+            raise JobError(f"the w = 1 control of {j.scenario}: {e}") from None
+        out.append(replace(j, scenario=cfg.name, source=source, game=cfg.to_dict(), control=True))
+    return out

@@ -14,6 +14,9 @@
 #                responses per agent trained for this share of the agent's own training; 0 or absent: none
 #   nashgap_params: -params overrides of the best responses' settings (agents/hyperparams/best_response.yml)
 #   nashgap_episodes: Monte Carlo episodes per fire of the Nash gap's evaluations
+#   control:     also train and evaluate each scenario's w = 1 control (separate networks on the team
+#                reward, scenario <name>-w1.0): the report splits sPoA into the price of self-interest
+#                and of learning apart; absent: false
 #   train_args:  extra flags passed to agents.train as they are
 quick:
   description: about 30 minutes on a 2-core machine (MG and MMDP side by side; the MMDP team warm-started from the greedy firefighter; the MG side's Nash gap)
@@ -36,6 +39,7 @@ long:
   pairing: pooled
   behaviour_episodes: 500
   save_freq: 500000
+  control: true
   train_args: []
 paper:
   description: the paper's protocol (20M game-steps, 5000 episodes per state, sPoA from one pair, 3 seeds for Fig. 4; Sec. V.B); days on a 2-core machine
@@ -46,6 +50,7 @@ paper:
   seeds: [0, 1, 2]
   behaviour_episodes: 500
   save_freq: 1000000
+  control: true
   train_args: []
 tiny:
   description: a smoke test of every phase in a minute or two (the agents learn nothing; for tests)

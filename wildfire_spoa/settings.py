@@ -48,6 +48,7 @@ class Settings:
     nashgap_share: float
     nashgap_params: tuple[str, ...]
     nashgap_episodes: int
+    control: bool  # train the w = 1 control of each scenario's MG side (evaluation.poa.decomposition)
     train_args: tuple[str, ...]
     overrides: tuple[str, ...]  # -params of every training run
 
@@ -78,8 +79,9 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> Sett
         "nashgap_share",
         "nashgap_params",
         "nashgap_episodes",
+        "control",
     ):
-        v = getattr(args, key)
+        v = getattr(args, key, None)
         if v is not None:
             p[key] = v
     if args.timesteps is not None:
@@ -125,6 +127,7 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> Sett
         nashgap_share=float(p["nashgap_share"]),
         nashgap_params=tuple(p.get("nashgap_params") or ()),
         nashgap_episodes=int(p["nashgap_episodes"]),
+        control=bool(p.get("control", False)),
         train_args=tuple(p.get("train_args") or ()),
         overrides=tuple(args.hyperparams),
     )

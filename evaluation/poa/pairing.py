@@ -4,10 +4,10 @@ MMDP evaluation of the same game without w."""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 from agents.run_folder import EVAL_DIR, seed_folders
+from wildfire.scenarios import ALTRUISM_VARIANT
 
 from ..montecarlo.folder_names import EVAL_FILE
 from ..montecarlo.store import EvalData, combine_evaluations, game_key, load_evaluation
@@ -34,7 +34,7 @@ def side(evals: list[Path], mode: str, dest: Path, single: bool) -> EvalData:
     return load_evaluation(combine_evaluations(evals, mode, dest))
 
 
-W_RE = re.compile(r"^(?P<base>.+)-w[0-9.]+$")
+W_RE = ALTRUISM_VARIANT  # <base>-w<w>
 W_FREE = ("name", "altruism_weight")  # the MMDP reward (eq. 17) does not read the altruism weight
 PAIRING_RULE = (
     "the MMDP reward (eq. 17) does not depend on the altruism weight w, so an MG run of "

@@ -21,6 +21,8 @@ shows sPoA beside sPoS (best MG seed) and the optimality gap. ``--optimum best-o
 divides by the per-state best cooperative value.
 An MG scenario ``<base>-w<w>`` without MMDP runs borrows the MMDP evaluation of ``<base>`` (or of
 another ``<base>-w*``) when the games agree but for the altruism weight (``PAIRING_RULE``).
+Where ``<base>-w1.0`` has MG evaluations (the w = 1 control), each of ``<base>``'s scenarios also
+splits sPoA into the price of self-interest and of learning apart (``evaluation.poa.decomposition``).
 """
 
 from __future__ import annotations
@@ -35,11 +37,14 @@ import pandas as pd
 from agents.kernels.threads import limit_threads
 from wildfire.checks import MAX_BOOTSTRAP, check_int, seed_arg
 from wildfire.files import atomic_folder, atomic_write_text, check_writable, is_part
+from wildfire.scenarios import altruism_variant
 
 from ..montecarlo.store import EvalData, combine_evaluations, game_key, load_evaluation
+from ..poa.decomposition import TABLE3_COLUMNS as SPLIT_COLUMNS
+from ..poa.decomposition import Decomposition, decompose
 from ..poa.metrics import FDR, TABLE3_COLUMNS, PoAResult, compute_poa, walled_grid_cells
 from ..poa.pairing import PAIRING_RULE, W_FREE, W_RE, find_evaluations, mmdp_partner, side
-from ..poa.spoa import check_pair, write_spoa
+from ..poa.spoa import check_control, check_pair, write_spoa
 from ..trust.optimality import beaten_summary, collect_references, optimality_table, per_state_gap
 from ..trust.summary import OPTIMA, TRUST_COLUMNS, beaten_lines, nashgap_table, read_nashgap
 from .behaviour_section import behaviour_section, remove_behaviour_files
@@ -215,11 +220,16 @@ def _report_scenario(runs: Path, sc: str, out: Path, opts: _Options) -> _Scenari
         mg_best_returns=sides.mg_best.returns,
         level=opts.level,
     )
-    write_spoa(mg, target, so, res, plots=opts.plots)
+    split = _control_split(runs, sc, mg, target, res.summary["sign"], so, opts)
+    write_spoa(mg, target, so, res, plots=opts.plots, split=split[:2] if split else None)
     row, nash_lines = _table3_row(res, sides, opts.optimum, refs, opt, so)
+    if split is not None:
+        row |= split[1].summary
+        row["control_runs"] = ";".join(str(p.parent) for p in split[2])
     text = [
         *_sides_lines(sc, sides, row, opt_note),
         *_poa_lines(row, res, mg.config.n, len(sides.used_mg)),
+        *_split_lines(row, split is not None),
         *_trust_lines(row, refs, ref_notes, nash_lines, opts.level, divides_by),
     ]
     text += _scenario_sections(runs, sc, so, sides, res, opt if refs else None, opts)
@@ -242,6 +252,47 @@ def _sides(runs: Path, sc: str, so: Path, single: bool) -> _Sides | None:
     mg_best = side(mg_ev, "best", so / "mg_best", single) if len(used_mg) > 1 else mg
     mm = side(mm_ev, "best", so / "mmdp_best", single)
     return _Sides(mg, mg_best, mm, used_mg, used_mm, mm_sc, mm_ev[1:] if single else [])
+
+
+def _control_split(
+    runs: Path, sc: str, mg: EvalData, target: EvalData, sign: str, so: Path, opts: _Options
+) -> tuple[EvalData, Decomposition, list[Path]] | None:
+    """The w = 1 control of ``sc`` (the MG evaluations of ``<base>-w1.0``, per state the best of
+    its seeds, as the MMDP side: it plays the MMDP's game), the decomposition of sPoA it gives and
+    its evaluations; None without one, or for ``sc`` itself the control."""
+    m = W_RE.match(sc)
+    name = altruism_variant(m.group("base") if m else sc, 1.0)
+    ev = [] if name == sc else find_evaluations(runs, name, "mg")
+    if not ev:
+        return None
+    used = ev[:1] if opts.single else ev
+    ctrl = side(ev, "best", so / "control_best", opts.single)
+    check_control(ctrl, mg, target)
+    options = {"ci": opts.ci, "n_boot": opts.n_boot, "level": opts.level, "seed": opts.seed}
+    split = decompose(
+        mg.returns,
+        ctrl.returns,
+        target.returns,
+        mg.centers,
+        sign,
+        grid_cells=walled_grid_cells(mg.config.n),
+        **options,
+    )
+    return ctrl, split, used
+
+
+def _split_lines(row: dict, has_control: bool) -> list[str]:
+    """The report's line on the price of self-interest and of learning apart (none without a control)."""
+    if not has_control:
+        return []
+    f = "{:.3f} [{:.3f}, {:.3f}]".format
+    si = f(row["p_self_interest"], row["p_self_interest_ci_low"], row["p_self_interest_ci_high"])
+    la = f(row["p_learning_apart"], row["p_learning_apart_ci_low"], row["p_learning_apart_ci_high"])
+    return [
+        f"- w = 1 control ({row['control_runs']}): price of self-interest {si}, price of learning apart {la} "
+        f"(means over S0; ratios of means {row['p_self_interest_ratio_of_means']:.3f} and "
+        f"{row['p_learning_apart_ratio_of_means']:.3f}); their product per fire is sPoA"
+    ]
 
 
 def _optimum(mm: EvalData, refs: dict[str, EvalData], optimum: str, so: Path) -> tuple[EvalData, str, str]:
@@ -366,7 +417,8 @@ def _scenario_sections(
 
 def _write_table3(out: Path, rows: list[dict]) -> pd.DataFrame:
     """Table 3 of every reported scenario, as CSV, Markdown and LaTeX."""
-    t3 = pd.DataFrame(rows)[[*TABLE3_COLUMNS, *TRUST_COLUMNS, "mg_runs", "mmdp_runs"]]
+    split = [*SPLIT_COLUMNS, "control_runs"] if any("control_runs" in r for r in rows) else []
+    t3 = pd.DataFrame(rows).reindex(columns=[*TABLE3_COLUMNS, *TRUST_COLUMNS, "mg_runs", "mmdp_runs", *split])
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / TABLE3_CSV, t3.to_csv(index=False, float_format="%.6f"))
     atomic_write_text(out / TABLE3_MD, table3_markdown(t3))

@@ -409,7 +409,7 @@ def execute(
     from evaluation.trust import nashgap
 
     todo_eval = [e for e in evals if e.state() != "done"]
-    gaps = [j for j in train if j.setting == "mg"] if exp.nashgap_share else []
+    gaps = [j for j in train if j.setting == "mg" and not j.control] if exp.nashgap_share else []
     todo_gap = [j for j in gaps if not nashgap.result_file(j.folder).exists()]
     if not trained and not todo_eval and not todo_gap:
         say(f"experiment {exp.id}: every run trained and evaluated, skipped")
