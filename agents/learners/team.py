@@ -19,6 +19,7 @@ import warnings
 
 import numpy as np
 import torch as th
+from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
@@ -181,23 +182,15 @@ class TeamTrainer(SeparateTrainer):
         for i, m in enumerate(models):
             _record(m, logs, i, float(last_loss[i]), clip, clip_vf)
 
-    def model_names(self) -> list[str]:
-        return [f"agent{i}" for i in range(self.n_agents)]
-
-
-def _flat(a: np.ndarray) -> np.ndarray:
-    """A rollout array ``(n_steps, n_envs, ...)`` flattened as SB3's ``get`` does (row ``env * n_steps + step``)."""
-    return np.ascontiguousarray(a.swapaxes(0, 1).reshape(a.shape[0] * a.shape[1], *a.shape[2:]))
-
 
 def _flat_rollout(buf) -> dict[str, np.ndarray]:
     """A rollout buffer's scalars per row, flattened as SB3's ``get`` does."""
     return {
-        "actions": _flat(buf.actions).reshape(-1).astype(np.int64),
-        "values": _flat(buf.values).reshape(-1).astype(np.float32),
-        "log_probs": _flat(buf.log_probs).reshape(-1).astype(np.float32),
-        "advantages": _flat(buf.advantages).reshape(-1).astype(np.float32),
-        "returns": _flat(buf.returns).reshape(-1).astype(np.float32),
+        "actions": RolloutBuffer.swap_and_flatten(buf.actions).reshape(-1).astype(np.int64),
+        "values": RolloutBuffer.swap_and_flatten(buf.values).reshape(-1).astype(np.float32),
+        "log_probs": RolloutBuffer.swap_and_flatten(buf.log_probs).reshape(-1).astype(np.float32),
+        "advantages": RolloutBuffer.swap_and_flatten(buf.advantages).reshape(-1).astype(np.float32),
+        "returns": RolloutBuffer.swap_and_flatten(buf.returns).reshape(-1).astype(np.float32),
     }
 
 
@@ -205,7 +198,9 @@ def _rollout_input(net: StackedActorCritic, bufs: list):
     """Every agent's rollout observations in SB3's flattened row order, as the network reads them:
     the one-hot CSR scanned from the buffer in place (its rows then reordered), or dense rows."""
     if net.layout is None:
-        return net.rows([_flat(b.observations).astype(np.float32, copy=False) for b in bufs])
+        return net.rows(
+            [RolloutBuffer.swap_and_flatten(b.observations).astype(np.float32, copy=False) for b in bufs]
+        )
     steps, envs = bufs[0].observations.shape[:2]
     order = (np.arange(steps)[None, :] * envs + np.arange(envs)[:, None]).reshape(-1)
     out = []
