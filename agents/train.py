@@ -297,7 +297,7 @@ def check_block_warm_start(args: argparse.Namespace, hp: dict[str, Any]) -> None
         raise CLIError(
             f"--block {args.block} is invalid with --setting {args.setting}: its warm start (behaviour cloning "
             f"of the {ws.get('expert')} expert) applies to {settings} only, since on the MG side a warm start "
-            "would bias which equilibrium is found; give an MG run a block without one (quick or long)"
+            "can bias which equilibrium is found; give an MG run a block without one (quick or long), or warm-mg"
         )
 
 

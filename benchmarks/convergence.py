@@ -1,18 +1,24 @@
 """Convergence per wall-clock minute: the final healthy fraction over S0 reached after 10, 20 and
-30 minutes of training, per lever (hyperparameter block and overrides), against the greedy
-firefighter measured in the same run.
+30 minutes of training, per lever (hyperparameter block and overrides) and side, against the
+greedy firefighter measured in the same run; on the MG side also the Nash gap at the last mark.
 
-Each variant trains one run (``--setting``, default the MMDP team) in its own process on one core,
-``--parallel`` at a time (2: as the main job trains MG and MMDP side by side on 2 cores); its
-joint policy is exported whenever its training clock (warm start included) passes a mark, and
-once after a warm start (snapshot ``clone``). Learning-rate schedules follow that clock, as in a
-run whose length is the last mark. After all training, every snapshot is measured as
+Sides (``--settings``): ``mmdp`` (the shared learner), ``mg`` (separate learners on their own
+rewards) and ``control`` (separate learners on the team reward: the scenario's w = 1 variant, whose
+gap to the MMDP side is the price of learning apart). Each (variant, side) trains in its own
+process on one core, ``--parallel`` at a time (2: as the main job trains two runs side by side on
+2 cores); whenever its training clock (warm start included) passes a mark it writes a run folder
+(model states, policy, game and config, so ``wildfire-spoa nashgap`` takes it), and once after a
+warm start (snapshot ``clone``). Learning-rate schedules follow that clock, as in a run whose
+length is the last mark. After all training, every snapshot is measured as
 ``benchmarks/train_quality.py`` does: final healthy fraction, sampled actions, ``--episodes`` per
-fire of S0, se = std / sqrt(episodes x |S0|). Usage::
+fire of S0, se = std / sqrt(episodes x |S0|). With ``--nashgap-share`` the last snapshot of each
+MG-side run gets its Nash gap (``evaluation.trust.nashgap``: candidates trained for that share of
+each agent's training, ``--nashgap-episodes`` per fire), one per core. Usage::
 
-    python benchmarks/convergence.py [--variants quick long authors-net warm] [--minutes 10 20 30]
+    python benchmarks/convergence.py [--variants quick long authors-net warm warm-mg]
+        [--settings mmdp mg control] [--minutes 10 20 30] [--nashgap-share 0.1]
 
-Prints one JSON line per (variant, snapshot) and the greedy line; appends them to
+Prints one JSON line per (variant, side, snapshot) and the greedy line; appends them to
 ``benchmarks/results.jsonl`` as one record (``--no-record``: not).
 """
 
@@ -37,7 +43,18 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "long": ("long", []),  # + bfloat16 hidden products and target_kl 0.02
     "authors-net": ("long", ["policy_kwargs.net_arch:[128, 128]"]),  # long with the authors' MLP
     "warm": ("warm", []),  # long + behaviour cloning of the greedy firefighter + fine-tuning PPO
+    "warm-mg": ("warm-mg", []),  # warm, with the MG side (and the control) cloned too
 }
+SIDES = ("mmdp", "mg", "control")  # control: separate learners on the team reward (w = 1)
+
+
+def side_game(scenario: str, side: str) -> tuple[str, str]:
+    """The scenario and setting that train ``side``."""
+    from wildfire.scenarios import altruism_variant
+
+    if side == "control":
+        return altruism_variant(scenario, 1.0), "mg"
+    return scenario, side
 
 
 def child(spec: dict) -> None:
@@ -49,7 +66,7 @@ def child(spec: dict) -> None:
     from agents.kernels.threads import limit_threads
     from agents.learners import make_trainer
     from agents.learners.warm_start import warm_start_run
-    from agents.run_folder import TENSORBOARD, write_json
+    from agents.run_folder import CONFIG, GAME, TENSORBOARD, write_json
     from wildfire import load_scenario
 
     limit_threads(1)
@@ -64,8 +81,22 @@ def child(spec: dict) -> None:
     t0 = time.time()
 
     def snapshot(name: str) -> None:
+        """A run folder of the training so far (what ``wildfire-spoa nashgap`` reads)."""
         folder = out / name
+        folder.mkdir(parents=True, exist_ok=True)
+        trainer.save(folder)
         trainer.export(folder)
+        write_json(folder / GAME, cfg.to_dict())
+        conf = {"scenario": cfg.name, "setting": spec["setting"], "sharing": sharing, "algo": "ppo"}
+        write_json(
+            folder / CONFIG,
+            {
+                **conf,
+                "seed": spec["seed"],
+                "block": spec["block"],
+                "hyperparams": {**hp, "n_timesteps": trainer.agent_steps},
+            },
+        )
         write_json(
             folder / "snapshot.json", {"minutes": (time.time() - t0) / 60, "agent_steps": trainer.agent_steps}
         )
@@ -102,14 +133,56 @@ def measure(policy: str | Path, scenario: str, episodes: int, seed: int) -> dict
     return mean_se(healthy_fractions(pol, cfg, episodes, seed))
 
 
+def run_queue(commands: list[tuple[str, list[str]]], out: Path, parallel: int) -> None:
+    """Run ``(name, argv)`` child processes, ``parallel`` at a time, each logging to ``out/<name>.log``."""
+    queue, running = list(commands), []
+    while queue or running:
+        while queue and len(running) < parallel:
+            name, argv = queue.pop(0)
+            log = out / f"{name}.log"
+            log.parent.mkdir(parents=True, exist_ok=True)
+            fh = open(log, "w")  # noqa: SIM115 (the child's, closed with it)
+            running.append((subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT), fh, log))
+        time.sleep(5)
+        for job in [j for j in running if j[0].poll() is not None]:
+            job[1].close()
+            if job[0].returncode != 0:
+                raise SystemExit(f"a child failed (exit {job[0].returncode}); see {job[2]}")
+            running.remove(job)
+
+
+def nashgap_figures(folder: Path) -> dict:
+    """The Nash gap of a snapshot as a line's fields: each agent's best deviation's gain with its
+    CI and the share of its |V_i| (upper end), and NashConv with its CI."""
+    from evaluation.trust.nashgap import result_file
+
+    data = json.loads(result_file(folder).read_text())
+    agents = [
+        {
+            "agent": a["agent"],
+            "gain": round(a["gain"], 4),
+            "ci": [round(a["ci_low"], 4), round(a["ci_high"], 4)],
+            "ci_high_of_abs_v": round(a["ci_high"] / abs(a["v_before"]), 4) if a["v_before"] else None,
+        }
+        for a in data["agents"]
+    ]
+    nc = data["nashconv"]
+    return {
+        "nash_gap": agents,
+        "nashconv": [round(nc["value"], 4), round(nc["ci_low"], 4), round(nc["ci_high"], 4)],
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), help=f"of {list(VARIANTS)}")
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS)[:4], help=f"of {list(VARIANTS)}")
+    ap.add_argument("--settings", nargs="+", default=["mmdp"], help=f"sides, of {list(SIDES)}")
     ap.add_argument("--minutes", type=float, nargs="+", default=[10, 20, 30])
     ap.add_argument("--scenario", default="scenario1")
-    ap.add_argument("--setting", default="mmdp", help="mmdp | mg")
     ap.add_argument("--episodes", type=int, default=100, help="episodes per fire of S0")
-    ap.add_argument("--parallel", type=int, default=2, help="variants trained at once, one core each")
+    ap.add_argument("--parallel", type=int, default=2, help="children run at once, one core each")
+    ap.add_argument("--nashgap-share", type=float, default=0.0, help="0: no Nash gap")
+    ap.add_argument("--nashgap-episodes", type=int, default=50, help="episodes per fire of each stream")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="runs/benchmarks/convergence")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
@@ -121,60 +194,77 @@ def main(argv: list[str] | None = None) -> int:
     bad = [v for v in a.variants if v not in VARIANTS]
     if bad:
         ap.error(f"--variants {bad} are unknown: choose from {list(VARIANTS)}")
-    if a.setting not in ("mg", "mmdp"):
-        ap.error(f"--setting = {a.setting!r} is invalid: 'mg' or 'mmdp'")
+    bad = [s for s in a.settings if s not in SIDES]
+    if bad:
+        ap.error(f"--settings {bad} are unknown: choose from {list(SIDES)}")
+    if not 0 <= a.nashgap_share <= 1:
+        ap.error(f"--nashgap-share = {a.nashgap_share} is invalid: a number in [0, 1] (0: no Nash gap)")
     from agents.kernels.threads import limit_threads
 
     limit_threads(1)
     out = Path(a.out)
-    queue = list(a.variants)
-    running: list[subprocess.Popen] = []
-    while queue or running:
-        while queue and len(running) < a.parallel:
-            name = queue.pop(0)
-            block, overrides = VARIANTS[name]
-            spec = {
-                "out": str(out / name),
-                "minutes": a.minutes,
-                "scenario": a.scenario,
-                "setting": a.setting,
-                "block": block,
-                "overrides": overrides,
-                "seed": a.seed,
-            }
-            out.mkdir(parents=True, exist_ok=True)
-            log = open(out / f"{name}.log", "w")  # noqa: SIM115 (the child's, closed with it)
-            running.append(
-                subprocess.Popen(
-                    [sys.executable, __file__, "--child", json.dumps(spec)],
-                    stdout=log,
-                    stderr=subprocess.STDOUT,
-                )
+    jobs = [(side, name) for name in a.variants for side in a.settings]
+    children = []
+    for side, name in jobs:
+        scenario, setting = side_game(a.scenario, side)
+        block, overrides = VARIANTS[name]
+        spec = {
+            "out": str(out / side / name),
+            "minutes": a.minutes,
+            "scenario": scenario,
+            "setting": setting,
+            "block": block,
+            "overrides": overrides,
+            "seed": a.seed,
+        }
+        children.append((f"{side}/{name}", [sys.executable, __file__, "--child", json.dumps(spec)]))
+    run_queue(children, out, a.parallel)
+    last = f"{max(a.minutes):g}min"
+    if a.nashgap_share:
+        gaps = [
+            (
+                f"{side}/{name}/nashgap",
+                [
+                    sys.executable,
+                    "-m",
+                    "wildfire_spoa",
+                    "nashgap",
+                    "--run",
+                    str(out / side / name / last),
+                    "--share",
+                    str(a.nashgap_share),
+                    "--episodes",
+                    str(a.nashgap_episodes),
+                    "--seed",
+                    str(a.seed),
+                ],
             )
-        time.sleep(5)
-        for p in [p for p in running if p.poll() is not None]:
-            if p.returncode != 0:
-                raise SystemExit(f"a variant's training failed (exit {p.returncode}); see {out}/*.log")
-            running.remove(p)
+            for side, name in jobs
+            if side != "mmdp"
+        ]
+        run_queue(gaps, out, a.parallel)
     lines = [{"policy": "greedy", **measure("greedy", a.scenario, a.episodes, a.seed)}]
     print(json.dumps(lines[0]), flush=True)
-    for name in a.variants:
+    for side, name in jobs:
         block, overrides = VARIANTS[name]
-        names = (["clone"] if (out / name / "clone").exists() else []) + [f"{m:g}min" for m in a.minutes]
+        base = out / side / name
+        names = (["clone"] if (base / "clone").exists() else []) + [f"{m:g}min" for m in a.minutes]
         for snap_name in names:
-            folder = out / name / snap_name
+            folder = base / snap_name
             snap = json.loads((folder / "snapshot.json").read_text())
             line = {
                 "variant": name,
                 "block": block,
                 "overrides": overrides,
-                "setting": a.setting,
+                "setting": side,
                 "snapshot": snap_name,
                 "minutes": round(snap["minutes"], 2),
                 "agent_steps": snap["agent_steps"],
                 **measure(folder, a.scenario, a.episodes, a.seed),
             }
             line["vs_greedy"] = round(line["healthy_fraction"] - lines[0]["healthy_fraction"], 4)
+            if a.nashgap_share and side != "mmdp" and snap_name == last:
+                line.update(nashgap_figures(folder))
             print(json.dumps(line), flush=True)
             lines.append(line)
     record_lines(a, lines)

@@ -33,7 +33,7 @@ SPEC = {
         ({"games": 0}, "warm_start.games = 0 is invalid"),
         ({"expert": "random"}, "warm_start.expert = 'random' is invalid"),
         ({"settings": ["coop"]}, "warm_start.settings = ['coop'] is invalid"),
-        ({"settings": ["mg"]}, "warm_start.settings = ['mg'] is invalid: [mmdp] or []"),
+        ({"settings": ["mg", "mg"]}, "warm_start.settings = ['mg', 'mg'] is invalid: distinct settings"),
         ({"epochs": 2.5}, "warm_start.epochs = 2.5 is invalid: an integer"),
         ({"learning_rate": -1.0}, "warm_start.learning_rate = -1.0 is invalid"),
         ({"colour": "red"}, "warm_start.colour is unknown"),
@@ -45,6 +45,11 @@ def test_a_bad_warm_start_is_refused_naming_the_field(change, message):
     hp = resolve("scenario1", "mmdp", "quick", [f"warm_start:{json.dumps({**SPEC, **change})}"])
     with pytest.raises(HyperparamError):
         validate(hp)
+
+
+@pytest.mark.parametrize("settings", [[], ["mmdp"], ["mg"], ["mmdp", "mg"]])
+def test_either_side_may_be_warm_started(settings):
+    check_warm_start({**SPEC, "settings": settings})
 
 
 def test_a_missing_key_is_named():

@@ -53,6 +53,8 @@ def plan_jobs(args: argparse.Namespace, p: Settings) -> tuple[list[TrainJob], li
     for j in train:
         if states[id(j)] != "done":
             check_train_job(j, states[id(j)])
+        if j.setting == "mg" and not j.control:
+            check_mg_warm_start(j, p.nashgap_share)
     if not args.force:
         for e in evals:
             if states[id(e.train)] == "done":
@@ -71,6 +73,25 @@ def check_train_job(job: TrainJob, state: str) -> None:
         agents_train.build_trainer(args, plan)
     except (agents_train.CLIError, ValueError) as e:
         raise JobError(f"training {job.label}: {e}") from None
+
+
+def check_mg_warm_start(job: TrainJob, nashgap_share: float) -> None:
+    """Refuse an MG run warm-started by behaviour cloning unless its Nash gap is measured: a clone
+    can select which equilibrium PPO finds, and only the Nash gap says how far from one it ended."""
+    from agents import train as agents_train
+    from agents.hyperparams.warm_start import applies
+
+    args = agents_train.build_parser().parse_args(job.command("new"))
+    try:
+        spec = agents_train.plan(args)["hp"].get("warm_start")
+    except (agents_train.CLIError, ValueError) as e:
+        raise JobError(f"training {job.label}: {e}") from None
+    if applies(spec, "mg") and not nashgap_share:
+        raise JobError(
+            f"training {job.label}: block {job.block!r} warm-starts the MG side (behaviour cloning of "
+            f"{spec['expert']}), and --nashgap-share = {nashgap_share:g} measures no Nash gap: a clone can "
+            "select the equilibrium found, so give --nashgap-share > 0, or an MG block without a warm start"
+        )
 
 
 def control_jobs(train: list[TrainJob], p: Settings) -> list[TrainJob]:

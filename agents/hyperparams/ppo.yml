@@ -95,7 +95,7 @@ long:
 # cloning of the greedy firefighter (valid for the optimum side: V* is at least the expert's
 # value), then PPO that fine-tunes the clone instead of unlearning it: the paper's large rollouts
 # (128 games x 100 steps), a small decaying rate, no entropy bonus and a tight target_kl.
-warm:
+warm: &warm
   <<: *quick
   n_envs: 128
   n_steps: 100
@@ -106,11 +106,21 @@ warm:
   policy_kwargs:
     <<: *paper_net
     hidden_dtype: bfloat16
-  warm_start:
+  warm_start: &greedy_clone
     expert: greedy
-    settings: [mmdp]  # the MG side starts from scratch (a clone would bias the equilibrium found)
+    settings: [mmdp]  # the MG side starts from scratch here (a clone can bias the equilibrium found)
     games: 1024  # games of expert play recorded (about 35,000 steps x 2 agents)
     rounds: 1  # DAgger rounds after the first (1: plain behaviour cloning)
     epochs: 40
     batch_size: 1024
     learning_rate: 1.0e-3
+
+# `warm` on both sides: each MG agent, and each agent of the w = 1 control, cloned from the greedy
+# firefighter into its own network, then fine-tuned by PPO on its own reward. A clone can select
+# which equilibrium the MG side finds: the main job takes this block for MG runs only with their
+# Nash gap measured (--nashgap-share > 0), and the report says how each MG run began.
+warm-mg:
+  <<: *warm
+  warm_start:
+    <<: *greedy_clone
+    settings: [mmdp, mg]

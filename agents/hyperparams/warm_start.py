@@ -2,7 +2,9 @@
 ``agents.learners.warm_start``).
 
 ``expert`` (a baseline of ``agents.inference.baselines``), ``settings`` (the settings it applies
-to: ``[mmdp]`` or ``[]``), ``games``, ``rounds``, ``epochs``, ``batch_size``, ``learning_rate``.
+to, of ``mmdp`` and ``mg``), ``games``, ``rounds``, ``epochs``, ``batch_size``, ``learning_rate``.
+On the MG side a clone can select which equilibrium PPO finds, so the main job accepts it there only
+with the MG run's Nash gap measured beside it (``wildfire_spoa.settings``).
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ WARM_START_KEYS = {
     "learning_rate": float,
 }
 
+
+WARM_START_SETTINGS = ("mmdp", "mg")
 
 _KINDS = {str: "a string", list: "a list", int: "an integer", float: "a number"}
 
@@ -53,10 +57,11 @@ def check_warm_start(spec: Any) -> None:
         raise WarmStartError(f"warm_start is missing {missing}")
     if spec["expert"] not in BASELINES or spec["expert"] in ("still", "random"):
         raise WarmStartError(f"warm_start.expert = {spec['expert']!r} is invalid: 'greedy'")
-    if any(s != "mmdp" for s in spec["settings"]):
+    settings = spec["settings"]
+    if any(s not in WARM_START_SETTINGS for s in settings) or len(set(settings)) != len(settings):
         raise WarmStartError(
-            f"warm_start.settings = {spec['settings']!r} is invalid: [mmdp] or []; a clone on the MG side "
-            "could select the equilibrium found, and what it does there is unmeasured"
+            f"warm_start.settings = {settings!r} is invalid: distinct settings of {list(WARM_START_SETTINGS)}, "
+            "or []"
         )
     for k in ("games", "epochs", "batch_size"):
         check_int(f"warm_start.{k}", spec[k], 1, error=WarmStartError)
