@@ -40,6 +40,7 @@ CHECKPOINTS = "checkpoints"  # one folder step_<agent-steps> per checkpoint
 CHECKPOINT_STATE = "state.json"  # a checkpoint's step counts, written last: it marks one complete
 TENSORBOARD = "tb"  # the default TensorBoard folder
 EVAL_DIR = "eval"  # the run's evaluation folder (``evaluation.montecarlo.store``)
+WARM_START = "warm_start.json"  # the behaviour cloning before PPO (agents.learners.warm_start), if any
 
 SEED_NAME = re.compile(r"seed(\d+)")  # a seed's folder, seed<k>: match with fullmatch
 SEED_GLOB = "seed*"
@@ -60,6 +61,22 @@ def seed_folders(base: Path) -> list[tuple[int, Path]]:
 def is_trained(folder: Path) -> bool:
     """Whether the run folder finished training (its ``summary.json``, written last, exists)."""
     return (Path(folder) / SUMMARY).exists()
+
+
+def initialisation(folder: Path) -> str:
+    """How the run in ``folder`` began, in words: from scratch, or a behaviour clone (its expert,
+    accuracy and healthy fraction, from ``warm_start.json``) fine-tuned by PPO; "not recorded" for
+    a folder that is no run folder."""
+    folder = Path(folder)
+    if not (folder / WARM_START).exists():
+        return "from scratch" if (folder / CONFIG).exists() else f"not recorded (no {CONFIG})"
+    last = json.loads((folder / WARM_START).read_text())["rounds"][-1]
+    conf = json.loads((folder / CONFIG).read_text()) if (folder / CONFIG).exists() else {}
+    expert = ((conf.get("hyperparams") or {}).get("warm_start") or {}).get("expert", "an expert")
+    return (
+        f"a behaviour clone of {expert} (accuracy {last['accuracy']:.3f}, healthy fraction "
+        f"{last['healthy_fraction_64']:.3f} over 64 games), then PPO"
+    )
 
 
 class RunFolderError(RuntimeError):

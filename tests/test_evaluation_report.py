@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
 import torch
 
-from agents.run_folder import EVAL_DIR, seed_folder
+from agents.run_folder import CONFIG, EVAL_DIR, WARM_START, seed_folder
 from evaluation.montecarlo.evaluate import main as evaluate_main
 from evaluation.montecarlo.store import load_evaluation
 from evaluation.poa.metrics import compute_poa
@@ -37,6 +39,9 @@ def test_report_end_to_end(tmp_path):
             run = fake_run(runs / "scenario1" / setting / seed_folder(s), cfg, seed=10 * s + len(setting))
             args = ["--policy", str(run), "--episodes", "10", "--states", states, "--seed", str(s), "--quiet"]
             assert evaluate_main(args) == 0
+    clone = runs / "scenario1" / "mg" / seed_folder(1)  # seed 1 began as a behaviour clone
+    (clone / CONFIG).write_text(json.dumps({"hyperparams": {"warm_start": {"expert": "greedy"}}}))
+    (clone / WARM_START).write_text(json.dumps({"rounds": [{"accuracy": 0.9, "healthy_fraction_64": 0.7}]}))
     assert report_main(["--runs", str(runs), "--bootstrap", "100", "--behaviour-episodes", "4"]) == 0
     rep = runs / REPORT_DIR
     for f in (TABLE3_CSV, TABLE3_MD, TABLE3_TEX, REPORT_MD, f"{FIG5_STEM}.png", f"{FIG5_STEM}.pdf"):
@@ -45,7 +50,11 @@ def test_report_end_to_end(tmp_path):
     assert t3.scenario.tolist() == ["scenario1"] and "seed1" in t3.mg_runs[0]
     assert "| scenario1 |" in (rep / TABLE3_MD).read_text()
     assert r"\begin{tabular}" in (rep / TABLE3_TEX).read_text()
-    assert "critical states" in (rep / REPORT_MD).read_text()
+    text = (rep / REPORT_MD).read_text()
+    assert "critical states" in text
+    began = next(line for line in text.splitlines() if line.startswith("- how the MG runs began"))
+    assert f"{clone}: a behaviour clone of greedy (accuracy 0.900" in began
+    assert "seed0: not recorded" in began  # a fake run folder has no config.json
     assert (rep / "scenario1" / BEHAVIOUR_CSV).exists()
     assert list((rep / "scenario1").glob("spider_high_*.png"))
     # recompute from the stored per-episode returns: worst of the MG seeds, per state

@@ -158,15 +158,17 @@ def warm_start(trainer, spec: dict, gamma: float, vf_coef: float, seed: int) -> 
 
 def warm_start_run(trainer, hp: dict, folder, seed: int) -> list[dict]:
     """``warm_start`` with the run's ``gamma`` and ``vf_coef`` (SB3's 0.5 if unset); its statistics and minutes are
-    written to ``<folder>/warm_start.json``."""
+    written to ``<folder>/warm_start.json`` (``run_folder.WARM_START``)."""
     import time
     from pathlib import Path
 
     from wildfire.files import atomic_write_json
 
+    from ..run_folder import WARM_START
+
     t = time.time()
     lines = warm_start(trainer, hp["warm_start"], float(hp["gamma"]), float(hp.get("vf_coef", 0.5)), seed)
     atomic_write_json(
-        Path(folder) / "warm_start.json", {"rounds": lines, "minutes": round((time.time() - t) / 60, 3)}
+        Path(folder) / WARM_START, {"rounds": lines, "minutes": round((time.time() - t) / 60, 3)}
     )
     return lines

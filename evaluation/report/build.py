@@ -35,6 +35,7 @@ from pathlib import Path
 import pandas as pd
 
 from agents.kernels.threads import limit_threads
+from agents.run_folder import initialisation
 from wildfire.checks import MAX_BOOTSTRAP, check_int, seed_arg
 from wildfire.files import atomic_folder, atomic_write_text, check_writable, is_part
 from wildfire.scenarios import altruism_variant
@@ -281,6 +282,12 @@ def _control_split(
     return ctrl, split, used
 
 
+def began_line(what: str, runs: list[Path]) -> str:
+    """How each of ``runs`` began (``run_folder.initialisation``): a warm start can select the
+    equilibrium the MG side finds, so the report says which runs had one."""
+    return f"- how the {what} runs began: " + "; ".join(f"{r}: {initialisation(r)}" for r in runs)
+
+
 def _split_lines(row: dict, has_control: bool) -> list[str]:
     """The report's line on the price of self-interest and of learning apart (none without a control)."""
     if not has_control:
@@ -291,7 +298,8 @@ def _split_lines(row: dict, has_control: bool) -> list[str]:
     return [
         f"- w = 1 control ({row['control_runs']}): price of self-interest {si}, price of learning apart {la} "
         f"(means over S0; ratios of means {row['p_self_interest_ratio_of_means']:.3f} and "
-        f"{row['p_learning_apart_ratio_of_means']:.3f}); their product per fire is sPoA"
+        f"{row['p_learning_apart_ratio_of_means']:.3f}); their product per fire is sPoA",
+        began_line("control", [Path(r) for r in row["control_runs"].split(";")]),
     ]
 
 
@@ -342,6 +350,7 @@ def _sides_lines(sc: str, sides: _Sides, row: dict, opt_note: str) -> list[str]:
     text = [f"## {sc}\n"]
     text.append(f"- MG (worst of {len(sides.used_mg)}): {row['mg_runs']}")
     text.append(f"- MMDP (best of {len(sides.used_mm)}): {row['mmdp_runs']}")
+    text.append(began_line("MG", [p.parent for p in sides.used_mg]))
     if sides.mm_scenario != sc:
         text.append(f"- MMDP side from {sides.mm_scenario}: {PAIRING_RULE}")
     if opt_note:

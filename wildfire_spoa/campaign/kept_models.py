@@ -17,7 +17,7 @@ from pathlib import Path
 
 from agents.inference.policy_format import POLICY_META, POLICY_WEIGHTS
 from agents.learners.model_state import save_networks_only
-from agents.run_folder import CONFIG, GAME, SUMMARY, TENSORBOARD, is_trained, last_checkpoint
+from agents.run_folder import CONFIG, GAME, SUMMARY, TENSORBOARD, WARM_START, is_trained, last_checkpoint
 from wildfire.files import atomic_folder, atomic_write_json, file_sha256, read_json
 
 MODELS = "models"  # in results/
@@ -32,12 +32,14 @@ def kept_folder(results: Path, run_key: str) -> Path:
 
 def keep_run(run: Path, results: Path, run_key: str, critics: bool = False) -> Path:
     """Copy finished run ``run`` into ``results/models/<run_key>`` (replacing an older copy at
-    once): its policy, game and config, and with ``critics`` its model states; then the manifest."""
+    once): its policy, game, config and warm start's record, and with ``critics`` its model states;
+    then the manifest."""
     run = Path(run)
     if not is_trained(run):
         raise ValueError(f"run = {str(run)!r} is invalid: not a finished run (no {SUMMARY} or policy)")
     conf = read_json(run / CONFIG)
     names = [POLICY_META, POLICY_WEIGHTS, GAME, CONFIG, SUMMARY]
+    names += [WARM_START] if (run / WARM_START).exists() else []  # how the run began (the report says)
     states = []
     if critics:
         states = sorted(p.with_suffix("").name for p in run.glob("*.safetensors") if p.name != POLICY_WEIGHTS)
@@ -82,7 +84,7 @@ def keep_checkpoint(run: Path, results: Path, run_key: str) -> Path:
     with atomic_folder(dest) as tmp:
         for old in tmp.iterdir():  # an older copy's files: only the newest checkpoint is kept
             shutil.rmtree(old) if old.is_dir() else old.unlink()
-        for name in (CONFIG, GAME, "warm_start.json"):
+        for name in (CONFIG, GAME, WARM_START):
             if (run / name).exists():
                 shutil.copy2(run / name, tmp / name)
         if (run / TENSORBOARD).is_dir():
