@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -21,6 +22,7 @@ from evaluation.report.figure_names import (
     REPORT_MD,
     TABLE3_CSV,
     TABLE3_MD,
+    TABLE3_SEEDS_CSV,
     TABLE3_TEX,
 )
 from wildfire import load_scenario
@@ -65,6 +67,15 @@ def test_report_end_to_end(tmp_path):
     res = compute_poa(worst, mm.returns, mm.centers, ci="bootstrap", n_boot=100)
     for k in ("epoa", "epoa_ratio_of_means", "dpoa_mean", "dpoa_std", "dpoa_max", "epoa_ci_low"):
         assert t3.loc[0, k] == pytest.approx(res.summary[k], rel=1e-5, abs=1e-6), k
+    # one row per MG seed against the same MMDP side; per state the worst seed bounds each seed's
+    # sPoA from above and the best from below, so ePoA >= every seed's ePoA >= ePoS
+    seeds = pd.read_csv(rep / TABLE3_SEEDS_CSV)
+    assert [Path(r).name for r in seeds.mg_run] == ["seed0", "seed1"]
+    for k, e in enumerate(mg):
+        one = compute_poa(e.returns, mm.returns, mm.centers, ci="bootstrap", n_boot=100).summary
+        assert seeds.loc[k, "epoa"] == pytest.approx(one["epoa"], rel=1e-5, abs=1e-6)
+    assert t3.loc[0, "epos"] - 1e-9 <= seeds.epoa.min() <= seeds.epoa.max() <= t3.loc[0, "epoa"] + 1e-9
+    assert "- equilibria found (2 MG seeds" in text
 
 
 def test_report_errors(tmp_path):

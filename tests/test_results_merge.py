@@ -51,6 +51,8 @@ def _report(root: Path, scenario: str, epoa: float, seed: int = 0) -> Path:
     }
     (rep / scenario).mkdir(parents=True)
     pd.DataFrame([row]).to_csv(rep / "table3.csv", index=False)
+    seeds = [row | {"mg_run": row["mg_runs"].replace("seed0", f"seed{k}"), "epoa": epoa + k} for k in (0, 1)]
+    pd.DataFrame(seeds).to_csv(rep / scenario / "table3_seeds.csv", index=False)
     pd.DataFrame({"x": [0, 1, 2], "y": [0, 1, 2], "spoa": [1.0, 1.5, 2.0]}).to_csv(
         rep / scenario / "spoa.csv", index=False
     )
@@ -98,6 +100,14 @@ def test_a_later_collection_elsewhere_keeps_earlier_scenarios(tmp_path):
     assert list(t3.scenario) == ["scenario1", "scenario2"] and list(t3.epoa) == [1.30, 1.20]
     assert "runs/scenario2/mg/seed0" in set(t3.mg_runs) and str(b) not in (dest / "table3.csv").read_text()
     assert (dest / "scenario1" / "spoa.csv").exists()
+    per_seed = pd.read_csv(dest / "table3_seeds.csv")  # every kept scenario's seeds, in the campaign's order
+    assert list(zip(per_seed.scenario, per_seed.epoa, strict=True)) == [
+        ("scenario1", 1.30),
+        ("scenario1", 2.30),
+        ("scenario2", 1.20),
+        ("scenario2", 2.20),
+    ]
+    assert per_seed.mg_run[1] == "runs/scenario1/mg/seed1" and str(tmp_path) not in set(per_seed.mg_run)
     assert (dest / "figures" / "scenario1" / "spoa_heatmap.png").read_bytes() == b"png of scenario1"
     assert (dest / "figures" / "fig5_spoa.png").read_bytes()[:4] == b"\x89PNG"  # both panels, rebuilt
     meta = json.loads((dest / "campaign.json").read_text())

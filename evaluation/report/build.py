@@ -58,11 +58,13 @@ from .figure_names import (
     REPORT_MD,
     TABLE3_CSV,
     TABLE3_MD,
+    TABLE3_SEEDS_CSV,
     TABLE3_TEX,
     TRUST_HEATMAP,
     fig8_stem,
 )
 from .learning_curves import write_learning_curves
+from .seed_table import equilibria_lines, seed_rows, write_seed_table
 from .states_section import states_section
 from .table3_format import both_conventions_line, fmt, table3_latex, table3_markdown
 
@@ -137,6 +139,7 @@ class _ScenarioPart:
     row: dict
     panel: tuple
     text: list[str]
+    seeds: list[dict]  # a Table 3 row per MG seed (``seed_table``)
 
 
 def report_into(
@@ -188,6 +191,7 @@ def report_into(
         )
     rows = [part.row for part in parts]
     t3 = _write_table3(out, rows)
+    write_seed_table(out / TABLE3_SEEDS_CSV, [r for part in parts for r in part.seeds])
     fig8 = _report_figures(runs, out, rows, [part.panel for part in parts]) if plots else []
     md = ["# sPoA report\n", table3_markdown(t3), *fig8, "", *(line for part in parts for line in part.text)]
     atomic_write_text(out / REPORT_MD, "\n".join(md))
@@ -224,18 +228,31 @@ def _report_scenario(runs: Path, sc: str, out: Path, opts: _Options) -> _Scenari
     split = _control_split(runs, sc, mg, target, res.summary["sign"], so, opts)
     write_spoa(mg, target, so, res, plots=opts.plots, split=split[:2] if split else None)
     row, nash_lines = _table3_row(res, sides, opts.optimum, refs, opt, so)
+    seeds = seed_rows(
+        sc,
+        sides.used_mg,
+        target,
+        row["n_beaten"],
+        ci=opts.ci,
+        n_boot=opts.n_boot,
+        seed=opts.seed,
+        grid_cells=walled_grid_cells(mg.config.n),
+        level=opts.level,
+    )
+    write_seed_table(so / TABLE3_SEEDS_CSV, seeds)
     if split is not None:
         row |= split[1].summary
         row["control_runs"] = ";".join(str(p.parent) for p in split[2])
     text = [
         *_sides_lines(sc, sides, row, opt_note),
         *_poa_lines(row, res, mg.config.n, len(sides.used_mg)),
+        *equilibria_lines(seeds),
         *_split_lines(row, split is not None),
         *_trust_lines(row, refs, ref_notes, nash_lines, opts.level, divides_by),
     ]
     text += _scenario_sections(runs, sc, so, sides, res, opt if refs else None, opts)
     text.append("")
-    return _ScenarioPart(row, (mg.config, res.table), text)
+    return _ScenarioPart(row, (mg.config, res.table), text, seeds)
 
 
 def _sides(runs: Path, sc: str, so: Path, single: bool) -> _Sides | None:

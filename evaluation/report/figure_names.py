@@ -9,6 +9,9 @@ REPORT_MD = "report.md"  # the report's text: Table 3, sources, critical states,
 TABLE3_CSV = "table3.csv"  # Table 3: of every scenario in the report's folder, of one in its own
 TABLE3_MD = "table3.md"
 TABLE3_TEX = "table3.tex"
+TABLE3_SEEDS_CSV = (
+    "table3_seeds.csv"  # Table 3 per MG seed (each against the same optimum), with its Nash gap
+)
 SPOA_CSV = "spoa.csv"  # a scenario's sPoA per state
 SPOA_JSON = "spoa.json"  # a scenario's summary and the evaluations it compares
 OPTIMALITY_CSV = "optimality.csv"  # the MMDP side against the cooperative references, per state

@@ -42,6 +42,7 @@ from evaluation.report.figure_names import (
     SPOA_JSON,
     TABLE3_CSV,
     TABLE3_MD,
+    TABLE3_SEEDS_CSV,
     TRUST_HEATMAP,
     fig8_stem,
 )
@@ -67,6 +68,7 @@ NOTES = "notes.md"  # hand-written: where and why our numbers differ; kept acros
 SCENARIO_FILES = (
     SPOA_CSV,
     TABLE3_CSV,
+    TABLE3_SEEDS_CSV,
     "behaviour.csv",
     "optimality.csv",
     "nashgap_agents.csv",
@@ -268,6 +270,16 @@ def fig8_from_results(dest: Path, scenarios: list[str]) -> list[Path]:
     return written
 
 
+def seed_table_from_results(dest: Path, scenarios: list[str]) -> Path | None:
+    """``results/table3_seeds.csv``: the per-MG-seed Table 3 rows of every scenario of ``scenarios``
+    that results/ keeps (those collected on other machines too), in that order."""
+    tables = [pd.read_csv(f) for sc in scenarios if (f := dest / sc / TABLE3_SEEDS_CSV).exists()]
+    if not tables:
+        return None
+    atomic_write_text(dest / TABLE3_SEEDS_CSV, pd.concat(tables).to_csv(index=False, float_format="%.6f"))
+    return dest / TABLE3_SEEDS_CSV
+
+
 def merge_curves(new: pd.DataFrame | None, old: pd.DataFrame | None) -> pd.DataFrame | None:
     """``new``'s learning curves, then ``old``'s (an earlier collection) for the runs (setting and
     seed) ``new`` lacks, on one step grid; None if neither has any."""
@@ -421,6 +433,7 @@ def _write_results(
             report, dest, [sc for sc in scenarios if sc not in keep and sc in reported], runs, redrawn
         )
     curves_into_results(report, dest, scenarios, old_curves, reported, runs)
+    seed_table_from_results(dest, list(camp.paper_table3))
     for exp in camp.experiments:
         if exp.heatmaps_png:
             heatmaps_from_results(dest, list(exp.scenarios), exp.heatmaps_png)
