@@ -483,8 +483,8 @@ def test_fig8_keeps_the_points_collected_on_other_machines(tmp_path, monkeypatch
     )
     drawn = []
 
-    def fake_plot(weights, means, stds, stem):
-        drawn.append((list(weights), list(means), list(stds)))
+    def fake_plot(weights, seed_means, seed_stds, stem, slope=None):
+        drawn.append((list(weights), [list(m) for m in seed_means], [list(s) for s in seed_stds], slope))
         png = Path(stem).with_suffix(".png")
         png.write_bytes(b"fig8 of " + repr(weights).encode())
         return [png]  # what save_figure returns: the files written
@@ -509,16 +509,21 @@ def test_fig8_keeps_the_points_collected_on_other_machines(tmp_path, monkeypatch
             ).to_csv(rep / sc / "spoa.csv", index=False)
             mmdp = {"folder": "runs/scenario1/mmdp/seed0/eval", "policy": {"weights_sha256": "same"}}
             (rep / sc / "spoa.json").write_text(json.dumps({"mmdp": mmdp}))
+            if sc == "scenario1-w0.4":  # two MG seeds kept per fire: dPoA means 0.2 and 0.4
+                pd.DataFrame(
+                    {"mg_run": ["s0", "s0", "s1", "s1"], "x": [0, 1] * 2, "y": [0] * 4}
+                    | {"v_mg": [-1.0, -1.4, -1.0, -1.8]}
+                ).to_csv(rep / sc / "spoa_seeds.csv", index=False)
         pd.DataFrame(rows).to_csv(rep / "table3.csv", index=False)
         (rep / "fig8_dpoa_vs_w.png").write_bytes(b"this machine's fig8")
         (tmp_path / root / "runs").mkdir(parents=True)
         write_results(camp, tmp_path / root / "runs", rep, dest, "tiny", [])
-    weights, means, stds = drawn[-1]
-    assert (
-        weights == [0.0, 0.4, 0.8]
-        and means == pytest.approx([0.3, 0.2, 0.1])
-        and stds == pytest.approx([0, 0, 0])
-    )
+    weights, means, stds, slope = drawn[-1]
+    assert weights == [0.0, 0.4, 0.8] and [len(m) for m in means] == [1, 2, 1]
+    assert sum(means, []) == pytest.approx([0.3, 0.2, 0.4, 0.1]) and sum(stds, []) == pytest.approx([0] * 4)
+    x, y = np.array([0.0, 0.4, 0.4, 0.8]), np.array([0.3, 0.2, 0.4, 0.1])
+    assert slope.points == 4 and slope.slope == pytest.approx(np.polyfit(x, y, 1)[0])
+    assert slope.ci_low <= slope.slope <= slope.ci_high
     assert (dest / "figures" / "fig8_dpoa_vs_w.png").read_bytes() == b"fig8 of [0.0, 0.4, 0.8]"
     (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
     assert "figures/fig8_dpoa_vs_w.png" in exp["files"]

@@ -49,6 +49,7 @@ from ..poa.spoa import check_control, check_pair, write_spoa
 from ..trust.optimality import beaten_summary, collect_references, optimality_table, per_state_gap
 from ..trust.summary import OPTIMA, TRUST_COLUMNS, beaten_lines, nashgap_table, read_nashgap
 from .behaviour_section import behaviour_section, remove_behaviour_files
+from .fig8 import fig8_figure, slope_words
 from .figure_names import (
     FIG5_STEM,
     FIG7_STEM,
@@ -56,6 +57,7 @@ from .figure_names import (
     OPTIMALITY_CSV,
     REPORT_DIR,
     REPORT_MD,
+    SPOA_SEEDS_CSV,
     TABLE3_CSV,
     TABLE3_MD,
     TABLE3_SEEDS_CSV,
@@ -64,7 +66,7 @@ from .figure_names import (
     fig8_stem,
 )
 from .learning_curves import write_learning_curves
-from .seed_table import equilibria_lines, seed_rows, write_seed_table
+from .seed_table import SEED_VALUE_COLUMNS, equilibria_lines, seed_rows, write_seed_table
 from .states_section import states_section
 from .table3_format import both_conventions_line, fmt, table3_latex, table3_markdown
 
@@ -192,7 +194,8 @@ def report_into(
     rows = [part.row for part in parts]
     t3 = _write_table3(out, rows)
     write_seed_table(out / TABLE3_SEEDS_CSV, [r for part in parts for r in part.seeds])
-    fig8 = _report_figures(runs, out, rows, [part.panel for part in parts]) if plots else []
+    seeds = {part.row["scenario"]: part.seeds for part in parts}
+    fig8 = _report_figures(runs, out, rows, [part.panel for part in parts], seeds) if plots else []
     md = ["# sPoA report\n", table3_markdown(t3), *fig8, "", *(line for part in parts for line in part.text)]
     atomic_write_text(out / REPORT_MD, "\n".join(md))
 
@@ -228,7 +231,7 @@ def _report_scenario(runs: Path, sc: str, out: Path, opts: _Options) -> _Scenari
     split = _control_split(runs, sc, mg, target, res.summary["sign"], so, opts)
     write_spoa(mg, target, so, res, plots=opts.plots, split=split[:2] if split else None)
     row, nash_lines = _table3_row(res, sides, opts.optimum, refs, opt, so)
-    seeds = seed_rows(
+    seeds, seed_values = seed_rows(
         sc,
         sides.used_mg,
         target,
@@ -240,6 +243,7 @@ def _report_scenario(runs: Path, sc: str, out: Path, opts: _Options) -> _Scenari
         level=opts.level,
     )
     write_seed_table(so / TABLE3_SEEDS_CSV, seeds)
+    write_seed_table(so / SPOA_SEEDS_CSV, seed_values, SEED_VALUE_COLUMNS)
     if split is not None:
         row |= split[1].summary
         row["control_runs"] = ";".join(str(p.parent) for p in split[2])
@@ -452,11 +456,14 @@ def _write_table3(out: Path, rows: list[dict]) -> pd.DataFrame:
     return t3
 
 
-def _report_figures(runs: Path, out: Path, rows: list[dict], panels: list[tuple]) -> list[str]:
-    """Fig. 5, the wind figures, Fig. 8 of every altruism family and the explorer page; returns
-    the report's lines on Fig. 8 and the explorer."""
+def _report_figures(
+    runs: Path, out: Path, rows: list[dict], panels: list[tuple], seeds: dict[str, list[dict]]
+) -> list[str]:
+    """Fig. 5, the wind figures, Fig. 8 of every altruism family (each w's MG seeds from ``seeds``,
+    the per-seed rows by scenario) and the explorer page; returns the report's lines on Fig. 8 and
+    the explorer."""
     from .explorer import report_explorer
-    from .plots import dpoa_vs_altruism, spoa_panels, wind_figure
+    from .plots import spoa_panels, wind_figure
 
     spoa_panels(panels, out / FIG5_STEM)
     for cfg_sc, table in panels:
@@ -465,14 +472,10 @@ def _report_figures(runs: Path, out: Path, rows: list[dict], panels: list[tuple]
     fig8 = []
     for base, w_rows in altruism_families(rows, [c for c, _ in panels]).items():
         stem = fig8_stem(base)
-        dpoa_vs_altruism(
-            [w for w, _ in w_rows],
-            [r["dpoa_mean"] for _, r in w_rows],
-            [r["dpoa_std"] for _, r in w_rows],
-            out / stem,
-        )
+        per_w = [[(r["dpoa_mean"], r["dpoa_std"]) for r in seeds[row["scenario"]]] for _, row in w_rows]
+        slope, _ = fig8_figure([w for w, _ in w_rows], per_w, out / stem)
         used = ", ".join(f"w={w:g}: {r['scenario']}" for w, r in w_rows)
-        fig8 += ["", f"Fig. 8 ({stem}): {used}; pairing rule: {PAIRING_RULE}.", ""]
+        fig8 += ["", f"Fig. 8 ({stem}): {used}; pairing rule: {PAIRING_RULE}; {slope_words(slope)}.", ""]
     return [*fig8, "", *report_explorer(runs, out), ""]
 
 

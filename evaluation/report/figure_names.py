@@ -13,6 +13,7 @@ TABLE3_SEEDS_CSV = (
     "table3_seeds.csv"  # Table 3 per MG seed (each against the same optimum), with its Nash gap
 )
 SPOA_CSV = "spoa.csv"  # a scenario's sPoA per state
+SPOA_SEEDS_CSV = "spoa_seeds.csv"  # per MG seed and fire: V_MG and sPoA against the same optimum
 SPOA_JSON = "spoa.json"  # a scenario's summary and the evaluations it compares
 OPTIMALITY_CSV = "optimality.csv"  # the MMDP side against the cooperative references, per state
 NASHGAP_AGENTS_CSV = "nashgap_agents.csv"  # each MG agent's Nash gain

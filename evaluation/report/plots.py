@@ -208,14 +208,57 @@ def wind_panels(cfg: GameConfig, table: pd.DataFrame) -> plt.Figure:
 
 
 def dpoa_vs_altruism(
-    weights: Sequence[float], means: Sequence[float], stds: Sequence[float], path_stem
+    weights: Sequence[float],
+    seed_means: Sequence[Sequence[float]],
+    seed_stds: Sequence[Sequence[float]],
+    path_stem,
+    slope=None,
 ) -> list[Path]:
-    """Fig. 8: expected dPoA with 1-sigma bars against the altruism weight w."""
-    fig, ax = plt.subplots(figsize=(5, 3.6))
-    ax.errorbar(weights, means, yerr=stds, marker="o", capsize=4)
+    """Fig. 8: per altruism weight w, each MG seed's E[dPoA] (dots), their mean with 1-sigma bars
+    over seeds (dark) and over fires (light, the paper's: the seeds' mean SD over S0), and with
+    ``slope`` (``evaluation.poa.trend.Slope``) the least-squares trend and its CI in the legend."""
+    w = np.asarray(weights, dtype=float)
+    means = np.array([np.mean(m) for m in seed_means])
+    over_seeds = np.array([np.std(m, ddof=1) if len(m) > 1 else 0.0 for m in seed_means])
+    over_fires = np.array([np.mean(s) for s in seed_stds])
+    gap = 0.012 * (np.ptp(w) or 1.0)
+    fig, ax = plt.subplots(figsize=(5.4, 3.8))
+    ax.errorbar(
+        w + gap,
+        means,
+        yerr=over_fires,
+        fmt="none",
+        ecolor="C0",
+        alpha=0.35,
+        capsize=3,
+        label="1 sigma over fires",
+    )
+    ax.errorbar(
+        w,
+        means,
+        yerr=over_seeds,
+        marker="o",
+        color="C0",
+        capsize=4,
+        label=f"mean of {max(len(m) for m in seed_means)} MG seeds, 1 sigma over seeds",
+    )
+    for wi, m in zip(w, seed_means, strict=True):
+        ax.scatter(np.full(len(m), wi - gap), m, s=12, color="C1", zorder=3)
+    if slope is not None:  # the least-squares line over every (w, seed) point
+        px = np.concatenate([np.full(len(m), wi) for wi, m in zip(w, seed_means, strict=True)])
+        py = np.concatenate([np.asarray(m, dtype=float) for m in seed_means])
+        xs = np.linspace(w.min(), w.max(), 2)
+        ax.plot(
+            xs,
+            py.mean() + slope.slope * (xs - px.mean()),
+            "--",
+            color="C2",
+            label=f"slope {slope.slope:.3f} [{slope.ci_low:.3f}, {slope.ci_high:.3f}] ({slope.level:.0%})",
+        )
     ax.set_xlabel("altruism weight w")
-    ax.set_ylabel("E[dPoA] (1 sigma bars)")
+    ax.set_ylabel("E[dPoA]")
     ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
     return save_figure(fig, path_stem)
 
 

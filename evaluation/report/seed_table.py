@@ -18,21 +18,24 @@ from .table3_format import fmt
 
 NASH_COLUMNS = ["nashconv", "nashconv_ci_high", "nash_gap_max_agent"]
 SEED_COLUMNS = ["scenario", "mg_run", *TABLE3_COLUMNS[1:], *NASH_COLUMNS, "n_beaten"]
+SEED_VALUE_COLUMNS = ["mg_run", "x", "y", "v_mg", "se_mg", "v_mmdp", "spoa"]  # per seed and fire
 
 
 def seed_rows(
     scenario: str, mg_evals: list[Path], optimum: EvalData, n_beaten: float, **poa_options
-) -> list[dict]:
+) -> tuple[list[dict], pd.DataFrame]:
     """A Table 3 row (``SEED_COLUMNS``) per MG evaluation in ``mg_evals`` against ``optimum`` (the
     report's MMDP side or best of references), with that run's own Nash gap and the optimum's
-    beaten count; ``poa_options`` as ``compute_poa``'s (CI, replicates, level, seed, grid)."""
-    rows = []
+    beaten count, and the per-fire values of every seed (``SEED_VALUE_COLUMNS``: what Fig. 8
+    re-pairs); ``poa_options`` as ``compute_poa``'s (CI, replicates, level, seed, grid)."""
+    rows, values = [], []
     for ev in mg_evals:
-        mg = load_evaluation(ev)
+        mg, run = load_evaluation(ev), str(Path(ev).parent)
         res = compute_poa(mg.returns, optimum.returns, mg.centers, scenario=scenario, **poa_options)
         nash, _ = read_nashgap([Path(ev).parent])
-        rows.append({**res.summary, "mg_run": str(Path(ev).parent), **nash, "n_beaten": n_beaten})
-    return rows
+        rows.append({**res.summary, "mg_run": run, **nash, "n_beaten": n_beaten})
+        values.append(res.table.assign(mg_run=run)[SEED_VALUE_COLUMNS])
+    return rows, pd.concat(values, ignore_index=True)
 
 
 def equilibria_lines(rows: list[dict]) -> list[str]:
@@ -61,9 +64,8 @@ def equilibria_lines(rows: list[dict]) -> list[str]:
     ]
 
 
-def write_seed_table(path: Path, rows: list[dict]) -> pd.DataFrame:
-    """The rows as ``SEED_COLUMNS``, written to ``path`` (CSV)."""
-    table = pd.DataFrame(rows).reindex(columns=SEED_COLUMNS)
+def write_seed_table(path: Path, rows: list[dict] | pd.DataFrame, columns: list[str] = SEED_COLUMNS) -> None:
+    """Rows as ``columns``, written to ``path`` (CSV)."""
+    table = pd.DataFrame(rows).reindex(columns=columns)
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, table.to_csv(index=False, float_format="%.6f"))
-    return table

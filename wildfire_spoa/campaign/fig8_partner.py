@@ -19,7 +19,7 @@ import pandas as pd
 
 from agents.run_folder import SEED_NAME
 from evaluation.poa.metrics import dpoa_stats, spoa_values
-from evaluation.report.figure_names import SPOA_CSV, SPOA_JSON, TABLE3_CSV
+from evaluation.report.figure_names import SPOA_CSV, SPOA_JSON, SPOA_SEEDS_CSV, TABLE3_CSV
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,7 @@ class Point:
     identity: str  # that run's weights digest (its folder when none is recorded)
     sign: str
     values: pd.DataFrame  # v_mg and v_mmdp indexed by (x, y)
+    seeds: pd.DataFrame | None = None  # each MG seed's v_mg (spoa_seeds.csv), columns mg_run, v_mg by (x, y)
 
 
 @dataclass(frozen=True)
@@ -45,15 +46,20 @@ class Repaired:
     dpoa_mean: float
     dpoa_std: float
     repaired_from: str | None
+    seeds: tuple[tuple[float, float], ...] = ()  # each MG seed's (dPoA mean, std) on the figure's run
 
 
 def load_point(w: float, folder: Path) -> Point:
-    """The point ``folder`` (``results/<scenario>``) keeps: ``spoa.csv``, ``spoa.json``, ``table3.csv``."""
+    """The point ``folder`` (``results/<scenario>``) keeps: ``spoa.csv``, ``spoa.json``, ``table3.csv``,
+    and each MG seed's values from ``spoa_seeds.csv`` when kept."""
     mmdp = json.loads((folder / SPOA_JSON).read_text(encoding="utf-8"))["mmdp"]
     digest = (mmdp.get("policy") or {}).get("weights_sha256")
     sign = str(pd.read_csv(folder / TABLE3_CSV).iloc[0]["sign"])
     values = pd.read_csv(folder / SPOA_CSV).set_index(["x", "y"]).sort_index()[["v_mg", "v_mmdp"]]
-    return Point(w, folder.name, mmdp["folder"], digest or mmdp["folder"], sign, values)
+    seeds = None
+    if (folder / SPOA_SEEDS_CSV).exists():
+        seeds = pd.read_csv(folder / SPOA_SEEDS_CSV).set_index(["x", "y"]).sort_index()[["mg_run", "v_mg"]]
+    return Point(w, folder.name, mmdp["folder"], digest or mmdp["folder"], sign, values, seeds)
 
 
 def family_points(dest: Path, scenarios: list[str]) -> dict[str, list[Point]]:
@@ -96,13 +102,33 @@ def on_one_partner(points: list[Point]) -> list[Repaired]:
                 f"results/{p.scenario}/spoa.csv's {len(p.values)} fires are not results/{ref.scenario}/spoa.csv's "
                 f"{len(ref.values)}: Fig. 8 pairs its points with one MMDP run over the same fires"
             )
-        sp = spoa_values(p.values.v_mg.to_numpy(), ref.values.v_mmdp.to_numpy(), p.sign)
-        epoa = float(np.mean(sp))
-        d_mean, d_std, _ = dpoa_stats(sp, epoa)
+        epoa, d_mean, d_std = _against(p.values.v_mg, ref, p.sign)
+        per_seed = [(d_mean, d_std)]  # without spoa_seeds.csv: the point as reported, one MG side
+        if p.seeds is not None:
+            per_seed = [_against(g.v_mg, ref, p.sign)[1:] for _, g in p.seeds.groupby("mg_run", sort=True)]
         out.append(
-            Repaired(p.w, p.scenario, epoa, d_mean, d_std, None if p.identity == ref.identity else p.partner)
+            Repaired(
+                p.w,
+                p.scenario,
+                epoa,
+                d_mean,
+                d_std,
+                None if p.identity == ref.identity else p.partner,
+                tuple(per_seed),
+            )
         )
     return out
+
+
+def _against(v_mg: pd.Series, ref: Point, sign: str) -> tuple[float, float, float]:
+    """ePoA, dPoA mean and std of MG values ``v_mg`` (by fire) against ``ref``'s MMDP run, by eq. 18."""
+    v = v_mg.reindex(ref.values.index)
+    if v.isna().any():
+        raise ValueError(f"{int(v.isna().sum())} fires of results/{ref.scenario}/spoa.csv lack an MG value")
+    sp = spoa_values(v.to_numpy(), ref.values.v_mmdp.to_numpy(), sign)
+    epoa = float(np.mean(sp))
+    d_mean, d_std, _ = dpoa_stats(sp, epoa)
+    return epoa, d_mean, d_std
 
 
 def repairing_note(points: list[Point], repaired: list[Repaired]) -> str:

@@ -99,6 +99,15 @@ def figure_numbers_markdown(camp: Campaign, dest: Path) -> str:
         missing = [sc for sc in scs if sc not in have]
         out += ["", f"Not run yet: {', '.join(missing)}.", ""] if missing else [""]
         for points in (f for f in families if any(p.scenario in scs for p in f)):
-            if note := repairing_note(points, on_one_partner(points)):
+            repaired = on_one_partner(points)
+            if note := repairing_note(points, repaired):
                 out += [note, ""]
+            out += [f"Fig. 8's trend on that MMDP run: {trend_words(repaired)}.", ""]
     return "\n".join(out)
+
+
+def trend_words(repaired: list) -> str:
+    """The slope of every (w, MG seed) point's E[dPoA] on w with its CI, as the figure draws it."""
+    from evaluation.report.fig8 import fig8_slope, slope_words
+
+    return slope_words(fig8_slope([r.w for r in repaired], [r.seeds for r in repaired]))

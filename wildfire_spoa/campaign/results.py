@@ -40,6 +40,7 @@ from evaluation.report.figure_names import (
     SPOA_CSV,
     SPOA_HEATMAP,
     SPOA_JSON,
+    SPOA_SEEDS_CSV,
     TABLE3_CSV,
     TABLE3_MD,
     TABLE3_SEEDS_CSV,
@@ -69,6 +70,7 @@ SCENARIO_FILES = (
     SPOA_CSV,
     TABLE3_CSV,
     TABLE3_SEEDS_CSV,
+    SPOA_SEEDS_CSV,
     "behaviour.csv",
     "optimality.csv",
     "nashgap_agents.csv",
@@ -252,9 +254,9 @@ def _png(drawn: list[Path]) -> Path:
 
 def fig8_from_results(dest: Path, scenarios: list[str]) -> list[Path]:
     """Fig. 8 of each altruism family from the points ``dest`` keeps for its scenarios (a ``-w``
-    variant collected on another machine stays a point of the figure), every point on one MMDP run
-    (``fig8_partner``); the PNGs written."""
-    from evaluation.report.plots import dpoa_vs_altruism
+    variant collected on another machine stays a point of the figure), every point and MG seed on
+    one MMDP run (``fig8_partner``); the PNGs written."""
+    from evaluation.report.fig8 import fig8_figure
 
     from .fig8_partner import family_points, on_one_partner
 
@@ -262,9 +264,7 @@ def fig8_from_results(dest: Path, scenarios: list[str]) -> list[Path]:
     for base, points in family_points(dest, scenarios).items():
         pts = on_one_partner(points)
         with tempfile.TemporaryDirectory() as tmp:
-            drawn = dpoa_vs_altruism(
-                [p.w for p in pts], [p.dpoa_mean for p in pts], [p.dpoa_std for p in pts], Path(tmp) / "fig8"
-            )
+            _, drawn = fig8_figure([p.w for p in pts], [p.seeds for p in pts], Path(tmp) / "fig8")
             _copy(_png(drawn), dest / "figures" / f"{fig8_stem(base)}.png")
         written.append(dest / "figures" / f"{fig8_stem(base)}.png")
     return written
