@@ -123,7 +123,11 @@ def test_report_writes_optimality_and_best_of_references(tmp_path):
     assert (t3.n_beaten, t3.beaten_by, t3.optimum) == (2, "greedy:1;mmdp-central-ppo/seed0:1", "mmdp")
     md = (rep / REPORT_MD).read_text()
     assert "loses to a cooperative reference at 2 of 2 initial fires" in md and "--preset long" in md
-    np.testing.assert_allclose(pd.read_csv(rep / "scenario1" / SPOA_CSV).v_mmdp, [-11, -5])
+    sp = pd.read_csv(rep / "scenario1" / SPOA_CSV)
+    np.testing.assert_allclose(sp.v_mmdp, [-11, -5])
+    # beside each sPoA the best reference's gain over the MMDP side: max(-7, -11) + 11, max(-6, -4) + 5
+    np.testing.assert_allclose(sp.opt_gap, [4, 1])
+    assert sp.opt_beaten.tolist() == [True, True]
     # the optimum as the per-state best cooperative value: max(-11, -7, -11) = -7, max(-5, -6, -4) = -4
     rep = build_report(runs, n_boot=20, plots=False, optimum="best-of-references")
     sp = pd.read_csv(rep / "scenario1" / SPOA_CSV)

@@ -107,11 +107,19 @@ def write_spoa(
     res: PoAResult,
     plots: bool = True,
     split: tuple[EvalData, Decomposition] | None = None,
+    optimality: pd.DataFrame | None = None,
 ) -> list[Path]:
     """Write spoa.csv, table3.csv, spoa.json and the heatmap figure into ``out``; with ``split``
-    (the control's evaluation and the decomposition) their columns and figure too."""
+    (the control's evaluation and the decomposition) their columns and figure too; with
+    ``optimality`` (per state ``x, y, gap, beaten``: ``trust.optimality.per_state_gap``) the MMDP
+    side's optimality gap beside each sPoA, as ``opt_gap`` and ``opt_beaten``."""
     out.mkdir(parents=True, exist_ok=True)
     table, summary = res.table, dict(res.summary)
+    if optimality is not None:
+        gap = optimality.rename(columns={"gap": "opt_gap", "beaten": "opt_beaten"})
+        table = table.merge(
+            gap[["x", "y", "opt_gap", "opt_beaten"]], on=["x", "y"], how="left", validate="1:1"
+        )
     t3 = pd.DataFrame([summary])[TABLE3_COLUMNS]
     if split is not None:
         table = pd.concat([table, split[1].table], axis=1)

@@ -229,7 +229,15 @@ def _report_scenario(runs: Path, sc: str, out: Path, opts: _Options) -> _Scenari
         level=opts.level,
     )
     split = _control_split(runs, sc, mg, target, res.summary["sign"], so, opts)
-    write_spoa(mg, target, so, res, plots=opts.plots, split=split[:2] if split else None)
+    write_spoa(
+        mg,
+        target,
+        so,
+        res,
+        plots=opts.plots,
+        split=split[:2] if split else None,
+        optimality=per_state_gap(opt) if refs else None,
+    )
     row, nash_lines = _table3_row(res, sides, opts.optimum, refs, opt, so)
     seeds, seed_values = seed_rows(
         sc,
