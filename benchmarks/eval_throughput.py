@@ -109,6 +109,79 @@ def measure(pol, cfg, batch: int, episodes: int, compact: bool) -> dict:
     }
 
 
+def _one_process(pol, cfg, batch_sizes: list[int], m: int) -> tuple[dict, dict]:
+    """The dense-first-layer baseline and every batch size of the state first layer in this
+    process; returns the baseline and the fastest line."""
+    base = measure(DenseFirstLayer(pol), cfg, batch_sizes[-1], m, compact=True)
+    emit({"config": "baseline dense first layer, dense obs", "batch": batch_sizes[-1], **base})
+    best = None
+    for b in batch_sizes:
+        for compact in (True, False) if b == batch_sizes[-1] else (True,):
+            r = measure(pol, cfg, b, m, compact)
+            r = {"config": "state first layer (numba), dense_obs=False", "batch": b, "compact": compact, **r}
+            r["speedup_vs_baseline"] = round(r["episodes_per_s"] / base["episodes_per_s"], 2)
+            emit(r)
+            if best is None or r["episodes_per_s"] > best["episodes_per_s"]:
+                best = r
+    return base, best
+
+
+def _timed_evaluation(pol, cfg, per_state: int, batch: int, centers) -> float:
+    """Seconds of a Monte Carlo evaluation (``per_state`` episodes per fire of ``centers``) on two
+    forked worker processes, as ``evaluation.montecarlo.store`` runs the protocol."""
+    from evaluation.montecarlo.store import run_evaluation
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        run_evaluation(
+            pol, cfg, Path(tmp) / "ev", per_state, seed=0, batch_size=batch, centers=centers, workers=2
+        )
+        return time.perf_counter() - t0
+
+
+def _two_workers(pol, cfg, k: int, best: dict, base: dict) -> dict:
+    """The protocol's 5000 episodes per fire on ``k`` fires in two worker processes."""
+    centers = cfg.initial_fire_centers()[:: max(1, len(cfg.initial_fire_centers()) // k)][:k]
+    per_state = 5000
+    dt = _timed_evaluation(pol, cfg, per_state, best["batch"], centers)
+    eps2 = per_state * len(centers) / dt
+    r2 = {
+        "config": "state first layer, 2 worker processes",
+        "batch": best["batch"],
+        "episodes": per_state * len(centers),
+        "seconds": round(dt, 2),
+        "episodes_per_s": round(eps2, 1),
+        "projected_protocol_min": round(PROTOCOL / eps2 / 60, 1),
+        "speedup_vs_baseline": round(eps2 / base["episodes_per_s"], 2),
+    }
+    emit(r2)
+    return r2
+
+
+def _trained_runs(runs: Path, cfg, batch: int) -> None:
+    """The trained runs ``<runs>/scenario1/{mg,mmdp}/seed0`` on every 7th fire, and the protocol's
+    projected minutes for both."""
+    from agents.inference.policy_format import load_policy
+
+    per = {}
+    for setting in ("mg", "mmdp"):
+        run = runs / "scenario1" / setting / "seed0"
+        states = cfg.initial_fire_centers()[::7]
+        dt = _timed_evaluation(load_policy(run), cfg, 500, batch, states)
+        per[setting] = len(states) * 500 / dt
+        emit(
+            {
+                "config": f"trained {setting} run, state first layer, 2 workers",
+                "run": str(run),
+                "episodes": len(states) * 500,
+                "seconds": round(dt, 2),
+                "episodes_per_s": round(per[setting], 1),
+            }
+        )
+    minutes = (169 * 5000 / per["mg"] + 169 * 5000 / per["mmdp"]) / 60
+    emit({"summary": "trained runs", "projected_protocol_min": round(minutes, 1), "target_min": 20})
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--batch-sizes", default="512,2048,5000")
@@ -128,83 +201,12 @@ def main(argv: list[str] | None = None) -> int:
         pol = paper_policy(cfg, Path(tmp))
     emit({"check": "dense == sparse first layer", "max_abs_logit_diff": check_equal(cfg, pol)})
     bs = [int(b) for b in args.batch_sizes.split(",")]
-    m = args.episodes_per_config
-    base = measure(DenseFirstLayer(pol), cfg, bs[-1], m, compact=True)
-    emit({"config": "baseline dense first layer, dense obs", "batch": bs[-1], **base})
-    best = None
-    for b in bs:
-        for compact in (True, False) if b == bs[-1] else (True,):
-            r = measure(pol, cfg, b, m, compact)
-            r = {"config": "state first layer (numba), dense_obs=False", "batch": b, "compact": compact, **r}
-            r["speedup_vs_baseline"] = round(r["episodes_per_s"] / base["episodes_per_s"], 2)
-            emit(r)
-            if best is None or r["episodes_per_s"] > best["episodes_per_s"]:
-                best = r
-    # both cores: the same units in two forked worker processes (evaluation.montecarlo.store workers=2)
-    from evaluation.montecarlo.store import run_evaluation
-
-    # as the protocol runs: 5000 episodes per state (one unit per state), on --protocol-states states
-    k = args.protocol_states
-    centers = cfg.initial_fire_centers()[:: max(1, len(cfg.initial_fire_centers()) // k)][:k]
-    per_state = 5000
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        run_evaluation(
-            pol,
-            cfg,
-            Path(tmp) / "ev",
-            per_state,
-            seed=0,
-            batch_size=best["batch"],
-            centers=centers,
-            workers=2,
-        )
-        dt = time.perf_counter() - t0
-    eps2 = per_state * len(centers) / dt
-    r2 = {
-        "config": "state first layer, 2 worker processes",
-        "batch": best["batch"],
-        "episodes": per_state * len(centers),
-        "seconds": round(dt, 2),
-        "episodes_per_s": round(eps2, 1),
-        "projected_protocol_min": round(PROTOCOL / eps2 / 60, 1),
-        "speedup_vs_baseline": round(eps2 / base["episodes_per_s"], 2),
-    }
-    emit(r2)
+    base, best = _one_process(pol, cfg, bs, args.episodes_per_config)
+    r2 = _two_workers(pol, cfg, args.protocol_states, best, base)
     if r2["episodes_per_s"] > best["episodes_per_s"]:
         best = {**r2, "compact": True}
     if args.runs:
-        from agents.inference.policy_format import load_policy as _load
-
-        per = {}
-        for setting in ("mg", "mmdp"):
-            run = Path(args.runs) / "scenario1" / setting / "seed0"
-            states = cfg.initial_fire_centers()[::7]
-            with tempfile.TemporaryDirectory() as tmp:
-                t0 = time.perf_counter()
-                run_evaluation(
-                    _load(run),
-                    cfg,
-                    Path(tmp) / "ev",
-                    500,
-                    seed=0,
-                    batch_size=best["batch"],
-                    centers=states,
-                    workers=2,
-                )
-                dt = time.perf_counter() - t0
-            per[setting] = len(states) * 500 / dt
-            emit(
-                {
-                    "config": f"trained {setting} run, state first layer, 2 workers",
-                    "run": str(run),
-                    "episodes": len(states) * 500,
-                    "seconds": round(dt, 2),
-                    "episodes_per_s": round(per[setting], 1),
-                }
-            )
-        minutes = (169 * 5000 / per["mg"] + 169 * 5000 / per["mmdp"]) / 60
-        emit({"summary": "trained runs", "projected_protocol_min": round(minutes, 1), "target_min": 20})
+        _trained_runs(Path(args.runs), cfg, best["batch"])
     emit(
         {
             "summary": "best",

@@ -56,21 +56,9 @@ def best_of(fn, repeats: int) -> float:
     return best
 
 
-def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--states", type=int, default=1000, help="K, states predicted at once")
-    ap.add_argument("--episodes", type=int, default=200, help="Monte Carlo episodes per team of the baseline")
-    ap.add_argument("--model", help="a fitted predictor folder (default: fresh weights)")
-    ap.add_argument("--mg", help="MG run folder for the Monte Carlo baseline (with --mmdp)")
-    ap.add_argument("--mmdp", help="MMDP run folder for the Monte Carlo baseline")
-    ap.add_argument("--repeats", type=int, default=5)
-    add_record_options(ap, "predictor_speed")
-    args = ap.parse_args(argv)
-    if args.states < 1 or args.episodes < 1 or args.repeats < 1:
-        ap.error("--states, --episodes and --repeats must be >= 1")
-    if bool(args.mg) != bool(args.mmdp):
-        ap.error("--mg and --mmdp go together")
-    torch.set_num_threads(1)
+def _teams_and_model(args: argparse.Namespace) -> tuple[list, object, str, object]:
+    """The two teams of the Monte Carlo baseline (trained runs, or random twice), the predictor
+    (fitted, or fresh weights) and the game."""
     if args.mg:
         from evaluation.montecarlo.policies import build_policy
 
@@ -86,27 +74,26 @@ def main(argv: list[str] | None = None) -> None:
         if args.model
         else SpoaPredictor([build_net(cfg, ARCH) for _ in range(3)], cfg, {"epoa": 1.0})
     )
-    rand = make_baseline("random", cfg)
-    sampled, _ = sample_states({"mg": rand, "mmdp": rand}, cfg, args.states, [0, 5, 10, 20, 30], seed=0)
-    states = sampled.states
-    lines = []
+    return teams, model, team_note, cfg
 
-    def emit(line: dict) -> None:
-        print(json.dumps(line), flush=True)
-        lines.append(line)
 
+def _timings(
+    args: argparse.Namespace, model, cfg, states, teams, team_note: str, emit
+) -> tuple[float, float, float]:
+    """The predictor over K states, its networks with and without flushed subnormals, the
+    descriptor linear model and one state's Monte Carlo sPoA; returns those three seconds."""
     model.predict(states.take([0]))  # first-call set-up outside the timing
     t_pred = best_of(lambda: model.predict(states), args.repeats)
+    weights = "fitted" if args.model else "fresh"
     emit(
         {
             "what": "predictor, K states",
             "states": len(states),
             "seconds": round(t_pred, 4),
-            "weights": "fitted" if args.model else "fresh",
+            "weights": weights,
         }
     )
     planes = state_planes(cfg, states)
-
     t_raw = best_of(lambda: model.raw(planes), args.repeats)
     t_unflushed = best_of(lambda: model._raw(planes, 4096), args.repeats)  # subnormals computed
     emit(
@@ -136,6 +123,34 @@ def main(argv: list[str] | None = None) -> None:
             "seconds": round(t_mc, 4),
         }
     )
+    return t_pred, t_lin, t_mc
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--states", type=int, default=1000, help="K, states predicted at once")
+    ap.add_argument("--episodes", type=int, default=200, help="Monte Carlo episodes per team of the baseline")
+    ap.add_argument("--model", help="a fitted predictor folder (default: fresh weights)")
+    ap.add_argument("--mg", help="MG run folder for the Monte Carlo baseline (with --mmdp)")
+    ap.add_argument("--mmdp", help="MMDP run folder for the Monte Carlo baseline")
+    ap.add_argument("--repeats", type=int, default=5)
+    add_record_options(ap, "predictor_speed")
+    args = ap.parse_args(argv)
+    if args.states < 1 or args.episodes < 1 or args.repeats < 1:
+        ap.error("--states, --episodes and --repeats must be >= 1")
+    if bool(args.mg) != bool(args.mmdp):
+        ap.error("--mg and --mmdp go together")
+    torch.set_num_threads(1)
+    teams, model, team_note, cfg = _teams_and_model(args)
+    rand = make_baseline("random", cfg)
+    sampled, _ = sample_states({"mg": rand, "mmdp": rand}, cfg, args.states, [0, 5, 10, 20, 30], seed=0)
+    lines = []
+
+    def emit(line: dict) -> None:
+        print(json.dumps(line), flush=True)
+        lines.append(line)
+
+    t_pred, t_lin, t_mc = _timings(args, model, cfg, sampled.states, teams, team_note, emit)
     emit(
         {
             "ratio_mc_one_state_over_predictor_k_states": round(t_mc / t_pred, 1),

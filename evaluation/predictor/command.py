@@ -348,6 +348,43 @@ def fit_metrics(
     return metrics
 
 
+def _fold(
+    args: argparse.Namespace,
+    cfg,
+    data,
+    split: tuple,
+    k: int,
+    key: str,
+    seeds: list[int],
+    epoa: float,
+    config: dict,
+) -> tuple[pd.DataFrame, StateData, list[tuple[int, int]]]:
+    """Fold ``k`` of the fit (or, without ``--folds``, the one held-out split, whose predictor is
+    saved with ``config``, updated in place): its held-out rows, its test states and their fires.
+    A fold an earlier fit of the same key kept is read back, not trained again."""
+    out = Path(args.out)
+    tr, te = data.take(split[0]), data.take(split[1])
+    fires = sorted({tuple(c) for c in te.origin.tolist()})
+    kept = kept_fold(out, k, key) if args.folds else None
+    if kept is not None:
+        print(f"fold {k + 1}/{args.folds}: kept from an earlier fit", flush=True)
+        return kept, te, fires
+    members = train_members(cfg, tr, seeds, args.epochs, args.workers)
+    nets = [m[0] for m in members]
+    if args.folds:
+        model = SpoaPredictor(nets, cfg, {"epoa": epoa})
+        print(f"fold {k + 1}/{args.folds}: {len(te)} held-out states of {len(fires)} fires", flush=True)
+    else:  # what is reported is what was saved
+        config |= {"train_rows": int(len(tr)), "test_rows": int(len(te)), "training": [m[1] for m in members]}
+        save_predictor(out, nets, cfg, {**config, "held_out_fires": [list(c) for c in fires]})
+        model = load_predictor(out)
+    lin = DescriptorLinear(cfg).fit(tr.states, tr.targets(cfg)).predict(te.states)
+    part = heldout_rows(te, model.predict(te.states), lin, cfg, k)
+    if args.folds:
+        keep_fold(out, k, key, part)
+    return part, te, fires
+
+
 def fit(args: argparse.Namespace) -> int:
     cfg, info, data, dropped = fit_data(args)
     epoa = float(info["summary"]["epoa"])
@@ -376,34 +413,10 @@ def fit(args: argparse.Namespace) -> int:
         },
     )
     for k, (trm, tem) in enumerate(splits):
-        tr, te = data.take(trm), data.take(tem)
+        part, te, fires = _fold(args, cfg, data, (trm, tem), k, key, seeds, epoa, config)
+        parts.append(part)
         tests.append(te)
-        fold_fires.append(sorted({tuple(c) for c in te.origin.tolist()}))
-        kept = kept_fold(out, k, key) if args.folds else None
-        if kept is not None:
-            parts.append(kept)
-            print(f"fold {k + 1}/{args.folds}: kept from an earlier fit", flush=True)
-            continue
-        members = train_members(cfg, tr, seeds, args.epochs, args.workers)
-        nets = [m[0] for m in members]
-        if args.folds:
-            model = SpoaPredictor(nets, cfg, {"epoa": epoa})
-            print(
-                f"fold {k + 1}/{args.folds}: {len(te)} held-out states of {len(fold_fires[-1])} fires",
-                flush=True,
-            )
-        else:  # what is reported is what was saved
-            config |= {
-                "train_rows": int(len(tr)),
-                "test_rows": int(len(te)),
-                "training": [m[1] for m in members],
-            }
-            save_predictor(out, nets, cfg, {**config, "held_out_fires": [list(c) for c in fold_fires[0]]})
-            model = load_predictor(out)
-        lin = DescriptorLinear(cfg).fit(tr.states, tr.targets(cfg)).predict(te.states)
-        parts.append(heldout_rows(te, model.predict(te.states), lin, cfg, k))
-        if args.folds:
-            keep_fold(out, k, key, parts[-1])
+        fold_fires.append(fires)
     if args.folds:  # the saved predictor learns from every fire; its accuracy is the folds' estimate
         every = data.take(thin_fires(data, np.ones(len(data), bool), share, args.seed))
         members = train_members(cfg, every, seeds, args.epochs, args.workers)
