@@ -47,8 +47,6 @@ def check_pair(mg: EvalData, mmdp: EvalData, ignore: tuple[str, ...] = ()) -> No
         raise ValueError(
             f"--mg ({mg.scenario}, {mg.folder}) and --mmdp ({mmdp.scenario}, {mmdp.folder}) evaluate different games"
         )
-    if not np.array_equal(mg.centers, mmdp.centers):
-        raise ValueError(f"{mg.folder} and {mmdp.folder} were evaluated on different states")
     mg_setting = mg.meta["policy"].get("setting")
     if mg_setting == "mmdp":
         raise ValueError(f"--mg {mg.folder} holds an MMDP-trained policy: did you swap --mg and --mmdp?")
@@ -59,8 +57,15 @@ def check_pair(mg: EvalData, mmdp: EvalData, ignore: tuple[str, ...] = ()) -> No
         )
     if mmdp.meta["policy"].get("setting") == "mg":
         raise ValueError(f"--mmdp {mmdp.folder} holds an MG-trained policy: did you swap --mg and --mmdp?")
-    if mg.meta["gamma"] != mmdp.meta["gamma"]:
-        raise ValueError(f"gamma differs: {mg.meta['gamma']} vs {mmdp.meta['gamma']}")
+    _same_states_and_gamma(mg, "--mg", mmdp, "--mmdp")
+
+
+def _same_states_and_gamma(a: EvalData, a_flag: str, b: EvalData, b_flag: str) -> None:
+    """Raise unless evaluations ``a`` and ``b`` (named by their flags) share states and discount."""
+    if not np.array_equal(a.centers, b.centers):
+        raise ValueError(f"{a_flag} {a.folder} and {b_flag} {b.folder} were evaluated on different states")
+    if a.meta["gamma"] != b.meta["gamma"]:
+        raise ValueError(f"gamma differs: {a_flag} {a.meta['gamma']} vs {b_flag} {b.meta['gamma']}")
 
 
 def check_control(ctrl: EvalData, mg: EvalData, mmdp: EvalData) -> None:
@@ -79,10 +84,7 @@ def check_control(ctrl: EvalData, mg: EvalData, mmdp: EvalData) -> None:
         raise ValueError(
             f"--control {ctrl.folder}: altruism_weight = {w!r} is invalid: 1.0 (the team reward)"
         )
-    if not np.array_equal(ctrl.centers, mg.centers):
-        raise ValueError(f"--control {ctrl.folder} and --mg {mg.folder} were evaluated on different states")
-    if ctrl.meta["gamma"] != mg.meta["gamma"]:
-        raise ValueError(f"gamma differs: --control {ctrl.meta['gamma']} vs --mg {mg.meta['gamma']}")
+    _same_states_and_gamma(ctrl, "--control", mg, "--mg")
 
 
 def json_safe(obj: Any) -> Any:
