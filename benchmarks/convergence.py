@@ -173,7 +173,7 @@ def nashgap_figures(folder: Path) -> dict:
     }
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS)[:4], help=f"of {list(VARIANTS)}")
     ap.add_argument("--settings", nargs="+", default=["mmdp"], help=f"sides, of {list(SIDES)}")
@@ -187,6 +187,82 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="runs/benchmarks/convergence")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     add_record_options(ap, "convergence")
+    return ap
+
+
+def _training_commands(
+    a: argparse.Namespace, jobs: list[tuple[str, str]], out: Path
+) -> list[tuple[str, list[str]]]:
+    """One child per (side, variant): its name and command line."""
+    children = []
+    for side, name in jobs:
+        scenario, setting = side_game(a.scenario, side)
+        block, overrides = VARIANTS[name]
+        spec = {
+            "out": str(out / side / name),
+            "minutes": a.minutes,
+            "scenario": scenario,
+            "setting": setting,
+            "block": block,
+            "overrides": overrides,
+            "seed": a.seed,
+        }
+        children.append((f"{side}/{name}", [sys.executable, __file__, "--child", json.dumps(spec)]))
+    return children
+
+
+def _nashgap_commands(a: argparse.Namespace, jobs: list[tuple[str, str]], out: Path, last: str) -> list:
+    """The Nash gap of each MG-side run's last snapshot: its name and command line."""
+    return [
+        (
+            f"{side}/{name}/nashgap",
+            [
+                *(sys.executable, "-m", "wildfire_spoa", "nashgap", "--run", str(out / side / name / last)),
+                *(
+                    "--share",
+                    str(a.nashgap_share),
+                    "--episodes",
+                    str(a.nashgap_episodes),
+                    "--seed",
+                    str(a.seed),
+                ),
+            ],
+        )
+        for side, name in jobs
+        if side != "mmdp"
+    ]
+
+
+def _snapshot_lines(
+    a: argparse.Namespace, side: str, name: str, out: Path, greedy: float, last: str
+) -> list[dict]:
+    """Every snapshot of one (side, variant) run measured, with its Nash gap at ``last``."""
+    block, overrides = VARIANTS[name]
+    base = out / side / name
+    lines = []
+    for snap_name in (["clone"] if (base / "clone").exists() else []) + [f"{m:g}min" for m in a.minutes]:
+        folder = base / snap_name
+        snap = json.loads((folder / "snapshot.json").read_text())
+        line = {
+            "variant": name,
+            "block": block,
+            "overrides": overrides,
+            "setting": side,
+            "snapshot": snap_name,
+            "minutes": round(snap["minutes"], 2),
+            "agent_steps": snap["agent_steps"],
+            **measure(folder, a.scenario, a.episodes, a.seed),
+        }
+        line["vs_greedy"] = round(line["healthy_fraction"] - greedy, 4)
+        if a.nashgap_share and side != "mmdp" and snap_name == last:
+            line.update(nashgap_figures(folder))
+        print(json.dumps(line), flush=True)
+        lines.append(line)
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = _parser()
     a = ap.parse_args(argv)
     if a.child:
         child(json.loads(a.child))
@@ -204,69 +280,14 @@ def main(argv: list[str] | None = None) -> int:
     limit_threads(1)
     out = Path(a.out)
     jobs = [(side, name) for name in a.variants for side in a.settings]
-    children = []
-    for side, name in jobs:
-        scenario, setting = side_game(a.scenario, side)
-        block, overrides = VARIANTS[name]
-        spec = {
-            "out": str(out / side / name),
-            "minutes": a.minutes,
-            "scenario": scenario,
-            "setting": setting,
-            "block": block,
-            "overrides": overrides,
-            "seed": a.seed,
-        }
-        children.append((f"{side}/{name}", [sys.executable, __file__, "--child", json.dumps(spec)]))
-    run_queue(children, out, a.parallel)
+    run_queue(_training_commands(a, jobs, out), out, a.parallel)
     last = f"{max(a.minutes):g}min"
     if a.nashgap_share:
-        gaps = [
-            (
-                f"{side}/{name}/nashgap",
-                [
-                    sys.executable,
-                    "-m",
-                    "wildfire_spoa",
-                    "nashgap",
-                    "--run",
-                    str(out / side / name / last),
-                    "--share",
-                    str(a.nashgap_share),
-                    "--episodes",
-                    str(a.nashgap_episodes),
-                    "--seed",
-                    str(a.seed),
-                ],
-            )
-            for side, name in jobs
-            if side != "mmdp"
-        ]
-        run_queue(gaps, out, a.parallel)
+        run_queue(_nashgap_commands(a, jobs, out, last), out, a.parallel)
     lines = [{"policy": "greedy", **measure("greedy", a.scenario, a.episodes, a.seed)}]
     print(json.dumps(lines[0]), flush=True)
     for side, name in jobs:
-        block, overrides = VARIANTS[name]
-        base = out / side / name
-        names = (["clone"] if (base / "clone").exists() else []) + [f"{m:g}min" for m in a.minutes]
-        for snap_name in names:
-            folder = base / snap_name
-            snap = json.loads((folder / "snapshot.json").read_text())
-            line = {
-                "variant": name,
-                "block": block,
-                "overrides": overrides,
-                "setting": side,
-                "snapshot": snap_name,
-                "minutes": round(snap["minutes"], 2),
-                "agent_steps": snap["agent_steps"],
-                **measure(folder, a.scenario, a.episodes, a.seed),
-            }
-            line["vs_greedy"] = round(line["healthy_fraction"] - lines[0]["healthy_fraction"], 4)
-            if a.nashgap_share and side != "mmdp" and snap_name == last:
-                line.update(nashgap_figures(folder))
-            print(json.dumps(line), flush=True)
-            lines.append(line)
+        lines += _snapshot_lines(a, side, name, out, lines[0]["healthy_fraction"], last)
     record_lines(a, lines)
     return 0
 

@@ -73,6 +73,12 @@ def _budget_flags(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--episodes", type=int, help="Monte Carlo episodes per initial fire")
     g.add_argument("--seeds", type=int, nargs="+", help="training seeds per setting")
     g.add_argument(
+        "--mmdp-seeds",
+        type=int,
+        nargs="+",
+        help="training seeds of the MMDP side, when it needs fewer than the MG side (none: --seeds)",
+    )
+    g.add_argument(
         "--settings",
         nargs="+",
         choices=TRAIN_ORDER,
@@ -235,7 +241,9 @@ def main_job(
     runs = Path(args.runs)
     progress = not args.no_progress
     say(
-        f"preset {p.preset}: {p.length()} per run, {p.episodes} episodes per fire, seeds {list(p.seeds)} "
+        f"preset {p.preset}: {p.length()} per run, {p.episodes} episodes per fire, seeds {list(p.seeds)}"
+        + (f" (MMDP {list(p.mmdp_seeds)})" if p.mmdp_seeds != p.seeds else "")
+        + " "
         f"({p.pairing} pairing); outputs under {runs}/"
     )
     t0 = time.time()

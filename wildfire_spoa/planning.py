@@ -28,8 +28,8 @@ def plan_jobs(args: argparse.Namespace, p: Settings) -> tuple[list[TrainJob], li
                 f"scenario {sc!r} is given twice (as {names[cfg.name]!r} too): name each scenario once"
             )
         names[cfg.name] = sc
-        for seed in p.seeds:
-            for setting in (s for s in TRAIN_ORDER if s in args.settings):
+        for seed in dict.fromkeys([*p.seeds, *p.mmdp_seeds]):
+            for setting in (s for s in TRAIN_ORDER if s in args.settings and seed in p.seeds_of(s)):
                 tj = TrainJob(
                     cfg.name,
                     setting,
@@ -95,7 +95,8 @@ def check_mg_warm_start(job: TrainJob, nashgap_share: float) -> None:
 
 
 def control_jobs(train: list[TrainJob], p: Settings) -> list[TrainJob]:
-    """The w = 1 control of every MG job's scenario (``<base>-w1.0``, one per base and seed): the
+    """The w = 1 control of every MG job's scenario (``<base>-w1.0``, one per base and MMDP seed:
+    like the MMDP side it plays the team's game, and the report takes the best of its seeds): the
     same separate learners, block and length on the team reward. None for a base whose w = 1
     variant the job already trains as a scenario of its own."""
     from dataclasses import replace
@@ -105,7 +106,7 @@ def control_jobs(train: list[TrainJob], p: Settings) -> list[TrainJob]:
 
     have = {(j.scenario, j.seed) for j in train if j.setting == "mg"}
     out: list[TrainJob] = []
-    for j in [j for j in train if j.setting == "mg"]:
+    for j in [j for j in train if j.setting == "mg" and j.seed in p.mmdp_seeds]:
         m = ALTRUISM_VARIANT.match(j.scenario)
         base = m.group("base") if m else j.scenario
         name = altruism_variant(base, 1.0)

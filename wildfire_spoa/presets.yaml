@@ -7,6 +7,8 @@
 #                worst MG and best MMDP over seeds)
 #   episodes:    Monte Carlo episodes per initial fire (M) for each policy
 #   seeds:       training seeds per setting (the report takes the worst MG / best MMDP per state)
+#   mmdp_seeds:  the MMDP side's seeds where it needs fewer (one good team is the optimum's estimate);
+#                absent: seeds
 #   behaviour_episodes: episodes per policy for the behaviour metrics at the states of highest and
 #                lowest sPoA
 #   save_freq:   checkpoint interval in agent-steps (a killed run loses at most this much)

@@ -42,6 +42,7 @@ class Settings:
     game_steps: int | None  # game-steps per run, times the scenario's agents
     episodes: int
     seeds: tuple[int, ...]
+    mmdp_seeds: tuple[int, ...]  # the MMDP side's seeds (the optimum needs fewer teams): seeds unless told
     pairing: str
     behaviour_episodes: int
     save_freq: int
@@ -51,6 +52,10 @@ class Settings:
     control: bool  # train the w = 1 control of each scenario's MG side (evaluation.poa.decomposition)
     train_args: tuple[str, ...]
     overrides: tuple[str, ...]  # -params of every training run
+
+    def seeds_of(self, setting: str) -> tuple[int, ...]:
+        """The training seeds of ``setting``."""
+        return self.mmdp_seeds if setting == "mmdp" else self.seeds
 
     def agent_steps(self, n_agents: int) -> int:
         """A run's training length in agent-steps for a game of ``n_agents``."""
@@ -72,6 +77,7 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> Sett
         "timesteps",
         "episodes",
         "seeds",
+        "mmdp_seeds",
         "behaviour_episodes",
         "save_freq",
         "block",
@@ -102,8 +108,10 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> Sett
         )
     check_episodes("--nashgap-episodes", p["nashgap_episodes"], error=JobError)
     check_int("--behaviour-episodes", p["behaviour_episodes"], 0, error=JobError)
-    if any(s < 0 for s in p["seeds"]) or len(set(p["seeds"])) != len(p["seeds"]):
-        raise JobError(f"--seeds = {p['seeds']} is invalid: distinct integers >= 0")
+    p.setdefault("mmdp_seeds", p["seeds"])
+    for key in ("seeds", "mmdp_seeds"):
+        if not p[key] or any(s < 0 for s in p[key]) or len(set(p[key])) != len(p[key]):
+            raise JobError(f"--{key.replace('_', '-')} = {p[key]} is invalid: distinct integers >= 0")
     for key in ("jobs", "eval_workers"):
         check_int(f"--{key.replace('_', '-')}", getattr(args, key), 1, error=JobError)
     from agents.hyperparams import block_names
@@ -121,6 +129,7 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> Sett
         game_steps=int(p["game_steps"]) if "game_steps" in p else None,
         episodes=int(p["episodes"]),
         seeds=tuple(int(x) for x in p["seeds"]),
+        mmdp_seeds=tuple(int(x) for x in p["mmdp_seeds"]),
         pairing=str(p["pairing"]),
         behaviour_episodes=int(p["behaviour_episodes"]),
         save_freq=int(p["save_freq"]),

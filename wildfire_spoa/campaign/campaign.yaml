@@ -5,6 +5,9 @@
 #   scenarios: scenario names, each trained (MG and MMDP unless `settings` says otherwise), evaluated
 #              and reported like `wildfire-spoa run`
 #   seeds:     training seeds (default: the preset's)
+#   mmdp_seeds: the MMDP side's seeds where fewer than seeds (one optimum for several equilibria; an
+#              MG seed without an MMDP run of its own pairs with the lowest); the w = 1 controls
+#              train at these seeds too (default: seeds)
 #   settings:  which settings to train (default: mg and mmdp); Fig. 8's MG runs borrow scenario1's
 #              MMDP run, whose reward does not read the altruism weight
 #   behaviour_states: behaviour metrics (Sec. V.C) at these initial fires, in the paper's coordinates
@@ -18,8 +21,10 @@
 #              (1, 1)), the frame of the authors' scripts and so, we take it, of the paper's figures
 experiments:
   - id: table3
-    title: Table 3 and Fig. 5 (scenarios 1-5)
+    title: Table 3 and Fig. 5 (scenarios 1-5), three MG seeds each
     scenarios: [scenario1, scenario2, scenario3, scenario4, scenario5]
+    seeds: [0, 1, 2]
+    mmdp_seeds: [0]
     nashgap_share: 0.2
     heatmaps: fig5_spoa
   - id: fig9_10
@@ -36,12 +41,14 @@ experiments:
     scenarios: [scenario1]
     seeds: [0, 1, 2]
   - id: fig8
-    title: Fig. 8, mean dPoA against the altruism weight w (one MMDP run, scenario1's)
+    title: Fig. 8, mean dPoA against the altruism weight w, three MG seeds each (one MMDP run, scenario1's)
     # every w has an MG run of its own, scenario1's w = 0.2 too: each point pairs with the one MMDP
     # run that this experiment trains or borrows, whether or not table3's scenario1 pair is here.
     # w = 1 is not in the paper: its MG reward is the MMDP reward, so its point is what separate
     # networks cost without self-interest, the floor the other w's are read against
     scenarios: [scenario1-w0.0, scenario1-w0.2, scenario1-w0.4, scenario1-w0.6, scenario1-w0.8, scenario1-w1.0]
+    seeds: [0, 1, 2]
+    mmdp_seeds: [0]
     settings: [mg]
     needs: [table3]
   - id: fig6

@@ -24,6 +24,7 @@ _EXPERIMENT_KEYS = {
     "title",
     "scenarios",
     "seeds",
+    "mmdp_seeds",
     "settings",
     "behaviour_states",
     "paper_coordinates",
@@ -44,6 +45,9 @@ class Experiment:
     title: str
     scenarios: tuple[str, ...]
     seeds: tuple[int, ...] | None = None
+    # the MMDP side's seeds where fewer than seeds (an MG-only Fig. 8 variant: those it borrows);
+    # an MG seed without an MMDP run of its own pairs with the lowest of them; none: seeds
+    mmdp_seeds: tuple[int, ...] | None = None
     settings: tuple[str, ...] = TRAIN_ORDER
     behaviour_states: dict[str, tuple[tuple[int, int], ...]] = field(default_factory=dict)
     paper_states: dict[str, tuple[tuple[int, int], ...]] = field(default_factory=dict)
@@ -65,11 +69,15 @@ class Experiment:
         from evaluation.poa.pairing import W_RE
 
         units = []
+        mm = self.mmdp_seeds or seeds
         for sc in self.scenarios:
             for s in seeds:
-                unit = {run_key(sc, st, s) for st in self.settings}
-                if "mmdp" not in self.settings and (m := W_RE.match(sc)):
-                    unit.add(run_key(m.group("base"), "mmdp", s))
+                unit = {run_key(sc, st, s) for st in self.settings if st != "mmdp"}
+                partner = s if s in mm else min(mm)  # the seed's own MMDP run, else the MMDP side's first
+                if "mmdp" in self.settings:
+                    unit.add(run_key(sc, "mmdp", partner))
+                elif m := W_RE.match(sc):
+                    unit.add(run_key(m.group("base"), "mmdp", partner))
                 units.append(unit)
         return units
 
@@ -181,20 +189,22 @@ def _check_id_and_scenarios(raw: Any, where: str, earlier: list[Experiment]) -> 
     return eid, scen
 
 
-def _check_seeds_and_settings(raw: dict, eid: str) -> tuple[list[int] | None, list[str]]:
-    """An experiment's training seeds (none: the preset's) and settings."""
-    seeds = raw.get("seeds")
-    if seeds is not None and (
-        not isinstance(seeds, list)
-        or not seeds
-        or not all(isinstance(v, int) and v >= 0 for v in seeds)
-        or len(set(seeds)) != len(seeds)
-    ):
-        _fail(f"{eid}.seeds", seeds, "distinct integers >= 0")
+def _check_seeds_and_settings(raw: dict, eid: str) -> tuple[list[int] | None, list[int] | None, list[str]]:
+    """An experiment's training seeds (none: the preset's), its MMDP side's (none: the same) and
+    its settings."""
+    for key in ("seeds", "mmdp_seeds"):
+        seeds = raw.get(key)
+        if seeds is not None and (
+            not isinstance(seeds, list)
+            or not seeds
+            or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in seeds)
+            or len(set(seeds)) != len(seeds)
+        ):
+            _fail(f"{eid}.{key}", seeds, "distinct integers >= 0")
     settings = raw.get("settings", list(TRAIN_ORDER))
     if not isinstance(settings, list) or not settings or not set(settings) <= set(TRAIN_ORDER):
         _fail(f"{eid}.settings", settings, f"a non-empty list of {list(TRAIN_ORDER)}")
-    return seeds, settings
+    return raw.get("seeds"), raw.get("mmdp_seeds"), settings
 
 
 def _check_states(raw: dict, eid: str, scen: list[str]) -> tuple[dict, dict]:
@@ -238,7 +248,7 @@ def _check_extras(raw: dict, eid: str, earlier: list[Experiment]) -> tuple[list[
 def parse_experiment(raw: Any, k: int, earlier: list[Experiment]) -> Experiment:
     """Experiment ``k`` of the campaign file, every field checked (``JobError`` names it)."""
     eid, scen = _check_id_and_scenarios(raw, f"experiments[{k}]", earlier)
-    seeds, settings = _check_seeds_and_settings(raw, eid)
+    seeds, mmdp_seeds, settings = _check_seeds_and_settings(raw, eid)
     states, paper_states = _check_states(raw, eid, scen)
     needs, share, heatmaps = _check_extras(raw, eid, earlier)
     return Experiment(
@@ -246,6 +256,7 @@ def parse_experiment(raw: Any, k: int, earlier: list[Experiment]) -> Experiment:
         str(raw.get("title", eid)),
         tuple(scen),
         tuple(seeds) if seeds else None,
+        tuple(mmdp_seeds) if mmdp_seeds else None,
         tuple(s for s in TRAIN_ORDER if s in settings),
         states,
         {sc: tuple((int(x), int(y)) for x, y in c) for sc, c in paper_states.items()},

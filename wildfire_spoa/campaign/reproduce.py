@@ -131,6 +131,7 @@ def run_args(exp: Experiment, args: argparse.Namespace, presets: dict[str, dict]
         eval_seed=args.eval_seed,
         settings=list(exp.settings),
         seeds=list(exp.seeds) if exp.seeds else None,
+        mmdp_seeds=list(exp.mmdp_seeds) if exp.mmdp_seeds else None,
         nashgap_share=exp.nashgap_share or 0,  # the experiment's Nash gap, not the preset's
         no_progress=args.no_progress,
     )
