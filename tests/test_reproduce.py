@@ -56,7 +56,11 @@ def test_shipped_campaign_loads_and_converts_the_papers_coordinates():
     assert share[1].behaviour_states == fig.behaviour_states
     # --seeds narrows to a share of the seeds (the preset's where an experiment names none)
     share = camp.narrow(camp.select(["table3", "fig4"]), ["scenario1"], [1], (0,))
-    assert [(e.id, e.scenarios, e.seeds) for e in share] == [("fig4", ("scenario1",), (1,))]
+    assert [(e.id, e.scenarios, e.seeds) for e in share] == [
+        ("table3", ("scenario1",), (1,)),  # Table 3's MG seeds are 0-2 (its MMDP seed is 0)
+        ("fig4", ("scenario1",), (1,)),
+    ]
+    assert share[0].mmdp_seeds == (0,)
     with pytest.raises(
         JobError, match=r"--seeds 5 is invalid: a seed of the chosen experiments \(\[0, 1, 2\]\)"
     ):
@@ -368,7 +372,8 @@ def test_a_collected_run_kept_for_a_later_experiment_trains_in_that_experiments_
 
     results = tmp_path / "results"
     results.mkdir()
-    t3 = [f"scenario{k}/{s}/seed0" for k in range(1, 6) for s in ("mg", "mmdp")]
+    # Table 3's runs: three MG seeds and one MMDP seed per scenario
+    t3 = [f"scenario{k}/{r}" for k in range(1, 6) for r in ("mmdp/seed0", "mg/seed0", "mg/seed1", "mg/seed2")]
     runs = [{"folder": f, "trained": True, "evaluated": True} for f in t3]
     (results / "campaign.json").write_text(json.dumps({"experiments": [{"id": "table3", "runs": runs}]}))
     presets = load_presets()
@@ -663,7 +668,8 @@ def test_fig8s_mmdp_run_is_trained_where_table3s_pair_is_done_elsewhere(tmp_path
 
     results = tmp_path / "res"
     results.mkdir()
-    done = [{"folder": f"scenario1/{st}/seed0", "trained": True, "evaluated": True} for st in ("mg", "mmdp")]
+    t3 = ("mmdp/seed0", "mg/seed0", "mg/seed1", "mg/seed2")  # Table 3's MG seeds 0-2 against MMDP seed 0
+    done = [{"folder": f"scenario1/{r}", "trained": True, "evaluated": True} for r in t3]
     (results / "campaign.json").write_text(json.dumps({"experiments": [{"id": "table3", "runs": done}]}))
     presets = load_presets()
     argv = [

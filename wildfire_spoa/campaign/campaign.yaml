@@ -14,6 +14,8 @@
 #   nashgap_share: the Nash gap of each MG run (evaluation.trust.nashgap), after its evaluation: a best
 #              response per agent trained for this share of the agent's own training budget, warm-
 #              started from its policy, and evaluated with the preset's episodes per fire
+#   curves:    plotted as learning curves over its seeds (Fig. 4): a run whose curve results/ lacks
+#              is trained again here (default: false)
 #   heatmaps:  one figure of the experiment's sPoA heatmaps side by side, results/figures/<heatmaps>.png,
 #              rebuilt from every scenario results/ keeps (those collected on other machines too); any
 #              stem but Fig. 8's (fig8_*), which results/ draws from the altruism points
@@ -40,6 +42,7 @@ experiments:
     title: Fig. 4, learning curves of three seeds on scenario 1
     scenarios: [scenario1]
     seeds: [0, 1, 2]
+    curves: true
   - id: fig8
     title: Fig. 8, mean dPoA against the altruism weight w, three MG seeds each (one MMDP run, scenario1's)
     # every w has an MG run of its own, scenario1's w = 0.2 too: each point pairs with the one MMDP

@@ -31,6 +31,7 @@ _EXPERIMENT_KEYS = {
     "needs",
     "nashgap_share",
     "heatmaps",
+    "curves",
 }
 TABLE3_KEYS = ("epoa", "dpoa_mean", "dpoa_std", "dpoa_max")
 DEFAULT_PRESET = "long"  # reproduce's preset unless told: the least a reproduction should use
@@ -56,6 +57,7 @@ class Experiment:
         None  # Nash gap of each MG run: best responses of this share of an agent's budget
     )
     heatmaps: str | None = None  # stem of one PNG in results/figures: the scenarios' sPoA side by side
+    curves: bool = False  # plotted as learning curves over its seeds (Fig. 4): each run's curve is kept
 
     @property
     def heatmaps_png(self) -> str | None:
@@ -231,6 +233,8 @@ def _check_extras(raw: dict, eid: str, earlier: list[Experiment]) -> tuple[list[
         isinstance(share, bool) or not isinstance(share, int | float) or not 0 < share <= 1
     ):
         _fail(f"{eid}.nashgap_share", share, "a number in (0, 1]: a share of each agent's training budget")
+    if not isinstance(raw.get("curves", False), bool):
+        _fail(f"{eid}.curves", raw["curves"], "true or false")
     heatmaps = raw.get("heatmaps")
     if heatmaps is not None and (
         not isinstance(heatmaps, str)
@@ -263,6 +267,7 @@ def parse_experiment(raw: Any, k: int, earlier: list[Experiment]) -> Experiment:
         tuple(needs),
         None if share is None else float(share),
         heatmaps,
+        bool(raw.get("curves", False)),
     )
 
 

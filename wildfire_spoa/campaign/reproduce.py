@@ -165,7 +165,7 @@ def plan(
         train, evals = ([], []) if args.collect_only else plan_jobs(a, p)
         planned.append(PlannedExperiment(exp, a, p, train, evals))
     collected = set() if args.retrain_collected or args.collect_only else collected_runs(Path(args.results))
-    over_seeds = {e.id for e in camp.experiments if len(e.seeds or preset_seeds) > 1}
+    over_seeds = {e.id for e in camp.experiments if e.curves and len(e.seeds or preset_seeds) > 1}
     chosen_seeds = [(x.experiment, x.settings.seeds) for x in planned]
     from .results import kept_curves  # here, after the checks: it loads pandas and torch
 
@@ -324,9 +324,9 @@ def open_units(
     """Per experiment of ``chosen``, its report units (pairs, Fig. 8's borrowings) that results/
     does not hold whole: a run not collected, or, for an experiment plotted over seeds, a run whose
     learning curve is not among ``curves``. ``over_seeds``: the ids of the experiments plotted over
-    seeds, by default those given several seeds here."""
+    seeds, by default those with ``curves`` given several seeds here."""
     if over_seeds is None:
-        over_seeds = {exp.id for exp, seeds in chosen if len(seeds) > 1}
+        over_seeds = {exp.id for exp, seeds in chosen if exp.curves and len(seeds) > 1}
     done = lambda f, over: f in collected and (not over or f in curves)  # noqa: E731
     return [
         [u for u in exp.report_units(list(seeds)) if not all(done(f, exp.id in over_seeds) for f in u)]
