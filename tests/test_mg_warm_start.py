@@ -34,6 +34,20 @@ def test_an_mg_clone_without_a_nash_gap_is_refused_before_any_work(tmp_path):
     assert [j.setting for j in train] == ["mmdp"]
 
 
+@pytest.mark.parametrize("preset", ["quick", "long"])
+def test_the_presets_clone_the_mg_side_with_its_nash_gap(tmp_path, preset):
+    train, _ = _plan(tmp_path, "--preset", preset, "--no-control")
+    assert {j.setting: j.block for j in train} == {"mg": "warm-mg", "mmdp": "warm"}
+    assert (
+        resolve_settings(
+            build_parser(PRESETS).parse_args(["run", "--preset", preset, "s"]), PRESETS
+        ).nashgap_share
+        > 0
+    )
+    with pytest.raises(JobError, match="--nashgap-share = 0 measures no Nash gap"):
+        _plan(tmp_path, "--preset", preset, "--nashgap-share", "0")
+
+
 def test_a_control_clone_needs_no_nash_gap_of_its_own(tmp_path):
     """The w = 1 control plays the team's game (its gap to the MMDP side is measured directly), so
     only the self-interested MG runs need the Nash gap."""

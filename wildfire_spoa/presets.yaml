@@ -21,8 +21,8 @@
 #                and of learning apart; absent: false
 #   train_args:  extra flags passed to agents.train as they are
 quick:
-  description: about 30 minutes on a 2-core machine (MG and MMDP side by side; the MMDP team warm-started from the greedy firefighter; the MG side's Nash gap)
-  block: {mg: long, mmdp: warm}
+  description: about 30 minutes on a 2-core machine (MG and MMDP side by side, both warm-started from the greedy firefighter; the MG side's Nash gap)
+  block: {mg: warm-mg, mmdp: warm}
   timesteps: 5500000
   episodes: 200
   seeds: [0]
@@ -33,14 +33,16 @@ quick:
   nashgap_episodes: 100
   train_args: []
 long:
-  description: 1.75 to 2.5 hours on a 2-core machine with native bfloat16 (AVX512-BF16 or AMX), 2.5 to 3.5 hours without, by the machine (MG and MMDP side by side, bfloat16 hidden products, target_kl; the MMDP team warm-started from the greedy firefighter)
-  block: {mg: long, mmdp: warm}
+  description: 1.75 to 2.5 hours on a 2-core machine with native bfloat16 (AVX512-BF16 or AMX), 2.5 to 3.5 hours without, by the machine (MG and MMDP side by side, both warm-started from the greedy firefighter, bfloat16 hidden products, target_kl; the MG side's Nash gap)
+  block: {mg: warm-mg, mmdp: warm}
   timesteps: 38000000
   episodes: 1000
   seeds: [0]
   pairing: pooled
   behaviour_episodes: 500
   save_freq: 500000
+  nashgap_share: 0.1
+  nashgap_episodes: 200
   control: true
   train_args: []
 paper:

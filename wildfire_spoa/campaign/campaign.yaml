@@ -11,7 +11,8 @@
 #   settings:  which settings to train (default: mg and mmdp); Fig. 8's MG runs borrow scenario1's
 #              MMDP run, whose reward does not read the altruism weight
 #   behaviour_states: behaviour metrics (Sec. V.C) at these initial fires, in the paper's coordinates
-#   nashgap_share: the Nash gap of each MG run (evaluation.trust.nashgap), after its evaluation: a best
+#   nashgap_share: (every experiment with MG runs: the long preset warm-starts them, which the job
+#              accepts only with their Nash gap) the Nash gap of each MG run (evaluation.trust.nashgap), after its evaluation: a best
 #              response per agent trained for this share of the agent's own training budget, warm-
 #              started from its policy, and evaluated with the preset's episodes per fire
 #   curves:    plotted as learning curves over its seeds (Fig. 4): a run whose curve results/ lacks
@@ -35,14 +36,17 @@ experiments:
     behaviour_states:
       scenario3: [[7, 4], [13, 8]]
     paper_coordinates: walled
+    nashgap_share: 0.1
   - id: fig7
     title: Fig. 7, the wind field and the windy scenario's sPoA
     scenarios: [windy1]
+    nashgap_share: 0.1
   - id: fig4
     title: Fig. 4, learning curves of three seeds on scenario 1
     scenarios: [scenario1]
     seeds: [0, 1, 2]
     curves: true
+    nashgap_share: 0.1
   - id: fig8
     title: Fig. 8, mean dPoA against the altruism weight w, three MG seeds each (one MMDP run, scenario1's)
     # every w has an MG run of its own, scenario1's w = 0.2 too: each point pairs with the one MMDP
@@ -53,10 +57,12 @@ experiments:
     seeds: [0, 1, 2]
     mmdp_seeds: [0]
     settings: [mg]
+    nashgap_share: 0.1
     needs: [table3]
   - id: fig6
     title: Fig. 6, sPoA with 4, 6 and 8 agents (layouts of this project's choosing)
     scenarios: [agents4, agents6, agents8]
+    nashgap_share: 0.1
     heatmaps: fig6_spoa
 
 paper:
