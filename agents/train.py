@@ -287,9 +287,12 @@ def _check_folders(args: argparse.Namespace) -> None:
 
 def check_block_warm_start(args: argparse.Namespace, hp: dict[str, Any]) -> None:
     """Refuse a ``--block`` whose warm start does not apply to ``--setting`` (the ``warm`` block
-    with ``--setting mg``): the run would quietly train from scratch under the block's name."""
+    with ``--setting mg``): the run would quietly train from scratch under the block's name. A
+    ``-params warm_start...`` override says what it wants, so it is taken as it is."""
     from .hyperparams.warm_start import applies
 
+    if any(item.split(":", 1)[0].split(".")[0] == "warm_start" for item in args.hyperparams or []):
+        return
     block_ws = load_blocks(args.conf_file).get(args.block, {}).get("warm_start")
     ws = hp.get("warm_start")
     if block_ws and ws and not applies(ws, args.setting):

@@ -48,6 +48,14 @@ def test_the_presets_clone_the_mg_side_with_its_nash_gap(tmp_path, preset):
         _plan(tmp_path, "--preset", preset, "--nashgap-share", "0")
 
 
+def test_an_explicit_warm_start_override_is_taken_as_it_is(tmp_path):
+    """``-params warm_start:{... settings: [mmdp]}`` on a job whose MG block clones says the MG side
+    starts from scratch: planned without a Nash gap, not refused for the block's name."""
+    ws = "warm_start:{expert: greedy, settings: [mmdp], games: 2, rounds: 1, epochs: 1, batch_size: 64, learning_rate: 0.001}"
+    train, _ = _plan(tmp_path, "--preset", "quick", "--nashgap-share", "0", "-params", ws)
+    assert {j.setting: j.block for j in train} == {"mg": "warm-mg", "mmdp": "warm"}
+
+
 def test_a_control_clone_needs_no_nash_gap_of_its_own(tmp_path):
     """The w = 1 control plays the team's game (its gap to the MMDP side is measured directly), so
     only the self-interested MG runs need the Nash gap."""
