@@ -231,7 +231,8 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     assert [e["status"] for e in meta["experiments"]] == ["done", "done"]
     # table3 asks for the MG run's Nash gap (fig8 does not): its per-agent gains are kept
     gap = json.loads((runs / "scenario1" / "mg" / "seed0" / "nashgap" / "nashgap.json").read_text())
-    assert gap["budget"] == 256 and gap["episodes"] == 4  # 0.5 * 1024 agent-steps / 2 agents; tiny's episodes
+    # 0.5 * 1024 agent-steps / 2 agents; tiny's Nash-gap episodes, as the main job's
+    assert gap["budget"] == 256 and gap["episodes"] == 2
     assert not (runs / "scenario1-w0.4" / "mg" / "seed0" / "nashgap").exists()
     assert len(pd.read_csv(res / "scenario1" / "nashgap_agents.csv")) == 2 and np.isfinite(
         ours.nashconv.iloc[0]
@@ -486,8 +487,9 @@ def test_results_are_collected_after_each_experiment_that_did_work(tmp_path, mon
             "paper": {"table3": PAPER},
         }
     )
+    a = SimpleNamespace(eval_workers=1, eval_seed=0, no_progress=True)
     planned = [
-        PlannedExperiment(e, None, SimpleNamespace(behaviour_episodes=4), [], []) for e in camp.experiments
+        PlannedExperiment(e, a, SimpleNamespace(behaviour_episodes=4), [], []) for e in camp.experiments
     ]
     args = argparse.Namespace(
         runs=str(tmp_path / "runs"),
@@ -514,7 +516,11 @@ def test_results_are_collected_after_each_experiment_that_did_work(tmp_path, mon
         return tmp_path / "runs" / "report"
 
     monkeypatch.setattr(rp, "trained_in_turn", turns)
-    monkeypatch.setattr(rp, "execute", lambda exp, *a: exp.id != "fig7")  # fig7: all done, skipped
+    monkeypatch.setattr(  # fig7: all done, skipped
+        rp,
+        "execute",
+        lambda exp, job, a, trained, started, backend, report: None if exp.id == "fig7" else report(),
+    )
     monkeypatch.setattr(rp, "run_report", report)
     monkeypatch.setattr(
         results_mod, "write_results", lambda camp, runs, rep, dest, *a: events.append("write") or dest
@@ -563,7 +569,8 @@ def test_a_point_finished_ahead_of_its_turn_is_evaluated_and_collected_alone(tmp
     run = lambda key: SimpleNamespace(key=key)  # noqa: E731
     train = [run("scenario1/mmdp/seed0"), run("scenario1-w0.6/mg/seed0"), run("scenario1-w0.8/mg/seed0")]
     evals = [SimpleNamespace(train=j) for j in train]
-    item = PlannedExperiment(camp.experiments[0], None, SimpleNamespace(), train, evals)
+    a = SimpleNamespace(eval_workers=1, eval_seed=0, no_progress=True)
+    item = PlannedExperiment(camp.experiments[0], a, SimpleNamespace(), train, evals)
     unit = {"scenario1/mmdp/seed0", "scenario1-w0.6/mg/seed0"}
     events: list = []
 
@@ -571,11 +578,16 @@ def test_a_point_finished_ahead_of_its_turn_is_evaluated_and_collected_alone(tmp
         yield item, train[:2], 0.0, unit
         yield item, train[2:], 0.0, None
 
-    def execute(exp, a, p, trained, started, train, evals, backend):
+    def execute(exp, job, a, trained, started, backend, report):
         events.append(
-            ("execute", [j.key for j in trained], [j.key for j in train], [e.train.key for e in evals])
+            (
+                "execute",
+                [j.key for j in trained],
+                [j.key for j in job.train],
+                [e.train.key for e in job.evals],
+            )
         )
-        return True
+        return report()
 
     monkeypatch.setattr(rp, "trained_in_turn", turns)
     monkeypatch.setattr(rp, "execute", execute)

@@ -8,8 +8,10 @@ import argparse
 import shutil
 import sys
 import time
+from collections.abc import Callable
 from contextlib import ExitStack
 from pathlib import Path
+from typing import TypeVar
 
 from agents.help_format import DefaultsHelpFormatter
 from evaluation.report.figure_names import SPOA_CSV, TABLE3_CSV
@@ -17,11 +19,14 @@ from wildfire.checks import seed_arg
 from wildfire.files import check_writable, first_missing
 
 from .backends import add_backend_args, make_backend
+from .backends.base import Backend
 from .console import guarded, say
-from .jobs import TRAIN_ORDER, EvalJob, GapJob, JobError, TrainJob, job_lock, mmdp_partner
-from .phases import evaluate_and_check, run_report, run_training
-from .planning import plan_jobs
-from .settings import DEFAULT_EVAL_WORKERS, PAIRINGS, Settings, resolve_settings
+from .jobs import TRAIN_ORDER, JobError, job_lock
+from .phases import run_evaluations, run_nashgap, run_report, run_training
+from .planning import JobPlan, plan_job
+from .settings import DEFAULT_EVAL_WORKERS, PAIRINGS, resolve_settings
+
+R = TypeVar("R")
 
 DESCRIPTION = """``wildfire-spoa run scenario1`` trains MG agents (separate learners) and MMDP agents
 (one shared learner) side by side on the two cores, evaluates both by Monte Carlo from every
@@ -213,7 +218,7 @@ def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
             except ValueError as e:
                 raise JobError(str(e)) from None
             held.enter_context(job_lock(Path(args.runs)))
-            train, evals = plan_jobs(args, p)
+            job = plan_job(args, p)
             backend = make_backend(args, parallel=args.jobs)
         except JobError as e:
             if made is not None:  # made by this job, which holds its lock: no other job is in it
@@ -222,24 +227,36 @@ def cmd_run(args: argparse.Namespace, presets: dict[str, dict]) -> int:
             return 2
         limit_threads(1)  # after the checks, which are quick without torch
         try:
-            return main_job(args, p, train, evals, backend)
+            return _run(args, job, backend)
         finally:
             backend.close()
 
 
-def main_job(
-    args: argparse.Namespace, p: Settings, train: list[TrainJob], evals: list[EvalJob], backend
-) -> int:
-    """The main job's phase sequence on ``backend`` (after the shared-folder check): training side
-    by side, ``phases.evaluate_and_check`` (the evaluations, then the MG runs' Nash gap), the report
-    and its summary."""
+def main_job(job: JobPlan, backend: Backend, report: Callable[[], R]) -> R:
+    """The main job's one phase sequence on ``backend``: the training runs side by side, every
+    run's Monte Carlo evaluation, the Nash gap of each MG run, then ``report``; what is done is
+    skipped, what was cut resumes. ``wildfire-spoa run`` reports on its runs folder; ``reproduce``
+    calls it per experiment (or point of one) once its training pool has the runs, and collects
+    results/ as its report."""
+    run_training(job.train, backend, job.force, job.progress)
+    if job.force:
+        for e in job.evals:  # training --force removed the old evaluations with the run folders
+            assert e.state() == "new" or not e.folder.exists()
+    run_evaluations(job.evals, job.workers, job.progress, backend)
+    for gap in job.gaps():
+        run_nashgap(gap, job.settings.nashgap_episodes, job.workers, job.eval_seed, backend)
+    return report()
+
+
+def _run(args: argparse.Namespace, job: JobPlan, backend: Backend) -> int:
+    """``wildfire-spoa run`` after its checks: the shared-folder check, then ``main_job`` with the
+    report over the runs folder and its summary."""
     try:
         backend.check_shared(Path(args.runs))
     except JobError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    runs = Path(args.runs)
-    progress = not args.no_progress
+    runs, p = Path(args.runs), job.settings
     say(
         f"preset {p.preset}: {p.length()} per run, {p.episodes} episodes per fire, seeds {list(p.seeds)}"
         + (f" (MMDP {list(p.mmdp_seeds)})" if p.mmdp_seeds != p.seeds else "")
@@ -250,19 +267,10 @@ def main_job(
 
     from evaluation.report.build import NothingToReport
 
-    def work() -> int:
-        run_training(train, backend, args.force, progress)
-        if args.force:
-            for e in evals:  # training --force removed the old evaluations with the run folders
-                assert e.state() == "new" or not e.folder.exists()
-        mg = [j for j in train if j.setting == "mg" and not j.control] if p.nashgap_share else []
-        gaps = [GapJob(j, p.nashgap_share, mmdp_partner(j, train), list(p.nashgap_params)) for j in mg]
-        evaluate_and_check(
-            evals, gaps, p.nashgap_episodes, args.eval_workers, args.eval_seed, backend, progress
-        )
+    def report() -> None:
         say("writing the report (first evaluating the greedy reference, if missing)")
         try:
-            report = run_report(
+            out = run_report(
                 runs,
                 backend,
                 args.eval_workers,
@@ -274,7 +282,10 @@ def main_job(
         except NothingToReport as e:  # one setting alone (--settings mmdp) has no pair to report yet
             say(f"trained and evaluated; no report yet: {e}")
         else:
-            summarise(report, list(dict.fromkeys(j.scenario for j in train)))
+            summarise(out, list(dict.fromkeys(j.scenario for j in job.train)))
+
+    def work() -> int:
+        main_job(job, backend, report)
         say(f"done in {(time.time() - t0) / 60:.1f} min")
         return 0
 

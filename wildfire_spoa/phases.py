@@ -158,23 +158,6 @@ def run_nashgap(gap: GapJob, episodes: int, workers: int, seed: int, backend: Ba
     )
 
 
-def evaluate_and_check(
-    evals: list[EvalJob],
-    gaps: list[GapJob],
-    nashgap_episodes: int,
-    workers: int,
-    seed: int,
-    backend: Backend,
-    progress: bool,
-) -> None:
-    """The phases after training, in their one order (the main job's and each campaign point's):
-    every run's Monte Carlo evaluation, then the Nash gap of each MG run of ``gaps``; what is
-    done is skipped."""
-    run_evaluations(evals, workers, progress, backend)
-    for gap in gaps:
-        run_nashgap(gap, nashgap_episodes, workers, seed, backend)
-
-
 def write_report(runs: str, kwargs: dict) -> Path | NothingToReport:
     """``evaluation.report.build.build_report`` over ``runs`` (the report's work, on whichever backend).
     Nothing to report comes back as a value, not raised: a backend hands a raised error back

@@ -4,10 +4,48 @@ against what is on disk before any work."""
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass, replace
 from pathlib import Path
 
-from .jobs import TRAIN_ORDER, EvalJob, JobError, TrainJob
+from .jobs import TRAIN_ORDER, EvalJob, GapJob, JobError, TrainJob, mmdp_partner
 from .settings import Settings
+
+
+@dataclass(frozen=True)
+class JobPlan:
+    """One main job's work, planned and checked: its runs to train, their evaluations, the
+    settings its Nash gaps come from, and how its phases run (workers, seed, force, bars)."""
+
+    train: list[TrainJob]
+    evals: list[EvalJob]
+    settings: Settings
+    workers: int
+    eval_seed: int = 0
+    force: bool = False
+    progress: bool = True
+
+    def gaps(self) -> list[GapJob]:
+        """The Nash gap of each MG run (not the w = 1 controls, which play the team's game), with
+        its MMDP partner among these runs; none when the settings' share is 0."""
+        p = self.settings
+        if not p.nashgap_share:
+            return []
+        mg = [j for j in self.train if j.setting == "mg" and not j.control]
+        return [GapJob(j, p.nashgap_share, mmdp_partner(j, self.train), list(p.nashgap_params)) for j in mg]
+
+    def narrowed(self, keys: set[str]) -> JobPlan:
+        """This plan with only the runs ``keys`` (``run_key``) and their evaluations."""
+        return replace(
+            self,
+            train=[j for j in self.train if j.key in keys],
+            evals=[e for e in self.evals if e.train.key in keys],
+        )
+
+
+def plan_job(args: argparse.Namespace, p: Settings) -> JobPlan:
+    """The main job's plan from its flags and settings (``plan_jobs``), checked before any work."""
+    train, evals = plan_jobs(args, p)
+    return JobPlan(train, evals, p, args.eval_workers, args.eval_seed, args.force, not args.no_progress)
 
 
 def plan_jobs(args: argparse.Namespace, p: Settings) -> tuple[list[TrainJob], list[EvalJob]]:

@@ -15,7 +15,7 @@
 #   nashgap_share: the MG runs' Nash gap (evaluation.trust.nashgap), run before the report: candidate best
 #                responses per agent trained for this share of the agent's own training; 0 or absent: none
 #   nashgap_params: -params overrides of the best responses' settings (agents/hyperparams/best_response.yml)
-#   nashgap_episodes: Monte Carlo episodes per fire of the Nash gap's evaluations
+#   nashgap_episodes: Monte Carlo episodes per fire of the Nash gap's evaluations; absent: episodes
 #   control:     also train and evaluate each scenario's w = 1 control (separate networks on the team
 #                reward, scenario <name>-w1.0): the report splits sPoA into the price of self-interest
 #                and of learning apart; absent: false

@@ -99,7 +99,7 @@ def resolve_settings(args: argparse.Namespace, presets: dict[str, dict]) -> Sett
         check_int("--save-freq", p["save_freq"], 1, error=JobError)
     check_episodes("--episodes", p["episodes"], error=JobError)
     p.setdefault("nashgap_share", 0)
-    p.setdefault("nashgap_episodes", 2)
+    p.setdefault("nashgap_episodes", p["episodes"])  # a preset without its own: its Monte Carlo episodes
     share = p["nashgap_share"]
     if isinstance(share, bool) or not isinstance(share, (int, float)) or not 0 <= share <= 1:
         raise JobError(

@@ -1,10 +1,10 @@
 """``wildfire-spoa reproduce``: the paper's whole campaign (``campaign.yaml``) as one resumable command.
 
-Every experiment is a set of main-job runs (training and Monte Carlo evaluation, exactly as
-``wildfire-spoa run`` does them, skipping what is done). The runs of all experiments train in one
-pool, and each pair (or Fig. 8 point) is evaluated as soon as its own runs are done. Then one
-report over all of them and ``results/``: the small files that a reproduction keeps in the
-repository (``results.py``), collected again after each point.
+Every experiment is one main job (``main_job.main_job``, the phase sequence of ``wildfire-spoa
+run``: training, Monte Carlo evaluations, Nash gaps, skipping what is done). The runs of all
+experiments train ahead in one pool, and each pair (or Fig. 8 point) runs its main job as soon as
+its own runs are done; its report is the one over all of them and ``results/`` (``results.py``:
+the small files that a reproduction keeps in the repository), collected again after each point.
 A ledger (``<runs>/reproduce.jsonl``) records each experiment's minutes, commit and machine.
 """
 
@@ -15,7 +15,7 @@ import json
 import shutil
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import ExitStack, closing
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -30,10 +30,10 @@ from wildfire.provenance import provenance
 from ..backends import add_backend_args, check_backend_args, make_backend
 from ..backends.base import Backend
 from ..console import guarded, say
-from ..jobs import EvalJob, GapJob, JobError, TrainJob, job_lock, mmdp_partner
-from ..main_job import run_parser
-from ..phases import evaluate_and_check, run_report, training_stream
-from ..planning import plan_jobs
+from ..jobs import EvalJob, JobError, TrainJob, job_lock
+from ..main_job import main_job, run_parser
+from ..phases import run_report, training_stream
+from ..planning import JobPlan, plan_jobs
 from ..settings import Settings, resolve_settings
 from .experiments import DEFAULT_PRESET, Campaign, Experiment, load_campaign
 
@@ -50,6 +50,13 @@ class PlannedExperiment:
     settings: Settings
     train: list[TrainJob]
     evals: list[EvalJob]
+
+    def job(self) -> JobPlan:
+        """The experiment's main job (``main_job.main_job``): its runs, evaluations and Nash gaps."""
+        a = self.run_args
+        return JobPlan(
+            self.train, self.evals, self.settings, a.eval_workers, a.eval_seed, progress=not a.no_progress
+        )
 
 
 def add_parser(sub: argparse._SubParsersAction, presets: dict[str, dict]) -> None:
@@ -396,51 +403,51 @@ def trained_in_turn(
 
 def execute(
     exp: Experiment,
+    job: JobPlan,
     a: argparse.Namespace,
-    p: Settings,
     trained: list[TrainJob],
     started: float,
-    train: list[TrainJob],
-    evals: list[EvalJob],
     backend: Backend,
-) -> bool:
-    """Evaluate one experiment's trained runs on ``backend`` (what is done is skipped), measure its
-    MG runs' Nash gap when the experiment asks, and log it in the ledger; ``trained``: the runs of
-    ``train`` that the pool trained for it, since its turn ``started``. False when nothing was left
+    report: Callable[[], bool],
+) -> bool | None:
+    """One experiment's main job (``main_job``) once the pool has trained its runs: its
+    evaluations and its MG runs' Nash gaps (what is done is skipped), a line in the ledger, then
+    ``report`` (the collection into results/), whose answer it returns; ``trained``: the runs of
+    ``job`` that the pool trained for it, since its turn ``started``. None when nothing was left
     to do."""
     from evaluation.trust import nashgap
 
-    todo_eval = [e for e in evals if e.state() != "done"]
-    gaps = [j for j in train if j.setting == "mg" and not j.control] if exp.nashgap_share else []
-    todo_gap = [j for j in gaps if not nashgap.result_file(j.folder).exists()]
+    todo_eval = [e for e in job.evals if e.state() != "done"]
+    todo_gap = [g.train for g in job.gaps() if not nashgap.result_file(g.train.folder).exists()]
     if not trained and not todo_eval and not todo_gap:
         say(f"experiment {exp.id}: every run trained and evaluated, skipped")
-        return False
+        return None
     say(
         f"experiment {exp.id} ({exp.title}): {len(trained)} runs trained, {len(todo_eval)} evaluations, "
         f"{len(todo_gap)} Nash gaps to do"
     )
-    params = list(p.nashgap_params)
-    gaps = [GapJob(j, exp.nashgap_share, mmdp_partner(j, train), params) for j in todo_gap]
-    evaluate_and_check(evals, gaps, p.episodes, a.eval_workers, a.eval_seed, backend, not a.no_progress)
-    _ledger(
-        Path(a.runs),
-        {
-            "experiment": exp.id,
-            "started": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(started)),
-            "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
-            "minutes": round((time.time() - started) / 60, 2),
-            "preset": a.preset,
-            "jobs": a.jobs,
-            "eval_workers": a.eval_workers,
-            "backend": backend.name,
-            "trained": [str(j.folder) for j in trained],
-            "evaluated": [str(e.folder) for e in todo_eval],
-            "nashgaps": [str(j.folder) for j in todo_gap],
-            **provenance(),
-        },
-    )
-    return True
+
+    def logged_then_reported() -> bool:
+        _ledger(
+            Path(a.runs),
+            {
+                "experiment": exp.id,
+                "started": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(started)),
+                "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                "minutes": round((time.time() - started) / 60, 2),
+                "preset": a.preset,
+                "jobs": a.jobs,
+                "eval_workers": a.eval_workers,
+                "backend": backend.name,
+                "trained": [str(j.folder) for j in trained],
+                "evaluated": [str(e.folder) for e in todo_eval],
+                "nashgaps": [str(j.folder) for j in todo_gap],
+                **provenance(),
+            },
+        )
+        return report()
+
+    return main_job(job, backend, logged_then_reported)
 
 
 def behaviour_states(camp: Campaign) -> dict[str, list[tuple[int, int]]]:
@@ -493,29 +500,25 @@ def _reproduce(
         if not args.collect_only:
             with closing(trained_in_turn(planned, backend, not args.no_progress)) as turns:
                 for item, trained, started, unit in turns:
-                    exp, a, p, train, evals = (
-                        item.experiment,
-                        item.run_args,
-                        item.settings,
-                        item.train,
-                        item.evals,
-                    )
+                    exp, job = item.experiment, item.job()
                     if unit is not None:  # one point of the experiment, ahead of the rest of its turn
-                        train, evals = (
-                            [j for j in train if j.key in unit],
-                            [e for e in evals if e.train.key in unit],
-                        )
-                    if execute(exp, a, p, trained, started, train, evals, backend):
+                        job = job.narrowed(unit)
+
+                    def collected(exp: Experiment = exp) -> bool:
                         try:
                             collect(args, camp, planned, backend)
-                            say(f"experiment {exp.id}: collected into {args.results}/")
-                            current = True
                         except Exception as e:  # any fault: the runs training beside it go on
                             say(
                                 f"collecting after {exp.id} failed ({type(e).__name__}: {e}); the campaign goes on, "
                                 "and collects again at its end"
                             )
-                            current = False
+                            return False
+                        say(f"experiment {exp.id}: collected into {args.results}/")
+                        return True
+
+                    done = execute(exp, job, item.run_args, trained, started, backend, collected)
+                    if done is not None:
+                        current = done
         out = Path(args.results) if current else collect(args, camp, planned, backend)
         say(
             f"results: {out / 'README.md'} (table3.csv, table3.md, figures/); done in {(time.time() - t0) / 60:.1f} min"

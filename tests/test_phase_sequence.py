@@ -1,0 +1,117 @@
+"""The main job's one phase sequence (``main_job.main_job``): its order, its Nash gaps, and
+``reproduce`` running it per experiment, with the ledger line ahead of the collection."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+import wildfire_spoa.main_job as mj
+from wildfire_spoa.campaign import reproduce as rp
+from wildfire_spoa.campaign.experiments import parse_campaign
+from wildfire_spoa.jobs import EvalJob, TrainJob
+from wildfire_spoa.planning import JobPlan
+
+
+def _jobs(runs: Path) -> tuple[list[TrainJob], list[EvalJob]]:
+    """Scenario 1's MMDP run, its MG run and its w = 1 control (not trained: plan objects only)."""
+
+    def make(sc: str, setting: str, control: bool = False) -> TrainJob:
+        return TrainJob(sc, setting, 0, runs, 1024, "quick", 512, control=control)
+
+    train = [make("scenario1", "mmdp"), make("scenario1", "mg"), make("scenario1-w1.0", "mg", control=True)]
+    return train, [EvalJob(j, 4) for j in train]
+
+
+def _settings(share: float) -> SimpleNamespace:
+    return SimpleNamespace(nashgap_share=share, nashgap_params=("n_envs:4",), nashgap_episodes=3, episodes=7)
+
+
+def _record_phases(monkeypatch, events: list) -> None:
+    """Each phase of ``main_job`` replaced by a line in ``events``."""
+    monkeypatch.setattr(
+        mj,
+        "run_training",
+        lambda train, backend, force, progress: events.append(("train", [j.key for j in train])),
+    )
+    monkeypatch.setattr(
+        mj,
+        "run_evaluations",
+        lambda evals, workers, progress, backend: events.append(("eval", [e.train.key for e in evals])),
+    )
+    monkeypatch.setattr(
+        mj,
+        "run_nashgap",
+        lambda gap, episodes, workers, seed, backend: events.append(
+            ("gap", gap.train.key, gap.share, episodes)
+        ),
+    )
+
+
+def test_the_phases_run_in_their_one_order_and_the_report_answers(tmp_path, monkeypatch):
+    events: list = []
+    _record_phases(monkeypatch, events)
+    train, evals = _jobs(tmp_path)
+    job = JobPlan(train, evals, _settings(0.2), workers=1)
+    out = mj.main_job(job, SimpleNamespace(), lambda: events.append(("report",)) or "the report")
+    keys = [j.key for j in train]
+    assert out == "the report"
+    assert events == [
+        ("train", keys),
+        ("eval", keys),
+        ("gap", "scenario1/mg/seed0", 0.2, 3),  # the control plays the team's game: no Nash gap
+        ("report",),
+    ]
+
+
+def test_no_nash_gap_without_a_share_and_a_plan_narrows_to_one_point(tmp_path):
+    train, evals = _jobs(tmp_path)
+    assert JobPlan(train, evals, _settings(0), workers=1).gaps() == []
+    job = JobPlan(train, evals, _settings(0.1), workers=1)
+    (gap,) = job.gaps()
+    assert (gap.train.key, gap.share, gap.params, gap.mmdp) == ("scenario1/mg/seed0", 0.1, ["n_envs:4"], None)
+    point = job.narrowed({"scenario1/mmdp/seed0"})
+    assert [j.key for j in point.train] == [e.train.key for e in point.evals] == ["scenario1/mmdp/seed0"]
+    assert point.gaps() == []
+
+
+def test_reproduce_runs_the_main_job_per_experiment_and_logs_before_it_collects(tmp_path, monkeypatch):
+    """A campaign point runs the same phases as ``wildfire-spoa run`` (its Nash gap with the
+    preset's Nash-gap episodes, not its Monte Carlo ones); its ledger line is written before the
+    collection, which reads the ledger, and the collection's answer comes back."""
+    events: list = []
+    _record_phases(monkeypatch, events)
+    runs = tmp_path / "runs"
+    train, evals = _jobs(runs)
+    camp = parse_campaign(
+        {
+            "experiments": [{"id": "table3", "title": "Table 3", "scenarios": ["scenario1"]}],
+            "paper": {
+                "table3": {"scenario1": {"epoa": 1.22, "dpoa_mean": 0.10, "dpoa_std": 0.16, "dpoa_max": 0.85}}
+            },
+        }
+    )
+    a = argparse.Namespace(
+        runs=str(runs), preset="tiny", jobs=2, eval_workers=1, eval_seed=0, no_progress=True
+    )
+    item = rp.PlannedExperiment(camp.experiments[0], a, _settings(0.2), train, evals)
+
+    def report() -> bool:
+        ledger = rp.read_ledger(runs)
+        events.append(("report", [e["experiment"] for e in ledger]))
+        return False
+
+    backend = SimpleNamespace(name="local")
+    assert rp.execute(camp.experiments[0], item.job(), a, train, 0.0, backend, report) is False
+    keys = [j.key for j in train]
+    assert events == [
+        ("train", keys),
+        ("eval", keys),
+        ("gap", "scenario1/mg/seed0", 0.2, 3),
+        ("report", ["table3"]),
+    ]
+    (line,) = rp.read_ledger(runs)
+    assert line["nashgaps"] == [str(runs / "scenario1/mg/seed0")] and line["preset"] == "tiny"
+    assert json.loads((runs / rp.LEDGER).read_text())["trained"] == [str(j.folder) for j in train]
