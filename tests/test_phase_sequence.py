@@ -8,6 +8,8 @@ import json
 from pathlib import Path
 from types import SimpleNamespace
 
+import pytest
+
 import wildfire_spoa.main_job as mj
 from wildfire_spoa.campaign import reproduce as rp
 from wildfire_spoa.campaign.experiments import parse_campaign
@@ -115,3 +117,41 @@ def test_reproduce_runs_the_main_job_per_experiment_and_logs_before_it_collects(
     (line,) = rp.read_ledger(runs)
     assert line["nashgaps"] == [str(runs / "scenario1/mg/seed0")] and line["preset"] == "tiny"
     assert json.loads((runs / rp.LEDGER).read_text())["trained"] == [str(j.folder) for j in train]
+
+
+def test_a_nash_gap_of_other_settings_is_refused_when_planned(tmp_path):
+    """An MG run whose Nash-gap folder was measured with another share, episodes or seed is refused
+    at the plan, naming each difference and the folder; the same settings, or --force, pass."""
+    from wildfire_spoa.jobs import JobError
+    from wildfire_spoa.planning import check_nash_gaps
+
+    train, evals = _jobs(tmp_path)
+    out = train[1].folder / "nashgap"
+    out.mkdir(parents=True)
+    (out / "settings.json").write_text(json.dumps({"share": 0.1, "episodes": 3, "seed": 0}))
+    check_nash_gaps(JobPlan(train, evals, _settings(0.1), workers=1))  # its own settings
+    with pytest.raises(JobError) as e:
+        check_nash_gaps(JobPlan(train, evals, _settings(0.2), workers=1, eval_seed=4))
+    msg = str(e.value)
+    assert "--nashgap-share 0.1 -> 0.2" in msg and "--eval-seed 0 -> 4" in msg and str(out) in msg
+    assert "--nashgap-episodes" not in msg  # the episodes agree
+    check_nash_gaps(JobPlan(train, evals, _settings(0.2), workers=1, force=True))  # --force trains it again
+
+
+def test_the_main_job_refuses_another_share_than_its_finished_nash_gap_before_any_work(
+    tiny_job, tmp_path, capsys
+):
+    import shutil
+
+    from wildfire_spoa.cli import main
+
+    from helpers import TINY_JOB
+
+    runs = shutil.copytree(tiny_job, tmp_path / "runs")
+    settings = runs / "scenario1" / "mg" / "seed0" / "nashgap" / "settings.json"
+    before = settings.read_text()
+    share = json.loads(before)["share"]
+    assert main(["run", "scenario1", *TINY_JOB, "--runs", str(runs), "--nashgap-share", "0.25"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and f"--nashgap-share {share} -> 0.25" in err
+    assert settings.read_text() == before

@@ -45,7 +45,35 @@ class JobPlan:
 def plan_job(args: argparse.Namespace, p: Settings) -> JobPlan:
     """The main job's plan from its flags and settings (``plan_jobs``), checked before any work."""
     train, evals = plan_jobs(args, p)
-    return JobPlan(train, evals, p, args.eval_workers, args.eval_seed, args.force, not args.no_progress)
+    job = JobPlan(train, evals, p, args.eval_workers, args.eval_seed, args.force, not args.no_progress)
+    check_nash_gaps(job)
+    return job
+
+
+NASHGAP_FLAGS = {"share": "--nashgap-share", "episodes": "--nashgap-episodes", "seed": "--eval-seed"}
+
+
+def check_nash_gaps(job: JobPlan) -> None:
+    """Refuse, before any work, an MG run whose Nash-gap folder was measured with another share,
+    number of episodes or seed than this job asks: a finished one would be kept as if it were this
+    job's, and a partial one refused only after the training and the evaluations."""
+    from evaluation.trust.nashgap import default_out, recorded_settings
+
+    if job.force:  # training again removes the runs' folders, their Nash gaps with them
+        return
+    asked = lambda g: {"share": g.share, "episodes": job.settings.nashgap_episodes, "seed": job.eval_seed}  # noqa: E731
+    for g in job.gaps():
+        out = default_out(g.train.folder)
+        old = recorded_settings(out)
+        if old is None:
+            continue
+        diff = [(k, old.get(k), v) for k, v in asked(g).items() if old.get(k) != v]
+        if diff:
+            raise JobError(
+                f"{out} holds a Nash gap of other settings than this job asks (the folder's -> the asked: "
+                + "; ".join(f"{NASHGAP_FLAGS[k]} {a} -> {b}" for k, a, b in diff)
+                + f"): ask for the folder's settings to keep it, or move {out} away to measure it again"
+            )
 
 
 def plan_jobs(args: argparse.Namespace, p: Settings) -> tuple[list[TrainJob], list[EvalJob]]:

@@ -39,6 +39,7 @@ from .nashgap_stats import LOWER_BOUND_NOTE, choose, gap_statistics, paired_gain
 NASHGAP_FORMAT = "wildfire-spoa/nashgap-v2"
 RESULT, TABLE = "nashgap.json", "nashgap.csv"  # in the Nash gap's folder: the summary and per-fire gains
 CANDIDATES_CSV = "candidates.csv"  # every candidate's gain on the selection stream
+SETTINGS_FILE = "settings.json"  # the settings it is measured with: what a resume must match
 SETTINGS_KEYS = (  # what must match to resume; not "run", the folder, which may have been moved
     "format",
     "weights_sha256",
@@ -369,14 +370,22 @@ def plan(
     )
 
 
+def recorded_settings(out: Path) -> dict | None:
+    """The settings that the Nash-gap folder ``out`` was measured with ({} when unreadable), or
+    None when it holds none."""
+    sp = Path(out) / SETTINGS_FILE
+    if not sp.exists():
+        return None
+    try:
+        return json.loads(sp.read_text())
+    except ValueError:
+        return {}
+
+
 def _check_resumable(out: Path, settings: dict) -> None:
     """Refuse an ``out`` that holds a Nash gap of other settings."""
-    sp = out / "settings.json"
-    if sp.exists():
-        try:
-            old = json.loads(sp.read_text())
-        except ValueError:
-            old = {}
+    old = recorded_settings(out)
+    if old is not None:
         diff = [k for k in SETTINGS_KEYS if old.get(k) != settings[k]]
         if diff:
             raise NashGapError(
@@ -443,7 +452,7 @@ def run(p: Plan, scheduler: Scheduler | None = None) -> dict[str, Any]:
     from agents.inference.policy_format import load_policy
 
     backend = scheduler or Serial()
-    atomic_write_json(p.out / "settings.json", p.settings)
+    atomic_write_json(p.out / SETTINGS_FILE, p.settings)
     frozen = load_policy(p.run)
     jobs = [j for i in p.agents for j in p.candidates(i)]
     works = [Work(f"best response {j.label}", train_candidate, (j, p.config, frozen)) for j in jobs]

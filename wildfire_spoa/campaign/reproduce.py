@@ -33,7 +33,7 @@ from ..console import guarded, say
 from ..jobs import EvalJob, JobError, TrainJob, job_lock
 from ..main_job import main_job, run_parser
 from ..phases import run_report, training_stream
-from ..planning import JobPlan, plan_jobs
+from ..planning import JobPlan, check_nash_gaps, plan_jobs
 from ..settings import Settings, resolve_settings
 from .experiments import DEFAULT_PRESET, Campaign, Experiment, load_campaign
 
@@ -195,6 +195,8 @@ def plan(
     ]
     out = deferred_to_borrowers(out, collected, still_open)
     check_partners(out, Path(args.runs))
+    for x in out:
+        check_nash_gaps(x.job())
     if not args.replace_kept:
         check_kept_rows(out, args, presets)
     return camp, out
