@@ -68,6 +68,19 @@ def test_the_phases_run_in_their_one_order_and_the_report_answers(tmp_path, monk
     ]
 
 
+def test_the_log_says_how_long_each_phase_took(tmp_path, monkeypatch, capsys):
+    _record_phases(monkeypatch, [])
+    train, evals = _jobs(tmp_path)
+    for share, phases in (
+        (0.2, ["training", "evaluation", "Nash gap", "report"]),
+        (0, ["training", "evaluation", "report"]),
+    ):
+        mj.main_job(JobPlan(train, evals, _settings(share), workers=1), SimpleNamespace(), lambda: None)
+        lines = capsys.readouterr().out.splitlines()
+        assert [line.split("] ")[1].rsplit(": ", 1)[0] for line in lines] == phases
+        assert all(line.endswith(" min") and float(line.rsplit(" ", 2)[1]) >= 0 for line in lines)
+
+
 def test_no_nash_gap_without_a_share_and_a_plan_narrows_to_one_point(tmp_path):
     train, evals = _jobs(tmp_path)
     assert JobPlan(train, evals, _settings(0), workers=1).gaps() == []

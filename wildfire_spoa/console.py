@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 from .jobs import JobError
 
@@ -11,6 +13,14 @@ from .jobs import JobError
 def say(msg: str) -> None:
     """A line of the main job's log."""
     print(f"[wildfire-spoa] {msg}", flush=True)
+
+
+@contextmanager
+def timed(phase: str) -> Iterator[None]:
+    """Say how long ``phase`` took once it ends, so that a job's log shows where its time went."""
+    t0 = time.monotonic()
+    yield
+    say(f"{phase}: {(time.monotonic() - t0) / 60:.1f} min")
 
 
 def guarded(work: Callable[[], int]) -> int:

@@ -20,7 +20,7 @@ from wildfire.files import check_writable, first_missing
 
 from .backends import add_backend_args, make_backend
 from .backends.base import Backend
-from .console import guarded, say
+from .console import guarded, say, timed
 from .jobs import TRAIN_ORDER, JobError, job_lock
 from .phases import run_evaluations, run_nashgap, run_report, run_training
 from .planning import JobPlan, plan_job
@@ -238,14 +238,19 @@ def main_job(job: JobPlan, backend: Backend, report: Callable[[], R]) -> R:
     skipped, what was cut resumes. ``wildfire-spoa run`` reports on its runs folder; ``reproduce``
     calls it per experiment (or point of one) once its training pool has the runs, and collects
     results/ as its report."""
-    run_training(job.train, backend, job.force, job.progress)
+    with timed("training"):
+        run_training(job.train, backend, job.force, job.progress)
     if job.force:
         for e in job.evals:  # training --force removed the old evaluations with the run folders
             assert e.state() == "new" or not e.folder.exists()
-    run_evaluations(job.evals, job.workers, job.progress, backend)
-    for gap in job.gaps():
-        run_nashgap(gap, job.settings.nashgap_episodes, job.workers, job.eval_seed, backend)
-    return report()
+    with timed("evaluation"):
+        run_evaluations(job.evals, job.workers, job.progress, backend)
+    if gaps := job.gaps():
+        with timed("Nash gap"):
+            for gap in gaps:
+                run_nashgap(gap, job.settings.nashgap_episodes, job.workers, job.eval_seed, backend)
+    with timed("report"):
+        return report()
 
 
 def _run(args: argparse.Namespace, job: JobPlan, backend: Backend) -> int:
