@@ -18,6 +18,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -178,6 +179,9 @@ def cluster(tmp_path_factory):
     run with ``--block`` so that stopping them (by their pid) takes their daemons down, and no
     other Ray on the machine is touched."""
     tmp = tmp_path_factory.mktemp("ray")
+    # Ray's sockets live under its temp dir, and an AF_UNIX path has at most 107 bytes: pytest's
+    # per-worker tmp paths are too deep, so the sessions go to a short folder of their own
+    sessions = Path(tempfile.mkdtemp(prefix="wf-ray-"))
     port = free_port()
     common = [
         "--num-cpus",
@@ -200,7 +204,7 @@ def cluster(tmp_path_factory):
                 str(port),
                 "--include-dashboard=false",
                 "--temp-dir",
-                str(tmp / "r"),
+                str(sessions),
                 *common,
             ],
             env=env(),
@@ -232,6 +236,7 @@ def cluster(tmp_path_factory):
                 p.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 p.kill()
+        shutil.rmtree(sessions, ignore_errors=True)
 
 
 @pytest.mark.slow  # two tiny jobs (local, then a local Ray instance)
