@@ -21,9 +21,9 @@
 #                and of learning apart; absent: false
 #   train_args:  extra flags passed to agents.train as they are
 quick:
-  description: about 40 minutes on a 2-core machine (MG and MMDP side by side, both warm-started from the greedy firefighter; the MG side's Nash gap)
+  description: 20 to 30 minutes on a 2-core machine, by the machine (MG and MMDP side by side, both warm-started from the greedy firefighter; the MG side's Nash gap)
   block: {mg: warm-mg, mmdp: warm}
-  timesteps: 5500000
+  timesteps: 4000000
   episodes: 200
   seeds: [0]
   pairing: pooled
