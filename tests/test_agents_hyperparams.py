@@ -1,9 +1,9 @@
-"""Hyperparameter schedules: rl-zoo's ``lin_<x>`` for learning rate and clip range."""
+"""Hyperparameter overrides and schedules: rl-zoo's ``lin_<x>`` for learning rate and clip range."""
 
 import pytest
 from stable_baselines3 import PPO
 
-from agents.hyperparams import HyperparamError, resolve, sb3_kwargs, validate
+from agents.hyperparams import HyperparamError, parse_override, resolve, sb3_kwargs, validate
 
 
 def test_linear_learning_rate_decays_from_start_to_zero():
@@ -20,3 +20,19 @@ def test_bad_schedules_are_refused_with_the_value(value):
     hp = resolve("scenario1", "mmdp", "quick", [f"learning_rate:{value}"])
     with pytest.raises(HyperparamError, match=f"learning_rate = '{value}' is invalid"):
         validate(hp)
+
+
+@pytest.mark.parametrize(
+    ("item", "value"), [("learning_rate:3e-5", 3e-5), ("ent_coef:1E-2", 0.01), ("x:-2.5e+3", -2500.0)]
+)
+def test_a_number_in_exponent_form_is_a_number(item, value):
+    key, got = parse_override(item)
+    assert key == item.split(":")[0] and isinstance(got, float) and got == pytest.approx(value)
+    hp = resolve("scenario1", "mmdp", "quick", ["learning_rate:3e-5"])
+    validate(hp)  # refused as the string '3e-5' before
+    assert hp["learning_rate"] == pytest.approx(3e-5)
+
+
+def test_a_string_that_only_looks_like_a_number_stays_a_string():
+    assert parse_override("policy:e5") == ("policy", "e5")
+    assert parse_override("learning_rate:lin_1e-3") == ("learning_rate", "lin_1e-3")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import re
 from pathlib import Path
 from typing import Any
 
@@ -34,9 +35,14 @@ def load_blocks(path: str | Path = DEFAULT_FILE) -> dict[str, dict]:
     return blocks
 
 
+# a number in exponent form without a dot, such as 3e-5: YAML 1.1 (PyYAML) reads it as a string
+_EXPONENT_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
 def parse_override(item: str) -> tuple[str, Any]:
-    """``key:value`` with the value read as YAML (``lr:1e-3``, ``policy_kwargs:{net_arch: [64]}``,
-    ``policy_kwargs.net_arch:[64]``)."""
+    """``key:value`` with the value read as YAML (``learning_rate:1e-3``,
+    ``policy_kwargs:{net_arch: [64]}``, ``policy_kwargs.net_arch:[64]``); a number written as
+    ``3e-5`` is a number, as it is on a command line, though YAML 1.1 makes it a string."""
     if ":" not in item:
         raise HyperparamError(f"-params {item!r} is invalid: expected key:value")
     key, _, raw = item.partition(":")
@@ -46,6 +52,8 @@ def parse_override(item: str) -> tuple[str, Any]:
         value = yaml.safe_load(raw)
     except yaml.YAMLError as e:
         raise HyperparamError(f"-params {item!r}: value {raw!r} is not valid YAML ({e})") from None
+    if isinstance(value, str) and _EXPONENT_NUMBER.fullmatch(value.strip()):
+        value = float(value)
     return key, value
 
 
