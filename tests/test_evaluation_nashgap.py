@@ -180,6 +180,28 @@ TINY_BR = ["-params", "n_envs:4", "n_steps:32", "batch_size:64"]  # a rollout of
 
 
 @pytest.mark.slow  # the tiny run (20 s), four short best responses and their evaluations
+def test_both_fine_tunes_start_from_the_agents_own_policy_at_their_own_rates(tiny_run, tmp_path):
+    from evaluation.trust import nashgap
+    from evaluation.trust.best_responses import KINDS
+
+    p = nashgap.plan(tiny_run, 0.5, 2, out=tmp_path / "ng")
+    assert p.kinds == [k for k in KINDS if k != "mmdp"]  # every kind by default, mmdp only with --mmdp
+    for agent in (0, 1):
+        jobs = {j.kind: j for j in p.candidates(agent)}
+        fast, slow = jobs["finetune"], jobs["finetune_slow"]
+        assert fast.start == slow.start == tiny_run / f"agent{agent}" and jobs["scratch"].start is None
+        assert slow.hp["learning_rate"] < fast.hp["learning_rate"]
+        assert {k: v for k, v in slow.hp.items() if k != "learning_rate"} == {
+            k: v for k, v in fast.hp.items() if k != "learning_rate"
+        }
+        # a kind's seed is its index in KINDS: the older kinds keep the seeds they had
+        assert [jobs[k].seed for k in ("finetune", "scratch", "finetune_slow")] == [
+            10 * agent,
+            10 * agent + 2,
+            10 * agent + 3,
+        ]
+
+
 def test_resume_reuses_what_is_done(tiny_run, tmp_path, capsys):
     out = tmp_path / "ng"
     # the tiny run trained 1024 agent-steps, 512 per agent: a share of 0.5 is 256, milestones 128 and 256

@@ -75,7 +75,7 @@ def test_every_promised_file_is_there(finished):
     # the MG run's Nash gap, where the report reads it, and in Table 3
     nash = json.loads((finished / "scenario1" / "mg" / "seed0" / "nashgap" / "nashgap.json").read_text())
     assert nash["budget"] == 256 and nash["episodes"] == 2 and len(nash["agents"]) == 2
-    assert nash["kinds"] == ["finetune", "mmdp", "scratch"]  # the MMDP run of the job starts the mmdp ones
+    assert nash["kinds"] == ["finetune", "mmdp", "scratch", "finetune_slow"]  # the job's MMDP run starts mmdp
     t3 = pd.read_csv(rep / TABLE3_CSV).iloc[0]
     np.testing.assert_allclose(t3.nashconv, nash["nashconv"]["value"], atol=1e-6)  # the CSV keeps 6 decimals
     for setting, sharing in (("mg", "separate"), ("mmdp", "shared")):

@@ -45,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         choices=nashgap.KINDS,
         default=None,
-        help="the trained candidates (none: finetune and scratch, and mmdp with --mmdp); the unchanged policy always is one",
+        help="the trained candidates (none: every kind, mmdp only with --mmdp); the unchanged policy always is one",
     )
     ap.add_argument(
         "--agents",

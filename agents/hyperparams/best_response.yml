@@ -27,6 +27,13 @@ finetune: &finetune
   ent_coef: 0.0
   target_kl: 0.02
 
+# From the agent's own policy at a third of that rate: near a converged policy the first updates at
+# finetune's rate lose more than a small gain is worth, so this one keeps its start and finds small
+# gains; finetune travels further, towards large ones (record `nashgap fine-tune rate`).
+finetune_slow:
+  <<: *finetune
+  learning_rate: 1.0e-4
+
 # From the MMDP team's shared network (its actor and value, trained on the team reward): the same
 # fine-tuning, towards agent i's own reward.
 mmdp:

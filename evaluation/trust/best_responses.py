@@ -1,8 +1,9 @@
 """The Nash gap's candidate deviations of one agent: PPO best responses of several kinds, each
 kept at several points of its budget.
 
-Kinds (``KINDS``): ``finetune`` starts from the agent's own policy (the run's ``agent{i}`` state),
-``mmdp`` from the MMDP team's shared network, ``scratch`` from a fresh one. Each trains on agent
+Kinds (``KINDS``): ``finetune`` and ``finetune_slow`` (the same at a lower rate, which keeps a
+converged start) start from the agent's own policy (the run's ``agent{i}`` state), ``mmdp`` from
+the MMDP team's shared network, ``scratch`` from a fresh one. Each trains on agent
 i's own MG reward against the others' frozen policies with its block of
 ``agents/hyperparams/best_response.yml`` (the run's network and discount kept), and exports the
 deviation (the frozen joint policy with agent i's actor replaced) at each ``MILESTONES`` share of
@@ -22,7 +23,9 @@ from agents.hyperparams import DEFAULT_FILE
 from agents.run_folder import GAME, TENSORBOARD
 from wildfire.files import atomic_write_json, read_json
 
-KINDS = ("finetune", "mmdp", "scratch")  # the trained kinds, in the order they are tried
+# the trained kinds, in the order they are tried; a kind's index seeds it, so new kinds go last
+KINDS = ("finetune", "mmdp", "scratch", "finetune_slow")
+OWN_START = ("finetune", "finetune_slow")  # the kinds that start from the agent's own policy
 UNCHANGED = "unchanged"  # the agent's own policy: a candidate with gain 0 by construction
 MILESTONES = (0.25, 0.5, 1.0)  # shares of a candidate's budget at which it is a deviation
 BLOCKS_FILE = DEFAULT_FILE.with_name("best_response.yml")

@@ -33,7 +33,7 @@ from wildfire.checks import check_episodes, check_int
 from wildfire.files import atomic_write_json, atomic_write_text, check_writable, read_json
 
 from ..scheduling import Scheduler, Serial, Work
-from .best_responses import KINDS, UNCHANGED, CandidateJob, kind_hyperparams, say, train_candidate
+from .best_responses import KINDS, OWN_START, UNCHANGED, CandidateJob, kind_hyperparams, say, train_candidate
 from .nashgap_stats import LOWER_BOUND_NOTE, choose, gap_statistics, paired_gain
 
 NASHGAP_FORMAT = "wildfire-spoa/nashgap-v2"
@@ -112,7 +112,8 @@ class Plan:
 
     def candidates(self, agent: int) -> list[CandidateJob]:
         """Agent ``agent``'s trained candidates, one per kind."""
-        starts = {"finetune": self.run / f"agent{agent}", "mmdp": self.mmdp / "model" if self.mmdp else None}
+        starts = {kind: self.run / f"agent{agent}" for kind in OWN_START}
+        starts["mmdp"] = self.mmdp / "model" if self.mmdp else None
         return [
             CandidateJob(
                 agent,
@@ -306,8 +307,8 @@ def plan(
     hyperparams: Sequence[str] = (),
     agents: Sequence[int] | None = None,
 ) -> Plan:
-    """The Nash gap of MG run ``run``: candidates of ``kinds`` (none: ``finetune`` and ``scratch``,
-    and ``mmdp`` when ``mmdp``, an MMDP run of the same game, is given) trained for ``share`` of
+    """The Nash gap of MG run ``run``: candidates of ``kinds`` (none: every kind of ``KINDS``, ``mmdp``
+    only when ``mmdp``, an MMDP run of the same game, is given) trained for ``share`` of
     each agent's own training, ``episodes`` per fire on the report stream (``selection_episodes``
     on the selection one; none: as many), for ``agents`` (none: every one; fewer give a NashConv over
     those alone, a lower bound still). Every input and folder is checked before any work
