@@ -179,13 +179,12 @@ def read_result(out: Path) -> tuple[dict, pd.DataFrame]:
 TINY_BR = ["-params", "n_envs:4", "n_steps:32", "batch_size:64"]  # a rollout of 128 agent-steps of agent i
 
 
-@pytest.mark.slow  # the tiny run (20 s), four short best responses and their evaluations
 def test_both_fine_tunes_start_from_the_agents_own_policy_at_their_own_rates(tiny_run, tmp_path):
     from evaluation.trust import nashgap
     from evaluation.trust.best_responses import KINDS
 
-    p = nashgap.plan(tiny_run, 0.5, 2, out=tmp_path / "ng")
-    assert p.kinds == [k for k in KINDS if k != "mmdp"]  # every kind by default, mmdp only with --mmdp
+    p = nashgap.plan(tiny_run, 0.5, 2, out=tmp_path / "ng", hyperparams=TINY_BR[1:])
+    assert list(p.kinds) == [k for k in KINDS if k != "mmdp"]  # every kind by default, mmdp only with --mmdp
     for agent in (0, 1):
         jobs = {j.kind: j for j in p.candidates(agent)}
         fast, slow = jobs["finetune"], jobs["finetune_slow"]
@@ -202,6 +201,7 @@ def test_both_fine_tunes_start_from_the_agents_own_policy_at_their_own_rates(tin
         ]
 
 
+@pytest.mark.slow  # the tiny run (20 s), four short best responses and their evaluations
 def test_resume_reuses_what_is_done(tiny_run, tmp_path, capsys):
     out = tmp_path / "ng"
     # the tiny run trained 1024 agent-steps, 512 per agent: a share of 0.5 is 256, milestones 128 and 256
