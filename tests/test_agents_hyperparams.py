@@ -28,9 +28,14 @@ def test_bad_schedules_are_refused_with_the_value(value):
 def test_a_number_in_exponent_form_is_a_number(item, value):
     key, got = parse_override(item)
     assert key == item.split(":")[0] and isinstance(got, float) and got == pytest.approx(value)
+
+
+def test_an_exponent_rate_is_valid_at_the_top_and_inside_a_mapping():
     hp = resolve("scenario1", "mmdp", "quick", ["learning_rate:3e-5"])
     validate(hp)  # refused as the string '3e-5' before
     assert hp["learning_rate"] == pytest.approx(3e-5)
+    _, nested = parse_override("warm_start:{learning_rate: 1e-3, epochs: [2, 5e0]}")
+    assert nested == {"learning_rate": pytest.approx(1e-3), "epochs": [2, pytest.approx(5.0)]}
 
 
 def test_a_string_that_only_looks_like_a_number_stays_a_string():

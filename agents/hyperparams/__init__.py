@@ -35,25 +35,29 @@ def load_blocks(path: str | Path = DEFAULT_FILE) -> dict[str, dict]:
     return blocks
 
 
-# a number in exponent form without a dot, such as 3e-5: YAML 1.1 (PyYAML) reads it as a string
-_EXPONENT_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+class _OverrideLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, reading a number in exponent form without a dot (``3e-5``) as a float,
+    as YAML 1.2 and a command line do; YAML 1.1 makes it a string, at any depth of a value."""
+
+
+_OverrideLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$"), list("-+0123456789.")
+)
 
 
 def parse_override(item: str) -> tuple[str, Any]:
     """``key:value`` with the value read as YAML (``learning_rate:1e-3``,
     ``policy_kwargs:{net_arch: [64]}``, ``policy_kwargs.net_arch:[64]``); a number written as
-    ``3e-5`` is a number, as it is on a command line, though YAML 1.1 makes it a string."""
+    ``3e-5`` is a number, here and inside a mapping or list (``_OverrideLoader``)."""
     if ":" not in item:
         raise HyperparamError(f"-params {item!r} is invalid: expected key:value")
     key, _, raw = item.partition(":")
     if not key:
         raise HyperparamError(f"-params {item!r} is invalid: empty key")
     try:
-        value = yaml.safe_load(raw)
+        value = yaml.load(raw, Loader=_OverrideLoader)  # a SafeLoader: no objects built
     except yaml.YAMLError as e:
         raise HyperparamError(f"-params {item!r}: value {raw!r} is not valid YAML ({e})") from None
-    if isinstance(value, str) and _EXPONENT_NUMBER.fullmatch(value.strip()):
-        value = float(value)
     return key, value
 
 
