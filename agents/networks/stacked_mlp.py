@@ -2,7 +2,8 @@
 
 Each SB3 parameter becomes one tensor with a leading agent axis, so a forward of every agent is
 one batched product per layer; the one-hot first layer is a sum of weight rows per agent
-(``agents.kernels.onehot_linear``), exact forward and backward. Any subset of the agents can be
+(``agents.kernels.onehot_linear``), exact forward and backward; tanh runs in numpy, as in the
+agents' own SB3 networks (``agents.kernels.blas_layers``). Any subset of the agents can be
 run (the others get zero gradients), as the team learner does once some agents stopped.
 """
 
@@ -14,6 +15,7 @@ import numpy as np
 import torch as th
 from torch import nn
 
+from ..kernels.blas_layers import BlasTanh
 from ..kernels.csr import CSR, extract_csr
 from ..kernels.onehot_linear import OneHotLinear, gather_tables, rows_backward, rows_forward
 
@@ -67,7 +69,8 @@ class StackedActorCritic:
         ext = p0.mlp_extractor
         if type(p0.features_extractor).__name__ != "FlattenExtractor" or not p0.share_features_extractor:
             raise ValueError("the team learner serves MLP policies (OneHotMlpPolicy or MlpPolicy)")
-        self.activation = p0.activation_fn()
+        act = p0.activation_fn()
+        self.activation = BlasTanh() if type(act) is nn.Tanh else act  # numpy's tanh, as the SB3 nets
         self.names = [n for n, _ in p0.named_parameters()]
         self.params = {
             n: th.stack([dict(p.named_parameters())[n].detach() for p in policies])
