@@ -41,8 +41,8 @@ def test_shipped_campaign_loads_and_converts_the_papers_coordinates():
     # Fig. 8's five points and the w = 1 control are MG runs of its own, one per w, beside one MMDP run
     fig8_w = [load_scenario(s).altruism_weight for s in camp.by_id("fig8").scenarios]
     assert fig8_w == [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
-    # Table 3's MG runs get a Nash gap: best responses of a fifth of each agent's budget
-    assert camp.by_id("table3").nashgap_share == 0.2 and camp.by_id("fig4").nashgap_share == 0.1
+    # every experiment's MG runs get a Nash gap: candidates of a tenth of each agent's budget each
+    assert all(e.nashgap_share == 0.1 for e in camp.experiments)
     # Fig. 5 and Fig. 6 are each one figure of their scenarios' heatmaps side by side
     assert [(e.id, e.heatmaps) for e in camp.experiments if e.heatmaps] == [
         ("table3", "fig5_spoa"),

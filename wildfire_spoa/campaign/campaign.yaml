@@ -12,9 +12,10 @@
 #              MMDP run, whose reward does not read the altruism weight
 #   behaviour_states: behaviour metrics (Sec. V.C) at these initial fires, in the paper's coordinates
 #   nashgap_share: (every experiment with MG runs: the long preset warm-starts them, which the job
-#              accepts only with their Nash gap) the Nash gap of each MG run (evaluation.trust.nashgap), after its evaluation: a best
-#              response per agent trained for this share of the agent's own training budget, warm-
-#              started from its policy, and evaluated with the preset's episodes per fire
+#              accepts only with their Nash gap) the Nash gap of each MG run (evaluation.trust.nashgap),
+#              after its evaluation: each candidate best response of each agent (every kind of
+#              evaluation.trust.nashgap.KINDS) trained for this share of the agent's own training
+#              budget, and evaluated with the preset's Nash-gap episodes per fire
 #   curves:    plotted as learning curves over its seeds (Fig. 4): a run whose curve results/ lacks
 #              is trained again here (default: false)
 #   heatmaps:  one figure of the experiment's sPoA heatmaps side by side, results/figures/<heatmaps>.png,
@@ -28,7 +29,7 @@ experiments:
     scenarios: [scenario1, scenario2, scenario3, scenario4, scenario5]
     seeds: [0, 1, 2]
     mmdp_seeds: [0]
-    nashgap_share: 0.2
+    nashgap_share: 0.1
     heatmaps: fig5_spoa
   - id: fig9_10
     title: Fig. 9 and 10, behaviour metrics of scenario 3 at a low- and a high-sPoA fire
