@@ -65,3 +65,22 @@ def test_a_kept_checkpoint_holds_the_newest_one_with_its_manifest(tiny_runs, tmp
     assert check_kept(dest) == [] and "config.json" in manifest["sha256"]
     drop_checkpoint(tmp_path / "results", "scenario1/mg/seed0")
     assert not dest.exists()
+
+
+def test_every_run_kept_in_the_repository_matches_its_manifest_within_the_budget():
+    """Each folder of results/models and results/checkpoints is intact (every file its manifest
+    names has that sha256, and no file is there unnamed), and the kept weights fit their budgets:
+    100 MB of finished runs in all, 50 MB of checkpoints (the most one submission may add)."""
+    from pathlib import Path
+
+    results = Path(__file__).resolve().parents[1] / "results"
+    sizes = {"models": 0, "checkpoints": 0}
+    for part in sizes:
+        for manifest in sorted((results / part).rglob(MANIFEST)):
+            folder = manifest.parent
+            assert check_kept(folder) == [], folder
+            named = set(json.loads(manifest.read_text())["sha256"]) | {MANIFEST}
+            present = {p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
+            assert present == named, folder
+            sizes[part] += sum((folder / n).stat().st_size for n in named)
+    assert sizes["models"] <= 100e6 and sizes["checkpoints"] <= 50e6, sizes
