@@ -237,6 +237,8 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     assert len(pd.read_csv(res / "scenario1" / "nashgap_agents.csv")) == 2 and np.isfinite(
         ours.nashconv.iloc[0]
     )
+    cands = pd.read_csv(res / "scenario1" / "nashgap_candidates.csv")  # every candidate, not only the chosen
+    assert sorted(set(cands.agent)) == [0, 1] and (cands.candidate == "unchanged").sum() == 2
     assert all(r["commit"] for e in meta["experiments"] for r in e["runs"])
     t3_mg = next(r for r in meta["experiments"][0]["runs"] if r["setting"] == "mg")
     assert (

@@ -81,3 +81,21 @@ def test_a_kept_rows_trust_columns_follow_from_its_files(scenario):
         ok = np.flatnonzero(p <= 0.05 * np.arange(1, m + 1) / m)
         assert k == (ok.max() + 1 if ok.size else 0)
     assert {"beaten_uncorrected", "p_beaten"} <= set(opt.columns)
+
+
+@pytest.mark.parametrize(
+    "scenario", [sc for sc in KEPT if (RESULTS / sc / "nashgap_candidates.csv").exists()] or ["none"]
+)
+def test_a_kept_nash_gaps_choice_follows_from_its_candidates(scenario):
+    """Each agent's kept deviation is its candidate of largest gain on the selection stream (the
+    first of equal ones: the unchanged policy, gain 0 by definition, unless a trained one gains)."""
+    if scenario == "none":
+        pytest.skip("no scenario of results/ keeps its Nash gap's candidates yet")
+    cands = pd.read_csv(RESULTS / scenario / "nashgap_candidates.csv")
+    chosen = pd.read_csv(RESULTS / scenario / "nashgap_agents.csv")
+    for r in chosen.itertuples():
+        mine = cands[(cands.run == r.run) & (cands.agent == r.agent)].reset_index(drop=True)
+        assert mine.candidate.iloc[0] == "unchanged" and mine.gain.iloc[0] == 0
+        best = mine.iloc[int(np.argmax(mine.gain.to_numpy()))]  # argmax: the first of equal ones
+        name = "unchanged" if best.candidate == "unchanged" else f"{best.candidate}@{best.agent_steps}"
+        assert r.deviation == name, (r.run, r.agent)

@@ -47,13 +47,21 @@ from ..poa.metrics import FDR, TABLE3_COLUMNS, PoAResult, compute_poa, walled_gr
 from ..poa.pairing import PAIRING_RULE, W_FREE, W_RE, find_evaluations, mmdp_partner, side
 from ..poa.spoa import check_control, check_pair, write_spoa
 from ..trust.optimality import beaten_summary, collect_references, optimality_table, per_state_gap
-from ..trust.summary import OPTIMA, TRUST_COLUMNS, beaten_lines, nashgap_table, read_nashgap
+from ..trust.summary import (
+    OPTIMA,
+    TRUST_COLUMNS,
+    beaten_lines,
+    nashgap_candidates,
+    nashgap_table,
+    read_nashgap,
+)
 from .behaviour_section import behaviour_section, remove_behaviour_files
 from .fig8 import fig8_figure, slope_words
 from .figure_names import (
     FIG5_STEM,
     FIG7_STEM,
     NASHGAP_AGENTS_CSV,
+    NASHGAP_CANDIDATES_CSV,
     OPTIMALITY_CSV,
     REPORT_DIR,
     REPORT_MD,
@@ -213,7 +221,8 @@ def _report_scenario(runs: Path, sc: str, out: Path, opts: _Options) -> _Scenari
         runs, sides.mm_scenario, mm, sides.left_out, opts.references, opts.workers
     )
     opt = optimality_table(mm.centers, mm.returns, {k: v.returns for k, v in refs.items()}, opts.level)
-    for stale in (OPTIMALITY_CSV, NASHGAP_AGENTS_CSV, f"{TRUST_HEATMAP}.png", f"{TRUST_HEATMAP}.pdf"):
+    stale_files = (OPTIMALITY_CSV, NASHGAP_AGENTS_CSV, NASHGAP_CANDIDATES_CSV, f"{TRUST_HEATMAP}.png")
+    for stale in (*stale_files, f"{TRUST_HEATMAP}.pdf"):
         (so / stale).unlink(missing_ok=True)
     target, opt_note, divides_by = _optimum(mm, refs, opts.optimum, so)
     res = compute_poa(
@@ -371,6 +380,9 @@ def _table3_row(
     gaps = nashgap_table([p.parent for p in sides.used_mg])
     if gaps is not None:
         atomic_write_text(so / NASHGAP_AGENTS_CSV, gaps.to_csv(index=False, float_format="%.6f"))
+    candidates = nashgap_candidates([p.parent for p in sides.used_mg])
+    if candidates is not None:
+        atomic_write_text(so / NASHGAP_CANDIDATES_CSV, candidates.to_csv(index=False, float_format="%.6f"))
     return row, nash_lines
 
 

@@ -17,6 +17,7 @@ SPOA_SEEDS_CSV = "spoa_seeds.csv"  # per MG seed and fire: V_MG and sPoA against
 SPOA_JSON = "spoa.json"  # a scenario's summary and the evaluations it compares
 OPTIMALITY_CSV = "optimality.csv"  # the MMDP side against the cooperative references, per state
 NASHGAP_AGENTS_CSV = "nashgap_agents.csv"  # each MG agent's Nash gain
+NASHGAP_CANDIDATES_CSV = "nashgap_candidates.csv"  # every candidate's gain on the selection stream
 BEHAVIOUR_CSV = "behaviour.csv"  # the behaviour metrics at the chosen fires
 
 FIG5_STEM = "fig5_spoa"  # every scenario's sPoA map

@@ -12,7 +12,7 @@ import pandas as pd
 
 from ..poa.metrics import FDR
 from ..report.table3_format import fmt
-from .nashgap import result_file
+from .nashgap import CANDIDATES_CSV, default_out, result_file
 
 OPTIMA = ("mmdp", "best-of-references")
 TRUST_COLUMNS = ["optimum", "n_beaten", "beaten_by", "nashconv", "nashconv_ci_high", "nash_gap_max_agent"]
@@ -128,6 +128,21 @@ def nashgap_table(mg_runs: list[Path]) -> pd.DataFrame | None:
                     }
                 )
     return pd.DataFrame(rows, columns=NASHGAP_COLUMNS) if rows else None
+
+
+def nashgap_candidates(mg_runs: list[Path]) -> pd.DataFrame | None:
+    """``nashgap_candidates.csv``: every candidate best response of every measured MG run, with
+    its gain on the selection stream (how near each came to a deviation, not only the chosen
+    one); None when no run wrote one."""
+    tables = []
+    for run in mg_runs:
+        f = default_out(run) / CANDIDATES_CSV
+        if result_file(run).exists() and f.exists():
+            tables.append(pd.read_csv(f).assign(run=str(run)))
+    if not tables:
+        return None
+    out = pd.concat(tables, ignore_index=True)
+    return out[["run", *[c for c in out.columns if c != "run"]]]
 
 
 def nashconv_of_table(agents: pd.DataFrame) -> dict[str, float]:

@@ -31,11 +31,13 @@ import pandas as pd
 from agents.run_folder import is_trained
 from evaluation.poa.metrics import TABLE3_COLUMNS
 from evaluation.report.figure_names import (
+    BEHAVIOUR_CSV,
     BEHAVIOUR_KINDS,
     FIG4_STEM,
     FIG7_STEM,
     FIG8_PREFIX,
     NASHGAP_AGENTS_CSV,
+    NASHGAP_CANDIDATES_CSV,
     OPTIMALITY_CSV,
     SPOA_CSV,
     SPOA_HEATMAP,
@@ -71,9 +73,10 @@ SCENARIO_FILES = (
     TABLE3_CSV,
     TABLE3_SEEDS_CSV,
     SPOA_SEEDS_CSV,
-    "behaviour.csv",
-    "optimality.csv",
-    "nashgap_agents.csv",
+    BEHAVIOUR_CSV,
+    OPTIMALITY_CSV,
+    NASHGAP_AGENTS_CSV,
+    NASHGAP_CANDIDATES_CSV,
     SPOA_JSON,
     *(f for f in STATES_FILES if f.endswith((".csv", ".json"))),
 )
