@@ -21,6 +21,7 @@ import torch
 from stable_baselines3.common.logger import configure
 
 from agents.hyperparams import resolve
+from agents.kernels.bf16_layers import bf16_supported
 from agents.learners import make_trainer
 from agents.learners.per_agent_steps import batched_adam_step, clip_per_agent
 from agents.learners.separate import SeparateTrainer
@@ -89,12 +90,17 @@ def _restore(tr, snap) -> None:
         ("scenario1", []),
         ("scenario1", ["target_kl:0.0001"]),
         ("agents4", ["ent_coef:0.05", "clip_range:0.1"]),
+        # the agents' hidden products in bfloat16 (float32 where the CPU has none): the same
+        # roundings of the same inputs, so the float32 tolerance still holds
+        ("scenario1", ["policy_kwargs.hidden_dtype:bfloat16"]),
     ],
 )
 def test_one_update_equals_each_agents_own_sb3_update(scenario, extra, monkeypatch):
     """From the same weights, rollout and minibatch orders, every agent's parameters, Adam moments
     and update count after one batched update equal its own SB3 ``PPO.train`` (module docstring)."""
     tr = _collected(scenario, extra)
+    if "policy_kwargs.hidden_dtype:bfloat16" in extra:  # the hidden layer, as the SB3 networks have it
+        assert tr.net.actor.bf16 == tr.net.critic.bf16 == [False, bf16_supported(), False]
     n, rows = tr.n_agents, tr.n_games * tr.models[0].n_steps
     rng = np.random.default_rng(7)
     perms = [[rng.permutation(rows) for _ in range(2)] for _ in range(n)]

@@ -15,15 +15,12 @@ weights-only format), warm starts and best responses see the same models as befo
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 import torch as th
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
-from ..kernels.bf16_layers import effective_hidden_dtype
 from ..kernels.csr import extract_csr, take_rows
 from ..networks.stacked_mlp import StackedActorCritic
 from .per_agent_steps import batched_adam_step, clip_per_agent
@@ -40,11 +37,8 @@ def serves(algo: str, policy: str) -> bool:
 
 
 class TeamTrainer(SeparateTrainer):
-    """``SeparateTrainer`` whose rollout forward and PPO update run batched over the agents. Its
-    hidden products are float32 wherever it runs (``hidden_dtype``): a bfloat16 request is kept
-    as float32, with a warning."""
-
-    hidden_dtype = "float32"
+    """``SeparateTrainer`` whose rollout forward and PPO update run batched over the agents, in
+    the agents' own networks' precision (``hidden_dtype`` bfloat16 where this CPU has it)."""
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
@@ -52,12 +46,6 @@ class TeamTrainer(SeparateTrainer):
             raise ValueError(
                 f"algo {self.algo!r} with policy {self.hp['policy']!r} is invalid for the team learner: "
                 f"algo 'ppo' and a policy of {list(POLICIES)} (the lockstep learner serves the others)"
-            )
-        if effective_hidden_dtype((self.hp.get("policy_kwargs") or {}).get("hidden_dtype")) != "float32":
-            warnings.warn(
-                "hidden_dtype bfloat16: the team learner computes float32 hidden products",
-                RuntimeWarning,
-                stacklevel=2,
             )
         self.net = StackedActorCritic([m.policy for m in self.models])
         self.rngs = [np.random.default_rng([self.seed, i]) for i in range(self.n_agents)]

@@ -3,7 +3,8 @@
 Each SB3 parameter becomes one tensor with a leading agent axis, so a forward of every agent is
 one batched product per layer; the one-hot first layer is a sum of weight rows per agent
 (``agents.kernels.onehot_linear``), exact forward and backward; tanh runs in numpy, as in the
-agents' own SB3 networks (``agents.kernels.blas_layers``). Any subset of the agents can be
+agents' own SB3 networks (``agents.kernels.blas_layers``), and a layer that is a ``Bf16Linear``
+there multiplies in bfloat16 here too (inputs rounded, float32 bias and result). Any subset of the agents can be
 run (the others get zero gradients), as the team learner does once some agents stopped.
 """
 
@@ -15,6 +16,7 @@ import numpy as np
 import torch as th
 from torch import nn
 
+from ..kernels.bf16_layers import Bf16Linear
 from ..kernels.blas_layers import BlasTanh
 from ..kernels.csr import CSR, extract_csr
 from ..kernels.onehot_linear import OneHotLinear, gather_tables, rows_backward, rows_forward
@@ -58,6 +60,7 @@ class _Net:
 
     layers: list[tuple[str, str]]  # (weight name, bias name), first to last, head included
     onehot: bool  # the first layer takes the one-hot rows
+    bf16: list[bool]  # per layer: its product runs in bfloat16 (a Bf16Linear in the SB3 network)
 
 
 class StackedActorCritic:
@@ -87,13 +90,11 @@ class StackedActorCritic:
 
     @staticmethod
     def _net(seq: nn.Sequential, prefix: str, head: str) -> _Net:
-        layers = [
-            (f"{prefix}.{k}.weight", f"{prefix}.{k}.bias")
-            for k, m in enumerate(seq)
-            if isinstance(m, nn.Linear)
-        ]
+        dense = [(k, m) for k, m in enumerate(seq) if isinstance(m, nn.Linear)]
+        layers = [(f"{prefix}.{k}.weight", f"{prefix}.{k}.bias") for k, _ in dense]
         layers.append((f"{head}.weight", f"{head}.bias"))
-        return _Net(layers, isinstance(seq[0], OneHotLinear))
+        bf16 = [isinstance(m, Bf16Linear) for _, m in dense] + [False]  # the heads stay float32
+        return _Net(layers, isinstance(seq[0], OneHotLinear), bf16)
 
     @property
     def n_agents(self) -> int:
@@ -149,7 +150,10 @@ class StackedActorCritic:
             else:
                 if pick is not None:
                     w, b = w[pick], b[pick]
-                h = th.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
+                if net.bf16[k]:  # Bf16Linear's product, batched
+                    h = th.bmm(h.to(th.bfloat16), w.transpose(1, 2).to(th.bfloat16)).float() + b.unsqueeze(1)
+                else:
+                    h = th.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2))
             if k < len(net.layers) - 1:
                 h = self.activation(h)
         return h
