@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -71,8 +72,6 @@ def test_every_run_kept_in_the_repository_matches_its_manifest_within_the_budget
     """Each folder of results/models and results/checkpoints is intact (every file its manifest
     names has that sha256, and no file is there unnamed), and the kept weights fit their budgets:
     100 MB of finished runs in all, 50 MB of checkpoints (the most one submission may add)."""
-    from pathlib import Path
-
     results = Path(__file__).resolve().parents[1] / "results"
     sizes = {"models": 0, "checkpoints": 0}
     for part in sizes:

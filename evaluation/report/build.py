@@ -221,8 +221,13 @@ def _report_scenario(runs: Path, sc: str, out: Path, opts: _Options) -> _Scenari
         runs, sides.mm_scenario, mm, sides.left_out, opts.references, opts.workers
     )
     opt = optimality_table(mm.centers, mm.returns, {k: v.returns for k, v in refs.items()}, opts.level)
-    stale_files = (OPTIMALITY_CSV, NASHGAP_AGENTS_CSV, NASHGAP_CANDIDATES_CSV, f"{TRUST_HEATMAP}.png")
-    for stale in (*stale_files, f"{TRUST_HEATMAP}.pdf"):
+    for stale in (
+        OPTIMALITY_CSV,
+        NASHGAP_AGENTS_CSV,
+        NASHGAP_CANDIDATES_CSV,
+        f"{TRUST_HEATMAP}.png",
+        f"{TRUST_HEATMAP}.pdf",
+    ):
         (so / stale).unlink(missing_ok=True)
     target, opt_note, divides_by = _optimum(mm, refs, opts.optimum, so)
     res = compute_poa(
