@@ -22,6 +22,7 @@ from .settings import load_presets  # noqa: E402
 
 SUBCOMMANDS = {  # name: (the module whose main runs it, its help)
     "train": ("agents.train", "train learners (also python -m agents.train)"),
+    "export": ("agents.checkpoint_export", "a training checkpoint's weights-only policy, to evaluate it"),
     "evaluate": ("evaluation.montecarlo.evaluate", "Monte Carlo evaluation of a policy (Algorithm 1)"),
     "spoa": ("evaluation.poa.spoa", "sPoA/ePoA/dPoA of an MG and an MMDP evaluation"),
     "report": ("evaluation.report.build", "the report over a runs/ folder"),

@@ -49,10 +49,11 @@ def make_trainer(
     )
 
 
-def load_trained(folder: str | Path, n_envs: int = 2) -> Trainer:
-    """A finished run's trainer rebuilt from its ``config.json`` and ``game.json``, its models'
-    final states loaded (safetensors + JSON: nothing unpickled). ``n_envs`` games are enough to
-    read the networks; the run's own count matters only to train on."""
+def load_trained(folder: str | Path, n_envs: int = 2, states: str | Path | None = None) -> Trainer:
+    """A run's trainer rebuilt from its ``config.json`` and ``game.json``, its models' states
+    loaded from ``states`` (default: the run's final ones; a checkpoint folder for a step on the
+    way; safetensors + JSON: nothing unpickled). ``n_envs`` games are enough to read the networks;
+    the run's own count matters only to train on."""
     import json
 
     from wildfire import config_from_dict
@@ -71,7 +72,7 @@ def load_trained(folder: str | Path, n_envs: int = 2) -> Trainer:
         int(conf.get("seed", 0)),
         vec_env=conf.get("vec_env", "fast"),
     )
-    trainer.load(folder)
+    trainer.load(folder if states is None else Path(states))
     return trainer
 
 
