@@ -55,6 +55,7 @@ def load_trained(folder: str | Path, n_envs: int = 2, states: str | Path | None 
     way; safetensors + JSON: nothing unpickled). ``n_envs`` games are enough to read the networks;
     the run's own count matters only to train on."""
     import json
+    import warnings
 
     from wildfire import config_from_dict
 
@@ -64,14 +65,18 @@ def load_trained(folder: str | Path, n_envs: int = 2, states: str | Path | None 
     conf = json.loads((folder / CONFIG).read_text())
     cfg = config_from_dict(json.loads((folder / GAME).read_text()))
     hp = {**conf["hyperparams"], "n_envs": int(n_envs)}
-    trainer = make_trainer(
-        cfg,
-        hp,
-        conf["sharing"],
-        conf.get("algo", "ppo"),
-        int(conf.get("seed", 0)),
-        vec_env=conf.get("vec_env", "fast"),
-    )
+    with warnings.catch_warnings():  # SB3's batch-size advice is about training on these few games
+        warnings.filterwarnings(
+            "ignore", message="You have specified a mini-batch size", category=UserWarning
+        )
+        trainer = make_trainer(
+            cfg,
+            hp,
+            conf["sharing"],
+            conf.get("algo", "ppo"),
+            int(conf.get("seed", 0)),
+            vec_env=conf.get("vec_env", "fast"),
+        )
     trainer.load(folder if states is None else Path(states))
     return trainer
 
