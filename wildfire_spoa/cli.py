@@ -25,6 +25,7 @@ SUBCOMMANDS = {  # name: (the module whose main runs it, its help)
     "export": ("agents.checkpoint_export", "a training checkpoint's weights-only policy, to evaluate it"),
     "evaluate": ("evaluation.montecarlo.evaluate", "Monte Carlo evaluation of a policy (Algorithm 1)"),
     "spoa": ("evaluation.poa.spoa", "sPoA/ePoA/dPoA of an MG and an MMDP evaluation"),
+    "epoa-by-step": ("evaluation.poa.by_step", "ePoA of an MG run at its training checkpoints"),
     "report": ("evaluation.report.build", "the report over a runs/ folder"),
     "nashgap": ("wildfire_spoa.nashgap_command", "Nash gap of an MG run, by learned best responses"),
     "states": ("evaluation.states.evaluate", "sPoA at states sampled mid-fire"),
