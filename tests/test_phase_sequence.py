@@ -11,9 +11,10 @@ from types import SimpleNamespace
 import pytest
 
 import wildfire_spoa.main_job as mj
+from agents.run_folder import SUMMARY
 from wildfire_spoa.campaign import reproduce as rp
 from wildfire_spoa.campaign.experiments import parse_campaign
-from wildfire_spoa.jobs import EvalJob, TrainJob
+from wildfire_spoa.jobs import EvalJob, TrainJob, mmdp_partner
 from wildfire_spoa.planning import JobPlan
 
 
@@ -90,6 +91,27 @@ def test_no_nash_gap_without_a_share_and_a_plan_narrows_to_one_point(tmp_path):
     point = job.narrowed({"scenario1/mmdp/seed0"})
     assert [j.key for j in point.train] == [e.train.key for e in point.evals] == ["scenario1/mmdp/seed0"]
     assert point.gaps() == []
+
+
+def test_a_seed_without_its_own_mmdp_run_gets_the_mmdp_sides_lowest_seed(tmp_path):
+    """The report pairs MG seed k with MMDP seed k, else the MMDP side's lowest seed; the Nash
+    gap's mmdp candidates start from that same run (planned, then on disk), only once trained."""
+
+    def make(setting: str, seed: int) -> TrainJob:
+        return TrainJob("scenario1", setting, seed, tmp_path, 1024, "quick", 512)
+
+    mg1, mm0, mm2 = make("mg", 1), make("mmdp", 0), make("mmdp", 2)
+    assert mmdp_partner(mg1, [mg1, mm2, mm0]) is None  # MMDP seed 0 planned, not trained yet
+    mm0.folder.mkdir(parents=True)
+    (mm0.folder / SUMMARY).write_text("{}")
+    assert mmdp_partner(mg1, [mg1, mm2, mm0]) == mm0.folder
+    assert mmdp_partner(mg1, [mg1]) == mm0.folder  # not planned: the runs folder's lowest seed
+    mm1 = make("mmdp", 1)
+    mm1.folder.mkdir(parents=True)
+    assert mmdp_partner(mg1, [mg1]) is None  # its own seed's run exists, untrained: not another's
+    assert mmdp_partner(make("mg", 2), [make("mg", 2)]) == mm0.folder  # no seed 2 on disk
+    (mm1.folder / SUMMARY).write_text("{}")
+    assert mmdp_partner(mg1, [mg1, mm0, mm1]) == mm1.folder
 
 
 def test_reproduce_runs_the_main_job_per_experiment_and_logs_before_it_collects(tmp_path, monkeypatch):

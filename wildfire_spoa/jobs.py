@@ -258,15 +258,21 @@ class GapJob:
 
 
 def mmdp_partner(job: TrainJob, jobs: list[TrainJob]) -> Path | None:
-    """The trained MMDP run of ``job``'s seed among ``jobs`` for its game's layout (its own
-    scenario's, or a Fig. 8 variant's base ``<base>-w<w>``), or None."""
-    from agents.run_folder import is_trained
+    """The trained MMDP run that ``job``'s Nash gap starts its ``mmdp`` candidates from, for its
+    game's layout (its own scenario's, or a Fig. 8 variant's base ``<base>-w<w>``): as the report
+    pairs them, the MMDP run of ``job``'s seed, else the MMDP side's lowest seed; among ``jobs``
+    first, then in the runs folder. None when that run is not trained."""
+    from agents.run_folder import is_trained, seed_folders
     from wildfire.scenarios import ALTRUISM_VARIANT
 
     m = ALTRUISM_VARIANT.match(job.scenario)
     base = m.group("base") if m else job.scenario
-    for j in jobs:
-        if j.setting == "mmdp" and j.seed == job.seed and j.scenario in (job.scenario, base):
-            return j.folder if is_trained(j.folder) else None
-    folder = job.runs / run_key(base, "mmdp", job.seed)
-    return folder if is_trained(folder) else None
+    planned = sorted(
+        (j for j in jobs if j.setting == "mmdp" and j.scenario in (job.scenario, base)),
+        key=lambda j: (j.seed != job.seed, j.seed),
+    )
+    if planned:
+        return planned[0].folder if is_trained(planned[0].folder) else None
+    on_disk = seed_folders(job.runs / Path(run_key(base, "mmdp", job.seed)).parent)
+    chosen = next((d for k, d in on_disk if k == job.seed), on_disk[0][1] if on_disk else None)
+    return chosen if chosen is not None and is_trained(chosen) else None
