@@ -277,6 +277,21 @@ def fake_mg_run(folder: Path, setting: str = "mg") -> Path:
     return folder
 
 
+def test_jobs_sets_how_many_best_responses_the_local_backend_trains_at_once(tmp_path, monkeypatch, capsys):
+    import wildfire_spoa.nashgap_command as command
+    from wildfire_spoa.jobs import JobError
+
+    def stop(args, parallel=1):  # the backend's build is the last step before any work
+        raise JobError(f"parallel {parallel}")
+
+    monkeypatch.setattr(command, "make_backend", stop)
+    run = fake_mg_run(tmp_path / "run")
+    ok = ["--run", str(run), "--share", "0.5", "--episodes", "2", "--out", str(tmp_path / "out")]
+    for extra, parallel in (([], 1), (["--jobs", "2"], 2)):
+        assert nashgap_main([*ok, *extra]) == 2
+        assert f"parallel {parallel}" in capsys.readouterr().err
+
+
 def test_bad_input_is_refused_with_one_line(tmp_path, capsys):
     run = fake_mg_run(tmp_path / "run")
     out = tmp_path / "out"
@@ -311,6 +326,7 @@ def test_bad_input_is_refused_with_one_line(tmp_path, capsys):
     refused([*ok, "--agents", "2"], "--agents = [2] is invalid: distinct agent indices 0 to 1")
     refused([*ok[:5], "1", *ok[6:]], "--episodes = 1 is invalid")
     refused([*ok, "--workers", "0"], "--workers = 0 is invalid")
+    refused([*ok, "--jobs", "0"], "--jobs = 0 is invalid")
     (tmp_path / "file").write_text("x")
     assert nashgap_main([*ok[:7], str(tmp_path / "file" / "out")]) == 2
     assert "--out" in capsys.readouterr().err

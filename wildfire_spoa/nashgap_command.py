@@ -70,6 +70,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--workers", type=int, default=1, help="processes per Monte Carlo evaluation")
     ap.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="with --backend local: best responses trained side by side, one per core",
+    )
+    ap.add_argument(
         "-params",
         "--hyperparams",
         nargs="+",
@@ -116,7 +122,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         p = plan(args)
         check_backend_args(args)
-        backend = make_backend(args)
+        if args.jobs < 1:
+            raise JobError(f"--jobs = {args.jobs} is invalid: at least 1 best response at a time")
+        backend = make_backend(args, args.jobs)
     except (nashgap.NashGapError, JobError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
