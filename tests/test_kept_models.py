@@ -35,6 +35,28 @@ def test_a_kept_run_is_a_policy_folder_with_its_manifest(tiny_runs, tmp_path):
     assert check_kept(dest) == ["policy.safetensors"]
 
 
+def test_a_kept_mg_run_keeps_its_nash_gaps_results_not_its_candidates(tiny_runs, tmp_path):
+    import shutil
+
+    from evaluation.trust import nashgap
+
+    run = shutil.copytree(tiny_runs / "scenario1" / "mg" / "seed0", tmp_path / "run")
+    gap = nashgap.default_out(run)
+    (gap / "agent0" / "finetune").mkdir(parents=True)
+    (gap / "agent0" / "finetune" / "big.safetensors").write_bytes(b"weights")
+    (gap / nashgap.SETTINGS_FILE).write_text("{}")
+    (gap / nashgap.TABLE).write_text("state,agent,gain\n")
+    dest = keep_run(run, tmp_path / "results", "scenario1/mg/seed0")
+    assert not nashgap.result_file(dest).exists()  # unfinished: nothing of it is kept
+    (gap / nashgap.RESULT).write_text('{"nashconv": {}}')
+    dest = keep_run(run, tmp_path / "results", "scenario1/mg/seed0")
+    assert sorted(p.name for p in nashgap.default_out(dest).iterdir()) == sorted(
+        [nashgap.RESULT, nashgap.SETTINGS_FILE, nashgap.TABLE]
+    )
+    manifest = json.loads((dest / MANIFEST).read_text())
+    assert f"nashgap/{nashgap.RESULT}" in manifest["sha256"] and check_kept(dest) == []
+
+
 def test_a_kept_runs_networks_warm_start_a_learner(tiny_runs, tmp_path):
     import torch
 

@@ -1,8 +1,8 @@
 """The trained agents behind results/, kept in the repository: each finished run's weights-only
 policy (the actors, float32 safetensors), its networks where a study needs the critics (the
 Nash gap's ``mmdp`` candidates start from an MMDP team's actor and value; no optimiser state:
-``model_state.save_networks_only``), and the ``game.json``
-and ``config.json`` that load them, in ``<results>/models/<scenario>/<setting>/seed<k>/`` with a
+``model_state.save_networks_only``), the ``game.json`` and ``config.json`` that load them, and
+its Nash gap's result files where it has one (so a restored run is not measured again), in ``<results>/models/<scenario>/<setting>/seed<k>/`` with a
 ``manifest.json`` of each file's sha256, the commit that trained it and its agent-steps.
 
 Such a folder is a run folder as far as evaluation goes: every command that takes a policy folder
@@ -50,6 +50,7 @@ def keep_run(run: Path, results: Path, run_key: str, critics: bool = False) -> P
         for stem in states:  # the networks (actor and critic) without the optimiser's moments
             save_networks_only(run / stem, tmp / stem)
         names += [f"{stem}{ext}" for stem in states for ext in (".safetensors", ".json")]
+        names += _keep_nashgap(run, tmp)
         sessions = conf.get("sessions") or []
         atomic_write_json(
             tmp / MANIFEST,
@@ -63,6 +64,25 @@ def keep_run(run: Path, results: Path, run_key: str, critics: bool = False) -> P
             },
         )
     return dest
+
+
+def _keep_nashgap(run: Path, dest: Path) -> list[str]:
+    """Copy a finished Nash gap's result files (not its candidates' networks) into ``dest``, where
+    the report and the campaign read them, so a run restored from results/ is not measured again;
+    returns their paths in ``dest``."""
+    from evaluation.trust import nashgap
+
+    src = nashgap.default_out(run)
+    if not (src / nashgap.RESULT).is_file():
+        return []
+    out = nashgap.default_out(dest)
+    out.mkdir()
+    kept = []
+    for name in (nashgap.SETTINGS_FILE, nashgap.TABLE, nashgap.CANDIDATES_CSV, nashgap.RESULT):
+        if (src / name).is_file():
+            shutil.copy2(src / name, out / name)
+            kept.append((out / name).relative_to(dest).as_posix())
+    return kept
 
 
 def check_kept(folder: Path) -> list[str]:
