@@ -76,6 +76,15 @@ def test_report_end_to_end(tmp_path):
         assert seeds.loc[k, "epoa"] == pytest.approx(one["epoa"], rel=1e-5, abs=1e-6)
     assert t3.loc[0, "epos"] - 1e-9 <= seeds.epoa.min() <= seeds.epoa.max() <= t3.loc[0, "epoa"] + 1e-9
     assert "- equilibria found (2 MG seeds" in text
+    # --single pairs the lowest seeds for Table 3, yet every MG seed keeps its own row
+    assert (
+        report_main(["--runs", str(runs), "--bootstrap", "100", "--behaviour-episodes", "4", "--single"]) == 0
+    )
+    t3 = pd.read_csv(rep / TABLE3_CSV)
+    assert [Path(r).name for r in t3.mg_runs[0].split(";")] == ["seed0"]
+    seeds = pd.read_csv(rep / TABLE3_SEEDS_CSV)
+    assert [Path(r).name for r in seeds.mg_run] == ["seed0", "seed1"]
+    assert seeds.loc[0, "epoa"] == pytest.approx(t3.loc[0, "epoa"], rel=1e-5, abs=1e-6)
 
 
 def test_report_errors(tmp_path):

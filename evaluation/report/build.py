@@ -138,6 +138,7 @@ class _Sides:
     mm: EvalData  # the MMDP side: per state the best of the seeds used
     used_mg: list[Path]
     used_mm: list[Path]
+    seeds_mg: list[Path]  # every MG seed's evaluation: each gets its own Table 3 row (``seed_rows``)
     mm_scenario: str  # the scenario folder the MMDP side comes from (``PAIRING_RULE``)
     left_out: list[Path]  # MMDP evaluations ``--single`` leaves out, compared as references
 
@@ -255,7 +256,7 @@ def _report_scenario(runs: Path, sc: str, out: Path, opts: _Options) -> _Scenari
     row, nash_lines = _table3_row(res, sides, opts.optimum, refs, opt, so)
     seeds, seed_values = seed_rows(
         sc,
-        sides.used_mg,
+        sides.seeds_mg,
         target,
         row["n_beaten"],
         ci=opts.ci,
@@ -295,7 +296,7 @@ def _sides(runs: Path, sc: str, so: Path, single: bool) -> _Sides | None:
     mg = side(mg_ev, "worst", so / "mg_worst", single)
     mg_best = side(mg_ev, "best", so / "mg_best", single) if len(used_mg) > 1 else mg
     mm = side(mm_ev, "best", so / "mmdp_best", single)
-    return _Sides(mg, mg_best, mm, used_mg, used_mm, mm_sc, mm_ev[1:] if single else [])
+    return _Sides(mg, mg_best, mm, used_mg, used_mm, mg_ev, mm_sc, mm_ev[1:] if single else [])
 
 
 def _control_split(
