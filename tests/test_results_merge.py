@@ -162,6 +162,18 @@ def test_record_and_ledger_merging_rules():
     got = merge_records(new, [*old, other_seed])  # a collection whose preset lists fewer seeds
     assert got[-1] == other_seed and len(got) == 4
     assert merge_ledger([{"a": 1}, {"b": 2}], [{"a": 1}]) == [{"a": 1}, {"b": 2}]
+    # a run restored from results/models (no TensorBoard logs) keeps its training's minutes
+    trained = {
+        "folder": "s/mg/seed0",
+        "trained": True,
+        "evaluated": True,
+        "commit": "c",
+        "train_minutes": 200.0,
+    }
+    restored = {**trained, "train_minutes": None, "eval_minutes": 1.0}
+    assert merge_records([restored], [trained])[0] == {**restored, "train_minutes": 200.0}
+    retrained = {**restored, "commit": "d"}  # another training of that folder: its minutes are not carried
+    assert merge_records([retrained], [trained])[0]["train_minutes"] is None
 
 
 def test_a_collection_of_other_seeds_does_not_replace_the_pair_it_lacks(tmp_path):

@@ -206,7 +206,9 @@ def merge_records(new: list[dict], old: list[dict]) -> list[dict]:
     """Each run's record from this collection, or the earlier collection's one where that one is
     in results/ and this one is not (the files results/ keeps are its run's), or where this machine
     has no trace of the run and the earlier one had trained or evaluated it; then the earlier
-    records of runs this collection does not list (another preset's seeds), as they were."""
+    records of runs this collection does not list (another preset's seeds), as they were. A run
+    restored from results/models has no TensorBoard logs: its training's minutes come from the
+    earlier record of the same training (same commit)."""
     before = {r["folder"]: r for r in old}
     out = []
     for r in new:
@@ -215,6 +217,9 @@ def merge_records(new: list[dict], old: list[dict]) -> list[dict]:
         keep_old = o is not None and (
             (is_collected(o) and not is_collected(r)) or (absent and (o["trained"] or o["evaluated"]))
         )
+        if not keep_old and o is not None and r.get("train_minutes") is None and r.get("trained"):
+            if o.get("train_minutes") is not None and o.get("commit") == r.get("commit"):
+                r = {**r, "train_minutes": o["train_minutes"]}
         out.append(o if keep_old else r)
     listed = {r["folder"] for r in new}
     return out + [o for o in old if o["folder"] not in listed]
