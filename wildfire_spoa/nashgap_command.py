@@ -8,7 +8,7 @@ import sys
 
 from agents.help_format import DefaultsHelpFormatter
 from evaluation.trust import nashgap
-from wildfire.checks import seed_arg
+from wildfire.checks import check_int, seed_arg
 
 from .backends import add_backend_args, check_backend_args, make_backend
 from .console import guarded
@@ -122,8 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         p = plan(args)
         check_backend_args(args)
-        if args.jobs < 1:
-            raise JobError(f"--jobs = {args.jobs} is invalid: at least 1 best response at a time")
+        check_int("--jobs", args.jobs, 1, why="best responses trained at a time", error=JobError)
         backend = make_backend(args, args.jobs)
     except (nashgap.NashGapError, JobError) as e:
         print(f"error: {e}", file=sys.stderr)

@@ -2,8 +2,9 @@
 policy (the actors, float32 safetensors), its networks where a study needs the critics (the
 Nash gap's ``mmdp`` candidates start from an MMDP team's actor and value; no optimiser state:
 ``model_state.save_networks_only``), the ``game.json`` and ``config.json`` that load them, and
-its Nash gap's result files where it has one (so a restored run is not measured again), in ``<results>/models/<scenario>/<setting>/seed<k>/`` with a
-``manifest.json`` of each file's sha256, the commit that trained it and its agent-steps.
+its Nash gap's result files where it has one (so a restored run is not measured again), in
+``<results>/models/<scenario>/<setting>/seed<k>/`` with a ``manifest.json`` of each file's
+sha256, the commit that trained it and its agent-steps.
 
 Such a folder is a run folder as far as evaluation goes: every command that takes a policy folder
 takes it.
