@@ -721,3 +721,19 @@ def test_the_readme_names_every_commit_and_machine_that_trained_a_run(tmp_path):
     }
     row = next(line for line in readme(CAMP, [exp], "", "", 0.0).splitlines() if line.startswith("| table3"))
     assert "| aaaa, bbbb |" in row and "2 CPUs, x86_64; 8 CPUs, arm64" in row
+
+
+def test_a_collection_keeps_the_epoa_by_step_table(tmp_path):
+    """``epoa_by_step.csv`` is written by ``wildfire-spoa epoa-by-step`` from checkpoints no report
+    has: a newer collection of its scenario drops the report's stale files but keeps it."""
+    dest, a, c = tmp_path / "results", tmp_path / "a", tmp_path / "c"
+    for root in (a, c):
+        (root / "runs").mkdir(parents=True)
+    write_results(CAMP, a / "runs", _report(a, "scenario1", 1.30), dest, "tiny", [])
+    (dest / "scenario1" / "epoa_by_step.csv").write_text("agent_steps,epoa\n100,1.5\n")
+    (dest / "scenario1" / "old_report_file.csv").write_text("x\n")
+    write_results(CAMP, c / "runs", _report(c, "scenario1", 1.25), dest, "tiny", [])
+    assert (dest / "scenario1" / "epoa_by_step.csv").read_text() == "agent_steps,epoa\n100,1.5\n"
+    assert not (dest / "scenario1" / "old_report_file.csv").exists()
+    (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
+    assert "scenario1/epoa_by_step.csv" in exp["files"]

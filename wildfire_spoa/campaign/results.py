@@ -88,6 +88,9 @@ FIGURES = (
     *(f for f in STATES_FILES if f.endswith(".png")),
 )
 CURVES = "learning_curves.csv"  # per scenario: every run's learning curve, merged across collections
+# per scenario: ``wildfire-spoa epoa-by-step``'s table of kept checkpoints, written by that command
+EPOA_BY_STEP = "epoa_by_step.csv"
+KEPT_ACROSS = (CURVES, EPOA_BY_STEP)  # no report remakes these: a collection keeps them
 
 
 def _copy(src: Path, dst: Path, runs: Path | None = None) -> None:
@@ -118,7 +121,7 @@ def copy_scenario_files(
         for stale in [
             f
             for f in [*(dest / sc).glob("*"), *(dest / "figures" / sc).glob("*.png")]
-            if f.is_file() and f.name != CURVES  # merged across machines: curves_into_results rewrites it
+            if f.is_file() and f.name not in KEPT_ACROSS  # curves_into_results merges the curves
         ]:
             stale.unlink()  # an earlier collection's files of other states or runs
         for name in SCENARIO_FILES:
@@ -224,7 +227,9 @@ def kept_scenarios(report: Path, dest: Path, runs: Path, scenarios: list[str]) -
 
 def kept_files(dest: Path, scenarios: list[str]) -> list[str]:
     """The files ``dest`` holds for these scenarios (this collection's and earlier ones')."""
-    names = [f"{sc}/{n}" for sc in scenarios for n in (*SCENARIO_FILES, CURVES) if (dest / sc / n).exists()]
+    names = [
+        f"{sc}/{n}" for sc in scenarios for n in (*SCENARIO_FILES, *KEPT_ACROSS) if (dest / sc / n).exists()
+    ]
     names += [
         f"figures/{sc}/{f.name}" for sc in scenarios for f in finished((dest / "figures" / sc).glob("*.png"))
     ]
