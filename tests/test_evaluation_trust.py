@@ -272,6 +272,47 @@ def test_nashgap_json_fills_table3_and_warns(tmp_path):
     assert not (rep / "scenario1" / NASHGAP_AGENTS_CSV).exists()
 
 
+def test_nash_gap_line_names_the_nearest_candidate_where_none_gains(tmp_path):
+    """Where each agent's chosen deviation is its own policy (CI [0, 0] by construction), the line
+    says no agent gains and gives the largest upper 95% bound among the learned candidates, as a
+    share of that agent's |V_i|: gain + 1.96 se, from candidates.csv's selection stream."""
+    from evaluation.trust.summary import read_nashgap
+
+    run = tmp_path / "mg" / "seed0"
+    (run / "nashgap").mkdir(parents=True)
+    agents = [
+        {
+            "agent": i,
+            "deviation": "unchanged",
+            "gain": 0.0,
+            "se": 0.0,
+            "ci_low": 0.0,
+            "ci_high": 0.0,
+            "v_before": v,
+        }
+        for i, v in enumerate([-4.0, -2.0])
+    ]
+    (run / "nashgap" / "nashgap.json").write_text(
+        json.dumps({"agents": agents, "nashconv": {"value": 0.0, "ci_high": 0.0}})
+    )
+    pd.DataFrame(
+        {
+            "agent": [0, 0, 1, 1],
+            "candidate": ["unchanged", "finetune", "unchanged", "scratch"],
+            "agent_steps": [0, 1000, 0, 2000],
+            "gain": [0.0, -0.01, 0.0, -0.5],
+            "se": [0.0, 0.01, 0.0, 0.1],
+        }
+    ).to_csv(run / "nashgap" / "candidates.csv", index=False)
+    cols, lines = read_nashgap([run])
+    assert cols["nashconv"] == 0.0 and "largest gain: none" in lines[0]
+    upper = -0.01 + 1.959964 * 0.01  # agent 0's finetune; agent 1's scratch bound is below 0
+    assert "agent 0's finetune after 1000 agent-steps, gained -0.010" in lines[0]
+    assert f"upper 95% bound {upper:.3f}, {upper / 4.0:.2%} of |V_i| = 4.00" in lines[0]
+    (run / "nashgap" / "candidates.csv").unlink()  # an older measurement without the file
+    assert "nearest learned candidate" not in read_nashgap([run])[1][0]
+
+
 # ---- 3. the main job says when the MMDP team is beaten -------------------------------------
 @pytest.mark.slow  # the tiny preset end to end: about 30 s
 def test_main_job_summary_names_beaten_states(tmp_path, capsys):

@@ -64,10 +64,12 @@ def read_nashgap(mg_runs: list[Path]) -> tuple[dict, list[str]]:
             if d.get("share")
         }
     )
+    near = nearest_candidate(measured, metas)
     lines = [
         f"- Nash gap ({len(measured)} of {len(mg_runs)} MG runs measured): NashConv {fmt(cols['nashconv'])} "
-        f"(CI high {fmt(cols['nashconv_ci_high'])}), largest gain: {best_who}"
+        f"(CI high {fmt(cols['nashconv_ci_high'])}), largest gain: {best_who if best_gain > 0 else 'none'}"
         + (f"; candidate best responses of {', '.join(budgets)} each" if budgets else "")
+        + (f"; {near}" if near else "")
         + ". The gains are of the best deviations found, lower bounds on the true ones: none found "
         "is no proof of an equilibrium"
     ]
@@ -78,6 +80,40 @@ def read_nashgap(mg_runs: list[Path]) -> tuple[dict, list[str]]:
             "equilibrium; train the MG agents longer (--preset long) before reading sPoA as a price of anarchy"
         )
     return cols, lines
+
+
+def nearest_candidate(runs: list[Path], metas: list[dict], level: float = 0.95) -> str | None:
+    """Words on the learned candidate (not the unchanged policy) whose gain on the selection stream
+    has the largest upper ``level`` bound (gain + z se) over ``runs`` (their ``nashgap.json`` data
+    ``metas``), as a share of that agent's |V_i|: how large a gain the candidates leave possible
+    where the chosen deviation is the agent's own policy, whose CI is [0, 0] by construction.
+    None where no run kept its ``candidates.csv``."""
+    from .best_responses import UNCHANGED
+
+    z = NormalDist().inv_cdf(1 - (1 - level) / 2)
+    best = None
+    for run, data in zip(runs, metas, strict=True):
+        f = default_out(run) / CANDIDATES_CSV
+        if not f.exists():
+            continue
+        table = pd.read_csv(f)
+        table = table[table.candidate != UNCHANGED]
+        if table.empty:
+            continue
+        r = table.loc[(table.gain + z * table.se).idxmax()]
+        upper = float(r.gain + z * r.se)
+        if best is None or upper > best[0]:
+            v = float(_agents(data).get(str(int(r.agent)), {}).get("v_before", float("nan")))
+            who = f"agent {int(r.agent)}" if len(runs) == 1 else f"{run.name} agent {int(r.agent)}"
+            best = (upper, who, r, v)
+    if best is None:
+        return None
+    upper, who, r, v = best
+    share = f", {upper / abs(v):.2%} of |V_i| = {abs(v):.2f}" if np.isfinite(v) and v != 0 else ""
+    return (
+        f"the nearest learned candidate, {who}'s {r.candidate} after {int(r.agent_steps)} agent-steps, "
+        f"gained {fmt(float(r.gain))} on the selection stream (upper {level:.0%} bound {fmt(upper)}{share})"
+    )
 
 
 def _agents(data: dict) -> dict[str, dict]:
