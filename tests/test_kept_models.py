@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from evaluation.montecarlo.episodes import evaluate_states
 from evaluation.montecarlo.policies import build_policy, check_policy_spec
@@ -105,3 +106,28 @@ def test_every_run_kept_in_the_repository_matches_its_manifest_within_the_budget
             assert present == named, folder
             sizes[part] += sum((folder / n).stat().st_size for n in named)
     assert sizes["models"] <= 100e6 and sizes["checkpoints"] <= 50e6, sizes
+
+
+def test_kept_runs_and_checkpoints_are_restored_where_runs_lacks_them(tiny_runs, tmp_path):
+    """``restore_kept``: a kept finished run comes back as a trained run folder, a kept checkpoint
+    as a run that resumes; a run already in runs/ is left alone, and a damaged copy is refused."""
+    from agents.run_folder import is_trained, last_checkpoint
+    from wildfire_spoa.campaign.kept_models import keep_checkpoint, restore_kept
+
+    results, runs = tmp_path / "results", tmp_path / "runs"
+    keep_run(tiny_runs / "scenario1" / "mmdp" / "seed0", results, "scenario1/mmdp/seed0")
+    keep_checkpoint(tiny_runs / "scenario1" / "mg" / "seed0", results, "scenario1-w1.0/mg/seed0")
+    keep_run(tiny_runs / "scenario1" / "mg" / "seed0", results, "scenario2/mg/seed0")  # not asked for
+    assert restore_kept(results, runs, ["scenario1", "scenario1-w1.0"]) == [
+        "scenario1/mmdp/seed0",
+        "scenario1-w1.0/mg/seed0",
+    ]
+    assert is_trained(runs / "scenario1" / "mmdp" / "seed0") and not (runs / "scenario2").exists()
+    ck = last_checkpoint(runs / "scenario1-w1.0" / "mg" / "seed0")
+    assert ck is not None and not is_trained(ck.parent.parent)
+    cfg, _ = check_policy_spec(str(runs / "scenario1" / "mmdp" / "seed0"), "scenario1")  # a policy again
+    assert restore_kept(results, runs, ["scenario1", "scenario1-w1.0"]) == []  # runs/ has them now
+    (results / "models" / "scenario2" / "mg" / "seed0" / "policy.safetensors").write_bytes(b"x")
+    with pytest.raises(ValueError, match=r"seed0 is damaged: policy.safetensors differ from the sha256"):
+        restore_kept(results, runs, ["scenario2"])
+    assert not (runs / "scenario2").exists()

@@ -268,6 +268,33 @@ def test_reproduce_runs_resumes_and_writes_results(tmp_path):
     assert "Scenario 1 differs because the runs are tiny." in (res / "README.md").read_text()
 
 
+@pytest.mark.slow  # a tiny pair trained, evaluated and collected, then evaluated again: about a minute
+def test_collect_only_re_derives_results_from_the_kept_models(tmp_path):
+    """On a machine whose runs/ lacks the runs, ``--collect-only`` restores them from
+    results/models and evaluates them there; the same weights and evaluation seed give the same
+    Table 3, and the ledger records the evaluations."""
+    import shutil
+
+    from wildfire_spoa.campaign.kept_models import keep_run
+
+    path = tmp_path / "camp.yaml"
+    path.write_text(json.dumps(_camp()))
+    assert (r := _reproduce(tmp_path, "--campaign", str(path))).returncode == 0, r.stderr[-3000:]
+    runs, res = tmp_path / "runs", tmp_path / "results"
+    before = (res / "table3.csv").read_text()
+    for setting in ("mg", "mmdp"):
+        keep_run(runs / "scenario1" / setting / "seed0", res, f"scenario1/{setting}/seed0")
+    shutil.rmtree(runs)
+    r = _reproduce(tmp_path, "--campaign", str(path), "--collect-only")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "restored from" in r.stdout and "scenario1/mg/seed0" in r.stdout
+    assert (runs / "scenario1" / "mg" / "seed0" / "eval" / "eval.json").exists()  # evaluated here again
+    assert (res / "table3.csv").read_text() == before
+    (entry,) = [json.loads(x) for x in (runs / "reproduce.jsonl").read_text().splitlines()]
+    assert sorted(Path(f).parent.parent.name for f in entry["evaluated"]) == ["mg", "mmdp"]
+    assert entry["trained"] == []
+
+
 def test_runs_done_on_another_machine_are_skipped_unless_a_scenario_needs_them(tmp_path, capsys):
     from wildfire_spoa.campaign.reproduce import open_units, plan, skipped_runs
     from wildfire_spoa.cli import build_parser

@@ -160,6 +160,14 @@ def check_mg_warm_start(job: TrainJob, nashgap_share: float) -> None:
         )
 
 
+def control_scenario(scenario: str) -> str:
+    """The name of the w = 1 control of ``scenario`` (of its base, for an altruism variant)."""
+    from wildfire.scenarios import ALTRUISM_VARIANT, altruism_variant
+
+    m = ALTRUISM_VARIANT.match(scenario)
+    return altruism_variant(m.group("base") if m else scenario, 1.0)
+
+
 def control_jobs(train: list[TrainJob], p: Settings) -> list[TrainJob]:
     """The w = 1 control of every MG job's scenario (``<base>-w1.0``, one per base and MMDP seed:
     like the MMDP side it plays the team's game, and the report takes the best of its seeds): the
@@ -168,14 +176,11 @@ def control_jobs(train: list[TrainJob], p: Settings) -> list[TrainJob]:
     from dataclasses import replace
 
     from wildfire import load_scenario
-    from wildfire.scenarios import ALTRUISM_VARIANT, altruism_variant
 
     have = {(j.scenario, j.seed) for j in train if j.setting == "mg"}
     out: list[TrainJob] = []
     for j in [j for j in train if j.setting == "mg" and j.seed in p.mmdp_seeds]:
-        m = ALTRUISM_VARIANT.match(j.scenario)
-        base = m.group("base") if m else j.scenario
-        name = altruism_variant(base, 1.0)
+        name = control_scenario(j.scenario)
         if (name, j.seed) in have:
             continue
         have.add((name, j.seed))

@@ -7,13 +7,15 @@ its Nash gap's result files where it has one (so a restored run is not measured 
 sha256, the commit that trained it and its agent-steps.
 
 Such a folder is a run folder as far as evaluation goes: every command that takes a policy folder
-takes it.
+takes it. ``restore_kept`` copies kept runs (and kept checkpoints of runs still training) back
+into a runs folder that lacks them, so the campaign re-evaluates, or resumes, them there.
 """
 
 from __future__ import annotations
 
 import json
 import shutil
+from collections.abc import Iterable
 from pathlib import Path
 
 from agents.inference.policy_format import POLICY_META, POLICY_WEIGHTS
@@ -130,3 +132,28 @@ def keep_checkpoint(run: Path, results: Path, run_key: str) -> Path:
 def drop_checkpoint(results: Path, run_key: str) -> None:
     """Remove a kept checkpoint once its run is kept whole (``keep_run``)."""
     shutil.rmtree(Path(results) / CHECKPOINTS_KEPT / run_key, ignore_errors=True)
+
+
+def restore_kept(results: Path, runs: Path, scenarios: Iterable[str]) -> list[str]:
+    """Copy back into ``runs`` each run of ``scenarios`` that ``results`` keeps and ``runs`` lacks:
+    a finished run from ``models/`` (the campaign then evaluates it as if trained here), else an
+    unfinished run's checkpoint from ``checkpoints/`` (its training resumes). Each is checked
+    against its manifest first (``ValueError`` naming the files that differ). Returns the run keys
+    (``<scenario>/<setting>/seed<k>``) restored."""
+    restored = []
+    for part in (MODELS, CHECKPOINTS_KEPT):
+        root = Path(results) / part
+        for sc in scenarios:
+            for src in sorted((root / sc).glob("*/seed*")):
+                key, dest = src.relative_to(root).as_posix(), Path(runs) / src.relative_to(root)
+                if dest.exists() or not (src / MANIFEST).is_file():
+                    continue
+                if bad := check_kept(src):
+                    raise ValueError(
+                        f"{src} is damaged: {', '.join(bad)} differ from the sha256 of its {MANIFEST}; "
+                        "restore the folder from git"
+                    )
+                with atomic_folder(dest) as tmp:
+                    shutil.copytree(src, tmp, dirs_exist_ok=True)
+                restored.append(key)
+    return restored

@@ -33,7 +33,7 @@ from ..console import guarded, say
 from ..jobs import EvalJob, JobError, TrainJob, job_lock
 from ..main_job import main_job, run_parser
 from ..phases import run_report, training_stream
-from ..planning import JobPlan, check_nash_gaps, plan_jobs
+from ..planning import JobPlan, check_nash_gaps, control_scenario, plan_jobs
 from ..settings import Settings, resolve_settings
 from .experiments import DEFAULT_PRESET, Campaign, Experiment, load_campaign
 
@@ -119,7 +119,8 @@ def add_parser(sub: argparse._SubParsersAction, presets: dict[str, dict]) -> Non
     ap.add_argument(
         "--collect-only",
         action="store_true",
-        help="train and evaluate nothing: rebuild the report and results/ from what is done",
+        help="train nothing, and evaluate only the runs restored from results/models (those runs/ "
+        "lacked): rebuild the report and results/ from what is done",
     )
     ap.add_argument("--no-progress", action="store_true", help="no progress bars (log lines instead)")
     add_backend_args(ap, " (see wildfire-spoa run --help)")
@@ -169,7 +170,12 @@ def plan(
     for exp in chosen:
         a = run_args(exp, args, presets)
         p = resolve_settings(a, presets)
-        train, evals = ([], []) if args.collect_only else plan_jobs(a, p)
+        restored = restore_runs(a, p, Path(args.results))
+        if not args.collect_only:
+            train, evals = plan_jobs(a, p)
+        else:  # nothing trains: only the runs restored from results/ are evaluated, to re-derive them
+            evals = [e for e in plan_jobs(a, p)[1] if e.train.key in restored] if restored else []
+            train = []
         planned.append(PlannedExperiment(exp, a, p, train, evals))
     collected = set() if args.retrain_collected or args.collect_only else collected_runs(Path(args.results))
     over_seeds = {e.id for e in camp.experiments if e.curves and len(e.seeds or preset_seeds) > 1}
@@ -200,6 +206,31 @@ def plan(
     if not args.replace_kept:
         check_kept_rows(out, args, presets)
     return camp, out
+
+
+def restore_runs(a: argparse.Namespace, p: Settings, results: Path) -> set[str]:
+    """The runs of one experiment (of its scenarios and their w = 1 controls) that ``results`` keeps
+    and ``a.runs`` lacks, copied back there (``kept_models.restore_kept``): a finished run is then
+    evaluated here, a kept checkpoint resumes. Returns their keys."""
+    from wildfire import ConfigError
+    from wildfire.scenario_identity import resolve_scenario
+
+    from .kept_models import restore_kept
+
+    names = []
+    for sc in a.scenarios:
+        try:
+            name = resolve_scenario(sc).name
+        except ConfigError:  # plan_jobs names the error
+            continue
+        names += [name, control_scenario(name)] if p.control and "mg" in a.settings else [name]
+    try:
+        keys = restore_kept(results, Path(a.runs), dict.fromkeys(names))
+    except ValueError as e:
+        raise JobError(str(e)) from None
+    if keys:
+        say(f"restored from {results}/ into {a.runs}/: {', '.join(keys)}")
+    return set(keys)
 
 
 def incoming_runs(
@@ -430,26 +461,52 @@ def execute(
     )
 
     def logged_then_reported() -> bool:
-        _ledger(
-            Path(a.runs),
-            {
-                "experiment": exp.id,
-                "started": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(started)),
-                "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
-                "minutes": round((time.time() - started) / 60, 2),
-                "preset": a.preset,
-                "jobs": a.jobs,
-                "eval_workers": a.eval_workers,
-                "backend": backend.name,
-                "trained": [str(j.folder) for j in trained],
-                "evaluated": [str(e.folder) for e in todo_eval],
-                "nashgaps": [str(j.folder) for j in todo_gap],
-                **provenance(),
-            },
-        )
+        _ledger(Path(a.runs), turn_entry(exp, a, started, backend, trained, todo_eval, todo_gap))
         return report()
 
     return main_job(job, backend, logged_then_reported)
+
+
+def turn_entry(
+    exp: Experiment,
+    a: argparse.Namespace,
+    started: float,
+    backend: Backend,
+    trained: list[TrainJob],
+    evaluated: list[EvalJob],
+    gaps: list[TrainJob],
+) -> dict:
+    """The ledger's line on one experiment's turn since ``started``: what it trained, evaluated and
+    measured, on which machine and commit."""
+    return {
+        "experiment": exp.id,
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S", time.localtime(started)),
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        "minutes": round((time.time() - started) / 60, 2),
+        "preset": a.preset,
+        "jobs": a.jobs,
+        "eval_workers": a.eval_workers,
+        "backend": backend.name,
+        "trained": [str(j.folder) for j in trained],
+        "evaluated": [str(e.folder) for e in evaluated],
+        "nashgaps": [str(j.folder) for j in gaps],
+        **provenance(),
+    }
+
+
+def evaluate_restored(planned: list[PlannedExperiment], backend: Backend) -> None:
+    """``--collect-only``'s one kind of work: the Monte Carlo evaluations of the runs restored from
+    results/ (the only jobs it plans), each experiment's logged in the ledger as a turn."""
+    from ..phases import run_evaluations
+
+    for x in planned:
+        todo = [e for e in x.evals if e.state() != "done"]
+        if todo:
+            started = time.time()
+            run_evaluations(todo, x.run_args.eval_workers, not x.run_args.no_progress, backend)
+            _ledger(
+                Path(x.run_args.runs), turn_entry(x.experiment, x.run_args, started, backend, [], todo, [])
+            )
 
 
 def behaviour_states(camp: Campaign) -> dict[str, list[tuple[int, int]]]:
@@ -499,7 +556,9 @@ def _reproduce(
 
     def work() -> int:
         current = False  # results/ holds every experiment's turn so far
-        if not args.collect_only:
+        if args.collect_only:
+            evaluate_restored(planned, backend)
+        else:
             with closing(trained_in_turn(planned, backend, not args.no_progress)) as turns:
                 for item, trained, started, unit in turns:
                     exp, job = item.experiment, item.job()
