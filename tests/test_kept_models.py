@@ -127,6 +127,10 @@ def test_kept_runs_and_checkpoints_are_restored_where_runs_lacks_them(tiny_runs,
     assert ck is not None and not is_trained(ck.parent.parent)
     cfg, _ = check_policy_spec(str(runs / "scenario1" / "mmdp" / "seed0"), "scenario1")  # a policy again
     assert restore_kept(results, runs, ["scenario1", "scenario1-w1.0"]) == []  # runs/ has them now
+    only_mg = restore_kept(
+        results, tmp_path / "other", ["scenario1", "scenario1-w1.0"], lambda c, g: c["setting"] == "mg"
+    )
+    assert only_mg == ["scenario1-w1.0/mg/seed0"]  # a run the job would not take stays in results/
     (results / "models" / "scenario2" / "mg" / "seed0" / "policy.safetensors").write_bytes(b"x")
     with pytest.raises(ValueError, match=r"seed0 is damaged: policy.safetensors differ from the sha256"):
         restore_kept(results, runs, ["scenario2"])

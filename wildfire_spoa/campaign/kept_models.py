@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import shutil
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from agents.inference.policy_format import POLICY_META, POLICY_WEIGHTS
@@ -134,12 +134,15 @@ def drop_checkpoint(results: Path, run_key: str) -> None:
     shutil.rmtree(Path(results) / CHECKPOINTS_KEPT / run_key, ignore_errors=True)
 
 
-def restore_kept(results: Path, runs: Path, scenarios: Iterable[str]) -> list[str]:
+def restore_kept(
+    results: Path, runs: Path, scenarios: Iterable[str], fits: Callable[[dict, dict], bool] | None = None
+) -> list[str]:
     """Copy back into ``runs`` each run of ``scenarios`` that ``results`` keeps and ``runs`` lacks:
     a finished run from ``models/`` (the campaign then evaluates it as if trained here), else an
-    unfinished run's checkpoint from ``checkpoints/`` (its training resumes). Each is checked
-    against its manifest first (``ValueError`` naming the files that differ). Returns the run keys
-    (``<scenario>/<setting>/seed<k>``) restored."""
+    unfinished run's checkpoint from ``checkpoints/`` (its training resumes). ``fits(config,
+    game)``: whether the job at hand would take a run of that ``config.json`` and ``game.json``
+    (none: every one). Each is checked against its manifest first (``ValueError`` naming the files
+    that differ). Returns the run keys (``<scenario>/<setting>/seed<k>``) restored."""
     restored = []
     for part in (MODELS, CHECKPOINTS_KEPT):
         root = Path(results) / part
@@ -148,6 +151,8 @@ def restore_kept(results: Path, runs: Path, scenarios: Iterable[str]) -> list[st
                 key, dest = src.relative_to(root).as_posix(), Path(runs) / src.relative_to(root)
                 if dest.exists() or not (src / MANIFEST).is_file():
                     continue
+                if fits is not None and not fits(read_json(src / CONFIG), read_json(src / GAME)):
+                    continue  # another preset's run: this job trains its own
                 if bad := check_kept(src):
                     raise ValueError(
                         f"{src} is damaged: {', '.join(bad)} differ from the sha256 of its {MANIFEST}; "

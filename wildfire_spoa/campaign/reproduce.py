@@ -210,8 +210,9 @@ def plan(
 
 def restore_runs(a: argparse.Namespace, p: Settings, results: Path) -> set[str]:
     """The runs of one experiment (of its scenarios and their w = 1 controls) that ``results`` keeps
-    and ``a.runs`` lacks, copied back there (``kept_models.restore_kept``): a finished run is then
-    evaluated here, a kept checkpoint resumes. Returns their keys."""
+    and ``a.runs`` lacks, copied back there (``kept_models.restore_kept``) where they are runs this
+    job would train (its preset's block and agent-steps): a finished run is then evaluated here, a
+    kept checkpoint resumes. Returns their keys."""
     from wildfire import ConfigError
     from wildfire.scenario_identity import resolve_scenario
 
@@ -224,8 +225,18 @@ def restore_runs(a: argparse.Namespace, p: Settings, results: Path) -> set[str]:
         except ConfigError:  # plan_jobs names the error
             continue
         names += [name, control_scenario(name)] if p.control and "mg" in a.settings else [name]
+
+    def fits(conf: dict, game: dict) -> bool:  # the run this job would train: its block and length
+        setting = conf.get("setting")
+        return (
+            setting in p.blocks
+            and conf.get("block") == p.blocks[setting]
+            and int((conf.get("hyperparams") or {}).get("n_timesteps", -1))
+            == p.agent_steps(int(game["n_agents"]))
+        )
+
     try:
-        keys = restore_kept(results, Path(a.runs), dict.fromkeys(names))
+        keys = restore_kept(results, Path(a.runs), dict.fromkeys(names), fits)
     except ValueError as e:
         raise JobError(str(e)) from None
     if keys:
