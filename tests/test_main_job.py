@@ -371,3 +371,25 @@ def test_a_runs_campaign_name_is_its_folder_and_reads_back():
     assert job.key == run_key("scenario1-w0.4", "mg", 12) == "scenario1-w0.4/mg/seed12"
     assert job.folder == Path("runs") / "scenario1-w0.4" / "mg" / "seed12"
     assert run_key_parts(job.key) == ("scenario1-w0.4", "mg", 12)
+
+
+@pytest.mark.parametrize(
+    "nashconv, words", [(0.0, "no learned deviation gains"), (0.2, "largest gain by agent 1")]
+)
+def test_the_summary_names_a_gaining_agent_only_where_one_gains(tmp_path, capsys, nashconv, words):
+    """NashConv 0 (every agent's best deviation found is its own policy) names no agent as gaining."""
+    import pandas as pd
+
+    from wildfire_spoa.main_job import summarise
+
+    row = {"scenario": "scenario1", "epoa": 1.1, "epoa_ci_low": 1.0, "epoa_ci_high": 1.2}
+    row |= {"epoa_ratio_of_means": 1.1, "dpoa_mean": 0.1, "dpoa_std": 0.1, "dpoa_max": 0.3}
+    row |= {"nashconv": nashconv, "nashconv_ci_high": nashconv + 0.1, "nash_gap_max_agent": 1}
+    pd.DataFrame([row]).to_csv(tmp_path / "table3.csv", index=False)
+    (tmp_path / "scenario1").mkdir()
+    pd.DataFrame({"x": [1], "y": [1], "spoa": [1.1], "critical": [False]}).to_csv(
+        tmp_path / "scenario1" / "spoa.csv", index=False
+    )
+    summarise(tmp_path, ["scenario1"])
+    out = capsys.readouterr().out
+    assert f"Nash gap: NashConv {nashconv:.3f}" in out and words in out

@@ -194,10 +194,12 @@ def summarise(report: Path, scenarios: list[str]) -> None:
             if warning is not None:
                 say(f"  WARNING: {warning[0]}: {warning[1]} (optimality.csv)")
         if pd.notna(r.get("nashconv", float("nan"))):
-            say(
-                f"  Nash gap: NashConv {r.nashconv:.3f} (CI high {r.nashconv_ci_high:.3f}), "
+            found = (
                 f"largest gain by agent {r.nash_gap_max_agent}"
+                if r.nashconv > 0
+                else "no learned deviation gains: a lower bound on the gap, no proof of an equilibrium"
             )
+            say(f"  Nash gap: NashConv {r.nashconv:.3f} (CI high {r.nashconv_ci_high:.3f}), {found}")
         say(
             f"  heatmaps: {report / sc} ({SPOA_HEATMAP}, {TRUST_HEATMAP}); learning curves: "
             f"{report / sc / FIG4_STEM}.png"
