@@ -90,25 +90,16 @@ def nearest_candidate(runs: list[Path], metas: list[dict], level: float = 0.95) 
     None where no run kept its ``candidates.csv``."""
     from .best_responses import UNCHANGED
 
-    z = NormalDist().inv_cdf(1 - (1 - level) / 2)
-    best = None
-    for run, data in zip(runs, metas, strict=True):
-        f = default_out(run) / CANDIDATES_CSV
-        if not f.exists():
-            continue
-        table = pd.read_csv(f)
-        table = table[table.candidate != UNCHANGED]
-        if table.empty:
-            continue
-        r = table.loc[(table.gain + z * table.se).idxmax()]
-        upper = float(r.gain + z * r.se)
-        if best is None or upper > best[0]:
-            v = float(_agents(data).get(str(int(r.agent)), {}).get("v_before", float("nan")))
-            who = f"agent {int(r.agent)}" if len(runs) == 1 else f"{run.name} agent {int(r.agent)}"
-            best = (upper, who, r, v)
-    if best is None:
+    table = nashgap_candidates(runs)
+    if table is None or (table := table[table.candidate != UNCHANGED]).empty:
         return None
-    upper, who, r, v = best
+    z = NormalDist().inv_cdf(1 - (1 - level) / 2)
+    bounds = table.gain + z * table.se
+    r = table.loc[bounds.idxmax()]
+    upper = float(bounds.max())
+    run = [str(x) for x in runs].index(r.run)
+    v = float(_agents(metas[run]).get(str(int(r.agent)), {}).get("v_before", float("nan")))
+    who = f"agent {int(r.agent)}" if len(runs) == 1 else f"{runs[run].name} agent {int(r.agent)}"
     share = f", {upper / abs(v):.2%} of |V_i| = {abs(v):.2f}" if np.isfinite(v) and v != 0 else ""
     return (
         f"the nearest learned candidate, {who}'s {r.candidate} after {int(r.agent_steps)} agent-steps, "
