@@ -76,6 +76,18 @@ def test_a_kept_runs_networks_warm_start_a_learner(tiny_runs, tmp_path):
     assert (dest / "model.safetensors").stat().st_size < (run / "model.safetensors").stat().st_size / 2
 
 
+def test_a_kept_runs_critic_is_read_as_the_runs_own(tiny_runs, tmp_path):
+    """The predictor's critic baseline reads a kept run (networks, no optimiser) as its run."""
+    from evaluation.predictor.data import critic_values, initial_states
+    from wildfire import config_from_dict
+
+    run = tiny_runs / "scenario1" / "mmdp" / "seed0"
+    dest = keep_run(run, tmp_path / "results", "scenario1/mmdp/seed0", critics=True)
+    cfg = config_from_dict(json.loads((run / "game.json").read_text()))
+    states = initial_states(cfg, np.array([[3, 4], [7, 7], [10, 2]]))
+    np.testing.assert_array_equal(critic_values(dest, cfg, states), critic_values(run, cfg, states))
+
+
 def test_a_kept_checkpoint_holds_the_newest_one_with_its_manifest(tiny_runs, tmp_path):
     from agents.run_folder import last_checkpoint
     from wildfire_spoa.campaign.kept_models import drop_checkpoint, keep_checkpoint

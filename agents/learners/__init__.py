@@ -52,7 +52,8 @@ def make_trainer(
 def load_trained(folder: str | Path, n_envs: int = 2, states: str | Path | None = None) -> Trainer:
     """A run's trainer rebuilt from its ``config.json`` and ``game.json``, its models' states
     loaded from ``states`` (default: the run's final ones; a checkpoint folder for a step on the
-    way; safetensors + JSON: nothing unpickled). ``n_envs`` games are enough to read the networks;
+    way; safetensors + JSON: nothing unpickled). A run kept in ``results/models`` (networks without
+    their optimisers' state) loads its networks. ``n_envs`` games are enough to read the networks;
     the run's own count matters only to train on."""
     import json
     import warnings
@@ -60,6 +61,7 @@ def load_trained(folder: str | Path, n_envs: int = 2, states: str | Path | None 
     from wildfire import config_from_dict
 
     from ..run_folder import CONFIG, GAME
+    from .model_state import networks_only
 
     folder = Path(folder)
     conf = json.loads((folder / CONFIG).read_text())
@@ -77,7 +79,10 @@ def load_trained(folder: str | Path, n_envs: int = 2, states: str | Path | None 
             int(conf.get("seed", 0)),
             vec_env=conf.get("vec_env", "fast"),
         )
-    trainer.load(folder if states is None else Path(states))
+    where = folder if states is None else Path(states)
+    # a run kept in results/models holds its networks without their optimisers' moments
+    kept = any(networks_only(where / name) for name in trainer.model_names())
+    trainer.load(where, optimisers=not kept)
     return trainer
 
 

@@ -69,11 +69,12 @@ class Trainer:
         for m, name in zip(self.models, self.model_names(), strict=True):
             atomic_save_zip(m, folder / f"{name}.zip")
 
-    def load(self, folder: Path, device: str = "cpu") -> None:
+    def load(self, folder: Path, device: str = "cpu", optimisers: bool = True) -> None:
         """Load the states saved in ``folder`` into the models this trainer built from its config
-        (nothing is unpickled: ``model_state``)."""
+        (nothing is unpickled: ``model_state``); ``optimisers=False`` the networks alone, the
+        models' optimisers left fresh."""
         for m, name in zip(self.models, self.model_names(), strict=True):
-            load_model_state(m, folder / name)
+            load_model_state(m, folder / name, optimisers=optimisers)
 
     def resume(self, checkpoint: Path, device: str = "cpu") -> None:
         """Continue from a checkpoint folder: its models and its episode-statistics windows."""

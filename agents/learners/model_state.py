@@ -52,6 +52,12 @@ def check_state(stem: Path) -> dict:
     return doc
 
 
+def networks_only(stem: Path) -> bool:
+    """Whether ``stem``'s state holds the networks alone (``save_networks_only``: no optimiser
+    state), as ``results/models`` keeps a finished run."""
+    return not check_state(stem).get("optimisers")
+
+
 def _jsonable(v: Any) -> Any:
     if isinstance(v, tuple | list):
         return [_jsonable(x) for x in v]
