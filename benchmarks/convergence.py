@@ -15,7 +15,7 @@ fire of S0, se = std / sqrt(episodes x |S0|). With ``--nashgap-share`` the last 
 MG-side run gets its Nash gap (``evaluation.trust.nashgap``: candidates trained for that share of
 each agent's training, ``--nashgap-episodes`` per fire), one per core. Usage::
 
-    python benchmarks/convergence.py [--variants quick long authors-net warm warm-mg]
+    python benchmarks/convergence.py [--variants quick long authors-net warm warm-mg warm-mg-lr3e-4 ...]
         [--settings mmdp mg control] [--minutes 10 20 30] [--nashgap-share 0.1]
 
 Prints one JSON line per (variant, side, snapshot) and the greedy line; appends them to
@@ -44,7 +44,16 @@ VARIANTS: dict[str, tuple[str, list[str]]] = {
     "authors-net": ("long", ["policy_kwargs.net_arch:[128, 128]"]),  # long with the authors' MLP
     "warm": ("warm", []),  # long + behaviour cloning of the greedy firefighter + fine-tuning PPO
     "warm-mg": ("warm-mg", []),  # warm, with the MG side (and the control) cloned too
+    # the levers of N separate networks, each on warm-mg: each network sees 1/N of the samples
+    "warm-mg-authors-net": ("warm-mg", ["policy_kwargs.net_arch:[128, 128]"]),
+    "warm-mg-lr3e-4": ("warm-mg", ["learning_rate:lin_3e-4"]),  # a larger step per sample
+    "warm-mg-batch3200": ("warm-mg", ["batch_size:3200"]),  # as many minibatches as the shared net
+    "warm-mg-epochs20": ("warm-mg", ["n_epochs:20"]),  # more passes over each agent's rollout
+    "warm-mg-ent0.01": ("warm-mg", ["ent_coef:0.01"]),  # Table 2's entropy bonus
+    "warm-mg-lockstep": ("warm-mg", []),  # the same maths as N SB3 learners one after the other
 }
+# variants trained by the lockstep learner (N SB3 models in turn); every other MG side by the team
+LOCKSTEP = frozenset({"warm-mg-lockstep"})
 SIDES = ("mmdp", "mg", "control")  # control: separate learners on the team reward (w = 1)
 
 
@@ -76,7 +85,14 @@ def child(spec: dict) -> None:
     hp["n_timesteps"] = 10**10  # stopped by the clock
     validate(hp)
     sharing = "shared" if spec["setting"] == "mmdp" else "separate"
-    trainer = make_trainer(cfg, hp, sharing, "ppo", spec["seed"], "cpu", str(out / TENSORBOARD), 0)
+    if sharing == "separate" and spec.get("lockstep"):
+        from agents.learners.separate import SeparateTrainer
+
+        trainer = SeparateTrainer(
+            cfg, hp, algo="ppo", seed=spec["seed"], tensorboard_log=str(out / TENSORBOARD)
+        )
+    else:
+        trainer = make_trainer(cfg, hp, sharing, "ppo", spec["seed"], "cpu", str(out / TENSORBOARD), 0)
     budget = 60 * marks[-1]
     t0 = time.time()
 
@@ -206,6 +222,7 @@ def _training_commands(
             "block": block,
             "overrides": overrides,
             "seed": a.seed,
+            "lockstep": name in LOCKSTEP,
         }
         children.append((f"{side}/{name}", [sys.executable, __file__, "--child", json.dumps(spec)]))
     return children
@@ -248,6 +265,7 @@ def _snapshot_lines(
             "block": block,
             "overrides": overrides,
             "setting": side,
+            "learner": "shared" if side == "mmdp" else ("lockstep" if name in LOCKSTEP else "team"),
             "snapshot": snap_name,
             "minutes": round(snap["minutes"], 2),
             "agent_steps": snap["agent_steps"],
