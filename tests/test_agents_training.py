@@ -328,6 +328,11 @@ def test_fig4_plot_reads_all_seeds(tmp_path):
 
     df = pd.read_csv(tmp_path / "fig" / f"{FIG4_STEM}.csv")
     assert set(df.setting) == {"mg", "mmdp"} and df.seed.nunique() == 2
+    blocks = {
+        json.loads((tmp_path / "scenario1" / st / "seed0" / "config.json").read_text())["block"]
+        for st in ("mg", "mmdp")
+    }
+    assert set(df.block) == blocks and "" not in blocks  # each curve names its run's block
 
 
 def test_curves_are_in_agent_steps(tmp_path):

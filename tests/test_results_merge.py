@@ -263,6 +263,48 @@ def test_learning_curves_of_seeds_collected_on_different_machines_share_one_figu
     assert end.value.iloc[1] == before.value.iloc[1]  # a kept curve is not moved by merging
 
 
+def test_seeds_trained_with_different_blocks_are_separate_bands_of_fig4():
+    """A warm-started seed merged beside seeds trained from scratch is not averaged with them: the
+    merged curves keep each run's block, and the legend has one band per block with its seeds."""
+    from evaluation.report.learning_curves import band_labels
+    from wildfire_spoa.campaign.results import merge_curves
+
+    def curve(setting: str, seed: int, block: str | None, end: float) -> pd.DataFrame:
+        steps = np.linspace(0, 1000, 11)
+        d = pd.DataFrame(
+            {
+                "setting": setting,
+                "seed": f"seed{seed}",
+                "metric": "healthy_fraction",
+                "step": steps,
+                "value": end,
+            }
+        )
+        return d if block is None else d.assign(block=block)
+
+    new = pd.concat([curve("mmdp", 0, "warm", 0.8), curve("mg", 0, "warm-mg", 0.7)])
+    old = pd.concat(
+        [curve("mmdp", k, None, 0.3) for k in (0, 1, 2)] + [curve("mg", k, None, 0.6) for k in (1, 2)]
+    )
+    old = old.assign(block=np.where(old.setting == "mmdp", "long", "warm-mg"))
+    merged = merge_curves(new, old)
+    runs = merged.groupby(["setting", "seed"]).block.first().to_dict()
+    assert runs == {
+        ("mmdp", "seed0"): "warm",  # the new run replaces the kept seed 0
+        ("mmdp", "seed1"): "long",
+        ("mmdp", "seed2"): "long",
+        **{("mg", f"seed{k}"): "warm-mg" for k in (0, 1, 2)},
+    }
+    assert set(band_labels(merged)) == {
+        "mmdp (long), 2 seeds",
+        "mmdp (warm), 1 seed",
+        "mg (warm-mg), 3 seeds",
+    }
+    # curves kept before they carried a block are labelled as such, not merged into a known one
+    unknown = merge_curves(new, old.drop(columns="block"))
+    assert "mmdp (block unknown), 2 seeds" in set(band_labels(unknown))
+
+
 def test_a_collection_killed_midway_keeps_the_merged_learning_curves(tmp_path, monkeypatch):
     import wildfire_spoa.campaign.results as results
 

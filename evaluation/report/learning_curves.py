@@ -4,7 +4,9 @@
 (``mg``, ``mmdp``) under ``runs/<scenario>/``, reads every ``seed*/tb`` event file, takes
 ``wildfire/healthy_fraction`` and ``wildfire/return_agent{i}`` (already means of the last 100
 episodes), aligns seeds on a common step grid and plots mean +- std over seeds. The report
-writes the same figure into each scenario's folder (``write_learning_curves``).
+writes the same figure into each scenario's folder (``write_learning_curves``). Each curve carries
+its run's hyperparameter block: seeds trained with different blocks (a warm start beside a run
+from scratch) are separate bands, never one mean.
 """
 
 from __future__ import annotations
@@ -38,8 +40,18 @@ def _steps_per_logged_step(run: Path) -> int:
     return n_agents if sharing in ("central", "separate") else 1
 
 
+def run_block(run: Path) -> str:
+    """The hyperparameter block a run was trained with (its config.json), ``""`` if unknown."""
+    import json
+
+    try:
+        return str(json.loads((run / CONFIG).read_text()).get("block") or "")
+    except (OSError, ValueError):
+        return ""
+
+
 def read_curves(root: Path, scenario: str, settings=SETTINGS, points: int = 200) -> pd.DataFrame:
-    """Long table: setting, seed, metric, step, value (interpolated to a common grid)."""
+    """Long table: setting, block, seed, metric, step, value (interpolated to a common grid)."""
     from tbparse import SummaryReader
 
     rows = []
@@ -59,6 +71,7 @@ def read_curves(root: Path, scenario: str, settings=SETTINGS, points: int = 200)
                     pd.DataFrame(
                         {
                             "setting": setting,
+                            "block": run_block(seed_dir),
                             "seed": seed_dir.name,
                             "metric": tag.split("/")[1],
                             "step": d.step.to_numpy() * scale,
@@ -72,34 +85,66 @@ def read_curves(root: Path, scenario: str, settings=SETTINGS, points: int = 200)
 
 
 def on_grid(curves: pd.DataFrame, points: int = 200) -> pd.DataFrame:
-    """``curves`` (setting, seed, metric, step, value) interpolated onto one step grid shared by
-    every seed, each curve up to its own last step, so that seeds average point by point (also
-    seeds read on different machines, as ``results/`` merges them)."""
+    """``curves`` (setting, block, seed, metric, step, value) interpolated onto one step grid shared
+    by every seed, each curve up to its own last step, so that seeds average point by point (also
+    seeds read on different machines, as ``results/`` merges them). A table without ``block``
+    (kept before curves carried it) gets ``""``, unknown."""
+    curves = (
+        curves.assign(block=curves["block"].fillna("").astype(str))
+        if "block" in curves
+        else curves.assign(block="")
+    )
     grid = np.linspace(0, curves.step.max(), points)
     res = []
-    for (s, seed, m), d in curves.groupby(["setting", "seed", "metric"]):
+    for (s, b, seed, m), d in curves.groupby(["setting", "block", "seed", "metric"]):
         d = d.sort_values("step")
         g = grid[grid <= d.step.max()]
         res.append(
             pd.DataFrame(
-                {"setting": s, "seed": seed, "metric": m, "step": g, "value": np.interp(g, d.step, d.value)}
+                {
+                    "setting": s,
+                    "block": b,
+                    "seed": seed,
+                    "metric": m,
+                    "step": g,
+                    "value": np.interp(g, d.step, d.value),
+                }
             )
         )
     return pd.concat(res, ignore_index=True)
 
 
+def band_labels(curves: pd.DataFrame) -> pd.Series:
+    """Per row, the legend entry of its band: the setting and its runs' block, and the band's
+    number of seeds (``mmdp (warm), 1 seed``); ``block unknown`` for curves kept without one."""
+    block = curves["block"].fillna("").astype(str) if "block" in curves else pd.Series("", index=curves.index)
+    name = curves.setting + " (" + block.replace("", "block unknown") + ")"
+    seeds = curves.groupby(name).seed.transform("nunique")
+    return name + ", " + seeds.astype(str) + np.where(seeds == 1, " seed", " seeds")
+
+
 def plot(curves: pd.DataFrame, out: Path) -> None:
-    """One panel per metric; hue = setting; mean +- std over seeds."""
+    """One panel per metric; one band per setting and block; mean +- std over seeds."""
     import matplotlib
 
     matplotlib.use("Agg")
     import seaborn as sns
     from matplotlib import pyplot as plt
 
+    curves = curves.assign(band=band_labels(curves))
     metrics = sorted(curves.metric.unique())
     fig, axes = plt.subplots(1, len(metrics), figsize=(5 * len(metrics), 4), squeeze=False)
     for ax, m in zip(axes[0], metrics, strict=True):
-        sns.lineplot(curves[curves.metric == m], x="step", y="value", hue="setting", errorbar="sd", ax=ax)
+        sns.lineplot(
+            curves[curves.metric == m],
+            x="step",
+            y="value",
+            hue="band",
+            hue_order=sorted(curves.band.unique()),
+            errorbar="sd",
+            ax=ax,
+        )
+        ax.legend(title=None)
         ax.set_title(m.replace("_", " "))
         ax.set_xlabel("agent-steps")
     fig.tight_layout()
