@@ -63,6 +63,15 @@ def is_trained(folder: Path) -> bool:
     return (Path(folder) / SUMMARY).exists()
 
 
+def run_block(folder: Path) -> str:
+    """The hyperparameter block the run in ``folder`` was trained with (its ``config.json``);
+    ``""`` where it is not recorded."""
+    try:
+        return str(json.loads((Path(folder) / CONFIG).read_text()).get("block") or "")
+    except (OSError, ValueError, AttributeError):
+        return ""
+
+
 def initialisation(folder: Path) -> str:
     """How the run in ``folder`` began, in words: from scratch, or a behaviour clone (its expert,
     accuracy and healthy fraction, from ``warm_start.json``) fine-tuned by PPO; "not recorded" for

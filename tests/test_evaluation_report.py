@@ -42,7 +42,9 @@ def test_report_end_to_end(tmp_path):
             args = ["--policy", str(run), "--episodes", "10", "--states", states, "--seed", str(s), "--quiet"]
             assert evaluate_main(args) == 0
     clone = runs / "scenario1" / "mg" / seed_folder(1)  # seed 1 began as a behaviour clone
-    (clone / CONFIG).write_text(json.dumps({"hyperparams": {"warm_start": {"expert": "greedy"}}}))
+    (clone / CONFIG).write_text(
+        json.dumps({"block": "warm-mg", "hyperparams": {"warm_start": {"expert": "greedy"}}})
+    )
     (clone / WARM_START).write_text(json.dumps({"rounds": [{"accuracy": 0.9, "healthy_fraction_64": 0.7}]}))
     assert report_main(["--runs", str(runs), "--bootstrap", "100", "--behaviour-episodes", "4"]) == 0
     rep = runs / REPORT_DIR
@@ -50,6 +52,11 @@ def test_report_end_to_end(tmp_path):
         assert (rep / f).stat().st_size > 0, f
     t3 = pd.read_csv(rep / TABLE3_CSV)
     assert t3.scenario.tolist() == ["scenario1"] and "seed1" in t3.mg_runs[0]
+    # each side names its runs' blocks: the clone's, and "?" for fake runs without a config.json
+    assert t3.mg_block[0].split(";") == [
+        "?" if r.endswith("seed0") else "warm-mg" for r in t3.mg_runs[0].split(";")
+    ]
+    assert t3.mmdp_block[0] == "?"
     assert "| scenario1 |" in (rep / TABLE3_MD).read_text()
     assert r"\begin{tabular}" in (rep / TABLE3_TEX).read_text()
     text = (rep / REPORT_MD).read_text()

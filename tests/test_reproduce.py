@@ -114,6 +114,9 @@ def test_comparison_against_the_paper_and_the_target():
     assert r.paper_epoa == 1.22 and r.ours_epoa == 1.30 and r.authors_dpoa_std == 0.2
     md = comparison_markdown(cmp, 0.1)
     assert "1.220 / 1.300 / 1.350" in md and "[1.250, 1.350]" in md and "yes / no" in md
+    assert "| scenario1 | not recorded |" in md  # a row kept from before rows named their blocks
+    blocks = comparison_table(camp, pd.DataFrame([{**row, "mg_block": "warm-mg", "mmdp_block": "warm"}]))
+    assert "| scenario1 | warm-mg / warm |" in comparison_markdown(blocks, 0.1)
     empty = comparison_table(camp, pd.DataFrame([{**row, "scenario": "other"}]))
     assert "not run yet" in comparison_markdown(empty, 0.1)
 

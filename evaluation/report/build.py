@@ -35,7 +35,7 @@ from pathlib import Path
 import pandas as pd
 
 from agents.kernels.threads import limit_threads
-from agents.run_folder import initialisation
+from agents.run_folder import initialisation, run_block
 from wildfire.checks import MAX_BOOTSTRAP, check_int, seed_arg
 from wildfire.files import atomic_folder, atomic_write_text, check_writable, is_part
 from wildfire.scenarios import altruism_variant
@@ -367,6 +367,13 @@ def _optimum(mm: EvalData, refs: dict[str, EvalData], optimum: str, so: Path) ->
     return target, note, "best-of-references" if same else "mmdp"
 
 
+def blocks_of(evals: list[Path]) -> str:
+    """The hyperparameter blocks of the runs behind ``evals`` (their evaluation folders), in
+    order, each once, ``;``-joined (``?`` for a run that records none): Table 3 says how each side
+    was trained, so that pairs of different protocols are never read as one."""
+    return ";".join(dict.fromkeys(run_block(e.parent) or "?" for e in evals))
+
+
 def _table3_row(
     res: PoAResult, sides: _Sides, optimum: str, refs: dict[str, EvalData], opt: pd.DataFrame, so: Path
 ) -> tuple[dict, list[str]]:
@@ -375,6 +382,7 @@ def _table3_row(
     row = dict(res.summary)
     row["mg_runs"] = ";".join(str(p.parent) for p in sides.used_mg)
     row["mmdp_runs"] = ";".join(str(p.parent) for p in sides.used_mm)
+    row["mg_block"], row["mmdp_block"] = blocks_of(sides.used_mg), blocks_of(sides.used_mm)
     row["optimum"] = optimum if refs else "mmdp"
     if refs:
         row["n_beaten"], row["beaten_by"] = beaten_summary(opt)
@@ -474,7 +482,8 @@ def _scenario_sections(
 def _write_table3(out: Path, rows: list[dict]) -> pd.DataFrame:
     """Table 3 of every reported scenario, as CSV, Markdown and LaTeX."""
     split = [*SPLIT_COLUMNS, "control_runs"] if any("control_runs" in r for r in rows) else []
-    t3 = pd.DataFrame(rows).reindex(columns=[*TABLE3_COLUMNS, *TRUST_COLUMNS, "mg_runs", "mmdp_runs", *split])
+    sides = ["mg_runs", "mmdp_runs", "mg_block", "mmdp_block"]
+    t3 = pd.DataFrame(rows).reindex(columns=[*TABLE3_COLUMNS, *TRUST_COLUMNS, *sides, *split])
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / TABLE3_CSV, t3.to_csv(index=False, float_format="%.6f"))
     atomic_write_text(out / TABLE3_MD, table3_markdown(t3))

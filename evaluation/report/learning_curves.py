@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from agents.run_folder import CONFIG, GAME, SEED_GLOB, TENSORBOARD
+from agents.run_folder import CONFIG, GAME, SEED_GLOB, TENSORBOARD, run_block
 from wildfire.config import SETTINGS
 from wildfire.files import atomic_write, atomic_write_text
 
@@ -38,16 +38,6 @@ def _steps_per_logged_step(run: Path) -> int:
     except (OSError, ValueError, KeyError):
         return 1
     return n_agents if sharing in ("central", "separate") else 1
-
-
-def run_block(run: Path) -> str:
-    """The hyperparameter block a run was trained with (its config.json), ``""`` if unknown."""
-    import json
-
-    try:
-        return str(json.loads((run / CONFIG).read_text()).get("block") or "")
-    except (OSError, ValueError):
-        return ""
 
 
 def read_curves(root: Path, scenario: str, settings=SETTINGS, points: int = 200) -> pd.DataFrame:

@@ -28,6 +28,7 @@ def comparison_table(camp: Campaign, t3: pd.DataFrame) -> pd.DataFrame:
             row[f"ours_{k}"] = float(r[k]) if r is not None else float("nan")
             row[f"authors_{k}"] = float(r[f"authors_{k}"]) if r is not None else float("nan")
         row["epoa_ci"] = f"[{r.epoa_ci_low:.3f}, {r.epoa_ci_high:.3f}]" if r is not None else ""
+        row["blocks"] = _blocks_cell(r)
         row["within_target"] = (
             bool(abs(row["ours_epoa"] - paper["epoa"]) <= camp.target_epoa_within) if r is not None else None
         )
@@ -40,22 +41,33 @@ def comparison_table(camp: Campaign, t3: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _blocks_cell(r) -> str:
+    """``MG block / MMDP block`` of a Table 3 row ("" for a row kept from before rows named them)."""
+    if r is None:
+        return ""
+    mg, mm = (r.get(k) if isinstance(r.get(k), str) else "" for k in ("mg_block", "mmdp_block"))
+    return f"{mg or '?'} / {mm or '?'}" if mg or mm else ""
+
+
 def number_cell(v, d: int = 3) -> str:
     """A number in the README's tables; "—" for a missing one (None, NaN, inf)."""
     return "—" if v is None or (isinstance(v, float) and not np.isfinite(v)) else f"{v:.{d}f}"
 
 
 def comparison_markdown(cmp: pd.DataFrame, within: float) -> str:
-    """``table3.md``: one row per scenario, each quantity as paper / ours (eq. 18) / ours (authors')."""
+    """``table3.md``: one row per scenario, each quantity as paper / ours (eq. 18) / ours (authors'),
+    with the blocks that trained our pair (a warm start selects another equilibrium than a run
+    from scratch, so rows of different blocks are different experiments)."""
     head = [
         "scenario",
+        "trained with (MG / MMDP block)",
         *[f"{k}: paper / eq. 18 / authors'" for k in ("ePoA", "mean dPoA", "std dPoA", "max dPoA")],
         "ePoA 95% CI (eq. 18)",
         f"ePoA within {within:g} (eq. 18 / authors')",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in cmp.itertuples():
-        cells = [r.scenario]
+        cells = [r.scenario, r.blocks or "not recorded"]
         for k in TABLE3_KEYS:
             cells.append(
                 f"{number_cell(getattr(r, f'paper_{k}'), 3)} / {number_cell(getattr(r, f'ours_{k}'))} / "
