@@ -20,7 +20,7 @@ from evaluation.poa.metrics import (
     dpoa_stats,
     walled_grid_cells,
 )
-from evaluation.report.build import build_report
+from evaluation.report.build import SIDE_COLUMNS, build_report
 from evaluation.report.figure_names import REPORT_MD, TABLE3_CSV, TABLE3_MD, TABLE3_TEX
 from evaluation.trust.summary import TRUST_COLUMNS
 from wildfire import load_scenario
@@ -140,7 +140,7 @@ def test_report_carries_the_authors_columns(tmp_path):
     rep = build_report(runs, n_boot=20, plots=False)
     t3 = pd.read_csv(rep / TABLE3_CSV)
     # after the authors' columns: the sPoS / FDR columns of TABLE3_COLUMNS, then the report's trust columns
-    report_columns = [*TRUST_COLUMNS, "mg_runs", "mmdp_runs"]
+    report_columns = [*TRUST_COLUMNS, *SIDE_COLUMNS]
     assert list(t3.columns) == [*OLD_COLUMNS, *AUTHORS_COLUMNS, *TRUST3, *report_columns]
     assert TABLE3_COLUMNS == [*OLD_COLUMNS, *AUTHORS_COLUMNS, *TRUST3]
     mg = load_evaluation(runs / "scenario1" / "mg" / "seed0" / EVAL_DIR)

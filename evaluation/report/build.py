@@ -367,6 +367,10 @@ def _optimum(mm: EvalData, refs: dict[str, EvalData], optimum: str, so: Path) ->
     return target, note, "best-of-references" if same else "mmdp"
 
 
+# Table 3's columns on where each side comes from: its runs and the blocks that trained them
+SIDE_COLUMNS = ["mg_runs", "mmdp_runs", "mg_block", "mmdp_block"]
+
+
 def blocks_of(evals: list[Path]) -> str:
     """The hyperparameter blocks of the runs behind ``evals`` (their evaluation folders), in
     order, each once, ``;``-joined (``?`` for a run that records none): Table 3 says how each side
@@ -482,8 +486,7 @@ def _scenario_sections(
 def _write_table3(out: Path, rows: list[dict]) -> pd.DataFrame:
     """Table 3 of every reported scenario, as CSV, Markdown and LaTeX."""
     split = [*SPLIT_COLUMNS, "control_runs"] if any("control_runs" in r for r in rows) else []
-    sides = ["mg_runs", "mmdp_runs", "mg_block", "mmdp_block"]
-    t3 = pd.DataFrame(rows).reindex(columns=[*TABLE3_COLUMNS, *TRUST_COLUMNS, *sides, *split])
+    t3 = pd.DataFrame(rows).reindex(columns=[*TABLE3_COLUMNS, *TRUST_COLUMNS, *SIDE_COLUMNS, *split])
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / TABLE3_CSV, t3.to_csv(index=False, float_format="%.6f"))
     atomic_write_text(out / TABLE3_MD, table3_markdown(t3))
