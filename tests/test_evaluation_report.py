@@ -57,6 +57,8 @@ def test_report_end_to_end(tmp_path):
         "?" if r.endswith("seed0") else "warm-mg" for r in t3.mg_runs[0].split(";")
     ]
     assert t3.mmdp_block[0] == "?"
+    per_scenario = pd.read_csv(rep / "scenario1" / TABLE3_CSV)  # what results/ keeps per scenario
+    assert (per_scenario.mg_block[0], per_scenario.mmdp_block[0]) == (t3.mg_block[0], t3.mmdp_block[0])
     assert "| scenario1 |" in (rep / TABLE3_MD).read_text()
     assert r"\begin{tabular}" in (rep / TABLE3_TEX).read_text()
     text = (rep / REPORT_MD).read_text()

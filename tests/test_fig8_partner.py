@@ -7,12 +7,19 @@ import json
 import pandas as pd
 import pytest
 
-from wildfire_spoa.campaign.fig8_partner import family_points, figure_partner, on_one_partner, repairing_note
+from wildfire_spoa.campaign.fig8_partner import (
+    family_points,
+    figure_partner,
+    left_out_note,
+    of_one_block,
+    on_one_partner,
+    repairing_note,
+)
 
 FIRES = [(1, 1), (2, 1), (1, 2)]
 
 
-def _point(dest, sc: str, v_mg, v_mmdp, partner: str, digest: str, fires=FIRES) -> None:
+def _point(dest, sc: str, v_mg, v_mmdp, partner: str, digest: str, fires=FIRES, block=None) -> None:
     """A point as results/ keeps it: spoa.csv, spoa.json naming its MMDP partner, table3.csv."""
     d = dest / sc
     d.mkdir(parents=True)
@@ -21,9 +28,8 @@ def _point(dest, sc: str, v_mg, v_mmdp, partner: str, digest: str, fires=FIRES) 
     ).to_csv(d / "spoa.csv", index=False)
     policy = {"type": "run", "weights_sha256": digest}
     (d / "spoa.json").write_text(json.dumps({"mmdp": {"folder": partner, "policy": policy}}))
-    pd.DataFrame([{"scenario": sc, "sign": "nonpositive", "dpoa_mean": 9.0, "dpoa_std": 9.0}]).to_csv(
-        d / "table3.csv", index=False
-    )
+    row = {"scenario": sc, "sign": "nonpositive", "dpoa_mean": 9.0, "dpoa_std": 9.0}
+    pd.DataFrame([row if block is None else {**row, "mg_block": block}]).to_csv(d / "table3.csv", index=False)
 
 
 SEED0, SEED1 = "runs/scenario1/mmdp/seed0/eval", "runs/scenario1/mmdp/seed1/eval"
@@ -84,3 +90,22 @@ def test_points_over_different_fires_are_refused(tmp_path):
     (points,) = family_points(tmp_path, ["scenario1-w0.0", "scenario1-w0.4"]).values()
     with pytest.raises(ValueError, match="scenario1-w0.0/spoa.csv.s 3 fires are not results/scenario1-w0.4"):
         on_one_partner(points)
+
+
+def test_the_figure_draws_the_points_of_one_block_and_names_the_others(tmp_path):
+    """A warm-started w = 1 control beside points trained from scratch is left out of the figure
+    (and its trend), and named; points kept without a block count as one block of their own."""
+    v = [-2.0, -2.0, -2.0]
+    for sc in ("scenario1-w0.0", "scenario1-w0.4", "scenario1-w0.6"):
+        _point(tmp_path, sc, v, v, SEED0, "a", block="long")
+    _point(tmp_path, "scenario1-w1.0", v, v, SEED0, "a", block="warm-mg")
+    scs = ["scenario1-w0.0", "scenario1-w0.4", "scenario1-w0.6", "scenario1-w1.0"]
+    (points,) = family_points(tmp_path, scs).values()
+    drawn, left = of_one_block(points)
+    assert [p.w for p in drawn] == [0.0, 0.4, 0.6] and [p.scenario for p in left] == ["scenario1-w1.0"]
+    note = left_out_note(left, drawn)
+    assert "w = 1 (scenario1-w1.0, block warm-mg)" in note and "3 points' (long)" in note
+    assert left_out_note([], drawn) == ""
+    # a tie goes to the block of the lowest w
+    (two,) = family_points(tmp_path, ["scenario1-w0.4", "scenario1-w1.0"]).values()
+    assert [p.block for p in of_one_block(two)[0]] == ["long"]

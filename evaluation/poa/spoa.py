@@ -110,11 +110,13 @@ def write_spoa(
     plots: bool = True,
     split: tuple[EvalData, Decomposition] | None = None,
     optimality: pd.DataFrame | None = None,
+    blocks: dict[str, str] | None = None,
 ) -> list[Path]:
     """Write spoa.csv, table3.csv, spoa.json and the heatmap figure into ``out``; with ``split``
     (the control's evaluation and the decomposition) their columns and figure too; with
     ``optimality`` (per state ``x, y, gap, beaten``: ``trust.optimality.per_state_gap``) the MMDP
-    side's optimality gap beside each sPoA, as ``opt_gap`` and ``opt_beaten``."""
+    side's optimality gap beside each sPoA, as ``opt_gap`` and ``opt_beaten``; ``blocks``
+    (``mg_block``, ``mmdp_block``: how each side was trained) as table3.csv's last columns."""
     out.mkdir(parents=True, exist_ok=True)
     table, summary = res.table, dict(res.summary)
     if optimality is not None:
@@ -127,6 +129,7 @@ def write_spoa(
         table = pd.concat([table, split[1].table], axis=1)
         summary |= split[1].summary
         t3 = pd.concat([t3, pd.DataFrame([split[1].summary])], axis=1)
+    t3 = t3.assign(**(blocks or {}))
     atomic_write_text(out / SPOA_CSV, table.to_csv(index=False, float_format="%.6f"))
     atomic_write_text(out / TABLE3_CSV, t3.to_csv(index=False, float_format="%.6f"))
     info = {

@@ -244,6 +244,7 @@ def _report_scenario(runs: Path, sc: str, out: Path, opts: _Options) -> _Scenari
         level=opts.level,
     )
     split = _control_split(runs, sc, mg, target, res.summary["sign"], so, opts)
+    blocks = {"mg_block": blocks_of(sides.used_mg), "mmdp_block": blocks_of(sides.used_mm)}
     write_spoa(
         mg,
         target,
@@ -252,8 +253,10 @@ def _report_scenario(runs: Path, sc: str, out: Path, opts: _Options) -> _Scenari
         plots=opts.plots,
         split=split[:2] if split else None,
         optimality=per_state_gap(opt) if refs else None,
+        blocks=blocks,
     )
     row, nash_lines = _table3_row(res, sides, opts.optimum, refs, opt, so)
+    row |= blocks
     seeds, seed_values = seed_rows(
         sc,
         sides.seeds_mg,
@@ -386,7 +389,6 @@ def _table3_row(
     row = dict(res.summary)
     row["mg_runs"] = ";".join(str(p.parent) for p in sides.used_mg)
     row["mmdp_runs"] = ";".join(str(p.parent) for p in sides.used_mm)
-    row["mg_block"], row["mmdp_block"] = blocks_of(sides.used_mg), blocks_of(sides.used_mm)
     row["optimum"] = optimum if refs else "mmdp"
     if refs:
         row["n_beaten"], row["beaten_by"] = beaten_summary(opt)

@@ -6,6 +6,11 @@ figure's run by eq. 18 from the per-fire values both ``spoa.csv`` files keep: th
 ``v_mg`` and the figure's MMDP run's ``v_mmdp``, Monte Carlo means of the same fires. The
 figure's run is the one of the lowest seed among the points' partners (the report's pairing of
 a single seed), then the one most points were paired with.
+
+The figure compares w under one training protocol: its points are those whose MG runs were
+trained with the family's most common block (``of_one_block``); a point of another block (say a
+warm-started w = 1 control beside points trained from scratch) stays in results/ but not in the
+figure or its trend, and the README names it.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ class Point:
     sign: str
     values: pd.DataFrame  # v_mg and v_mmdp indexed by (x, y)
     seeds: pd.DataFrame | None = None  # each MG seed's v_mg (spoa_seeds.csv), columns mg_run, v_mg by (x, y)
+    block: str = ""  # the block that trained its MG runs (table3.csv's mg_block; "" if not recorded)
 
 
 @dataclass(frozen=True)
@@ -54,12 +60,37 @@ def load_point(w: float, folder: Path) -> Point:
     and each MG seed's values from ``spoa_seeds.csv`` when kept."""
     mmdp = json.loads((folder / SPOA_JSON).read_text(encoding="utf-8"))["mmdp"]
     digest = (mmdp.get("policy") or {}).get("weights_sha256")
-    sign = str(pd.read_csv(folder / TABLE3_CSV).iloc[0]["sign"])
+    row = pd.read_csv(folder / TABLE3_CSV).iloc[0]
+    sign = str(row["sign"])
+    block = row.get("mg_block")
     values = pd.read_csv(folder / SPOA_CSV).set_index(["x", "y"]).sort_index()[["v_mg", "v_mmdp"]]
     seeds = None
     if (folder / SPOA_SEEDS_CSV).exists():
         seeds = pd.read_csv(folder / SPOA_SEEDS_CSV).set_index(["x", "y"]).sort_index()[["mg_run", "v_mg"]]
-    return Point(w, folder.name, mmdp["folder"], digest or mmdp["folder"], sign, values, seeds)
+    block = block if isinstance(block, str) else ""
+    return Point(w, folder.name, mmdp["folder"], digest or mmdp["folder"], sign, values, seeds, block)
+
+
+def of_one_block(points: list[Point]) -> tuple[list[Point], list[Point]]:
+    """``(drawn, left_out)``: the points whose MG block is the family's most common one (ties: the
+    block of the lowest w), and the others, in w order."""
+    if not points:
+        return [], []
+    ordered = sorted(points, key=lambda p: p.w)
+    count = {p.block: sum(q.block == p.block for q in ordered) for p in ordered}
+    block = max(count, key=lambda b: (count[b], -next(k for k, p in enumerate(ordered) if p.block == b)))
+    return [p for p in ordered if p.block == block], [p for p in ordered if p.block != block]
+
+
+def left_out_note(left_out: list[Point], drawn: list[Point]) -> str:
+    """A sentence for the README on the points ``of_one_block`` left out of the figure ("" if none)."""
+    if not left_out:
+        return ""
+    names = "; ".join(f"w = {p.w:g} ({p.scenario}, block {p.block or 'not recorded'})" for p in left_out)
+    return (
+        f"Left out of Fig. 8 and its trend, as trained with another block than its "
+        f"{len(drawn)} points' ({drawn[0].block or 'not recorded'}): {names}. Each stays in its own folder."
+    )
 
 
 def family_points(dest: Path, scenarios: list[str]) -> dict[str, list[Point]]:

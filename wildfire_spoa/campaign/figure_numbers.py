@@ -18,7 +18,7 @@ from wildfire import load_scenario
 from wildfire.config import GameConfig
 
 from .experiments import Campaign
-from .fig8_partner import family_points, on_one_partner, repairing_note
+from .fig8_partner import family_points, left_out_note, of_one_block, on_one_partner, repairing_note
 from .results_readme import number_cell
 
 NOT_GAME = {"n_agents", "setting", "name", "description"}  # config fields that do not tell two games apart
@@ -98,9 +98,12 @@ def figure_numbers_markdown(camp: Campaign, dest: Path) -> str:
         ]
         missing = [sc for sc in scs if sc not in have]
         out += ["", f"Not run yet: {', '.join(missing)}.", ""] if missing else [""]
-        for points in (f for f in families if any(p.scenario in scs for p in f)):
+        for family in (f for f in families if any(p.scenario in scs for p in f)):
+            points, left_out = of_one_block(family)
             repaired = on_one_partner(points)
             if note := repairing_note(points, repaired):
+                out += [note, ""]
+            if note := left_out_note(left_out, points):
                 out += [note, ""]
             out += [f"Fig. 8's trend on that MMDP run: {trend_words(repaired)}.", ""]
     return "\n".join(out)

@@ -266,11 +266,11 @@ def fig8_from_results(dest: Path, scenarios: list[str]) -> list[Path]:
     one MMDP run (``fig8_partner``); the PNGs written."""
     from evaluation.report.fig8 import fig8_figure
 
-    from .fig8_partner import family_points, on_one_partner
+    from .fig8_partner import family_points, of_one_block, on_one_partner
 
     written = []
     for base, points in family_points(dest, scenarios).items():
-        pts = on_one_partner(points)
+        pts = on_one_partner(of_one_block(points)[0])
         with tempfile.TemporaryDirectory() as tmp:
             _, drawn = fig8_figure([p.w for p in pts], [p.seeds for p in pts], Path(tmp) / "fig8")
             _copy(_png(drawn), dest / "figures" / f"{fig8_stem(base)}.png")
