@@ -79,11 +79,7 @@ def on_grid(curves: pd.DataFrame, points: int = 200) -> pd.DataFrame:
     by every seed, each curve up to its own last step, so that seeds average point by point (also
     seeds read on different machines, as ``results/`` merges them). A table without ``block``
     (kept before curves carried it) gets ``""``, unknown."""
-    curves = (
-        curves.assign(block=curves["block"].fillna("").astype(str))
-        if "block" in curves
-        else curves.assign(block="")
-    )
+    curves = curves.assign(block=_blocks(curves))
     grid = np.linspace(0, curves.step.max(), points)
     res = []
     for (s, b, seed, m), d in curves.groupby(["setting", "block", "seed", "metric"]):
@@ -104,11 +100,17 @@ def on_grid(curves: pd.DataFrame, points: int = 200) -> pd.DataFrame:
     return pd.concat(res, ignore_index=True)
 
 
+def _blocks(curves: pd.DataFrame) -> pd.Series:
+    """Each row's block as text, ``""`` where it is unknown (no column, or an empty cell)."""
+    if "block" not in curves:
+        return pd.Series("", index=curves.index)
+    return curves["block"].fillna("").astype(str)
+
+
 def band_labels(curves: pd.DataFrame) -> pd.Series:
     """Per row, the legend entry of its band: the setting and its runs' block, and the band's
     number of seeds (``mmdp (warm), 1 seed``); ``block unknown`` for curves kept without one."""
-    block = curves["block"].fillna("").astype(str) if "block" in curves else pd.Series("", index=curves.index)
-    name = curves.setting + " (" + block.replace("", "block unknown") + ")"
+    name = curves.setting + " (" + _blocks(curves).replace("", "block unknown") + ")"
     seeds = curves.groupby(name).seed.transform("nunique")
     return name + ", " + seeds.astype(str) + np.where(seeds == 1, " seed", " seeds")
 

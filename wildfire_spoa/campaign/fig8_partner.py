@@ -16,6 +16,7 @@ figure or its trend, and the README names it.
 from __future__ import annotations
 
 import json
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,12 +63,11 @@ def load_point(w: float, folder: Path) -> Point:
     digest = (mmdp.get("policy") or {}).get("weights_sha256")
     row = pd.read_csv(folder / TABLE3_CSV).iloc[0]
     sign = str(row["sign"])
-    block = row.get("mg_block")
+    block = row.get("mg_block") if isinstance(row.get("mg_block"), str) else ""
     values = pd.read_csv(folder / SPOA_CSV).set_index(["x", "y"]).sort_index()[["v_mg", "v_mmdp"]]
     seeds = None
     if (folder / SPOA_SEEDS_CSV).exists():
         seeds = pd.read_csv(folder / SPOA_SEEDS_CSV).set_index(["x", "y"]).sort_index()[["mg_run", "v_mg"]]
-    block = block if isinstance(block, str) else ""
     return Point(w, folder.name, mmdp["folder"], digest or mmdp["folder"], sign, values, seeds, block)
 
 
@@ -77,8 +77,8 @@ def of_one_block(points: list[Point]) -> tuple[list[Point], list[Point]]:
     if not points:
         return [], []
     ordered = sorted(points, key=lambda p: p.w)
-    count = {p.block: sum(q.block == p.block for q in ordered) for p in ordered}
-    block = max(count, key=lambda b: (count[b], -next(k for k, p in enumerate(ordered) if p.block == b)))
+    # most_common keeps equal counts in the order first met: a tie goes to the lowest w's block
+    block = Counter(p.block for p in ordered).most_common(1)[0][0]
     return [p for p in ordered if p.block == block], [p for p in ordered if p.block != block]
 
 
