@@ -779,3 +779,45 @@ def test_a_collection_keeps_the_epoa_by_step_table(tmp_path):
     assert not (dest / "scenario1" / "old_report_file.csv").exists()
     (exp,) = json.loads((dest / "campaign.json").read_text())["experiments"]
     assert "scenario1/epoa_by_step.csv" in exp["files"]
+
+
+def test_superseded_trainings_keep_each_earlier_training_once():
+    """A folder trained again leaves its earlier training in the list, once, however often it is
+    collected; a training still listed, or kept or restored with its minutes, is not superseded."""
+    from wildfire_spoa.campaign.run_records import superseded_cpu_minutes, superseded_trainings
+
+    old = {"folder": "scenario1/mg/seed0", "trained": True, "train_minutes": 100.0, "cpu_minutes": 110.0}
+    same = old | {"cpu_minutes": 112.0}  # evaluated again: the same training
+    new = old | {"train_minutes": 90.0, "cpu_minutes": 95.0}
+    assert superseded_trainings([], [old], [same], "d") == []
+    first = superseded_trainings([], [old], [new], "d")
+    assert [(r["train_minutes"], r["superseded_on"]) for r in first] == [(100.0, "d")]
+    again = superseded_trainings(first, [new, old], [new | {"train_minutes": 80.0}], "e")
+    assert [r["train_minutes"] for r in again] == [100.0, 90.0]
+    assert superseded_cpu_minutes(again) == pytest.approx(110.0 + 95.0)
+    untrained = {"folder": "scenario2/mg/seed0", "trained": False, "train_minutes": None}
+    assert superseded_trainings([], [untrained], [], "d") == []
+
+
+def test_a_folder_trained_again_keeps_its_first_trainings_cpu_hours(tmp_path):
+    """Collecting a retrained run moves the record it replaces to ``superseded_runs``, and the
+    campaign's CPU-hours still count that first training."""
+    runs, dest = tmp_path / "runs", tmp_path / "results"
+    for setting in ("mg", "mmdp"):
+        _trained_run(runs, "scenario1", setting)
+    write_results(CAMP, runs, _report(tmp_path, "scenario1", 1.30), dest, "tiny", [])
+    meta = json.loads((dest / "campaign.json").read_text())
+    first_hours = meta["cpu_hours"]
+    (exp,) = meta["experiments"]
+    mg = next(r for r in exp["runs"] if r["folder"] == "scenario1/mg/seed0")
+    mg |= {"train_minutes": 120.0, "cpu_minutes": mg["cpu_minutes"] + 120.0, "commit": "first"}
+    (dest / "campaign.json").write_text(json.dumps(meta))
+    shutil.rmtree(tmp_path / "report")
+    write_results(CAMP, runs, _report(tmp_path, "scenario1", 1.25), dest, "tiny", [])
+    meta = json.loads((dest / "campaign.json").read_text())
+    assert [(r["folder"], r["commit"], r["train_minutes"]) for r in meta["superseded_runs"]] == [
+        ("scenario1/mg/seed0", "first", 120.0)
+    ]
+    assert meta["cpu_hours_superseded"] == pytest.approx(mg["cpu_minutes"] / 60)
+    assert meta["cpu_hours"] == pytest.approx(first_hours + mg["cpu_minutes"] / 60)
+    assert "went to runs since trained again" in (dest / "README.md").read_text()

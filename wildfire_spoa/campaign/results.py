@@ -24,6 +24,7 @@ import shutil
 import sys
 import tempfile
 from collections.abc import Collection
+from datetime import date
 from pathlib import Path
 
 import pandas as pd
@@ -64,6 +65,8 @@ from .run_records import (
     preset_of,
     read_json,
     status,
+    superseded_cpu_minutes,
+    superseded_trainings,
 )
 
 NOTES = "notes.md"  # hand-written: where and why our numbers differ; kept across regenerations
@@ -448,12 +451,24 @@ def _write_results(
     fig8_from_results(dest, scenarios)
     used_by = reported_runs(report, runs, reported) if report is not None else {}
     exps, every_record = experiment_records(camp, runs, dest, used_by, seeds, ledger, presets, old_exps)
-    total = campaign_cpu_minutes(every_record) / 60  # each run once, though experiments share runs
+    old_records = [r for e in old_exps.values() for r in e.get("runs", [])]
+    superseded = superseded_trainings(
+        before.get("superseded_runs", []), old_records, every_record, date.today().isoformat()
+    )
+    gone = superseded_cpu_minutes(superseded) / 60
+    total = campaign_cpu_minutes(every_record) / 60 + gone  # each run once, though experiments share runs
     atomic_write_json(
-        dest / "campaign.json", {"cpu_hours": total, "experiments": exps, "paper_table3": camp.paper_table3}
+        dest / "campaign.json",
+        {
+            "cpu_hours": total,
+            "cpu_hours_superseded": gone,
+            "experiments": exps,
+            "superseded_runs": superseded,
+            "paper_table3": camp.paper_table3,
+        },
     )
     notes = (dest / NOTES).read_text(encoding="utf-8") if (dest / NOTES).exists() else ""
     from .figure_numbers import figure_numbers_markdown  # it formats numbers as this module does
 
     beyond = figure_numbers_markdown(camp, dest)
-    atomic_write_text(dest / "README.md", readme(camp, exps, table_md, notes, total, beyond))
+    atomic_write_text(dest / "README.md", readme(camp, exps, table_md, notes, total, beyond, gone))

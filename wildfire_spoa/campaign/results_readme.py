@@ -104,9 +104,16 @@ def main_preset(exps: list[dict]) -> str:
 
 
 def readme(
-    camp: Campaign, exps: list[dict], table_md: str, notes: str, cpu_h: float, beyond: str = ""
+    camp: Campaign,
+    exps: list[dict],
+    table_md: str,
+    notes: str,
+    cpu_h: float,
+    beyond: str = "",
+    superseded_h: float = 0.0,
 ) -> str:
-    """``results/README.md``; ``beyond``: the section on the experiments beyond Table 3 (``figure_numbers``).
+    """``results/README.md``; ``beyond``: the section on the experiments beyond Table 3 (``figure_numbers``);
+    ``superseded_h``: the part of ``cpu_h`` spent on trainings whose folders were trained again.
     Each row's preset is its runs' own (``run_records.preset_of``), never the collecting command's."""
     preset = main_preset(exps)
     out = [
@@ -125,7 +132,13 @@ def readme(
         "or one experiment with `--only ID`; it skips what is done. Minutes are wall minutes on the machine "
         "named, summed over the experiment's runs (training: one core per run; evaluation: its workers; "
         "Nash gap: its best responses, one core each, and their evaluations). "
-        f"CPU-hours so far, each run counted once: {cpu_h:.1f}.",
+        f"CPU-hours so far, each run counted once: {cpu_h:.1f}"
+        + (
+            f", of which {superseded_h:.1f} went to runs since trained again (`campaign.json`'s "
+            "`superseded_runs`)."
+            if superseded_h
+            else "."
+        ),
         "",
         *experiments_table(exps, preset),
         "",

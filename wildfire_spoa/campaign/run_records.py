@@ -284,3 +284,46 @@ def campaign_cpu_minutes(records: list[dict]) -> float:
         for r in records
     }
     return sum(trainings.values()) + sum(rest.values())
+
+
+SUPERSEDED_KEYS = (
+    "folder",
+    "commit",
+    "machine",
+    "agent_steps",
+    "block",
+    "preset",
+    "train_minutes",
+    "cpu_minutes",
+)
+
+
+def _training_of(rec: dict) -> tuple[str, float] | None:
+    """What tells one training of a folder from another across collections: its folder and its
+    training minutes (a record kept or restored carries its training's minutes unchanged); None for
+    a record of no training. A superseded entry, which has no ``trained`` flag, is a training."""
+    minutes = rec.get("train_minutes")
+    return (rec["folder"], round(float(minutes), 6)) if rec.get("trained", True) and minutes else None
+
+
+def superseded_trainings(
+    earlier: list[dict], old_records: list[dict], new_records: list[dict], when: str
+) -> list[dict]:
+    """The trainings a campaign paid for whose folders were trained again since: ``earlier`` (the
+    kept list), then each of ``old_records`` whose training no record of ``new_records`` or of
+    ``earlier`` carries, trimmed to ``SUPERSEDED_KEYS`` and dated ``when``. Without them a run trained
+    twice would count once, and the campaign's CPU-hours would shrink with every retraining."""
+    out = list(earlier)
+    seen = {_training_of(r) for r in (*earlier, *new_records)} - {None}
+    for r in old_records:
+        key = _training_of(r)
+        if key is not None and key not in seen:
+            seen.add(key)
+            out.append({k: r.get(k) for k in SUPERSEDED_KEYS} | {"superseded_on": when})
+    return out
+
+
+def superseded_cpu_minutes(superseded: list[dict]) -> float:
+    """The CPU-minutes of superseded trainings: each one's whole record (training, evaluation, Nash
+    gap) where it was kept, its training minutes where only they were."""
+    return sum(r.get("cpu_minutes") or r.get("train_minutes") or 0.0 for r in superseded)
