@@ -147,3 +147,35 @@ def test_kept_runs_and_checkpoints_are_restored_where_runs_lacks_them(tiny_runs,
     with pytest.raises(ValueError, match=r"seed0 is damaged: policy.safetensors differ from the sha256"):
         restore_kept(results, runs, ["scenario2"])
     assert not (runs / "scenario2").exists()
+
+
+def test_a_restored_run_keeps_the_minutes_its_logs_no_longer_hold(tiny_runs, tmp_path):
+    """A kept folder has no TensorBoard logs or Nash-gap candidates: the minutes read from them at
+    keep time travel in the manifest, so a run restored from results/models is recorded with its
+    training's and Nash gap's minutes, and keeping it again keeps them."""
+    import shutil
+
+    from evaluation.trust import nashgap
+    from wildfire_spoa.campaign.run_minutes import training_minutes
+    from wildfire_spoa.campaign.run_records import run_record
+
+    run = shutil.copytree(
+        tiny_runs / "scenario1" / "mg" / "seed0", tmp_path / "runs" / "scenario1" / "mg" / "seed0"
+    )
+    gap = nashgap.default_out(run)
+    shutil.copytree(run / "tb", gap / "agent0" / "finetune" / "tb")  # a candidate that trained
+    (gap / nashgap.RESULT).write_text('{"nashconv": {}, "workers": 2}')
+    trained = training_minutes(run)
+    assert trained and trained > 0
+    dest = keep_run(run, tmp_path / "results", "scenario1/mg/seed0")
+    minutes = json.loads((dest / MANIFEST).read_text())["minutes"]
+    assert minutes["train_minutes"] == pytest.approx(trained)
+    assert minutes["nashgap_train_minutes"] == pytest.approx(trained) and minutes["nashgap_workers"] == 2
+    restored = tmp_path / "elsewhere" / "scenario1" / "mg" / "seed0"
+    shutil.copytree(dest, restored)
+    assert not (restored / "tb").exists() and not nashgap.candidate_folders(nashgap.default_out(restored))
+    rec = run_record(tmp_path / "elsewhere", "scenario1", "mg", 0)
+    assert rec["train_minutes"] == pytest.approx(trained)
+    assert rec["nashgap_train_minutes"] == pytest.approx(trained) and rec["nashgap_workers"] == 2
+    again = keep_run(restored, tmp_path / "results", "scenario1/mg/seed0")  # replaces the first copy
+    assert json.loads((again / MANIFEST).read_text())["minutes"] == minutes and check_kept(again) == []

@@ -17,7 +17,7 @@ from wildfire import load_scenario
 from wildfire_spoa.campaign.experiments import load_campaign, parse_campaign
 from wildfire_spoa.campaign.reproduce import PlannedExperiment
 from wildfire_spoa.campaign.results_readme import comparison_markdown, comparison_table
-from wildfire_spoa.campaign.run_records import training_minutes
+from wildfire_spoa.campaign.run_minutes import training_minutes
 from wildfire_spoa.jobs import JobError, TrainJob
 
 PAPER = {"scenario1": {"epoa": 1.22, "dpoa_mean": 0.10, "dpoa_std": 0.16, "dpoa_max": 0.85}}

@@ -4,7 +4,8 @@ Nash gap's ``mmdp`` candidates start from an MMDP team's actor and value; no opt
 ``model_state.save_networks_only``), the ``game.json`` and ``config.json`` that load them, and
 its Nash gap's result files where it has one (so a restored run is not measured again), in
 ``<results>/models/<scenario>/<setting>/seed<k>/`` with a ``manifest.json`` of each file's
-sha256, the commit that trained it and its agent-steps.
+sha256, the commits that trained it, its agent-steps and the minutes its training and Nash gap
+took (read from the run's TensorBoard logs and candidates, which the kept folder leaves out).
 
 Such a folder is a run folder as far as evaluation goes: every command that takes a policy folder
 takes it. ``restore_kept`` copies kept runs (and kept checkpoints of runs still training) back
@@ -23,6 +24,8 @@ from agents.learners.model_state import save_networks_only
 from agents.run_folder import CONFIG, GAME, SUMMARY, TENSORBOARD, WARM_START, is_trained, last_checkpoint
 from wildfire.files import atomic_folder, atomic_write_json, file_sha256, read_json
 
+from .run_minutes import NASHGAP_FIELDS, nashgap_minutes, training_minutes
+
 MODELS = "models"  # in results/
 CHECKPOINTS_KEPT = "checkpoints"  # in results/: runs still training, their newest checkpoint
 MANIFEST = "manifest.json"
@@ -36,7 +39,8 @@ def kept_folder(results: Path, run_key: str) -> Path:
 def keep_run(run: Path, results: Path, run_key: str, critics: bool = False) -> Path:
     """Copy finished run ``run`` into ``results/models/<run_key>`` (replacing an older copy at
     once): its policy, game, config and warm start's record, and with ``critics`` its model states;
-    then the manifest."""
+    then the manifest, with the run's minutes (those its own manifest names where the run was
+    restored from here and its logs are gone)."""
     run = Path(run)
     if not is_trained(run):
         raise ValueError(f"run = {str(run)!r} is invalid: not a finished run (no {SUMMARY} or policy)")
@@ -48,6 +52,7 @@ def keep_run(run: Path, results: Path, run_key: str, critics: bool = False) -> P
         states = sorted(p.with_suffix("").name for p in run.glob("*.safetensors") if p.name != POLICY_WEIGHTS)
     dest = kept_folder(results, run_key)
     with atomic_folder(dest) as tmp:
+        _clear(tmp)  # an older copy's files: its Nash gap's, or critics this copy leaves out
         for name in names:
             shutil.copy2(run / name, tmp / name)
         for stem in states:  # the networks (actor and critic) without the optimiser's moments
@@ -55,6 +60,7 @@ def keep_run(run: Path, results: Path, run_key: str, critics: bool = False) -> P
         names += [f"{stem}{ext}" for stem in states for ext in (".safetensors", ".json")]
         names += _keep_nashgap(run, tmp)
         sessions = conf.get("sessions") or []
+        minutes = cost_minutes(run)
         atomic_write_json(
             tmp / MANIFEST,
             {
@@ -63,10 +69,33 @@ def keep_run(run: Path, results: Path, run_key: str, critics: bool = False) -> P
                     read_json(run / SUMMARY).get("agent_steps") or conf["hyperparams"]["n_timesteps"]
                 ),
                 "trained_by_commits": [s.get("git_commit") for s in sessions],
+                "minutes": minutes,
                 "sha256": {name: file_sha256(tmp / name) for name in names},
             },
         )
     return dest
+
+
+def cost_minutes(run: Path, trained: bool = True) -> dict:
+    """``train_minutes`` (None unless ``trained``) and the Nash-gap minute fields of ``run``, each
+    from the run's own files where they are there, else from the manifest it was restored with
+    (a run from results/models has no TensorBoard logs or candidates; None where neither has it)."""
+    kept = kept_minutes(run)
+    train = training_minutes(run) if trained else None
+    if trained and train is None:
+        train = kept.get("train_minutes")
+    gap = nashgap_minutes(run)
+    if all(gap[k] is None for k in NASHGAP_FIELDS):
+        gap = {k: kept.get(k) for k in NASHGAP_FIELDS}
+    return {"train_minutes": train, **gap}
+
+
+def kept_minutes(folder: Path) -> dict:
+    """The minutes a kept run's manifest records (``keep_run``), {} for a folder without them."""
+    path = Path(folder) / MANIFEST
+    if not path.is_file():
+        return {}
+    return read_json(path).get("minutes") or {}
 
 
 def _keep_nashgap(run: Path, dest: Path) -> list[str]:
@@ -105,8 +134,7 @@ def keep_checkpoint(run: Path, results: Path, run_key: str) -> Path:
     conf = read_json(run / CONFIG)
     dest = Path(results) / CHECKPOINTS_KEPT / run_key
     with atomic_folder(dest) as tmp:
-        for old in tmp.iterdir():  # an older copy's files: only the newest checkpoint is kept
-            shutil.rmtree(old) if old.is_dir() else old.unlink()
+        _clear(tmp)  # an older copy's files: only the newest checkpoint is kept
         for name in (CONFIG, GAME, WARM_START):
             if (run / name).exists():
                 shutil.copy2(run / name, tmp / name)
@@ -127,6 +155,12 @@ def keep_checkpoint(run: Path, results: Path, run_key: str) -> Path:
             },
         )
     return dest
+
+
+def _clear(folder: Path) -> None:
+    """Empty ``folder`` (an ``atomic_folder`` stage, which starts as a copy of the older folder)."""
+    for old in folder.iterdir():
+        shutil.rmtree(old) if old.is_dir() else old.unlink()
 
 
 def drop_checkpoint(results: Path, run_key: str) -> None:

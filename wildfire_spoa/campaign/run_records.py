@@ -8,71 +8,16 @@ collected them (``merge_records``), beside the ``reproduce`` ledger's entries (`
 from __future__ import annotations
 
 import json
-from datetime import datetime
 from pathlib import Path
 
-import numpy as np
-
-from agents.run_folder import CONFIG, EVAL_DIR, GAME, TENSORBOARD, is_trained, listed_sessions
+from agents.run_folder import CONFIG, EVAL_DIR, GAME, is_trained, listed_sessions
 from evaluation.montecarlo.folder_names import EVAL_FILE
-from evaluation.trust import nashgap
 from wildfire.scenario_identity import game_hash
 
 from ..jobs import TRAIN_ORDER, run_key, run_key_parts
 from .experiments import Experiment
-
-SESSION_GAP_S = 600  # TensorBoard events further apart than this belong to different sessions
-
-
-def training_minutes(run: Path) -> float | None:
-    """Wall minutes a run trained, summed over its sessions: the gaps between consecutive TensorBoard
-    events (every rollout logs one), leaving out gaps over ``SESSION_GAP_S`` (a stopped job)."""
-    from tbparse import SummaryReader
-
-    tb = run / TENSORBOARD
-    if not tb.is_dir():
-        return None
-    df = SummaryReader(str(tb), extra_columns={"wall_time"}).scalars
-    if df.empty:
-        return None
-    t = np.sort(df.wall_time.to_numpy(dtype=float))
-    gaps = np.diff(t)
-    return float(gaps[gaps <= SESSION_GAP_S].sum() / 60)
-
-
-def evaluation_minutes(eval_meta: dict) -> float | None:
-    """Wall minutes from an evaluation's start to its end (``eval.json``; a resumed one counts the pause)."""
-    try:
-        a = datetime.fromisoformat(eval_meta["started"])
-        b = datetime.fromisoformat(eval_meta["finished"])
-    except (KeyError, TypeError, ValueError):
-        return None
-    return (b - a).total_seconds() / 60
-
-
-def nashgap_minutes(run: Path) -> dict[str, float | int | None]:
-    """A run record's Nash-gap fields: wall minutes of its best responses' training summed over
-    agents (one core each), of its before/after evaluations summed, and their workers; None each
-    when no Nash gap was measured."""
-    gap = nashgap.default_out(run)
-    meta = read_json(nashgap.result_file(run))
-    if not meta:
-        return {"nashgap_train_minutes": None, "nashgap_eval_minutes": None, "nashgap_workers": None}
-    train = sum(training_minutes(f) or 0.0 for f in nashgap.candidate_folders(gap))
-    evals = sum(evaluation_minutes(read_json(f)) or 0.0 for f in nashgap.evaluation_files(gap))
-    return {
-        "nashgap_train_minutes": train,
-        "nashgap_eval_minutes": evals,
-        "nashgap_workers": meta.get("workers"),
-    }
-
-
-def read_json(path: Path) -> dict:
-    """A JSON file's object; {} when it is missing or unreadable (a run or collection not made yet)."""
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
-        return {}
+from .kept_models import cost_minutes
+from .run_minutes import NASHGAP_FIELDS, evaluation_minutes, read_json
 
 
 def _distinct(items: list) -> list:
@@ -117,9 +62,8 @@ def run_record(runs: Path, scenario: str, setting: str, seed: int) -> dict:
         # every session's, oldest first: a run resumed by later code was trained by each commit
         "commits": _distinct([s.get("git_commit") for s in sessions]),
         "machines": _distinct([s.get("machine") for s in sessions]),
-        "train_minutes": training_minutes(folder) if trained else None,
         "eval_minutes": evaluation_minutes(ev) if ev.get("complete") else None,
-        **nashgap_minutes(folder),
+        **cost_minutes(folder, trained),
     }
 
 
@@ -207,8 +151,9 @@ def merge_records(new: list[dict], old: list[dict]) -> list[dict]:
     in results/ and this one is not (the files results/ keeps are its run's), or where this machine
     has no trace of the run and the earlier one had trained or evaluated it; then the earlier
     records of runs this collection does not list (another preset's seeds), as they were. A run
-    restored from results/models has no TensorBoard logs: its training's minutes come from the
-    earlier record of the same training (same commit)."""
+    restored from results/models without its minutes in its manifest (kept before manifests had
+    them) takes its training's and Nash gap's minutes from the earlier record of the same training
+    (same commit)."""
     before = {r["folder"]: r for r in old}
     out = []
     for r in new:
@@ -217,9 +162,11 @@ def merge_records(new: list[dict], old: list[dict]) -> list[dict]:
         keep_old = o is not None and (
             (is_collected(o) and not is_collected(r)) or (absent and (o["trained"] or o["evaluated"]))
         )
-        if not keep_old and o is not None and r.get("train_minutes") is None and r.get("trained"):
-            if o.get("train_minutes") is not None and o.get("commit") == r.get("commit"):
+        if not keep_old and o is not None and r.get("trained") and o.get("commit") == r.get("commit"):
+            if r.get("train_minutes") is None and o.get("train_minutes") is not None:
                 r = {**r, "train_minutes": o["train_minutes"]}
+            if r.get("nashgap_train_minutes") is None and o.get("nashgap_train_minutes") is not None:
+                r = {**r, **{k: o.get(k) for k in NASHGAP_FIELDS}}
         out.append(o if keep_old else r)
     listed = {r["folder"] for r in new}
     return out + [o for o in old if o["folder"] not in listed]
