@@ -174,6 +174,15 @@ def test_record_and_ledger_merging_rules():
     assert merge_records([restored], [trained])[0] == {**restored, "train_minutes": 200.0}
     retrained = {**restored, "commit": "d"}  # another training of that folder: its minutes are not carried
     assert merge_records([retrained], [trained])[0]["train_minutes"] is None
+    # and its Nash gap's, where the kept manifest predates them (no candidates to read them from)
+    gap = {"nashgap_train_minutes": 30.0, "nashgap_eval_minutes": 4.0, "nashgap_workers": 2}
+    no_gap = dict.fromkeys(gap)
+    assert merge_records([{**restored, **no_gap}], [{**trained, **gap}])[0] == {
+        **restored,
+        "train_minutes": 200.0,
+        **gap,
+    }
+    assert merge_records([{**retrained, **no_gap}], [{**trained, **gap}])[0]["nashgap_train_minutes"] is None
 
 
 def test_a_collection_of_other_seeds_does_not_replace_the_pair_it_lacks(tmp_path):
